@@ -1,0 +1,1 @@
+"""HPA-MoEC, its ablations, and the Stable-Baselines3 baselines."""

@@ -1,0 +1,36 @@
+"""``hpamoec bench {sim,env,update}``: benchmarks that time ours against a reference in the same run.
+
+Each benchmark module exposes ``add_arguments(parser)`` and ``run(args) -> int`` and prints a
+table (or one JSON object with ``--json``) including the ratio to its reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+BENCHES = {
+    "sim": ("hpamoec.bench.sim", "vehicle-ticks/s of our simulator vs highway-env"),
+    "env": ("hpamoec.bench.env", "env steps/s of our env (each action mode) vs highway-env"),
+    "update": ("hpamoec.bench.update", "HPA-MoEC update: batched ensemble vs per-critic loop, GFLOP/s"),
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
+    for name, (module, help_text) in BENCHES.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as exc:
+            p.set_defaults(_bench_missing=f"bench {name}: cannot import {module}: {exc}")
+            continue
+        mod.add_arguments(p)
+        p.set_defaults(_bench_run=mod.run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "_bench_missing", None):
+        raise ImportError(args._bench_missing)
+    return int(args._bench_run(args) or 0)

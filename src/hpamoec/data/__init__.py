@@ -1,0 +1,1 @@
+"""HighD-format recordings: reader, road-frame conversion, synthetic writer, replay."""

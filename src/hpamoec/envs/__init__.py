@@ -1,0 +1,1 @@
+"""The paper's MDP as Gymnasium environments: observation, action modes, rewards, metrics."""

@@ -1,0 +1,1 @@
+"""Experiment pipeline: train, evaluate, sweep, report."""

@@ -1,0 +1,1 @@
+"""Batched highway traffic engine: B straight multi-lane roads stepped in lockstep (highway-env models)."""

@@ -1,0 +1,93 @@
+"""Frozen-dataclass configs: overrides from dicts / ``key=value`` strings with clear errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from typing import Any, Mapping, TypeVar
+
+T = TypeVar("T")
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The one-line doc of each dataclass field (``metadata["doc"]``)."""
+    return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
+
+
+def doc(text: str, default: Any = dataclasses.MISSING, **kwargs: Any) -> Any:
+    """A dataclass field with a one-line doc: ``x: float = doc("Step size (paper: 0.01).", 0.01)``."""
+    if default is not dataclasses.MISSING and isinstance(default, (list, dict, set)):
+        raise TypeError("use a tuple (immutable) default for a frozen config field")
+    return dataclasses.field(default=default, metadata={"doc": text}, **kwargs)
+
+
+def _coerce(value: Any, tp: Any, name: str) -> Any:
+    """Turn a string from the command line into the field's type."""
+    if not isinstance(value, str):
+        return value
+    origin = typing.get_origin(tp)
+    if tp is bool:
+        low = value.lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"config key {name!r}: expected a boolean, got {value!r}")
+    if tp is int:
+        return int(value)
+    if tp is float:
+        return float(value)
+    if tp is str:
+        return value
+    if origin is tuple or tp is tuple:
+        parsed = json.loads(value) if value.strip().startswith("[") else [v for v in value.split(",") if v]
+        args = typing.get_args(tp)
+        inner = args[0] if args else float
+        return tuple(_coerce(str(v), inner, name) if not isinstance(v, (int, float)) else inner(v) for v in parsed)
+    if origin is typing.Union or str(origin) == "types.UnionType":
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value.lower() in ("none", "null"):
+            return None
+        return _coerce(value, args[0], name) if args else value
+    if typing.get_origin(tp) is typing.Literal:
+        return value
+    return value
+
+
+def replace_checked(cfg: T, overrides: Mapping[str, Any] | None = None) -> T:
+    """``dataclasses.replace`` that refuses unknown keys and coerces strings to the field types.
+
+    Raises ``ValueError`` naming the unknown key and listing the allowed ones.
+    """
+    if not overrides:
+        return cfg
+    hints = typing.get_type_hints(type(cfg))
+    names = {f.name for f in dataclasses.fields(cfg)}
+    changes = {}
+    for key, value in overrides.items():
+        if key not in names:
+            raise ValueError(
+                f"unknown config key {key!r} for {type(cfg).__name__}; allowed keys: {sorted(names)}"
+            )
+        try:
+            changes[key] = _coerce(value, hints[key], key)
+        except (TypeError, ValueError, json.JSONDecodeError) as exc:
+            raise ValueError(f"config key {key!r}: cannot read {value!r} as {hints[key]}: {exc}") from exc
+    return dataclasses.replace(cfg, **changes)
+
+
+def parse_overrides(items: list[str] | None) -> dict[str, str]:
+    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}`` (from ``--set`` on the command line)."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"override {item!r} must look like key=value")
+        key, value = item.split("=", 1)
+        out[key.strip()] = value.strip()
+    return out
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A JSON-friendly dict of a (possibly nested) dataclass config."""
+    return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
