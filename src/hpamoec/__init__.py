@@ -9,3 +9,20 @@ evaluate, sweep, report), ``bench`` (benchmarks), ``cli``.
 """
 
 __version__ = "0.1.0"
+
+
+def register_envs() -> None:
+    """Register ``hpamoec/Highway-v0`` (vector reward) and ``hpamoec/HighwayScalar-v0`` (R_base).
+
+    Lazy string entry points: registering imports nothing heavy.
+    """
+    import gymnasium as gym
+
+    if "hpamoec/Highway-v0" not in gym.registry:
+        # The vector reward would trip Gymnasium's passive checker (it expects a scalar);
+        # MO-Gymnasium's mo.make disables it the same way.
+        gym.register(id="hpamoec/Highway-v0", entry_point="hpamoec.envs.highway:HighwayEnv", disable_env_checker=True)
+        gym.register(id="hpamoec/HighwayScalar-v0", entry_point="hpamoec.envs.wrappers:make_scalar_env")
+
+
+register_envs()

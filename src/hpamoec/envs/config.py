@@ -1,0 +1,147 @@
+"""Environment configuration in highway-env's style: a nested ``default_config()`` dict.
+
+``gym.make("hpamoec/Highway-v0", config={...})`` deep-merges the user's dict over the defaults;
+:func:`resolve_config` refuses unknown keys and values out of range with a ``ValueError`` that
+names the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any, Mapping
+
+ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
+REWARD_MODES = ("vector", "scalar")
+
+
+def default_config() -> dict[str, Any]:
+    """The paper's scenario (SPEC §3-§6). Units in the comments."""
+    return {
+        # --- scenario (SPEC §3) ---
+        "lanes_count": 3,  # [-] three-lane highway
+        "lane_width": 4.0,  # [m] w_r
+        "vc_ratio": 0.5,  # [-] volume/capacity V/C (paper: 0.5, moderate congestion)
+        "lane_capacity": 2000.0,  # [veh/h/lane] C (Decision, SPEC §3)
+        "speed_limit": 18.0,  # [m/s] road speed limit = v_ref = ego target speed v_t
+        "road_length": None,  # [m] periodic road length; None = simulator default
+        "simulation_frequency": 15,  # [Hz] physics ticks per second (Decision, SPEC §3)
+        "policy_frequency": 1,  # [Hz] decisions per second (Decision, SPEC §3)
+        "duration": 200.0,  # [s] episode truncation (paper: 200 s)
+        "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges)
+        # --- action (SPEC §5) ---
+        "action": {
+            "type": "hybrid",  # one of ACTION_TYPES
+            "acc_max": 3.0,  # [m/s^2] |acc| bound of the acceleration parameter (paper: [-3, 3])
+            "steering_max": math.pi / 4,  # [rad] steering bound (continuous mode, Stanley clip, R_comf)
+            "turning_radius": None,  # [m] R0, minimum turning radius; None = bicycle at steering_max
+            "brake_max": 5.0,  # [m/s^2] acc_max^- in l_min (IDM's comfortable braking, 5 m/s^2)
+            "path_length_floor": 5.0,  # [m] lower floor of l (one vehicle length) so l > 0 at rest
+            "stanley_gain": 2.0,  # [-] Stanley cross-track gain k
+            "stanley_softening": 1.0,  # [m/s] Stanley speed softening k_soft
+            "target_speeds": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0),  # [m/s] meta-action speed list (DQN)
+            "box_threshold": 1.0 / 3.0,  # [-] box-hybrid: b < -thr -> LLC, b > thr -> RLC, else LK
+        },
+        # --- observation (SPEC §4) ---
+        "observation": {
+            "front_range": 160.0,  # [m] SVs observed with dx <= front_range
+            "rear_range": 80.0,  # [m] SVs observed with dx >= -rear_range
+        },
+        # --- reward (SPEC §6) ---
+        "reward": {
+            "weights": (0.4, 0.6),  # [-] omega for (R_safe, R_gen): R_base = w . r
+            "ttc_max": 5.0,  # [s] t_max in R_safe (Decision)
+            "low_speed": 5.0,  # [m/s] v_p, low-speed penalty threshold
+            "normalize": False,  # map R_safe and R_gen each to [0, 1] by their attainable ranges
+        },
+        "render": {"width": 600, "height": 150},  # [px] rgb_array frame size
+    }
+
+
+def _merge(base: dict, update: Mapping, path: str) -> dict:
+    out = dict(base)
+    for key, value in update.items():
+        if key not in base:
+            raise ValueError(
+                f"unknown config key {path + key!r}; allowed keys at this level: {sorted(base)}"
+            )
+        if isinstance(base[key], dict) and key != "sim":
+            if not isinstance(value, Mapping):
+                raise ValueError(f"config key {path + key!r} must be a dict, got {type(value).__name__}")
+            out[key] = _merge(base[key], value, path + key + ".")
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _check(cond: bool, key: str, expected: str, value: Any) -> None:
+    if not cond:
+        raise ValueError(f"config key {key!r} = {value!r} is invalid: expected {expected}")
+
+
+def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Defaults deep-merged with ``config``, validated."""
+    cfg = _merge(default_config(), config or {}, "")
+    _check(isinstance(cfg["lanes_count"], int) and cfg["lanes_count"] >= 1, "lanes_count", "an int >= 1", cfg["lanes_count"])
+    _check(cfg["lane_width"] > 0, "lane_width", "> 0 m", cfg["lane_width"])
+    _check(0 < cfg["vc_ratio"] <= 1.5, "vc_ratio", "a value in (0, 1.5]", cfg["vc_ratio"])
+    _check(cfg["speed_limit"] > 0, "speed_limit", "> 0 m/s", cfg["speed_limit"])
+    _check(cfg["simulation_frequency"] > 0, "simulation_frequency", "> 0 Hz", cfg["simulation_frequency"])
+    _check(cfg["policy_frequency"] > 0, "policy_frequency", "> 0 Hz", cfg["policy_frequency"])
+    _check(
+        cfg["policy_frequency"] <= cfg["simulation_frequency"],
+        "policy_frequency",
+        f"<= simulation_frequency ({cfg['simulation_frequency']} Hz)",
+        cfg["policy_frequency"],
+    )
+    ratio = cfg["simulation_frequency"] / cfg["policy_frequency"]
+    _check(
+        abs(ratio - round(ratio)) < 1e-9,
+        "policy_frequency",
+        f"a divisor of simulation_frequency ({cfg['simulation_frequency']} Hz)",
+        cfg["policy_frequency"],
+    )
+    _check(cfg["duration"] > 0, "duration", "> 0 s", cfg["duration"])
+    act = cfg["action"]
+    _check(act["type"] in ACTION_TYPES, "action.type", f"one of {ACTION_TYPES}", act["type"])
+    _check(act["acc_max"] > 0, "action.acc_max", "> 0 m/s^2", act["acc_max"])
+    _check(0 < act["steering_max"] <= math.pi / 2, "action.steering_max", "in (0, pi/2] rad", act["steering_max"])
+    _check(act["brake_max"] > 0, "action.brake_max", "> 0 m/s^2", act["brake_max"])
+    _check(act["path_length_floor"] > 0, "action.path_length_floor", "> 0 m", act["path_length_floor"])
+    _check(act["turning_radius"] is None or act["turning_radius"] > 0, "action.turning_radius", "None or > 0 m", act["turning_radius"])
+    speeds = tuple(float(v) for v in act["target_speeds"])
+    _check(
+        len(speeds) >= 2 and all(b > a for a, b in zip(speeds, speeds[1:])),
+        "action.target_speeds",
+        "at least two increasing speeds",
+        act["target_speeds"],
+    )
+    act["target_speeds"] = speeds
+    _check(0 < act["box_threshold"] < 1, "action.box_threshold", "in (0, 1)", act["box_threshold"])
+    obs = cfg["observation"]
+    _check(obs["front_range"] > 0 and obs["rear_range"] > 0, "observation.front_range/rear_range", "> 0 m", (obs["front_range"], obs["rear_range"]))
+    rew = cfg["reward"]
+    w = tuple(float(v) for v in rew["weights"])
+    _check(len(w) == 2 and all(v >= 0 for v in w) and abs(sum(w) - 1) < 1e-6, "reward.weights", "two non-negative weights summing to 1", rew["weights"])
+    rew["weights"] = w
+    _check(rew["ttc_max"] > 0, "reward.ttc_max", "> 0 s", rew["ttc_max"])
+    _check(0 < rew["low_speed"] < cfg["speed_limit"], "reward.low_speed", f"in (0, speed_limit={cfg['speed_limit']})", rew["low_speed"])
+    _check(isinstance(rew["normalize"], bool), "reward.normalize", "a bool", rew["normalize"])
+    _check(isinstance(cfg["sim"], Mapping), "sim", "a dict of SimConfig fields", cfg["sim"])
+    return cfg
+
+
+def ticks_per_decision(cfg: Mapping[str, Any]) -> int:
+    return int(round(cfg["simulation_frequency"] / cfg["policy_frequency"]))
+
+
+def turning_radius(cfg: Mapping[str, Any], wheelbase: float = 5.0) -> float:
+    """R0: the highway-env bicycle's minimum turning radius at ``steering_max``.
+
+    The bicycle turns with psi' = v sin(beta) / (L/2), beta = atan(tan(delta)/2), so
+    R = (L/2) / sin(beta).
+    """
+    if cfg["action"]["turning_radius"] is not None:
+        return float(cfg["action"]["turning_radius"])
+    beta = math.atan(0.5 * math.tan(cfg["action"]["steering_max"]))
+    return (wheelbase / 2.0) / math.sin(beta)

@@ -1,0 +1,156 @@
+"""The MDP for B roads at once: one :class:`~hpamoec.sim.TrafficSim`, one action mode, the
+observation, the named reward terms and the episode metrics. The single env and the vector env
+are thin Gymnasium faces over this class.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from hpamoec.sim import SimConfig, TrafficSim
+
+from .actions import make_action_mode
+from .config import resolve_config, ticks_per_decision
+from .metrics import EpisodeMetrics
+from .observation import OBS_DIM, observe, wrap
+from .rewards import r_base_range, reward_terms, time_to_collision, vector_reward
+
+EGO_LENGTH = 5.0  # [m] highway-env's Vehicle.LENGTH (all vehicles)
+
+
+def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
+    """The simulator configuration implied by an env config."""
+    fields = {
+        "lanes_count": cfg["lanes_count"],
+        "lane_width": cfg["lane_width"],
+        "vc_ratio": cfg["vc_ratio"],
+        "lane_capacity": cfg["lane_capacity"],
+        "speed_limit": cfg["speed_limit"],
+        "simulation_frequency": float(cfg["simulation_frequency"]),
+    }
+    if cfg["road_length"] is not None:
+        fields["road_length"] = cfg["road_length"]
+    fields.update(cfg["sim"])
+    return SimConfig.from_dict(fields)
+
+
+class HighwayMDP:
+    """Batched MDP core. ``step`` returns arrays; the Gymnasium classes wrap them."""
+
+    def __init__(self, num_roads: int, config: Mapping[str, Any] | None = None, seed: int | None = None):
+        if not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
+            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
+        self.cfg = resolve_config(config)
+        self.B = int(num_roads)
+        self.sim = TrafficSim(sim_config_from(self.cfg), num_roads=self.B, seed=seed)
+        self.action_mode = make_action_mode(self.cfg, self.B)
+        self.ticks = ticks_per_decision(self.cfg)
+        self.dt = 1.0 / float(self.cfg["simulation_frequency"])
+        rew = self.cfg["reward"]
+        self.weights = np.asarray(rew["weights"], dtype=np.float64)
+        self.metrics = EpisodeMetrics(self.B, r_base_range(tuple(self.weights), self.action_mode.acc_max))
+        self.steps = np.zeros(self.B, dtype=np.int64)
+        self.last_steering = np.zeros(self.B)
+        self.last_acc = np.zeros(self.B)
+        self._prev_lane = np.zeros(self.B, dtype=np.int64)
+
+    # ------------------------------------------------------------------------------------
+    @property
+    def obs_dim(self) -> int:
+        return OBS_DIM
+
+    def reset(self, roads: np.ndarray | None = None, seed: Any = None) -> np.ndarray:
+        """Reset ``roads`` (all when None); returns the observation of every road [B, 42]."""
+        idx = np.arange(self.B) if roads is None else np.asarray(roads, dtype=np.int64).reshape(-1)
+        if idx.size:
+            self.sim.reset(seed=seed, roads=idx)
+            self.action_mode.reset(idx, self.sim)
+            self.metrics.reset(idx)
+            self.steps[idx] = 0
+            self.last_steering[idx] = 0.0
+            self.last_acc[idx] = 0.0
+            self._prev_lane[idx] = self.sim.lane[idx, 0]
+        return self.observe()
+
+    def observe(self) -> np.ndarray:
+        o = self.cfg["observation"]
+        self._neighbours = self.sim.neighbours(front=o["front_range"], rear=o["rear_range"])
+        return observe(
+            self.sim, self._neighbours, lanes=self.cfg["lanes_count"], lane_width=self.cfg["lane_width"],
+            v_ref=self.cfg["speed_limit"], duration=self.cfg["duration"],
+            front_range=o["front_range"], rear_range=o["rear_range"],
+        )
+
+    def step(self, action: Any, batched: bool = True):
+        """Advance every road one decision step.
+
+        Returns ``(obs [B,42], reward [B,2] float32, terminated [B], truncated [B], terms)`` where
+        ``terms`` maps every named reward term to an array [B]. Finished roads are NOT reset here.
+        """
+        parsed = self.action_mode.parse(action, batched)
+        sim = self.sim
+        self.action_mode.decide(parsed, sim)
+        alive = ~(sim.crashed | sim.offroad)
+        steer_abs = np.zeros(self.B)
+        acc_abs = np.zeros(self.B)
+        n = np.zeros(self.B)
+        for _ in range(self.ticks):
+            steer, acc = self.action_mode.command(sim)
+            steer = np.asarray(steer, dtype=np.float64)
+            acc = np.asarray(acc, dtype=np.float64)
+            sim.step(steer, acc)
+            lane = sim.lane[:, 0]
+            m = alive.astype(np.float64)
+            self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64))
+            self._prev_lane = lane.copy()
+            steer_abs += m * np.abs(steer)
+            acc_abs += m * np.abs(acc)
+            n += m
+            self.last_steering, self.last_acc = steer, acc
+            alive = alive & ~(sim.crashed | sim.offroad)
+        n = np.maximum(n, 1.0)
+        obs = self.observe()
+        terms = self._reward_terms(steer_abs / n, acc_abs / n)
+        reward = vector_reward(terms, normalize=False, acc_max=self.action_mode.acc_max)
+        r_base = reward.astype(np.float64) @ self.weights
+        unsafe = sim.crashed | sim.offroad
+        self.metrics.add_step(reward.astype(np.float64), r_base, sim.crashed, sim.offroad)
+        if self.cfg["reward"]["normalize"]:
+            reward = vector_reward(terms, normalize=True, acc_max=self.action_mode.acc_max)
+        self.steps += 1
+        terminated = unsafe.copy()
+        truncated = (~terminated) & (sim.time >= self.cfg["duration"] - 1e-9)
+        return obs, reward, terminated, truncated, terms
+
+    def _reward_terms(self, steer_abs: np.ndarray, acc_abs: np.ndarray) -> dict[str, np.ndarray]:
+        sim, nb = self.sim, self._neighbours
+        rows = np.arange(self.B)
+        front = nb[:, 0]
+        has_front = front >= 0
+        fi = np.where(has_front, front, 0)
+        gap = wrap(sim.x[rows, fi] - sim.x[:, 0], sim.config.road_length) - EGO_LENGTH
+        gap = np.where(has_front, gap, np.inf)
+        closing = sim.speed[:, 0] * np.cos(sim.heading[:, 0]) - sim.speed[rows, fi] * np.cos(sim.heading[rows, fi])
+        ttc = time_to_collision(gap, np.where(has_front, closing, 0.0))
+        present = nb >= 0
+        sv_acc = np.abs(sim.acceleration[rows[:, None], np.where(present, nb, 0)])
+        sv_abs_acc_sum = (present * sv_acc).sum(axis=1)
+        a = self.cfg["action"]
+        return reward_terms(
+            unsafe=(sim.crashed | sim.offroad),
+            ttc=ttc,
+            speed=sim.speed[:, 0],
+            steering=steer_abs,
+            acceleration=acc_abs,
+            sv_abs_acc_sum=sv_abs_acc_sum,
+            target_speed=self.cfg["speed_limit"],
+            low_speed=self.cfg["reward"]["low_speed"],
+            ttc_max=self.cfg["reward"]["ttc_max"],
+            steering_max=a["steering_max"],
+            acc_max=a["acc_max"],
+        )
+
+    def finish(self, roads: np.ndarray) -> dict[str, np.ndarray]:
+        return self.metrics.finish(roads, self.dt)

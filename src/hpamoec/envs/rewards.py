@@ -1,0 +1,107 @@
+"""The paper's rewards (labels ``R_safe`` and ``R_gen``) as named terms, batched over roads.
+
+Every term is kept separately (``info["rewards"]``); the vector reward ``[R_safe, R_gen]`` is
+built from them; the scalarisation ``R_base = omega . [R_safe, R_gen]`` is a wrapper
+(:mod:`hpamoec.envs.wrappers`).
+
+Bounds (used for the optional [0, 1] normalisation and for AR):
+
+==============  ===============  ==========================================================
+term            range            formula
+==============  ===============  ==========================================================
+unsafe          {-10, 0}         -10 f_unsafe
+ttc             [0, 0.5]         0.5 sat_[0,1](TTC / t_max)
+speed           [0, 1]           sat_[0,1](1 - |v - v_t| / v_t)
+low_speed       [-1, 0]          -max(0, (v_p - v) / v_p)
+comfort_steer   [-0.5, 0]        -0.5 sat_[0,1](|delta| / delta_max)
+comfort_acc     [-0.5, 0]        -0.5 sat_[0,1](|acc| / acc_max)
+interaction     [-1.2, 0]        -0.1 sum_{n<=6} |acc_n^SV| / acc_max  (|acc_n^SV| <= 6 m/s^2)
+==============  ===============  ==========================================================
+
+R_safe in [-10, 0.5]; R_gen = speed + low_speed + comfort_* + interaction in [-3.2, 1].
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+SAFE_TERMS = ("unsafe", "ttc")
+GEN_TERMS = ("speed", "low_speed", "comfort_steer", "comfort_acc", "interaction")
+TERM_NAMES = SAFE_TERMS + GEN_TERMS
+OBJECTIVES = ("safe", "gen")
+
+SV_ACC_BOUND = 6.0  # [m/s^2] IDM's ACC_MAX: |acc| of an SV never exceeds it
+R_SAFE_RANGE = (-10.0, 0.5)
+
+
+def r_gen_range(acc_max: float) -> tuple[float, float]:
+    """Attainable range of R_gen (the interaction term depends on acc_max)."""
+    return (-1.0 - 1.0 - 0.1 * 6 * SV_ACC_BOUND / acc_max, 1.0)
+
+
+def objective_ranges(acc_max: float) -> np.ndarray:
+    """[[lo, hi] of R_safe], [lo, hi] of R_gen]] (2 x 2)."""
+    return np.array([R_SAFE_RANGE, r_gen_range(acc_max)], dtype=np.float64)
+
+
+def r_base_range(weights: tuple[float, float], acc_max: float) -> tuple[float, float]:
+    """Attainable range of R_base = w . [R_safe, R_gen] (for AR in [0, 1])."""
+    rng = objective_ranges(acc_max)
+    w = np.asarray(weights, dtype=np.float64)
+    return float(w @ rng[:, 0]), float(w @ rng[:, 1])
+
+
+def time_to_collision(gap: np.ndarray, closing_speed: np.ndarray) -> np.ndarray:
+    """TTC [s] from the bumper-to-bumper gap [m] and the closing speed [m/s].
+
+    Infinite when not closing (closing_speed <= 0) or when there is no vehicle ahead
+    (gap = +inf); zero when the boxes already touch (gap <= 0).
+    """
+    gap = np.asarray(gap, dtype=np.float64)
+    closing = np.asarray(closing_speed, dtype=np.float64)
+    ttc = np.full(np.broadcast(gap, closing).shape, np.inf)
+    closing_mask = (closing > 0) & np.isfinite(gap)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ttc = np.where(closing_mask, np.maximum(gap, 0.0) / np.where(closing_mask, closing, 1.0), ttc)
+    return np.where(np.isfinite(gap) & (gap <= 0), 0.0, ttc)
+
+
+def reward_terms(
+    *,
+    unsafe: np.ndarray,
+    ttc: np.ndarray,
+    speed: np.ndarray,
+    steering: np.ndarray,
+    acceleration: np.ndarray,
+    sv_abs_acc_sum: np.ndarray,
+    target_speed: float,
+    low_speed: float,
+    ttc_max: float,
+    steering_max: float,
+    acc_max: float,
+) -> dict[str, np.ndarray]:
+    """Every named reward term, arrays [B] (see the module table)."""
+    sat = lambda v: np.clip(v, 0.0, 1.0)  # noqa: E731
+    return {
+        "unsafe": -10.0 * np.asarray(unsafe, dtype=np.float64),
+        "ttc": 0.5 * sat(np.asarray(ttc, dtype=np.float64) / ttc_max),
+        # SPEC Decision: the printed R_eff has the wrong sign; sat(1 - |v - v_t| / v_t) is meant.
+        "speed": sat(1.0 - np.abs(speed - target_speed) / target_speed),
+        "low_speed": -np.maximum(0.0, (low_speed - speed) / low_speed),
+        "comfort_steer": -0.5 * sat(np.abs(steering) / steering_max),
+        "comfort_acc": -0.5 * sat(np.abs(acceleration) / acc_max),
+        "interaction": -0.1 * np.asarray(sv_abs_acc_sum, dtype=np.float64) / acc_max,
+    }
+
+
+def vector_reward(terms: Mapping[str, np.ndarray], normalize: bool = False, acc_max: float = 3.0) -> np.ndarray:
+    """[R_safe, R_gen] as float32 [B, 2]; with ``normalize`` each mapped to [0, 1]."""
+    r_safe = sum(terms[k] for k in SAFE_TERMS)
+    r_gen = sum(terms[k] for k in GEN_TERMS)
+    r = np.stack([r_safe, r_gen], axis=-1)
+    if normalize:
+        rng = objective_ranges(acc_max)
+        r = (r - rng[:, 0]) / (rng[:, 1] - rng[:, 0])
+    return r.astype(np.float32)

@@ -1,0 +1,89 @@
+"""Stable-Baselines3 ``VecEnv`` over :class:`HighwayVectorEnv`: B roads, one process, no copies.
+
+SB3 works with Box and Discrete spaces, so this adapter serves the ``meta``, ``continuous`` and
+``box-hybrid`` action modes. Rewards are scalarised to ``R_base = omega . [R_safe, R_gen]``.
+Episode ends follow SB3's conventions: ``infos[i]["terminal_observation"]``,
+``infos[i]["TimeLimit.truncated"]``, and ``infos[i]["episode"] = {"r", "l", "t"}`` (what SB3's
+Monitor would write), plus our ``infos[i]["metrics"]``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from .vector import HighwayVectorEnv
+
+
+class SB3VecEnv(VecEnv):
+    def __init__(self, env: HighwayVectorEnv, weights: Sequence[float] | None = None):
+        if not isinstance(env.single_action_space, (spaces.Box, spaces.Discrete)):
+            raise TypeError(
+                f"SB3VecEnv needs a Box or Discrete action space (modes meta, continuous, box-hybrid); "
+                f"action.type={env.config['action']['type']!r} has {env.single_action_space}"
+            )
+        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        self.env = env
+        self.weights = np.asarray(weights if weights is not None else env.config["reward"]["weights"], dtype=np.float64)
+        self._actions = None
+        self._seeds: list[int] | None = None
+        self._ep_return = np.zeros(self.num_envs)
+        self._ep_len = np.zeros(self.num_envs, dtype=np.int64)
+        self._t0 = time.time()
+
+    # --- VecEnv API ---------------------------------------------------------------------
+    def reset(self):
+        seed = self._seeds
+        self._seeds = None
+        obs, _ = self.env.reset(seed=seed)
+        self._ep_return[:] = 0.0
+        self._ep_len[:] = 0
+        return obs
+
+    def seed(self, seed: int | None = None):
+        self._seeds = None if seed is None else [int(seed) + i for i in range(self.num_envs)]
+        return self._seeds or [None] * self.num_envs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        obs, reward_vec, terminated, truncated, infos = self.env.step(self._actions)
+        rewards = (np.asarray(reward_vec, dtype=np.float64) @ self.weights).astype(np.float32)
+        dones = terminated | truncated
+        self._ep_return += rewards
+        self._ep_len += 1
+        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for i in np.flatnonzero(dones):
+            info = out[i]
+            info["terminal_observation"] = infos["final_obs"][i]
+            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            info["episode"] = {"r": float(self._ep_return[i]), "l": int(self._ep_len[i]), "t": round(time.time() - self._t0, 6)}
+            info["metrics"] = {k: float(v[i]) for k, v in infos["metrics"].items()}
+            self._ep_return[i] = 0.0
+            self._ep_len[i] = 0
+        return obs, rewards, dones, out
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None):
+        return [getattr(self.env, attr_name)] * len(self._indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return [getattr(self.env, method_name)(*method_args, **method_kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else list(indices)
