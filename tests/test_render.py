@@ -74,6 +74,10 @@ def test_path_pixels_appear_when_given():
     frame = render_frame(x, y, heading, active, road_length=1000.0, path_xy=path)
     assert _count(frame, PATH_COLOR) > 100
     assert _near(frame, *_px(70.0, 8.0), PATH_COLOR)  # on the straight continuation, right lane
+    # The same path as points [K, 2] draws the same frame.
+    points = np.stack(path, axis=-1)
+    same = render_frame(x, y, heading, active, road_length=1000.0, path_xy=points)
+    np.testing.assert_array_equal(same, frame)
 
 
 def test_bad_inputs():
@@ -86,6 +90,8 @@ def test_bad_inputs():
         render_frame(x, y, heading, active, window=(10.0, -10.0))
     with pytest.raises(ValueError, match="path_xy"):
         render_frame(x, y, heading, active, path_xy=([1.0, 2.0], [1.0]))
+    with pytest.raises(ValueError, match="path_xy"):
+        render_frame(x, y, heading, active, path_xy=np.zeros((5, 3)))
 
 
 def test_gif_roundtrip(tmp_path):

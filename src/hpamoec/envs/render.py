@@ -68,7 +68,7 @@ def render_frame(
     lanes_count: int = 3,
     lane_width: float = 4.0,
     road_length: float | None = None,
-    path_xy: tuple[Sequence[float], Sequence[float]] | None = None,
+    path_xy: np.ndarray | tuple[Sequence[float], Sequence[float]] | None = None,
     speed: float | None = None,
     width: int = 600,
     height: int = 150,
@@ -83,8 +83,9 @@ def render_frame(
         ego_index: the ego's slot (drawn green, on top; the camera follows it). Must be active.
         lanes_count, lane_width: the road (lane i centred at ``y = i * lane_width``).
         road_length: length of the periodic road (``dx = wrap(x - x_ego)``); ``None``: no wrap.
-        path_xy: the guiding path ``(xs, ys)`` in the road frame (e.g. from
-            :func:`hpamoec.control.path_points`), drawn as a polyline; ``xs`` may be unwrapped.
+        path_xy: the guiding path in the road frame, drawn as a polyline: an array of points
+            ``[K, 2]`` or a pair ``(xs, ys)`` (e.g. from :func:`hpamoec.control.path_points`);
+            the xs may be unwrapped (only the first point is wrapped, the rest follow it).
         speed: the ego speed [m/s] written in the top-left corner (omitted if ``None``).
         width, height: image size [px].
         window: longitudinal extent shown, ``(behind, ahead)`` metres relative to the ego.
@@ -145,9 +146,14 @@ def render_frame(
 
     # Guiding path, under the vehicles.
     if path_xy is not None:
-        px_path, py_path = (np.asarray(a, dtype=np.float64).ravel() for a in path_xy)
+        if isinstance(path_xy, np.ndarray):  # points [K, 2]
+            if path_xy.ndim != 2 or path_xy.shape[1] != 2:
+                raise ValueError(f"path_xy as an array must be points [K, 2]; got shape {path_xy.shape}")
+            px_path, py_path = path_xy[:, 0].astype(np.float64), path_xy[:, 1].astype(np.float64)
+        else:  # a pair (xs, ys)
+            px_path, py_path = (np.asarray(a, dtype=np.float64).ravel() for a in path_xy)
         if px_path.shape != py_path.shape or px_path.size < 2:
-            raise ValueError("path_xy must be two 1-D arrays of equal length >= 2 (xs, ys)")
+            raise ValueError("path_xy must be points [K, 2] or a pair (xs, ys) of equal length >= 2")
         dx_path = _wrap(px_path[0] - x_ego, road_length) + (px_path - px_path[0])
         u, v = to_px(dx_path, py_path)
         draw.line(list(zip(u.tolist(), v.tolist())), fill=PATH_COLOR, width=2 * line_px, joint="curve")
