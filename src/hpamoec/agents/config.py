@@ -1,0 +1,182 @@
+"""HPA-MoEC configuration: one frozen dataclass, named variants (the paper's ablations) and presets.
+
+Every field cites the paper where the paper gives a value (Table ``Hyperparameters``, §III, §IV.C.2);
+fields the paper is silent on say so ("paper: silent") and docs/agent.md explains the choice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal, Mapping
+
+from hpamoec.utils.config import doc, replace_checked
+
+Exploration = Literal["uncertainty", "random"]
+Schedule = Literal["exponential", "linear"]
+
+
+@dataclass(frozen=True)
+class HPAMoECConfig:
+    """All settings of the HPA-MoEC agent and its ablations (defaults = the paper's table)."""
+
+    # --- method structure (§III.A, §IV.C.2) ---
+    variant: str = doc("Variant name (hpa-moec, hpa-mo, hpa, da-mo, hpa-moec-no-eu); informational.", "hpa-moec")
+    num_critics: int = doc("M, critics per ensemble-critic (paper table: 6).", 6)
+    omega: tuple[float, ...] = doc(
+        "Attribute weights omega_i, one per reward component, sum 1 (paper table: 0.4 R_safe, 0.6 R_gen).", (0.4, 0.6)
+    )
+    scalarize: bool = doc(
+        "Scalarise the env's reward with omega and learn one objective, N = 1 (the HPA ablation).", False
+    )
+    exploration: Exploration = doc(
+        "'uncertainty' (Eqs. A^-, a_o_select, o_select) or 'random' (epsilon-greedy + Gaussian, the ablations).",
+        "uncertainty",
+    )
+    # --- learning (Table Hyperparameters, Algorithm 1) ---
+    gamma: float = doc("Discount factor gamma (paper table: 0.9).", 0.9)
+    critic_lr: float = doc("alpha, Adam step size of the critics (paper table: 0.01).", 0.01)
+    actor_lr: float = doc("beta, Adam step size of the actor (paper table: 0.001).", 0.001)
+    loss_weights: tuple[float, ...] = doc(
+        "lambda for [L_ij, L_i, L_all, L_conv] (paper table: [0.5, 0.2, 0.2, 0.1]).", (0.5, 0.2, 0.2, 0.1)
+    )
+    tau: float = doc("Soft-update parameter tau of all target networks (paper table: 0.005).", 0.005)
+    hidden_sizes: tuple[int, ...] = doc("Hidden layer sizes of critics and actor (paper table: 3 x 256).", (256, 256, 256))
+    activation: str = doc("Hidden activation, 'tanh' or 'relu' (paper table: Tanh).", "tanh")
+    buffer_size: int = doc("Replay buffer capacity D in transitions (paper table: 40,000).", 40_000)
+    batch_size: int = doc("Sampled batch size (paper table: 256).", 256)
+    learning_starts: int = doc(
+        "Transitions gathered with uniform random actions before the first update "
+        "(paper: 'once the minimum sample size required for training is gathered'; here one batch).",
+        256,
+    )
+    updates_per_step: float = doc(
+        "Gradient updates per collected transition (per road-step; a vector step over B roads does B times this; "
+        "paper: 1 with B = 1).",
+        1.0,
+    )
+    max_grad_norm: float = doc("Clip the gradient norm of each update (0 = off; paper: silent, off).", 0.0)
+    # --- uncertainty-oriented exploration (§III.C) ---
+    num_candidates: int = doc("K, candidate parameters per option in A^- (paper table: 10).", 10)
+    varsigma_start: float = doc("Exploration weight varsigma at the start (paper table: 1).", 1.0)
+    varsigma_end: float = doc("Exploration weight varsigma at the end of the decay (paper table: 0.001).", 0.001)
+    schedule: Schedule = doc(
+        "Shape of every decay (varsigma, epsilon, noise): 'exponential' (geometric) or 'linear' (paper: silent).",
+        "exponential",
+    )
+    decay_fraction: float = doc("Share of the training steps over which the decays run, then constant (paper: silent).", 1.0)
+    schedule_timesteps: int = doc(
+        "Steps the decays refer to; 0 = the total_timesteps given to learn() (paper table: T = 200,000).", 0
+    )
+    sigma_threshold: float = doc(
+        "sigma^2_e,th of Eq. o_select: uncertainty branch while varsigma * sigma^2_e(s) exceeds it (paper: silent).",
+        1e-3,
+    )
+    normalize_gradient: bool = doc(
+        "Normalise G per option to unit length before building A^- (SPEC Decision; False = the literal Eq. A^-).", True
+    )
+    softmax_temperature: float = doc("Temperature of the softmax of Eq. epsilon (paper: 1).", 1.0)
+    # --- random exploration of the ablations (HPA-Mo, HPA, DA-Mo, w/o EU-E) ---
+    epsilon_start: float = doc("Epsilon-greedy option probability at the start (paper: silent).", 1.0)
+    epsilon_end: float = doc("Epsilon at the end of the decay (paper: silent).", 0.05)
+    noise_std_start: float = doc("Gaussian parameter-noise std in normalised [-1, 1] units at the start (paper: silent).", 0.5)
+    noise_std_end: float = doc("Gaussian parameter-noise std at the end of the decay (paper: silent).", 0.05)
+    # --- run ---
+    total_timesteps: int = doc("T, training transitions for a full run (paper table: 200,000).", 200_000)
+    seed: int = doc("Seed of networks, replay sampling, exploration and env resets.", 0)
+    device: str = doc("'auto' (CUDA when present), 'cpu' or 'cuda[:i]'.", "auto")
+    log_interval: int = doc("Transitions between progress.csv / TensorBoard rows.", 1000)
+    checkpoint_every: int = doc("Transitions between checkpoints (0 = only at the end of learn).", 10_000)
+    save_step_checkpoints: bool = doc("Also keep checkpoints/step_XXXXXXXX.pt (networks only, no buffer).", True)
+    check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
+
+    def __post_init__(self) -> None:
+        def bad(name: str, expected: str) -> None:
+            raise ValueError(f"HPAMoECConfig.{name} = {getattr(self, name)!r}: expected {expected}")
+
+        if self.num_critics < 1:
+            bad("num_critics", "an integer >= 1")
+        if not self.omega or any((not math.isfinite(w)) or w < 0 for w in self.omega):
+            bad("omega", "non-negative finite weights")
+        if abs(sum(self.omega) - 1.0) > 1e-6:
+            bad("omega", "weights that sum to 1 (paper: sum_i omega_i = 1)")
+        if len(self.loss_weights) != 4:
+            bad("loss_weights", "four weights for [L_ij, L_i, L_all, L_conv]")
+        if self.exploration not in ("uncertainty", "random"):
+            bad("exploration", "'uncertainty' or 'random'")
+        if self.schedule not in ("exponential", "linear"):
+            bad("schedule", "'exponential' or 'linear'")
+        if self.activation not in ("tanh", "relu"):
+            bad("activation", "'tanh' or 'relu'")
+        if not 0.0 <= self.gamma <= 1.0:
+            bad("gamma", "a value in [0, 1]")
+        if not 0.0 < self.tau <= 1.0:
+            bad("tau", "a value in (0, 1]")
+        for name in ("critic_lr", "actor_lr", "updates_per_step", "decay_fraction", "softmax_temperature"):
+            if not getattr(self, name) > 0:
+                bad(name, "a positive number")
+        for name in ("buffer_size", "batch_size", "num_candidates", "total_timesteps", "log_interval"):
+            if getattr(self, name) < 1:
+                bad(name, "an integer >= 1")
+        if self.schedule == "exponential":
+            for a, b in (("varsigma_start", "varsigma_end"), ("epsilon_start", "epsilon_end"),
+                         ("noise_std_start", "noise_std_end")):
+                if getattr(self, a) <= 0 or getattr(self, b) <= 0:
+                    bad(a if getattr(self, a) <= 0 else b, "a positive value (exponential schedule)")
+        if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
+            bad("hidden_sizes", "one or more positive layer sizes")
+
+
+# Named variants (§IV.C.2): only the fields that differ from HPA-MoEC.
+VARIANTS: dict[str, dict[str, Any]] = {
+    # The full method: N ensemble-critics of M critics, uncertainty-oriented exploration.
+    "hpa-moec": {},
+    # No uncertainty exploration, one critic per objective (M = 1), epsilon-greedy + Gaussian noise.
+    "hpa-mo": {"num_critics": 1, "exploration": "random"},
+    # HPA-Mo with one objective: the vector reward scalarised with omega (R_base), N = 1.
+    "hpa": {"num_critics": 1, "exploration": "random", "scalarize": True},
+    # HPA-Mo for the discrete-acc action mode (the mode is an env setting; same agent code).
+    "da-mo": {"num_critics": 1, "exploration": "random"},
+    # "w/o EU-E" (§V.D): full ensembles, uncertainty computed and logged, random exploration.
+    "hpa-moec-no-eu": {"exploration": "random"},
+}
+
+# Presets: "paper" is the paper's table exactly; "cpu" is small for quick runs and tests;
+# "stable" keeps the paper's structure with a smaller critic step size (see docs/agent.md).
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "cpu": {
+        "hidden_sizes": (64, 64),
+        "batch_size": 64,
+        "buffer_size": 20_000,
+        "total_timesteps": 20_000,
+        "critic_lr": 1e-3,
+        "learning_starts": 256,
+        "log_interval": 500,
+        "checkpoint_every": 5_000,
+    },
+    "stable": {"critic_lr": 1e-3},
+}
+
+
+def make_config(
+    variant: str = "hpa-moec", preset: str = "paper", overrides: Mapping[str, Any] | None = None
+) -> HPAMoECConfig:
+    """The config of a named variant under a named preset, then ``overrides`` (ValueError on unknown keys)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; expected one of {sorted(VARIANTS)}")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; expected one of {sorted(PRESETS)}")
+    cfg = HPAMoECConfig()
+    cfg = replace_checked(cfg, {**PRESETS[preset], **VARIANTS[variant], "variant": variant})
+    return replace_checked(cfg, dict(overrides or {}))
+
+
+def config_from_dict(d: Mapping[str, Any]) -> HPAMoECConfig:
+    """Rebuild a config from ``dataclasses.asdict`` output (lists become tuples)."""
+    names = {f.name for f in dataclasses.fields(HPAMoECConfig)}
+    unknown = set(d) - names
+    if unknown:
+        raise ValueError(f"unknown HPAMoECConfig keys {sorted(unknown)}")
+    return HPAMoECConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})

@@ -1,0 +1,558 @@
+"""The HPA-MoEC agent (paper §III, Algorithm 1) with its ablations as configs (agents/config.py).
+
+Reading guide -- Algorithm 1 line by line:
+
+- line 1 (initialise networks, buffer, varsigma): ``HPAMoEC.__init__``/``_build``
+- lines 3-6 (sigma^2_e and G, select a_o, select o): ``_act`` -> ``core.explore_parameters``,
+  ``core.select_options``
+- lines 7-10 (act in the env, store the transition): ``learn`` -> ``_collect``
+- lines 11-21 (sample, critic loss and step, actor loss and step, soft updates): ``_update``
+- line 22 (update varsigma): ``schedule_values`` (a function of the step count)
+- lines 23-25 (reset at terminal states): the vector env's same-step autoreset
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import io
+import math
+import pickle
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from hpamoec.agents import core
+from hpamoec.agents.buffer import ReplayBuffer
+from hpamoec.agents.config import HPAMoECConfig, config_from_dict, make_config
+from hpamoec.agents.networks import Actor, MultiPassCritic, soft_update
+from hpamoec.agents.spaces import ParamSpace, parse_action_space
+from hpamoec.utils.device import resolve_device
+
+CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
+
+
+@dataclass(frozen=True)
+class UpdateStats:
+    """What one gradient update (Algorithm 1, lines 11-21) reports."""
+
+    critic_loss: float  # the differentiated critic objective (see core.critic_losses)
+    L_ij: float  # Eq. L_ij, mean over the N x M critics
+    L_i: float  # Eq. L_i, mean over the N ensemble-critics
+    L_all: float  # Eq. L_all
+    L_conv: float  # Eq. L_conv, mean over critics
+    actor_loss: float  # Eq. L_mu
+    q_mean: tuple[float, ...]  # batch mean of Qbar_i(s_t, o_t, a_t) per objective i
+    q_all_mean: float  # batch mean of Q_all(s_t, o_t, a_t)
+    sigma2_mean: float  # batch mean of sigma^2_e(s_t, o_t, a_t)
+
+    def as_dict(self, prefix: str = "train/") -> dict[str, float]:
+        d = {f"{prefix}{k}": v for k, v in dataclasses.asdict(self).items() if k != "q_mean"}
+        d.update({f"{prefix}q_mean_{i}": v for i, v in enumerate(self.q_mean)})
+        return d
+
+
+class _SameStepSyncVectorEnv(gym.vector.SyncVectorEnv):
+    """``SyncVectorEnv`` with same-step autoreset whose reward array also holds vector rewards."""
+
+    def __init__(self, env_fns, reward_dim: int | None):
+        super().__init__(env_fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+        if reward_dim is not None:
+            self._rewards = np.zeros((self.num_envs, reward_dim), dtype=np.float64)
+
+
+def _reward_dim_of(env: Any) -> int | None:
+    """Length of a vector reward (``reward_space``/``single_reward_space``/``reward_dim``), None if scalar."""
+    for obj in (env, getattr(env, "unwrapped", None)):
+        if obj is None:
+            continue
+        for name in ("single_reward_space", "reward_space"):
+            space = getattr(obj, name, None)
+            if space is not None and getattr(space, "shape", None):
+                return int(space.shape[-1])
+        dim = getattr(obj, "reward_dim", None)
+        if isinstance(dim, (int, np.integer)):
+            return int(dim)
+    return None
+
+
+def _autoreset_is_same_step(env: gym.vector.VectorEnv) -> bool:
+    mode = env.metadata.get("autoreset_mode", getattr(env, "autoreset_mode", None))
+    return mode == gym.vector.AutoresetMode.SAME_STEP or str(getattr(mode, "value", mode)) == "SameStep"
+
+
+def _episode_metrics(infos: dict, i: int) -> dict[str, float]:
+    """Metrics of env ``i``'s finished episode: our vector env puts them in ``infos["metrics"]``;
+    SyncVectorEnv keeps the single env's last info in ``infos["final_info"]``."""
+    out: dict[str, float] = {}
+    for src in (infos.get("final_info", {}), infos):
+        metrics, mask = src.get("metrics"), src.get("_metrics")
+        if not isinstance(metrics, dict) or mask is None or not mask[i]:
+            continue
+        for k, v in metrics.items():
+            if k.startswith("_"):
+                continue
+            try:
+                out[k] = float(np.asarray(v)[i])
+            except (TypeError, ValueError):
+                pass
+    return out
+
+
+class HPAMoEC:
+    """HPA-MoEC on any env with action space ``Tuple(Discrete(K), Tuple(Box_1..Box_K))``.
+
+    ``env``: a ``gym.Env`` (wrapped into a 1-env same-step ``SyncVectorEnv``) or a
+    ``gym.vector.VectorEnv`` with same-step autoreset. Reward: scalar (N = 1) or a vector exposing
+    ``reward_space`` (N = its length); ``config.omega`` must have N entries.
+    ``run_dir``: where ``learn`` writes the run folder (None = no files).
+    """
+
+    def __init__(self, env: Any, config: HPAMoECConfig | None = None, run_dir: str | Path | None = None,
+                 _spaces: dict | None = None):
+        self.config = config if config is not None else make_config()
+        self.device = resolve_device(self.config.device)
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.env: gym.vector.VectorEnv | None = None
+        if env is not None:
+            self._attach_env(env)
+            if _spaces is not None and (tuple(_spaces["param_space"]["dims"]) != self.pspace.dims
+                                        or tuple(_spaces["obs_shape"]) != self.obs_shape):
+                raise ValueError(f"the env's spaces (params {self.pspace.dims}, obs {self.obs_shape}) differ from "
+                                 f"the checkpoint's (params {tuple(_spaces['param_space']['dims'])}, "
+                                 f"obs {tuple(_spaces['obs_shape'])})")
+        elif _spaces is not None:  # prediction-only agent restored from a checkpoint
+            self.pspace = ParamSpace.from_dict(_spaces["param_space"])
+            self.obs_shape = tuple(_spaces["obs_shape"])
+            self.env_reward_dim = _spaces["env_reward_dim"]
+            self.num_envs = 0
+        else:
+            raise TypeError("HPAMoEC needs an env")
+        self._check_omega()
+        self._build()
+
+    # ------------------------------------------------------------------ setup
+    def _attach_env(self, env: Any) -> None:
+        if isinstance(env, gym.vector.VectorEnv):
+            if not _autoreset_is_same_step(env):
+                raise ValueError(
+                    "HPAMoEC needs a vector env with same-step autoreset "
+                    "(metadata['autoreset_mode'] == gymnasium.vector.AutoresetMode.SAME_STEP)"
+                )
+            venv, act_space, obs_space = env, env.single_action_space, env.single_observation_space
+            reward_dim = _reward_dim_of(env)
+        elif isinstance(env, gym.Env):
+            act_space, obs_space = env.action_space, env.observation_space
+            parse_action_space(act_space)  # TypeError before wrapping
+            reward_dim = _reward_dim_of(env)
+            venv = _SameStepSyncVectorEnv([lambda: env], reward_dim)
+        else:
+            raise TypeError(f"env must be a gymnasium.Env or gymnasium.vector.VectorEnv, got {type(env).__name__}")
+        pspace = parse_action_space(act_space)
+        if not isinstance(obs_space, gym.spaces.Box):
+            raise TypeError(f"HPAMoEC needs a Box observation space, got {obs_space}")
+        self.pspace, self.obs_shape = pspace, tuple(obs_space.shape)
+        self.env_reward_dim = reward_dim or 1
+        self.env, self.num_envs = venv, venv.num_envs
+
+    def _check_omega(self) -> None:
+        cfg = self.config
+        if len(cfg.omega) != self.env_reward_dim:
+            raise ValueError(
+                f"config.omega has {len(cfg.omega)} weights but the env's reward has {self.env_reward_dim} "
+                f"component(s); give one weight per reward component (e.g. omega=(1.0,) for a scalar reward)"
+            )
+
+    def _build(self) -> None:
+        cfg = self.config
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.obs_dim = int(np.prod(self.obs_shape))
+        omega = (1.0,) if cfg.scalarize else cfg.omega
+        self.N = len(omega)  # objectives the critics learn (1 for the HPA ablation)
+        self.omega = torch.tensor(omega, dtype=torch.float32, device=self.device)
+        self.env_omega = np.asarray(cfg.omega, dtype=np.float64)
+        K, D = self.pspace.num_options, self.pspace.param_dim
+        self.critic = MultiPassCritic(self.obs_dim, self.pspace.dims, self.N, cfg.num_critics,
+                                      cfg.hidden_sizes, cfg.activation).to(self.device)
+        self.actor = Actor(self.obs_dim, D, cfg.hidden_sizes, cfg.activation).to(self.device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)  # alpha
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)  # beta
+        self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, D, self.N)
+        self.num_timesteps = 0  # transitions collected (road-steps)
+        self.num_updates = 0
+        self.num_episodes = 0
+        self._update_credit = 0.0
+        self._schedule_total = cfg.schedule_timesteps or 0
+        self._obs: np.ndarray | None = None
+        self._ep_return = np.zeros((self.num_envs, self.env_reward_dim))
+        self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
+        self._next_log = cfg.log_interval
+        self._next_ckpt = cfg.checkpoint_every or 0
+        self._acc: dict[str, list[float]] = {}
+        self._logger = None
+        self._env_reset_seed: int | None = cfg.seed
+        self._last_ckpt_step = -1
+
+    # ------------------------------------------------------------------ schedules
+    def schedule_values(self) -> dict[str, float]:
+        """varsigma, epsilon and noise std at the current step (Algorithm 1, line 22)."""
+        cfg = self.config
+        total = self._schedule_total or cfg.total_timesteps
+        p = self.num_timesteps / max(1.0, cfg.decay_fraction * total)
+        return {
+            "varsigma": core.decay(cfg.varsigma_start, cfg.varsigma_end, p, cfg.schedule),
+            "epsilon": core.decay(cfg.epsilon_start, cfg.epsilon_end, p, cfg.schedule),
+            "noise_std": core.decay(cfg.noise_std_start, cfg.noise_std_end, p, cfg.schedule),
+        }
+
+    # ------------------------------------------------------------------ acting
+    def _tensor(self, x: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(x, dtype=np.float32).reshape(len(x), -1), device=self.device)
+
+    def _act(self, obs: np.ndarray, explore: bool) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Options [B], normalised parameters [B, D] and diagnostics for a batch of observations."""
+        cfg = self.config
+        B, K, D = len(obs), self.pspace.num_options, self.pspace.param_dim
+        if explore and len(self.buffer) < cfg.learning_starts:  # warm-up: uniform random actions
+            return (self.rng.integers(0, K, size=B), self.rng.uniform(-1.0, 1.0, size=(B, D)),
+                    {"warmup": np.ones(B, bool)})
+        s = self._tensor(obs)
+        with torch.no_grad():
+            mu = self.actor(s)
+        sched = self.schedule_values()
+        if explore and cfg.exploration == "uncertainty":
+            # Algorithm 1 lines 4-6: sigma^2_e and G (Eqs. sigma_e,i, sigma_e, gradient), a_o (Eqs. A^-,
+            # a_o_select), then o (Eqs. sigma_e_s, o_select, epsilon).
+            pe = core.explore_parameters(self.critic, s, mu, self.omega, sched["varsigma"],
+                                         cfg.num_candidates, cfg.normalize_gradient)
+            sig = pe.sigma2.cpu().numpy().astype(np.float64)
+            options, explored = core.select_options(sig, pe.q_all.cpu().numpy(), sched["varsigma"],
+                                                    cfg.sigma_threshold, self.rng, cfg.softmax_temperature)
+            return options, pe.params.cpu().numpy().astype(np.float64), {
+                "sigma2": pe.sigma2_mu.cpu().numpy(), "explored": explored}
+        with torch.no_grad():
+            q = self.critic.q_all_options(s, mu)
+            sig = core.epistemic_uncertainty(q, self.omega).cpu().numpy()
+            greedy = core.q_all(q, self.omega).argmax(dim=-1).cpu().numpy()
+        params = mu.cpu().numpy().astype(np.float64)
+        if not explore:
+            return greedy, params, {"sigma2": sig}
+        # Ablations' random exploration: epsilon-greedy options and Gaussian parameter noise.
+        random_opt = self.rng.random(B) < sched["epsilon"]
+        options = np.where(random_opt, self.rng.integers(0, K, size=B), greedy)
+        params = np.clip(params + self.rng.normal(0.0, sched["noise_std"], size=(B, D)), -1.0, 1.0)
+        return options, params, {"sigma2": sig, "explored": random_opt}
+
+    def _to_env_action(self, options: np.ndarray, params: np.ndarray):
+        return np.asarray(options, dtype=np.int64), self.pspace.to_env(params)
+
+    def predict(self, obs: Any, deterministic: bool = True):
+        """Action(s) for ``obs`` in the env's format, SB3-style ``(action, None)``.
+
+        A single observation gives ``(int, (array_1, ..., array_K))``; a batch ``[B, ...]`` gives
+        ``(o [B], (array [B, dim_1], ..., array [B, dim_K]))``. ``deterministic``: greedy
+        o = argmax_o Q_all(s, o, mu(s)_o) and a = mu(s); otherwise the training exploration at the
+        current schedule values (no warm-up).
+        """
+        obs = np.asarray(obs, dtype=np.float32)
+        single = obs.shape == self.obs_shape
+        batch = obs.reshape(1, -1) if single else obs.reshape(obs.shape[0], -1)
+        if batch.shape[1] != self.obs_dim:
+            raise ValueError(f"observation of shape {obs.shape} does not match the agent's {self.obs_shape}")
+        saved = self.buffer.size
+        if not deterministic:
+            self.buffer.size = max(saved, self.config.learning_starts)  # skip the warm-up branch
+        try:
+            options, params, _ = self._act(batch, explore=not deterministic)
+        finally:
+            self.buffer.size = saved
+        o, boxes = self._to_env_action(options, params)
+        if single:
+            return (int(o[0]), tuple(b[0] for b in boxes)), None
+        return (o, boxes), None
+
+    # ------------------------------------------------------------------ update
+    def _update(self) -> UpdateStats:
+        """One gradient update: Algorithm 1, lines 11-21."""
+        cfg = self.config
+        b = self.buffer.sample(cfg.batch_size, self.rng)  # line 11: sample transitions from D
+        dev = self.device
+        obs = torch.as_tensor(b["obs"], device=dev)
+        option = torch.as_tensor(b["option"], device=dev)
+        params = torch.as_tensor(b["params"], device=dev)
+        reward = torch.as_tensor(b["reward"], device=dev)
+        next_obs = torch.as_tensor(b["next_obs"], device=dev)
+        not_term = 1.0 - torch.as_tensor(b["terminated"], device=dev)
+        step = self.num_updates + 1
+
+        # line 12: targets y_ij, y_i, y_all under no_grad; the loss L(theta_ij) = lambda . L.
+        targets = core.compute_targets(self.critic_target, self.actor_target, next_obs, reward, not_term,
+                                       self.omega, cfg.gamma)
+        q = self.critic.q_taken(obs, option, params)  # Q_ij(s_t, o_t, a_{o,t}): [N, M, B]
+        critic_total, terms = core.critic_losses(q, targets, self.omega, cfg.loss_weights)
+        with torch.no_grad():
+            diag = torch.stack([critic_total, *terms.values(), core.q_all(q, self.omega).mean(),
+                                core.epistemic_uncertainty(q, self.omega).mean(), *core.ensemble_mean(q).mean(-1)])
+        diag = diag.tolist()
+        if cfg.check_finite:
+            for name, v in zip(("critic loss L_Q_ij", *terms), diag[:5]):
+                if not math.isfinite(v):
+                    raise FloatingPointError(f"non-finite {name} ({v}) at update step {step} "
+                                             f"(timestep {self.num_timesteps}); no checkpoint written")
+        # lines 13-14: critic step (Adam, alpha).
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_total.backward()
+        if cfg.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
+        self.critic_opt.step()
+
+        # line 15: actor loss L_mu at mu(s_t); lines 16-17: actor step (Adam, beta).
+        a_loss = core.actor_loss(self.critic, self.actor, obs, self.omega)
+        a_val = float(a_loss.item())
+        if cfg.check_finite and not math.isfinite(a_val):
+            raise FloatingPointError(f"non-finite actor loss L_mu ({a_val}) at update step {step} "
+                                     f"(timestep {self.num_timesteps}); no checkpoint written")
+        self.actor_opt.zero_grad(set_to_none=True)
+        a_loss.backward()
+        if cfg.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
+        self.actor_opt.step()
+
+        # lines 18-21: soft-update every target network.
+        soft_update(self.critic_target, self.critic, cfg.tau)
+        soft_update(self.actor_target, self.actor, cfg.tau)
+        self.num_updates = step
+        return UpdateStats(critic_loss=diag[0], L_ij=diag[1], L_i=diag[2], L_all=diag[3], L_conv=diag[4],
+                           actor_loss=a_val, q_mean=tuple(diag[7:]), q_all_mean=diag[5], sigma2_mean=diag[6])
+
+    # ------------------------------------------------------------------ training loop
+    def _accumulate(self, d: dict[str, float]) -> None:
+        for k, v in d.items():
+            self._acc.setdefault(k, []).append(float(v))
+
+    def learn(self, total_timesteps: int | None = None, callback: Callable[["HPAMoEC"], Any] | None = None,
+              progress_bar: bool = False) -> "HPAMoEC":
+        """Train until ``num_timesteps`` (transitions over all roads) reaches ``total_timesteps``.
+
+        Continues from the current state, so a loaded checkpoint resumes. ``callback(agent)`` runs
+        after every vector step; returning ``False`` stops. Checkpoints and logs go to ``run_dir``.
+        """
+        if self.env is None:
+            raise ValueError("this agent has no env; load it with HPAMoEC.load(path, env=...)")
+        cfg = self.config
+        total = int(total_timesteps if total_timesteps is not None else cfg.total_timesteps)
+        if not self._schedule_total:
+            self._schedule_total = total
+        if self.run_dir is not None and self._logger is None:
+            from hpamoec.utils.runlog import RunLogger
+
+            self._logger = RunLogger(self.run_dir, resume_step=self.num_timesteps if self.num_timesteps else None)
+            self._logger.write_config({"method": cfg.variant, "agent": dataclasses.asdict(cfg),
+                                       "env": {"num_envs": self.num_envs, "reward_dim": self.env_reward_dim,
+                                               "param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape)}})
+        if self._obs is None:
+            self._obs, _ = self.env.reset(seed=self._env_reset_seed)
+            self._ep_return[:] = 0.0
+            self._ep_length[:] = 0
+        bar = None
+        if progress_bar:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=total, initial=self.num_timesteps, unit="step", desc=cfg.variant)
+        t0, n0 = time.perf_counter(), self.num_timesteps
+        self._t_interval = (t0, n0)
+        try:
+            while self.num_timesteps < total:
+                self._collect()
+                self._maybe_update()
+                if bar is not None:
+                    bar.update(self.num_envs)
+                if self.num_timesteps >= self._next_log:
+                    self._log()
+                    self._next_log += cfg.log_interval * max(1, math.ceil((self.num_timesteps - self._next_log + 1)
+                                                                          / cfg.log_interval))
+                if cfg.checkpoint_every and self.num_timesteps >= self._next_ckpt and self.run_dir is not None:
+                    self._next_ckpt += cfg.checkpoint_every
+                    self._save_run_checkpoint()
+                if callback is not None and callback(self) is False:
+                    break
+            if self.run_dir is not None and self._last_ckpt_step != self.num_timesteps:
+                self._save_run_checkpoint()
+        finally:
+            if bar is not None:
+                bar.close()
+            if self._logger is not None:
+                self._logger.close()
+                self._logger = None
+        return self
+
+    def _collect(self) -> None:
+        """Algorithm 1 lines 3-10 for all B roads at once."""
+        obs = self._obs
+        options, params, info = self._act(obs, explore=True)
+        next_obs, reward, terminated, truncated, infos = self.env.step(self._to_env_action(options, params))
+        reward = np.asarray(reward, dtype=np.float64).reshape(self.num_envs, self.env_reward_dim)
+        real_next = np.array(next_obs, dtype=np.float32, copy=True)
+        done = np.logical_or(terminated, truncated)
+        if "_final_obs" in infos:  # same-step autoreset: next_obs of a finished road is the new episode's
+            for i in np.flatnonzero(infos["_final_obs"]):
+                real_next[i] = infos["final_obs"][i]
+        stored_r = reward @ self.env_omega[:, None] if self.config.scalarize else reward  # HPA: R_base
+        # Bootstrap on truncation: only `terminated` zeroes the target's next-state value.
+        self.buffer.add_batch(np.asarray(obs, np.float32).reshape(self.num_envs, -1), options, params, stored_r,
+                              real_next.reshape(self.num_envs, -1), np.asarray(terminated, np.float32))
+        self._ep_return += reward
+        self._ep_length += 1
+        self.num_timesteps += self.num_envs
+        if "sigma2" in info:
+            sig = info["sigma2"]
+            self._accumulate({"train/sigma2_e": float(sig.mean()),
+                              **{f"train/sigma2_e_o{o}": float(sig[:, o].mean()) for o in range(sig.shape[1])}})
+        if "explored" in info:
+            self._accumulate({"train/explore_share": float(np.mean(info["explored"]))})
+        for i in np.flatnonzero(done):
+            ret = self._ep_return[i]
+            row = {"env": int(i), "episode": self.num_episodes, "length": int(self._ep_length[i]),
+                   **{f"return_{k}": float(ret[k]) for k in range(self.env_reward_dim)},
+                   "return_total": float(ret @ self.env_omega), "terminated": bool(terminated[i]),
+                   **_episode_metrics(infos, i)}
+            self.num_episodes += 1
+            if self._logger is not None:
+                self._logger.log_episode(self.num_timesteps, row)
+            self._accumulate({f"objective/{k}": float(v) for k, v in row.items() if k not in ("env", "episode")})
+            self._ep_return[i] = 0.0
+            self._ep_length[i] = 0
+        self._obs = next_obs
+
+    def _maybe_update(self) -> None:
+        cfg = self.config
+        if len(self.buffer) < max(cfg.learning_starts, cfg.batch_size):
+            return
+        self._update_credit += self.num_envs * cfg.updates_per_step
+        n = int(self._update_credit)
+        self._update_credit -= n
+        for _ in range(n):
+            self._accumulate(self._update().as_dict())
+
+    def _log(self) -> None:
+        now = time.perf_counter()
+        t0, n0 = self._t_interval
+        row = {k: float(np.mean(v)) for k, v in sorted(self._acc.items())}
+        row["objective/episodes"] = float(len(self._acc.get("objective/length", [])))
+        row.update({f"train/{k}": v for k, v in self.schedule_values().items()})
+        row["train/updates"] = float(self.num_updates)
+        row["train/episodes_total"] = float(self.num_episodes)
+        row["train/steps_per_second"] = (self.num_timesteps - n0) / max(now - t0, 1e-9)
+        self._t_interval = (now, self.num_timesteps)
+        self._acc = {}
+        self.last_log = row
+        if self._logger is not None:
+            self._logger.log(self.num_timesteps, row)
+
+    # ------------------------------------------------------------------ persistence
+    def _state(self, full: bool = True) -> dict[str, Any]:
+        state: dict[str, Any] = {
+            "format": CHECKPOINT_FORMAT,
+            "config": dataclasses.asdict(self.config),
+            "spaces": {"param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape),
+                       "env_reward_dim": self.env_reward_dim},
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "counters": {"num_timesteps": self.num_timesteps, "num_updates": self.num_updates,
+                         "num_episodes": self.num_episodes},
+        }
+        if not full:
+            return state
+        env_blob = None
+        if self.env is not None:
+            try:
+                env_blob = pickle.dumps(self.env)
+            except Exception:  # an env that cannot be pickled resumes from a fresh, seeded reset
+                env_blob = None
+        state.update({
+            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            "loop": {"update_credit": self._update_credit, "schedule_total": self._schedule_total,
+                     "next_log": self._next_log, "next_ckpt": self._next_ckpt, "acc": self._acc,
+                     "obs": self._obs, "ep_return": self._ep_return, "ep_length": self._ep_length,
+                     "num_envs": self.num_envs},
+            "env_pickle": env_blob,
+        })
+        return state
+
+    def _save_run_checkpoint(self) -> None:
+        assert self._logger is not None
+        step_state = self._state(full=False) if self.config.save_step_checkpoints else None
+        self._logger.save_checkpoint(self._state(), self.num_timesteps, step_state)
+        self._last_ckpt_step = self.num_timesteps
+
+    def save(self, path: str | Path) -> Path:
+        """Write a full checkpoint (networks, optimisers, buffer, RNGs, env snapshot) atomically."""
+        from hpamoec.utils.io import atomic_write
+
+        buf = io.BytesIO()
+        torch.save(self._state(), buf)
+        data = buf.getvalue()
+        return atomic_write(path, lambda fh: fh.write(data))
+
+    @classmethod
+    def load(cls, path: str | Path, env: Any = None, device: str | None = None,
+             run_dir: str | Path | None = None) -> "HPAMoEC":
+        """Restore an agent. ``env=None``: use the env snapshot in the checkpoint when there is one
+        (exact resume) or build a prediction-only agent. A given env continues from a fresh reset
+        seeded with ``seed + num_timesteps``. ``run_dir`` defaults to the run folder holding
+        ``path`` (``RUN_DIR/checkpoints/*.pt``) so ``learn`` keeps logging there.
+        """
+        path = Path(path)
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        if ckpt.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"{path} is not an HPA-MoEC checkpoint (format {ckpt.get('format')!r})")
+        cfg = config_from_dict(ckpt["config"])
+        if device is not None:
+            cfg = dataclasses.replace(cfg, device=device)
+        restored_env = False
+        if env is None and ckpt.get("env_pickle") is not None:
+            env, restored_env = pickle.loads(ckpt["env_pickle"]), True
+        if run_dir is None and path.parent.name == "checkpoints":
+            run_dir = path.parent.parent
+        agent = cls(env, cfg, run_dir=run_dir, _spaces=ckpt["spaces"])
+        agent._load_state(ckpt, restored_env)
+        return agent
+
+    def _load_state(self, ckpt: dict, restored_env: bool) -> None:
+        self.actor.load_state_dict(ckpt["actor"])
+        self.critic.load_state_dict(ckpt["critic"])
+        c = ckpt["counters"]
+        self.num_timesteps, self.num_updates, self.num_episodes = c["num_timesteps"], c["num_updates"], c["num_episodes"]
+        if "actor_target" not in ckpt:  # a networks-only step checkpoint: prediction / fine-tuning
+            self.actor_target.load_state_dict(ckpt["actor"])
+            self.critic_target.load_state_dict(ckpt["critic"])
+            return
+        self.actor_target.load_state_dict(ckpt["actor_target"])
+        self.critic_target.load_state_dict(ckpt["critic_target"])
+        self.actor_opt.load_state_dict(ckpt["actor_opt"])
+        self.critic_opt.load_state_dict(ckpt["critic_opt"])
+        self.buffer.load_state_dict(ckpt["buffer"])
+        self.rng.bit_generator.state = ckpt["rng"]
+        torch.set_rng_state(ckpt["torch_rng"])
+        if ckpt.get("cuda_rng") is not None and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+        loop = ckpt["loop"]
+        self._update_credit, self._schedule_total = loop["update_credit"], loop["schedule_total"]
+        self._next_log, self._next_ckpt, self._acc = loop["next_log"], loop["next_ckpt"], loop["acc"]
+        self._last_ckpt_step = self.num_timesteps
+        if restored_env and loop["num_envs"] == self.num_envs:
+            self._obs, self._ep_return, self._ep_length = loop["obs"], loop["ep_return"], loop["ep_length"]
+        else:  # continue from a fresh reset of the given env (not bit-identical to an uninterrupted run)
+            self._obs = None
+            self._env_reset_seed = self.config.seed + self.num_timesteps
