@@ -34,7 +34,7 @@ TEXT_COLOR = (10, 10, 10)
 VEHICLE_LENGTH = 5.0  # m, highway-env's Vehicle.LENGTH
 VEHICLE_WIDTH = 2.0  # m, highway-env's Vehicle.WIDTH
 DASH_LENGTH = 3.0  # m, highway-env's LineType.STRIPED stripe length
-DASH_PERIOD = 12.0  # m, dash + gap (interpretation: highway-env uses 3 m on / ~4.3 m off at its zoom)
+DASH_PERIOD = 12.0  # m, dash + gap: 3 m on / 9 m off, a real-road 1:3 ratio (highway-env draws 3 m every 4.33 m)
 
 
 def _wrap(values: np.ndarray, period: float | None) -> np.ndarray:
