@@ -1,0 +1,224 @@
+"""The Gymnasium faces of the MDP: spaces, checker, vector env, SB3 adapter, bad input."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import hpamoec  # noqa: F401  (registers the envs)
+from hpamoec.envs import HighwayEnv, HighwayVectorEnv, ScalarizeReward
+from hpamoec.envs.config import ACTION_TYPES, resolve_config
+from hpamoec.envs.observation import OBS_DIM
+
+SHORT = {"duration": 20.0}
+
+
+@pytest.mark.parametrize("mode", ACTION_TYPES)
+def test_check_env_scalar_mode(mode):
+    env = gym.make("hpamoec/HighwayScalar-v0", config={**SHORT, "action": {"type": mode}})
+    check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("mode", ACTION_TYPES)
+def test_check_env_vector_reward_in_linear_reward(mode):
+    from mo_gymnasium.wrappers import LinearReward
+
+    env = HighwayEnv(config={**SHORT, "action": {"type": mode}})
+    assert env.reward_dim == 2 and env.reward_space.shape == (2,)
+    env.reset(seed=0)
+    _, r, *_ = env.step(env.action_space.sample())
+    assert r.dtype == np.float32 and r.shape == (2,)
+    check_env(LinearReward(env, weight=np.array([0.4, 0.6])), skip_render_check=True)
+
+
+def test_observation_layout_and_bounds():
+    env = HighwayEnv(config=SHORT)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (OBS_DIM,) and obs.dtype == np.float32
+    assert np.all(np.abs(obs) <= 1.0)
+    slots = obs[6:].reshape(6, 6)
+    assert set(np.unique(slots[:, 0])) <= {0.0, 1.0}
+    assert np.all(slots[slots[:, 0] == 0] == 0.0)  # an empty slot is all zeros
+    assert slots[:, 0].sum() >= 2  # at V/C = 0.5 some neighbours are always visible
+    # lane id feature matches the ego lane
+    lane = info["lane"]
+    assert obs[0] == pytest.approx(2 * lane / 2 - 1)
+
+
+def test_reward_terms_in_info_and_vector_reward_consistent():
+    env = HighwayEnv(config=SHORT)
+    env.reset(seed=1)
+    _, r, _, _, info = env.step(env.action_space.sample())
+    t = info["rewards"]
+    assert set(t) == {"unsafe", "ttc", "speed", "low_speed", "comfort_steer", "comfort_acc", "interaction"}
+    assert r[0] == pytest.approx(t["unsafe"] + t["ttc"], abs=1e-5)
+    assert r[1] == pytest.approx(t["speed"] + t["low_speed"] + t["comfort_steer"] + t["comfort_acc"] + t["interaction"], abs=1e-5)
+    scalar = ScalarizeReward(HighwayEnv(config=SHORT))
+    scalar.reset(seed=1)
+    _, rs, _, _, info2 = scalar.step(env.action_space.sample())
+    assert isinstance(rs, float)
+    assert rs == pytest.approx(float(np.dot([0.4, 0.6], info2["vector_reward"])), abs=1e-6)
+
+
+@pytest.mark.parametrize("bad", [
+    (5, (np.zeros(2), np.zeros(2), np.zeros(2))),
+    (1, (np.zeros(2), np.array([0.0, 1.5]), np.zeros(2))),
+    (1, (np.zeros(2), np.array([np.nan, 0.0]), np.zeros(2))),
+    (1, (np.zeros(3), np.zeros(2), np.zeros(2))),
+    (1, (np.zeros(2), np.zeros(2))),
+    "LK",
+])
+def test_bad_hybrid_action_names_the_space(bad):
+    env = HighwayEnv(config=SHORT)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="Tuple"):
+        env.step(bad)
+
+
+@pytest.mark.parametrize("mode,bad", [("continuous", [0.0, 2.0]), ("continuous", [0.0]), ("meta", 7), ("meta", 1.5), ("box-hybrid", [np.inf, 0, 0])])
+def test_bad_actions_other_modes(mode, bad):
+    env = HighwayEnv(config={**SHORT, "action": {"type": mode}})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="expected"):
+        env.step(bad)
+
+
+@pytest.mark.parametrize("cfg,key", [
+    ({"policy_frequency": 30}, "policy_frequency"),
+    ({"policy_frequency": 4}, "policy_frequency"),  # not a divisor of 15
+    ({"lanes_count": 0}, "lanes_count"),
+    ({"vc_ratio": 2.0}, "vc_ratio"),
+    ({"action": {"type": "teleport"}}, "action.type"),
+    ({"action": {"nope": 1}}, "action.nope"),
+    ({"reward": {"weights": (0.5, 0.6)}}, "reward.weights"),
+    ({"colour": "red"}, "colour"),
+])
+def test_conflicting_config_refused(cfg, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        resolve_config(cfg)
+    with pytest.raises(ValueError):
+        HighwayEnv(config=cfg)
+
+
+def test_episode_end_metrics_and_truncation():
+    env = HighwayEnv(config={"duration": 5.0, "action": {"type": "meta"}})
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        _, _, term, trunc, info = env.step(1)  # IDLE: keep lane and speed
+        steps += 1
+        if term or trunc:
+            break
+    assert trunc and not term and steps == 5
+    m = info["metrics"]
+    assert m["steps"] == 5 and m["duration"] == pytest.approx(5.0)
+    assert 0.0 <= m["AR"] <= 1.0 and m["CR_episode"] == 0.0
+    assert m["AS"] > 0
+
+
+def test_metrics_match_a_recomputation_from_the_ticks():
+    """AS/VS/VA/NL equal what the per-tick commands and speeds give (the env's own bookkeeping)."""
+    env = HighwayEnv(config={"duration": 6.0, "action": {"type": "continuous"}})
+    env.reset(seed=4)
+    core = env.core
+    speeds, steers, accs, lanes = [], [], [], [core.sim.lane[0, 0]]
+    orig = core.sim.step
+
+    def spy(steering, acceleration):
+        orig(steering, acceleration)
+        speeds.append(core.sim.speed[0, 0]); steers.append(steering[0]); accs.append(acceleration[0]); lanes.append(core.sim.lane[0, 0])
+
+    core.sim.step = spy
+    rng = np.random.default_rng(0)
+    done, info = False, {}
+    while not done:
+        _, _, term, trunc, info = env.step(rng.uniform([-0.05, -1], [0.05, 1]).astype(np.float32))
+        done = term or trunc
+    m = info["metrics"]
+    assert m["AS"] == pytest.approx(np.mean(speeds))
+    assert m["VS"] == pytest.approx(np.var(steers))
+    assert m["VA"] == pytest.approx(np.var(accs))
+    assert m["NL"] == int(np.sum(np.diff(lanes) != 0))
+
+
+def test_vector_env_same_step_autoreset_and_metrics():
+    env = HighwayVectorEnv(4, config={"duration": 3.0, "action": {"type": "meta"}}, seed=0)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (4, OBS_DIM)
+    for t in range(3):
+        obs, r, term, trunc, infos = env.step(np.ones(4, dtype=np.int64))
+        assert r.shape == (4, 2) and r.dtype == np.float32
+    assert np.all(trunc | term)
+    assert infos["_metrics"].all() and infos["_final_obs"].all()
+    assert infos["metrics"]["steps"].tolist() == [3, 3, 3, 3]
+    # the returned observation is already a fresh episode's
+    assert np.all(env.core.sim.time == 0.0)
+    assert not np.allclose(infos["final_obs"], obs)
+
+
+def test_vector_env_seeding_reproducible():
+    def roll():
+        env = HighwayVectorEnv(3, config=SHORT)
+        env.reset(seed=11)
+        env.action_space.seed(5)
+        out = []
+        for _ in range(4):
+            o, r, *_ = env.step(env.action_space.sample())
+            out.append((o.copy(), r.copy()))
+        return out
+
+    a, b = roll(), roll()
+    for (oa, ra), (ob, rb) in zip(a, b):
+        np.testing.assert_array_equal(oa, ob)
+        np.testing.assert_array_equal(ra, rb)
+
+
+def test_single_env_equals_vector_env_road():
+    """Road 0 of a vector env seeded like the single env behaves identically."""
+    single = HighwayEnv(config=SHORT)
+    o1, _ = single.reset(seed=7)
+    vec = HighwayVectorEnv(2, config=SHORT)
+    o2, _ = vec.reset(seed=[7, 8])
+    np.testing.assert_array_equal(o1, o2[0])
+    a = (1, (np.zeros(2, np.float32), np.array([0.0, 0.2], np.float32), np.zeros(2, np.float32)))
+    s1 = single.step(a)
+    s2 = vec.step((np.array([1, 1]), tuple(np.stack([p, p]) for p in a[1])))
+    np.testing.assert_array_equal(s1[0], s2[0][0])
+    np.testing.assert_array_equal(s1[1], s2[1][0])
+
+
+def test_sb3_vec_env_adapter():
+    from stable_baselines3.common.env_checker import check_env as sb3_check  # noqa: F401
+    from hpamoec.envs import SB3VecEnv
+
+    venv = SB3VecEnv(HighwayVectorEnv(3, config={"duration": 2.0, "action": {"type": "box-hybrid"}}, seed=0))
+    obs = venv.reset()
+    assert obs.shape == (3, OBS_DIM)
+    for _ in range(2):
+        obs, rew, dones, infos = venv.step(np.zeros((3, 3), dtype=np.float32))
+    assert rew.shape == (3,) and dones.all()
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True
+        assert info["terminal_observation"].shape == (OBS_DIM,)
+        assert info["episode"]["l"] == 2 and "AR" in info["metrics"]
+    with pytest.raises(TypeError, match="Box or Discrete"):
+        SB3VecEnv(HighwayVectorEnv(1, config=SHORT))
+
+
+def test_traffic_stays_around_the_ego_for_200_s():
+    """A 200 s episode under a rule-based ego (keep lane, IDM-like speed) keeps traffic in view."""
+    env = HighwayEnv(config={"action": {"type": "meta"}})
+    env.reset(seed=2)
+    counts = []
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(1)
+        counts.append(int(obs[6:].reshape(6, 6)[:, 0].sum()))
+        done = term or trunc
+    assert trunc, "the scripted ego should survive 200 s"
+    assert len(counts) == 200
+    # neighbours in view through the whole episode: never empty, and as many late as early
+    assert min(counts) >= 1
+    assert np.mean(counts[-50:]) >= 0.7 * np.mean(counts[:50])
