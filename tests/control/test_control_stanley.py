@@ -17,6 +17,8 @@ SPEEDS = (10.0, 18.0, 25.0)
 OVERSHOOT_BOUND = 0.05  # m, recovery from a 1.5 m offset (observed: 0.0)
 SETTLE_TIME_BOUND = 2.5  # s, |y - y_path| < 0.1 m and |heading| < 0.02 rad from then on (observed <= 2.2)
 LANE_CHANGE_TIME_BOUND = 4.5  # s, |y - y_end| < 0.2 m and |heading| < 0.02 rad (observed <= 4.07)
+SHORT_LANE_CHANGE_TIME_BOUND = 2.5  # s, same with l = w_r * v / 4 (observed <= 2.13)
+LANE_CHANGE_OVERSHOOT_BOUND = 0.1  # m, past y_end (observed <= 0.01 for l_max, 0.041 for l_max / 4)
 LANE_CHANGE_TRACKING_BOUND = 0.15  # m, |y - y_path(x)| during the manoeuvre (observed <= 0.09)
 
 
@@ -124,20 +126,22 @@ def test_recovers_from_offset_without_overshoot():
 
 
 @pytest.mark.parametrize("b", [4.0, -4.0])
-def test_lane_change_on_quintic_path(b):
-    """A 4 m lane change (RLC +4, LLC -4) on the quintic path with l = w_r * v (l_max)."""
+@pytest.mark.parametrize("fraction,time_bound", [(1.0, LANE_CHANGE_TIME_BOUND), (0.25, SHORT_LANE_CHANGE_TIME_BOUND)])
+def test_lane_change_on_quintic_path(b, fraction, time_bound):
+    """A 4 m lane change (RLC +4, LLC -4) on the quintic path with l = w_r * v (l_max), and a
+    short, sharp one with l = w_r * v / 4."""
     y0 = 4.0
     vehicles = [Vehicle(None, [0.0, y0], heading=0.0, speed=v) for v in SPEEDS]
     n = len(SPEEDS)
-    l = 4.0 * np.array(SPEEDS)
+    l = fraction * 4.0 * np.array(SPEEDS)
     y_end = np.full(n, y0 + b)
     x0 = np.zeros(n)
     c = quintic_coefficients(np.full(n, y0), np.zeros(n), l, y_end)
     ys, hs = _closed_loop(vehicles, x0, c, l, y_end, seconds=8.0)
     done = _settle_time((np.abs(ys - y_end) < 0.2) & (np.abs(hs) < 0.02))
-    assert done.max() < LANE_CHANGE_TIME_BOUND, dict(zip(SPEEDS, done))
-    # Never goes beyond the target by more than the completion tolerance.
-    assert (np.sign(b) * (ys - y_end)).max() < 0.2
+    assert done.max() < time_bound, dict(zip(SPEEDS, done))
+    # Overshoot past the target lane centre.
+    assert (np.sign(b) * (ys - y_end)).max() < LANE_CHANGE_OVERSHOOT_BOUND
 
 
 def test_lane_change_tracks_the_path():
