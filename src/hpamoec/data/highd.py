@@ -1,0 +1,670 @@
+"""HighD-format recordings: validated reading and conversion to the road frame.
+
+A HighD recording ``XX`` is three CSV files in one directory (``XX`` = two-digit id)::
+
+    XX_recordingMeta.csv   one row: frame rate, speed limit, lane markings, ...
+    XX_tracksMeta.csv      one row per vehicle: size, class, driving direction, frames, ...
+    XX_tracks.csv          one row per (vehicle, frame): bounding box, velocities, neighbours, ...
+
+:func:`read_raw` checks all three files completely (files present, every official column present,
+numbers where numbers belong, ids and frames consistent) and raises :class:`HighDFormatError`
+naming the file and the column or line before anything is built. :func:`load_recording` turns a
+recording into one :class:`Scene` per driving direction, in the project's road frame (see
+docs/architecture.md and docs/highd.md):
+
+- x along the direction of travel (direction 1 is rotated by 180 degrees so that it also moves
+  toward +x), y grows to the right of the direction of travel, lane 0 = the leftmost lane of that
+  direction (the one next to the median) with its centre at y = 0;
+- positions are the vehicle's centre (HighD gives the box's upper-left corner);
+- every vehicle is resampled from the recording's frame rate (25 Hz) to the simulation frequency
+  on one time grid ``t_k = k / frequency`` (t = 0 at frame 1), by linear interpolation between
+  its own frames.
+
+Storage (chosen for replay): per-vehicle arrays packed one after another (``offset``,
+``first_step``, ``num_samples`` index them), not dense [T, V] arrays -- a 17-minute recording
+has ~1000 vehicles per direction but only ~30 at any instant, so dense arrays would be ~97% NaN
+(about 1 GB per recording at 15 Hz). :meth:`Scene.at` gives the vehicles present at one step and
+:meth:`Scene.window` gives dense [T, V] arrays (NaN / mask for absent) for a replay episode.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from hpamoec.utils.config import doc, replace_checked
+
+# --------------------------------------------------------------------------------------------
+# The format: official column names (highD-dataset tools, Python/src/data_management/read_csv.py)
+# --------------------------------------------------------------------------------------------
+
+TRACKS_COLUMNS: tuple[str, ...] = (
+    "frame", "id", "x", "y", "width", "height", "xVelocity", "yVelocity", "xAcceleration",
+    "yAcceleration", "frontSightDistance", "backSightDistance", "dhw", "thw", "ttc",
+    "precedingXVelocity", "precedingId", "followingId", "leftPrecedingId", "leftAlongsideId",
+    "leftFollowingId", "rightPrecedingId", "rightAlongsideId", "rightFollowingId", "laneId",
+)
+TRACKS_META_COLUMNS: tuple[str, ...] = (
+    "id", "width", "height", "initialFrame", "finalFrame", "numFrames", "class",
+    "drivingDirection", "traveledDistance", "minXVelocity", "maxXVelocity", "meanXVelocity",
+    "minDHW", "minTHW", "minTTC", "numLaneChanges",
+)
+RECORDING_META_COLUMNS: tuple[str, ...] = (
+    "id", "frameRate", "locationId", "speedLimit", "month", "weekDay", "startTime", "duration",
+    "totalDrivenDistance", "totalDrivenTime", "numVehicles", "numCars", "numTrucks",
+    "upperLaneMarkings", "lowerLaneMarkings",
+)
+NEIGHBOUR_COLUMNS: tuple[str, ...] = (
+    "precedingId", "followingId", "leftPrecedingId", "leftAlongsideId", "leftFollowingId",
+    "rightPrecedingId", "rightAlongsideId", "rightFollowingId",
+)
+
+# Column kinds: integer-valued, free text; every other column must be a number.
+_INT_COLUMNS = {
+    "tracks": {"frame", "id", "laneId", *NEIGHBOUR_COLUMNS},
+    "tracksMeta": {"id", "initialFrame", "finalFrame", "numFrames", "drivingDirection", "numLaneChanges"},
+    "recordingMeta": {"id", "locationId", "numVehicles", "numCars", "numTrucks"},
+}
+_TEXT_COLUMNS = {
+    "tracks": set(),
+    "tracksMeta": {"class"},
+    "recordingMeta": {"month", "weekDay", "startTime", "upperLaneMarkings", "lowerLaneMarkings"},
+}
+# Numbers that the conversion uses must also be finite (others, e.g. ttc, may be +-inf).
+_FINITE_COLUMNS = {
+    "tracks": {"x", "y", "width", "height", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration"},
+    "tracksMeta": {"width", "height"},
+    "recordingMeta": {"frameRate", "speedLimit"},
+}
+_COLUMNS = {"tracks": TRACKS_COLUMNS, "tracksMeta": TRACKS_META_COLUMNS, "recordingMeta": RECORDING_META_COLUMNS}
+
+DIRECTION_UPPER = 1  # upper lanes of the image, moving toward -x
+DIRECTION_LOWER = 2  # lower lanes of the image, moving toward +x
+DIRECTIONS = (DIRECTION_UPPER, DIRECTION_LOWER)
+
+
+class HighDFormatError(ValueError):
+    """A HighD-format file is missing or malformed; the message names the file and column/line."""
+
+
+def recording_paths(root: str | Path, recording_id: int | str) -> dict[str, Path]:
+    """The three files of recording ``recording_id`` under ``root`` (``XX_<kind>.csv``)."""
+    rid = _normalise_id(recording_id)
+    root = Path(root)
+    return {kind: root / f"{rid:02d}_{kind}.csv" for kind in ("recordingMeta", "tracksMeta", "tracks")}
+
+
+def list_recordings(root: str | Path) -> list[int]:
+    """Ids of the recordings in ``root`` that have all three files, ascending."""
+    root = Path(root)
+    if not root.is_dir():
+        raise HighDFormatError(f"{root}: not a directory (expected a folder of XX_tracks.csv files)")
+    ids = []
+    for p in root.glob("*_tracks.csv"):
+        m = re.fullmatch(r"(\d{2,})_tracks\.csv", p.name)
+        if m and all(q.is_file() for q in recording_paths(root, int(m.group(1))).values()):
+            ids.append(int(m.group(1)))
+    return sorted(ids)
+
+
+def _normalise_id(recording_id: int | str) -> int:
+    try:
+        rid = int(recording_id)
+    except (TypeError, ValueError):
+        raise HighDFormatError(f"recording id {recording_id!r} is not an integer (expected e.g. 1 or '01')") from None
+    if rid < 0:
+        raise HighDFormatError(f"recording id {recording_id!r} is negative")
+    return rid
+
+
+# --------------------------------------------------------------------------------------------
+# Raw, validated tables
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class RawRecording:
+    """The three tables of one recording, validated (numeric columns are numeric dtypes).
+
+    ``tracks`` is sorted by (id, frame). ``upper_markings`` / ``lower_markings`` are the lane
+    marking y values (image coordinates, metres, ascending).
+    """
+
+    recording_id: int
+    paths: Mapping[str, Path]
+    recording_meta: pd.DataFrame
+    tracks_meta: pd.DataFrame
+    tracks: pd.DataFrame
+    upper_markings: np.ndarray
+    lower_markings: np.ndarray
+
+
+def read_raw(root: str | Path, recording_id: int | str) -> RawRecording:
+    """Read and validate the three files of a recording; nothing is returned half-checked."""
+    rid = _normalise_id(recording_id)
+    paths = recording_paths(root, rid)
+    missing = [p for p in paths.values() if not p.is_file()]
+    if missing:
+        root = Path(root)
+        if not root.is_dir():
+            raise HighDFormatError(f"{root}: HighD directory does not exist")
+        if len(missing) == 3:
+            avail = list_recordings(root)
+            raise HighDFormatError(
+                f"recording {rid:02d} does not exist in {root} (no {paths['tracks'].name}, "
+                f"{paths['tracksMeta'].name}, {paths['recordingMeta'].name}); "
+                f"recordings there: {', '.join(f'{i:02d}' for i in avail) or 'none'}"
+            )
+        raise HighDFormatError(
+            f"recording {rid:02d}: missing file(s) {', '.join(str(p) for p in missing)}"
+        )
+    tables = {kind: _read_table(path, kind) for kind, path in paths.items()}
+    rec, meta, tracks = tables["recordingMeta"], tables["tracksMeta"], tables["tracks"]
+    upper, lower = _validate_recording_meta(rec, paths["recordingMeta"], rid)
+    _validate_tracks_meta(meta, paths["tracksMeta"], upper, lower)
+    tracks = _validate_tracks(tracks, paths["tracks"], meta, paths["tracksMeta"])
+    return RawRecording(rid, paths, rec, meta, tracks, upper, lower)
+
+
+def _read_table(path: Path, kind: str) -> pd.DataFrame:
+    try:
+        df = pd.read_csv(path, skipinitialspace=True)
+    except pd.errors.EmptyDataError:
+        raise HighDFormatError(f"{path}: file is empty (expected a header with columns {list(_COLUMNS[kind])})") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise HighDFormatError(f"{path}: not a readable CSV file: {exc}") from None
+    df.columns = [str(c).strip() for c in df.columns]
+    expected = _COLUMNS[kind]
+    missing = [c for c in expected if c not in df.columns]
+    if missing:
+        lower = {c.lower(): c for c in df.columns}
+        hints = [f"{c!r} (found {lower[c.lower()]!r})" for c in missing if c.lower() in lower]
+        extra = [c for c in df.columns if c not in expected]
+        raise HighDFormatError(
+            f"{path}: missing column(s) {missing}"
+            + (f"; misnamed? {', '.join(hints)}" if hints else "")
+            + (f"; unexpected column(s) {extra}" if extra else "")
+            + f"; expected the HighD columns {list(expected)}"
+        )
+    if df.empty:
+        raise HighDFormatError(f"{path}: no data rows")
+    for col in expected:
+        if col in _TEXT_COLUMNS[kind]:
+            bad = df[col].isna()
+            if bad.any():
+                i = int(np.flatnonzero(bad.to_numpy())[0])
+                raise HighDFormatError(f"{path}: column {col!r}, line {i + 2}: empty value")
+            df[col] = df[col].astype(str).str.strip()
+            continue
+        values = df[col]
+        if not pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values):
+            values = pd.to_numeric(values.astype(str).str.strip(), errors="coerce")
+        bad = values.isna().to_numpy().copy()
+        if col in _FINITE_COLUMNS[kind]:
+            bad |= ~np.isfinite(values.to_numpy(dtype=float, na_value=np.nan))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise HighDFormatError(
+                f"{path}: column {col!r}, line {i + 2}: {df[col].iloc[i]!r} is not a "
+                f"{'finite ' if col in _FINITE_COLUMNS[kind] else ''}number"
+                f" ({int(bad.sum())} bad value(s) in this column)"
+            )
+        if col in _INT_COLUMNS[kind]:
+            arr = values.to_numpy(dtype=float)
+            frac = arr != np.round(arr)
+            if frac.any():
+                i = int(np.flatnonzero(frac)[0])
+                raise HighDFormatError(f"{path}: column {col!r}, line {i + 2}: {df[col].iloc[i]!r} is not an integer")
+            values = values.astype(np.int64)
+        else:
+            values = values.astype(np.float64)
+        df[col] = values
+    return df
+
+
+def _parse_markings(text: str, path: Path, col: str) -> np.ndarray:
+    parts = [p.strip() for p in str(text).split(";") if p.strip()]
+    try:
+        vals = np.array([float(p) for p in parts], dtype=np.float64)
+    except ValueError:
+        raise HighDFormatError(f"{path}: column {col!r}, line 2: {text!r} is not ';'-separated numbers") from None
+    if not np.all(np.isfinite(vals)) or np.any(np.diff(vals) <= 0):
+        raise HighDFormatError(f"{path}: column {col!r}, line 2: markings {text!r} must be finite and strictly increasing")
+    return vals
+
+
+def _validate_recording_meta(rec: pd.DataFrame, path: Path, rid: int) -> tuple[np.ndarray, np.ndarray]:
+    if len(rec) != 1:
+        raise HighDFormatError(f"{path}: expected exactly one data row, found {len(rec)}")
+    if int(rec["id"].iloc[0]) != rid:
+        raise HighDFormatError(f"{path}: column 'id', line 2: {int(rec['id'].iloc[0])} does not match the file's recording id {rid}")
+    if not rec["frameRate"].iloc[0] > 0:
+        raise HighDFormatError(f"{path}: column 'frameRate', line 2: {rec['frameRate'].iloc[0]} must be > 0")
+    upper = _parse_markings(rec["upperLaneMarkings"].iloc[0], path, "upperLaneMarkings")
+    lower = _parse_markings(rec["lowerLaneMarkings"].iloc[0], path, "lowerLaneMarkings")
+    if len(upper) >= 2 and len(lower) >= 2 and upper[-1] > lower[0]:
+        raise HighDFormatError(f"{path}: upperLaneMarkings must lie above (smaller y than) lowerLaneMarkings")
+    return upper, lower
+
+
+def _validate_tracks_meta(meta: pd.DataFrame, path: Path, upper: np.ndarray, lower: np.ndarray) -> None:
+    def fail(mask: np.ndarray, col: str, what: str) -> None:
+        i = int(np.flatnonzero(mask)[0])
+        raise HighDFormatError(f"{path}: column {col!r}, line {i + 2} (id {meta['id'].iloc[i]}): {meta[col].iloc[i]!r} {what}")
+
+    dup = meta["id"].duplicated().to_numpy()
+    if dup.any():
+        fail(dup, "id", "is a duplicate id")
+    d = meta["drivingDirection"].to_numpy()
+    bad = ~np.isin(d, DIRECTIONS)
+    if bad.any():
+        fail(bad, "drivingDirection", "must be 1 (upper lanes, toward -x) or 2 (lower lanes, toward +x)")
+    for col in ("width", "height"):
+        bad = ~(meta[col].to_numpy() > 0)
+        if bad.any():
+            fail(bad, col, "must be > 0 (m)")
+    f0, f1, n = (meta[c].to_numpy() for c in ("initialFrame", "finalFrame", "numFrames"))
+    bad = f0 < 1
+    if bad.any():
+        fail(bad, "initialFrame", "must be >= 1 (HighD frames start at 1)")
+    bad = f1 - f0 + 1 != n
+    if bad.any():
+        fail(bad, "numFrames", "must equal finalFrame - initialFrame + 1")
+    for direction, marks, col in ((1, upper, "upperLaneMarkings"), (2, lower, "lowerLaneMarkings")):
+        if np.any(d == direction) and len(marks) < 2:
+            fail(d == direction, "drivingDirection", f"has vehicles but recordingMeta {col} has fewer than 2 markings")
+
+
+def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_path: Path) -> pd.DataFrame:
+    tracks = tracks.sort_values(["id", "frame"], kind="stable").reset_index()  # 'index' = original row
+    ids = tracks["id"].to_numpy()
+    frames = tracks["frame"].to_numpy()
+    line = tracks["index"].to_numpy() + 2
+
+    def fail_row(i: int, col: str, what: str) -> None:
+        raise HighDFormatError(f"{path}: column {col!r}, line {line[i]} (id {ids[i]}, frame {frames[i]}): {what}")
+
+    bad = np.flatnonzero(frames < 1)
+    if bad.size:
+        fail_row(int(bad[0]), "frame", f"{frames[bad[0]]} < 1 (HighD frames start at 1)")
+    for col in ("width", "height"):
+        bad = np.flatnonzero(~(tracks[col].to_numpy() > 0))
+        if bad.size:
+            fail_row(int(bad[0]), col, f"{tracks[col].iloc[bad[0]]} must be > 0 (m)")
+    same = ids[1:] == ids[:-1]
+    dup = np.flatnonzero(same & (frames[1:] == frames[:-1]))
+    if dup.size:
+        fail_row(int(dup[0] + 1), "frame", "duplicate (id, frame) row")
+    meta_ids = meta["id"].to_numpy()
+    unknown = np.flatnonzero(~np.isin(ids, meta_ids))
+    if unknown.size:
+        fail_row(int(unknown[0]), "id", f"id {ids[unknown[0]]} is not in {meta_path.name}")
+    uniq, start, count = np.unique(ids, return_index=True, return_counts=True)
+    absent = np.flatnonzero(~np.isin(meta_ids, uniq))
+    if absent.size:
+        i = int(absent[0])
+        raise HighDFormatError(f"{meta_path}: column 'id', line {i + 2}: id {meta_ids[i]} has no rows in {path.name}")
+    m = meta.set_index("id").loc[uniq]
+    first, last = frames[start], frames[start + count - 1]
+    for k in np.flatnonzero((first != m["initialFrame"].to_numpy()) | (last != m["finalFrame"].to_numpy())
+                            | (count != m["numFrames"].to_numpy()))[:1]:
+        raise HighDFormatError(
+            f"{path}: column 'frame', id {uniq[k]}: rows cover frames {first[k]}..{last[k]} ({count[k]} rows) but "
+            f"{meta_path.name} says initialFrame {m['initialFrame'].iloc[k]}, finalFrame {m['finalFrame'].iloc[k]}, "
+            f"numFrames {m['numFrames'].iloc[k]} (a vehicle's frames must be consecutive)"
+        )
+    return tracks.drop(columns="index")
+
+
+# --------------------------------------------------------------------------------------------
+# Road-frame scenes
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HighDConfig:
+    """How a HighD-format recording is converted to the road frame."""
+
+    frequency: float = doc("Simulation frequency the tracks are resampled to [Hz] (SPEC §3: 15).", 15.0)
+    heading_min_speed: float = doc(
+        "Below this speed [m/s] the heading atan2(vy, vx) is unreliable: the vehicle's last reliable heading is held.",
+        0.5,
+    )
+    x_extent: float | None = doc(
+        "Length of the recorded section [m] about which direction 1 is mirrored (x -> x_extent - x); "
+        "None = the largest x + width over all rows of tracks.csv (the image's right edge, as seen by the data).",
+        None,
+    )
+
+    def __post_init__(self) -> None:
+        if not (self.frequency > 0 and math.isfinite(self.frequency)):
+            raise ValueError(f"HighDConfig.frequency must be a positive number of Hz, got {self.frequency!r}")
+        if not self.heading_min_speed >= 0:
+            raise ValueError(f"HighDConfig.heading_min_speed must be >= 0 m/s, got {self.heading_min_speed!r}")
+        if self.x_extent is not None and not (self.x_extent > 0 and math.isfinite(self.x_extent)):
+            raise ValueError(f"HighDConfig.x_extent must be None or a positive length in m, got {self.x_extent!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class SceneWindow:
+    """Dense arrays for the vehicles of a scene over steps ``steps`` (absent: NaN / -1 / False).
+
+    Shapes: ``steps`` [T]; ``index``, ``ids``, ``length``, ``width`` [V]; the rest [T, V].
+    """
+
+    steps: np.ndarray
+    t: np.ndarray
+    index: np.ndarray
+    ids: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    present: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    heading: np.ndarray
+    lane: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """One driving direction of a recording, in the road frame, resampled to ``frequency``.
+
+    Vehicle ``v`` (0..V-1, ids ascending) is present at the grid steps
+    ``first_step[v] .. first_step[v] + num_samples[v] - 1``; its sample at step ``k`` is
+    ``offset[v] + k - first_step[v]`` in the packed arrays ``x, y, vx, vy, ax, ay, heading, lane``.
+    Time of step ``k``: ``k / frequency`` seconds after frame 1.
+    """
+
+    recording_id: int
+    direction: int  # HighD drivingDirection (1 = upper lanes, 2 = lower lanes)
+    frequency: float  # [Hz] time grid
+    num_steps: int  # steps 0..num_steps-1 cover the whole recording
+    speed_limit: float | None  # [m/s], None = no limit
+    x_extent: float  # [m] the section spans x in [0, x_extent]
+    lane_boundaries: np.ndarray  # [n_lanes+1] road-frame y of the lane markings, ascending
+    lane_centres: np.ndarray  # [n_lanes] real centres (lane 0 at 0)
+    lane_widths: np.ndarray  # [n_lanes] real widths (marking spacing)
+    highd_lane_ids: np.ndarray  # [n_lanes] HighD laneId of our lane i
+    # per vehicle [V]
+    ids: np.ndarray
+    length: np.ndarray  # [m] along x
+    width: np.ndarray  # [m] along y
+    vehicle_class: np.ndarray  # str ("Car", "Truck")
+    num_lane_changes: np.ndarray  # tracksMeta numLaneChanges
+    initial_frame: np.ndarray  # HighD frames of the track (25 Hz)
+    final_frame: np.ndarray
+    first_step: np.ndarray
+    num_samples: np.ndarray
+    offset: np.ndarray
+    # packed samples [S]
+    x: np.ndarray  # [m] centre
+    y: np.ndarray  # [m] centre, relative to lane 0's centre, growing to the right
+    vx: np.ndarray  # [m/s]
+    vy: np.ndarray  # [m/s]
+    ax: np.ndarray  # [m/s^2]
+    ay: np.ndarray  # [m/s^2]
+    heading: np.ndarray  # [rad] atan2(vy, vx) (held below heading_min_speed)
+    lane: np.ndarray  # int, lane containing the centre (clipped to 0..n_lanes-1)
+
+    @property
+    def lanes_count(self) -> int:
+        return int(len(self.lane_centres))
+
+    @property
+    def lane_width(self) -> float:
+        """Mean lane width [m] (the equal width an env with ``y = i * lane_width`` lanes should use)."""
+        return float(np.mean(self.lane_widths))
+
+    @property
+    def num_vehicles(self) -> int:
+        return int(len(self.ids))
+
+    @property
+    def duration(self) -> float:
+        """Seconds covered by the time grid."""
+        return (self.num_steps - 1) / self.frequency
+
+    def index_of(self, vehicle_id: int) -> int:
+        """Vehicle index of a HighD id (KeyError if not in this direction)."""
+        i = int(np.searchsorted(self.ids, vehicle_id))
+        if i >= len(self.ids) or self.ids[i] != vehicle_id:
+            raise KeyError(f"vehicle id {vehicle_id} is not in direction {self.direction} of recording {self.recording_id:02d}")
+        return i
+
+    def track(self, v: int) -> dict[str, np.ndarray]:
+        """Vehicle ``v``'s samples: ``step``, ``t`` and the packed arrays, each [num_samples[v]]."""
+        s = slice(int(self.offset[v]), int(self.offset[v] + self.num_samples[v]))
+        steps = np.arange(self.first_step[v], self.first_step[v] + self.num_samples[v])
+        out = {"step": steps, "t": steps / self.frequency}
+        for name in ("x", "y", "vx", "vy", "ax", "ay", "heading", "lane"):
+            out[name] = getattr(self, name)[s]
+        return out
+
+    def present_at(self, step: int) -> np.ndarray:
+        """Indices of the vehicles present at ``step`` (ascending)."""
+        return np.flatnonzero((self.first_step <= step) & (step < self.first_step + self.num_samples))
+
+    def at(self, step: int) -> dict[str, np.ndarray]:
+        """The vehicles present at ``step``: ``index`` [n] and their ``x, y, vx, ..., lane`` [n]."""
+        idx = self.present_at(step)
+        j = self.offset[idx] + step - self.first_step[idx]
+        out = {"index": idx, "ids": self.ids[idx], "length": self.length[idx], "width": self.width[idx]}
+        for name in ("x", "y", "vx", "vy", "ax", "ay", "heading", "lane"):
+            out[name] = getattr(self, name)[j]
+        return out
+
+    def window(self, start: int, stop: int, vehicles: Sequence[int] | np.ndarray | None = None) -> SceneWindow:
+        """Dense [T, V] arrays over steps ``start..stop-1`` for ``vehicles`` (default: all present then)."""
+        start, stop = max(int(start), 0), min(int(stop), self.num_steps)
+        if stop <= start:
+            raise ValueError(f"empty step window [{start}, {stop}) (scene has {self.num_steps} steps)")
+        end = self.first_step + self.num_samples
+        if vehicles is None:
+            idx = np.flatnonzero((self.first_step < stop) & (end > start))
+        else:
+            idx = np.asarray(vehicles, dtype=np.int64)
+        T, V = stop - start, len(idx)
+        lo = np.maximum(self.first_step[idx], start)
+        hi = np.minimum(end[idx], stop)
+        cnt = np.maximum(hi - lo, 0)
+        col = np.repeat(np.arange(V), cnt)
+        within = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        step = np.repeat(lo, cnt) + within
+        sample = np.repeat(self.offset[idx] - self.first_step[idx], cnt) + step
+        row = step - start
+        present = np.zeros((T, V), dtype=bool)
+        present[row, col] = True
+        arrays = {}
+        for name in ("x", "y", "vx", "vy", "ax", "ay", "heading"):
+            a = np.full((T, V), np.nan)
+            a[row, col] = getattr(self, name)[sample]
+            arrays[name] = a
+        lane = np.full((T, V), -1, dtype=np.int64)
+        lane[row, col] = self.lane[sample]
+        steps = np.arange(start, stop)
+        return SceneWindow(steps=steps, t=steps / self.frequency, index=idx, ids=self.ids[idx],
+                           length=self.length[idx], width=self.width[idx], present=present, lane=lane, **arrays)
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """A HighD-format recording converted to the road frame: one :class:`Scene` per direction."""
+
+    recording_id: int
+    frame_rate: float  # [Hz] of the files (HighD: 25)
+    frequency: float  # [Hz] of the scenes' time grid
+    location_id: int
+    speed_limit: float | None  # [m/s], None when the file says -1
+    x_extent: float  # [m] mirror line of direction 1
+    upper_markings: np.ndarray  # image y of the upper lane markings
+    lower_markings: np.ndarray  # image y of the lower lane markings
+    scenes: Mapping[int, Scene]  # by driving direction (1, 2); a direction without lanes is absent
+    meta: Mapping[str, object]  # recordingMeta row as read
+
+
+def highd_lane_id(direction: int, lane: int | np.ndarray, n_upper_markings: int, n_lower_markings: int):
+    """HighD ``laneId`` of our lane index ``lane`` (0 = leftmost of that direction).
+
+    HighD numbers lane areas from the top of the image: the area above the first upper marking is
+    1, the lane between upper markings k and k+1 (0-based) is k+2, the median k = n_upper+1, the
+    lane between lower markings k and k+1 is n_upper+2+k. Direction 1's leftmost lane is the
+    upper lane next to the median (the last one); direction 2's is the first lower lane.
+    """
+    lane = np.asarray(lane)
+    n = (n_upper_markings if direction == DIRECTION_UPPER else n_lower_markings) - 1
+    if np.any((lane < 0) | (lane >= n)):
+        raise ValueError(f"lane index {lane} outside 0..{n - 1} for direction {direction}")
+    if direction == DIRECTION_UPPER:
+        out = n + 1 - lane  # k = n-1-lane, id = k+2
+    else:
+        out = n_upper_markings + 2 + lane
+    return out if out.ndim else int(out)
+
+
+def lane_geometry(direction: int, markings: np.ndarray) -> tuple[np.ndarray, float]:
+    """Road-frame lane boundaries [n+1] (ascending, lane 0 centred at 0) and the image y of lane 0's centre.
+
+    Direction 2 (toward +x, image y down = right of travel): road y = image y - c0.
+    Direction 1 (toward -x, image y down = LEFT of travel): road y = c0 - image y.
+    """
+    m = np.asarray(markings, dtype=np.float64)
+    if direction == DIRECTION_LOWER:
+        c0 = 0.5 * (m[0] + m[1])
+        return m - c0, c0
+    c0 = 0.5 * (m[-1] + m[-2])
+    return c0 - m[::-1], c0
+
+
+def load_recording(
+    root: str | Path,
+    recording_id: int | str,
+    config: HighDConfig | None = None,
+    **overrides,
+) -> Recording:
+    """Read, validate and convert a recording (``overrides`` go to :class:`HighDConfig`)."""
+    cfg = replace_checked(config or HighDConfig(), overrides)
+    return convert(read_raw(root, recording_id), cfg)
+
+
+def convert(raw: RawRecording, config: HighDConfig | None = None) -> Recording:
+    """Road-frame scenes of a validated recording."""
+    cfg = config or HighDConfig()
+    rec = raw.recording_meta.iloc[0]
+    fr = float(rec["frameRate"])
+    speed_limit = None if float(rec["speedLimit"]) < 0 else float(rec["speedLimit"])
+    tr = raw.tracks
+    x_extent = cfg.x_extent if cfg.x_extent is not None else float((tr["x"] + tr["width"]).max())
+    last_frame = int(tr["frame"].max())
+    num_steps = int(math.floor((last_frame - 1) / fr * cfg.frequency + 1e-9)) + 1
+    meta = raw.tracks_meta.sort_values("id").reset_index(drop=True)
+    # rows of each vehicle in the (id, frame)-sorted tracks table
+    ids_rows = tr["id"].to_numpy()
+    uniq, row_start, row_count = np.unique(ids_rows, return_index=True, return_counts=True)
+    scenes = {}
+    for direction, marks in ((DIRECTION_UPPER, raw.upper_markings), (DIRECTION_LOWER, raw.lower_markings)):
+        if len(marks) < 2:
+            continue
+        sel = meta["drivingDirection"].to_numpy() == direction
+        m = meta[sel]
+        pos = np.searchsorted(uniq, m["id"].to_numpy())
+        scenes[direction] = _scene(
+            raw, cfg, direction, marks, m, row_start[pos], row_count[pos], fr, num_steps, speed_limit, x_extent
+        )
+    return Recording(
+        recording_id=raw.recording_id, frame_rate=fr, frequency=cfg.frequency,
+        location_id=int(rec["locationId"]), speed_limit=speed_limit, x_extent=x_extent,
+        upper_markings=raw.upper_markings, lower_markings=raw.lower_markings, scenes=scenes,
+        meta={k: (v.item() if hasattr(v, "item") else v) for k, v in rec.items()},
+    )
+
+
+def _scene(raw, cfg, direction, marks, m, row_start, row_count, fr, num_steps, speed_limit, x_extent) -> Scene:
+    tr = raw.tracks
+    boundaries, c0 = lane_geometry(direction, marks)
+    # image -> road frame, per 25 Hz row (all rows; only this direction's are used)
+    xc = tr["x"].to_numpy() + 0.5 * tr["width"].to_numpy()
+    yc = tr["y"].to_numpy() + 0.5 * tr["height"].to_numpy()
+    sign = 1.0 if direction == DIRECTION_LOWER else -1.0
+    cols = {
+        # direction 1 is rotated by 180 degrees (x and y both flip): still right-handed, now moving +x
+        "x": xc if direction == DIRECTION_LOWER else x_extent - xc,
+        "y": sign * (yc - c0),
+        "vx": sign * tr["xVelocity"].to_numpy(),
+        "vy": sign * tr["yVelocity"].to_numpy(),
+        "ax": sign * tr["xAcceleration"].to_numpy(),
+        "ay": sign * tr["yAcceleration"].to_numpy(),
+    }
+    f0 = m["initialFrame"].to_numpy().astype(np.int64)
+    n_rows = row_count.astype(np.int64)
+    f = cfg.frequency
+    # grid steps inside [t_first, t_last] with t = (frame - 1) / fr
+    eps = 1e-9
+    k_first = np.ceil((f0 - 1) / fr * f - eps).astype(np.int64)
+    k_last = np.floor((f0 - 1 + n_rows - 1) / fr * f + eps).astype(np.int64)
+    num_samples = np.maximum(k_last - k_first + 1, 0)
+    offset = np.concatenate([[0], np.cumsum(num_samples)[:-1]]).astype(np.int64)
+    S = int(num_samples.sum())
+    veh = np.repeat(np.arange(len(m)), num_samples)
+    k = np.repeat(k_first, num_samples) + (np.arange(S) - np.repeat(offset, num_samples))
+    u = k * (fr / f) - (f0[veh] - 1)  # fractional row index within the vehicle's track
+    u = np.clip(u, 0.0, (n_rows[veh] - 1).astype(np.float64))
+    j = np.minimum(np.floor(u + eps).astype(np.int64), np.maximum(n_rows[veh] - 2, 0))
+    w = np.clip(u - j, 0.0, 1.0)
+    r0 = row_start[veh] + j
+    r1 = np.minimum(r0 + 1, row_start[veh] + n_rows[veh] - 1)
+    out = {name: a[r0] * (1.0 - w) + a[r1] * w for name, a in cols.items()}
+    heading = _heading(out["vx"], out["vy"], offset, num_samples, cfg.heading_min_speed)
+    inner = boundaries[1:-1]
+    lane = np.clip(np.searchsorted(inner, out["y"], side="right"), 0, len(boundaries) - 2).astype(np.int64)
+    n_lanes = len(boundaries) - 1
+    return Scene(
+        recording_id=raw.recording_id, direction=direction, frequency=f, num_steps=num_steps,
+        speed_limit=speed_limit, x_extent=x_extent, lane_boundaries=boundaries,
+        lane_centres=0.5 * (boundaries[:-1] + boundaries[1:]), lane_widths=np.diff(boundaries),
+        highd_lane_ids=np.asarray(highd_lane_id(direction, np.arange(n_lanes), len(raw.upper_markings),
+                                                len(raw.lower_markings))).reshape(n_lanes),
+        ids=m["id"].to_numpy().astype(np.int64), length=m["width"].to_numpy().astype(np.float64),
+        width=m["height"].to_numpy().astype(np.float64), vehicle_class=m["class"].to_numpy().astype(str),
+        num_lane_changes=m["numLaneChanges"].to_numpy().astype(np.int64), initial_frame=f0,
+        final_frame=m["finalFrame"].to_numpy().astype(np.int64), first_step=k_first, num_samples=num_samples,
+        offset=offset, heading=heading, lane=lane, **out,
+    )
+
+
+def _heading(vx: np.ndarray, vy: np.ndarray, offset: np.ndarray, count: np.ndarray, min_speed: float) -> np.ndarray:
+    """atan2(vy, vx); where the speed is below ``min_speed`` hold the vehicle's nearest earlier
+    reliable heading (or its first reliable one; 0 if it never moves fast enough)."""
+    heading = np.arctan2(vy, vx)
+    slow = np.hypot(vx, vy) < min_speed
+    if not slow.any():
+        return heading
+    veh = np.repeat(np.arange(len(count)), count)
+    for v in np.unique(veh[slow]):  # only vehicles that ever crawl (rare on a highway)
+        s = slice(int(offset[v]), int(offset[v] + count[v]))
+        h, bad = heading[s], slow[s]
+        good = np.flatnonzero(~bad)
+        if good.size == 0:
+            heading[s] = 0.0
+            continue
+        last = np.maximum.accumulate(np.where(bad, -1, np.arange(len(h))))
+        last[last < 0] = good[0]
+        heading[s] = h[last]
+    return heading
+
+
+__all__ = [
+    "DIRECTIONS", "DIRECTION_LOWER", "DIRECTION_UPPER", "HighDConfig", "HighDFormatError",
+    "NEIGHBOUR_COLUMNS", "RECORDING_META_COLUMNS", "RawRecording", "Recording", "Scene", "SceneWindow",
+    "TRACKS_COLUMNS", "TRACKS_META_COLUMNS", "convert", "highd_lane_id", "lane_geometry", "list_recordings",
+    "load_recording", "read_raw", "recording_paths",
+]
