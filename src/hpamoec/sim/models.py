@@ -1,0 +1,260 @@
+"""highway-env 1.12.1's vehicle models as Numba functions (scalar cores + array versions).
+
+Every formula here is a transcription of highway-env's code, with its constants, so that our
+traffic is highway-env's traffic (proved by ``tests/sim/test_parity.py``):
+
+- :func:`bicycle_step` -- ``Vehicle.step`` / ``Vehicle.clip_actions`` (vehicle/kinematics.py);
+- :func:`idm_acceleration`, :func:`idm_desired_gap` -- ``IDMVehicle.acceleration`` /
+  ``desired_gap`` (vehicle/behavior.py);
+- :func:`steering_control`, :func:`speed_control` -- ``ControlledVehicle.steering_control`` /
+  ``speed_control`` (vehicle/controller.py), for a straight lane of heading 0;
+- :func:`boxes_intersect` -- the ``intersecting`` output of ``utils.are_polygons_intersecting``
+  for two oriented rectangles (separating axis theorem).
+
+Names ending in ``_scalar`` are ``@njit`` scalar functions callable from other jitted code; the
+names without the suffix take NumPy arrays (broadcasting) and return arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import float64, njit, vectorize
+
+# --- Vehicle (vehicle/kinematics.py) -------------------------------------------------------------
+VEHICLE_LENGTH = 5.0  # [m]
+VEHICLE_WIDTH = 2.0  # [m]
+MAX_SPEED = 40.0  # [m/s]
+MIN_SPEED = -40.0  # [m/s]
+
+# --- ControlledVehicle (vehicle/controller.py) ---------------------------------------------------
+TAU_ACC = 0.6  # [s]
+TAU_HEADING = 0.2  # [s]
+TAU_LATERAL = 0.6  # [s]
+TAU_PURSUIT = 0.5 * TAU_HEADING  # [s]
+KP_A = 1.0 / TAU_ACC  # [1/s]
+KP_HEADING = 1.0 / TAU_HEADING  # [1/s]
+KP_LATERAL = 1.0 / TAU_LATERAL  # [1/s]
+MAX_STEERING_ANGLE = np.pi / 3  # [rad]
+MAX_HEADING_COMMAND = np.pi / 4  # [rad] limit of the heading reference w.r.t. the lane
+
+# --- IDMVehicle (vehicle/behavior.py) ------------------------------------------------------------
+ACC_MAX = 6.0  # [m/s^2]
+COMFORT_ACC_MAX = 3.0  # [m/s^2]
+COMFORT_ACC_MIN = -5.0  # [m/s^2]
+DISTANCE_WANTED = 5.0 + VEHICLE_LENGTH  # [m]
+TIME_WANTED = 1.5  # [s]
+DELTA = 4.0  # []
+DELTA_RANGE = (3.5, 4.5)  # randomize_behavior
+POLITENESS = 0.0
+LANE_CHANGE_MIN_ACC_GAIN = 0.2  # [m/s^2]
+LANE_CHANGE_MAX_BRAKING_IMPOSED = 2.0  # [m/s^2]
+LANE_CHANGE_DELAY = 1.0  # [s]
+LANE_MARGIN = 1.0  # [m] Road.neighbour_vehicles: on_lane(..., margin=1)
+
+_SQRT_AB = math.sqrt(-COMFORT_ACC_MAX * COMFORT_ACC_MIN)
+_HALF_DIAGONAL = 0.5 * math.sqrt(VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2)
+
+
+@njit(cache=True)
+def not_zero(x: float, eps: float = 1e-2) -> float:
+    """highway-env ``utils.not_zero``: x, or +-eps when |x| <= eps."""
+    if abs(x) > eps:
+        return x
+    if x >= 0:
+        return eps
+    return -eps
+
+
+@njit(cache=True)
+def wrap_to_pi(x: float) -> float:
+    """highway-env ``utils.wrap_to_pi`` (Python float modulo semantics)."""
+    return ((x + np.pi) % (2 * np.pi)) - np.pi
+
+
+# --- kinematic bicycle ---------------------------------------------------------------------------
+@njit(cache=True)
+def clip_acceleration_scalar(speed: float, acceleration: float, crashed: bool) -> tuple:
+    """``Vehicle.clip_actions``: (steering override flag, acceleration actually applied).
+
+    A crashed vehicle brakes to a stop (steering 0, acceleration -speed); beyond +-40 m/s the
+    acceleration is limited so that the speed returns to the limit.
+    """
+    if crashed:
+        acceleration = -1.0 * speed
+    if speed > MAX_SPEED:
+        acceleration = min(acceleration, 1.0 * (MAX_SPEED - speed))
+    elif speed < MIN_SPEED:
+        acceleration = max(acceleration, 1.0 * (MIN_SPEED - speed))
+    return crashed, acceleration
+
+
+@njit(cache=True)
+def bicycle_step_scalar(
+    x: float, y: float, heading: float, speed: float, steering: float, acceleration: float,
+    dt: float, crashed: bool = False,
+) -> tuple:
+    """One explicit-Euler step of highway-env's kinematic bicycle (``Vehicle.step``).
+
+    Returns ``(x, y, heading, speed, steering_applied, acceleration_applied)``.
+    """
+    override, acceleration = clip_acceleration_scalar(speed, acceleration, crashed)
+    if override:
+        steering = 0.0
+    beta = np.arctan(1 / 2 * np.tan(steering))
+    vx = speed * np.cos(heading + beta)
+    vy = speed * np.sin(heading + beta)
+    x = x + vx * dt
+    y = y + vy * dt
+    heading = heading + speed * np.sin(beta) / (VEHICLE_LENGTH / 2) * dt
+    speed = speed + acceleration * dt
+    return x, y, heading, speed, steering, acceleration
+
+
+@njit(cache=True)
+def _bicycle_step_arrays(x, y, heading, speed, steering, acceleration, dt, crashed):
+    n = x.size
+    out = np.empty((6, n))
+    for i in range(n):
+        r = bicycle_step_scalar(x[i], y[i], heading[i], speed[i], steering[i], acceleration[i], dt, crashed[i])
+        for k in range(6):
+            out[k, i] = r[k]
+    return out
+
+
+def bicycle_step(x, y, heading, speed, steering, acceleration, dt, crashed=False):
+    """Array version of :func:`bicycle_step_scalar` (inputs broadcast together).
+
+    Returns ``(x, y, heading, speed, steering_applied, acceleration_applied)`` as arrays.
+    """
+    arrs = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (x, y, heading, speed, steering, acceleration)),
+        np.asarray(crashed, dtype=np.bool_),
+    )
+    shape = arrs[0].shape
+    flat = [np.ascontiguousarray(a).ravel() for a in arrs]
+    out = _bicycle_step_arrays(*flat[:6], float(dt), flat[6])
+    return tuple(out[k].reshape(shape) for k in range(6))
+
+
+# --- IDM -----------------------------------------------------------------------------------------
+@njit(cache=True)
+def projected_speed_difference_scalar(speed: float, heading: float, front_speed: float, front_heading: float) -> float:
+    """``np.dot(ego.velocity - front.velocity, ego.direction)`` of ``IDMVehicle.desired_gap``."""
+    c = np.cos(heading)
+    s = np.sin(heading)
+    return (speed * c - front_speed * np.cos(front_heading)) * c + (speed * s - front_speed * np.sin(front_heading)) * s
+
+
+@njit(cache=True)
+def idm_desired_gap_scalar(speed: float, speed_difference: float) -> float:
+    """IDM desired gap d* = d0 + v T + v dv / (2 sqrt(a b)) [m] (``IDMVehicle.desired_gap``)."""
+    return DISTANCE_WANTED + speed * TIME_WANTED + speed * speed_difference / (2 * _SQRT_AB)
+
+
+@njit(cache=True)
+def idm_acceleration_scalar(
+    speed: float, target_speed: float, gap: float, speed_difference: float, delta: float,
+    speed_limit: float,
+) -> float:
+    """``IDMVehicle.acceleration`` (not yet clipped to +-ACC_MAX; ``act`` does that).
+
+    ``gap``: centre-to-centre distance to the leader along the lane [m] (``np.inf``: no leader);
+    ``speed_difference``: the leader-projected speed difference (see
+    :func:`projected_speed_difference_scalar`); ``target_speed`` is clipped to
+    ``[0, speed_limit]`` as highway-env clips to the lane's speed limit.
+    """
+    v0 = min(max(target_speed, 0.0), speed_limit)
+    acc = COMFORT_ACC_MAX * (1 - np.power(max(speed, 0.0) / abs(not_zero(v0)), delta))
+    if gap != np.inf:
+        acc -= COMFORT_ACC_MAX * np.power(idm_desired_gap_scalar(speed, speed_difference) / not_zero(gap), 2)
+    return acc
+
+
+@vectorize([float64(float64, float64, float64, float64, float64, float64)], cache=True)
+def _idm_acceleration_ufunc(speed, target_speed, gap, speed_difference, delta, speed_limit):
+    return idm_acceleration_scalar(speed, target_speed, gap, speed_difference, delta, speed_limit)
+
+
+def idm_acceleration(speed, target_speed, gap=np.inf, speed_difference=0.0, delta=DELTA, speed_limit=np.inf):
+    """Array version of :func:`idm_acceleration_scalar` (broadcasting; ``gap=inf``: no leader)."""
+    return _idm_acceleration_ufunc(speed, target_speed, gap, speed_difference, delta, speed_limit)
+
+
+# --- ControlledVehicle's low-level controllers ----------------------------------------------------
+@njit(cache=True)
+def steering_control_scalar(y: float, heading: float, speed: float, target_y: float) -> float:
+    """``ControlledVehicle.steering_control`` toward the centre line ``y = target_y`` of a straight
+    lane of heading 0 [rad]: lateral P (KP_LATERAL) -> heading reference (limited to +-pi/4) ->
+    heading P (KP_HEADING) -> steering through the bicycle's slip relation, clipped to +-pi/3."""
+    lateral = y - target_y
+    lateral_speed_command = -KP_LATERAL * lateral
+    heading_command = np.arcsin(min(max(lateral_speed_command / not_zero(speed), -1.0), 1.0))
+    heading_ref = 0.0 + min(max(heading_command, -MAX_HEADING_COMMAND), MAX_HEADING_COMMAND)
+    heading_rate_command = KP_HEADING * wrap_to_pi(heading_ref - heading)
+    slip_angle = np.arcsin(min(max(VEHICLE_LENGTH / 2 / not_zero(speed) * heading_rate_command, -1.0), 1.0))
+    steering_angle = np.arctan(2 * np.tan(slip_angle))
+    return min(max(steering_angle, -MAX_STEERING_ANGLE), MAX_STEERING_ANGLE)
+
+
+@vectorize([float64(float64, float64, float64, float64)], cache=True)
+def steering_control(y, heading, speed, target_y):
+    """Array version of :func:`steering_control_scalar` (a NumPy ufunc)."""
+    return steering_control_scalar(y, heading, speed, target_y)
+
+
+@njit(cache=True)
+def speed_control_scalar(speed: float, target_speed: float) -> float:
+    """``ControlledVehicle.speed_control``: KP_A (target_speed - speed) [m/s^2]."""
+    return KP_A * (target_speed - speed)
+
+
+@vectorize([float64(float64, float64)], cache=True)
+def speed_control(speed, target_speed):
+    """Array version of :func:`speed_control_scalar` (a NumPy ufunc)."""
+    return speed_control_scalar(speed, target_speed)
+
+
+# --- collisions ----------------------------------------------------------------------------------
+@njit(cache=True)
+def boxes_intersect_scalar(dx: float, dy: float, heading_a: float, heading_b: float) -> bool:
+    """Do two VEHICLE_LENGTH x VEHICLE_WIDTH rectangles intersect (touching counts)?
+
+    ``(dx, dy)`` = centre of b minus centre of a. Separating axis test on the four edge normals,
+    the ``intersecting`` result of highway-env's ``utils.are_polygons_intersecting``.
+    """
+    if dx * dx + dy * dy > (2 * _HALF_DIAGONAL) ** 2:
+        return False
+    hl = VEHICLE_LENGTH / 2
+    hw = VEHICLE_WIDTH / 2
+    ca = np.cos(heading_a)
+    sa = np.sin(heading_a)
+    cb = np.cos(heading_b)
+    sb = np.sin(heading_b)
+    # |cos| and |sin| of the relative angle, projected half-extents of the other box.
+    c = abs(ca * cb + sa * sb)
+    s = abs(ca * sb - sa * cb)
+    # axes of a: (ca, sa) and (-sa, ca)
+    if abs(dx * ca + dy * sa) > hl + hl * c + hw * s:
+        return False
+    if abs(-dx * sa + dy * ca) > hw + hl * s + hw * c:
+        return False
+    # axes of b
+    if abs(dx * cb + dy * sb) > hl + hl * c + hw * s:
+        return False
+    if abs(-dx * sb + dy * cb) > hw + hl * s + hw * c:
+        return False
+    return True
+
+
+@vectorize(["boolean(float64, float64, float64, float64)"], cache=True)
+def boxes_intersect(dx, dy, heading_a, heading_b):
+    """Array version of :func:`boxes_intersect_scalar` (a NumPy ufunc)."""
+    return boxes_intersect_scalar(dx, dy, heading_a, heading_b)
+
+
+@njit(cache=True)
+def wrap_gap(d: float, length: float) -> float:
+    """A longitudinal difference wrapped into ``[-length/2, length/2)`` (periodic road)."""
+    return d - length * np.floor((d + 0.5 * length) / length)
