@@ -57,6 +57,16 @@ class UpdateStats:
         return d
 
 
+class _ReturnEnv:
+    """A picklable ``env_fn`` returning an existing env (a lambda would make the snapshot unpicklable)."""
+
+    def __init__(self, env: gym.Env):
+        self.env = env
+
+    def __call__(self) -> gym.Env:
+        return self.env
+
+
 class _SameStepSyncVectorEnv(gym.vector.SyncVectorEnv):
     """``SyncVectorEnv`` with same-step autoreset whose reward array also holds vector rewards."""
 
@@ -64,11 +74,13 @@ class _SameStepSyncVectorEnv(gym.vector.SyncVectorEnv):
         super().__init__(env_fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
         if reward_dim is not None:
             self._rewards = np.zeros((self.num_envs, reward_dim), dtype=np.float64)
+            self.single_reward_space = gym.spaces.Box(-np.inf, np.inf, (reward_dim,), np.float64)
 
 
 def _reward_dim_of(env: Any) -> int | None:
     """Length of a vector reward (``reward_space``/``single_reward_space``/``reward_dim``), None if scalar."""
-    for obj in (env, getattr(env, "unwrapped", None)):
+    subs = getattr(env, "envs", None) or [None]  # SyncVectorEnv: ask its first env
+    for obj in (env, getattr(env, "unwrapped", None), subs[0], getattr(subs[0], "unwrapped", None)):
         if obj is None:
             continue
         for name in ("single_reward_space", "reward_space"):
@@ -150,7 +162,7 @@ class HPAMoEC:
             act_space, obs_space = env.action_space, env.observation_space
             parse_action_space(act_space)  # TypeError before wrapping
             reward_dim = _reward_dim_of(env)
-            venv = _SameStepSyncVectorEnv([lambda: env], reward_dim)
+            venv = _SameStepSyncVectorEnv([_ReturnEnv(env)], reward_dim)
         else:
             raise TypeError(f"env must be a gymnasium.Env or gymnasium.vector.VectorEnv, got {type(env).__name__}")
         pspace = parse_action_space(act_space)

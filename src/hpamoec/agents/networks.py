@@ -47,7 +47,8 @@ class EnsembleMLP(nn.Module):
         w0, b0 = params[0]
         h = torch.matmul(x, w0) + b0  # [P,in] @ [E,in,H] broadcasts to [E,P,H]
         for w, b in params[1:]:
-            h = torch.baddbmm(b, self.act(h), w)
+            # bmm then in-place bias: on CPU baddbmm first copies the broadcast bias into the output.
+            h = torch.bmm(self.act(h), w).add_(b)
         return h
 
 

@@ -1,0 +1,278 @@
+"""The rule-based reference driver (method ``rule``): IDM + MOBIL for the ego, as the SVs drive.
+
+The ego is driven through the ``hybrid`` action mode, like HPA-MoEC, so that its behaviour is
+measured by exactly the same controllers, rewards and metrics:
+
+- option b: MOBIL (highway-env ``IDMVehicle.change_lane_policy`` / ``mobil``) with highway-env's
+  constants, evaluated once per decision step (the policy frequency, 1 Hz by default = MOBIL's
+  ``LANE_CHANGE_DELAY``). A lane change in progress is kept until the ego's closest lane is the
+  target (highway-env does not reconsider lanes mid-change), unless another vehicle merging into
+  the same target lane is ahead within the IDM desired gap (highway-env's abort rule).
+- path length l: ``v_x * lane_change_time`` clipped into the mode's ``[l_min, l_max]`` and mapped
+  to the normalised parameter (see :class:`RuleConfig`).
+- acceleration: the ego's IDM acceleration toward its desired speed (highway-env
+  ``IDMVehicle.acceleration`` with the leader in its lane; during a lane change the minimum with
+  the leader in the target lane, as ``IDMVehicle.act``), clipped to the mode's ``[-acc_max,
+  acc_max]`` and held for the decision step (the hybrid mode's semantics).
+
+The driver reads privileged simulator state (every vehicle's position, speed, target speed and
+target lane) from the env it is attached to; the observation passed to :meth:`predict` only
+fixes the batch shape. No learning: ``learn`` is a no-op and ``save``/``load`` write a config.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from hpamoec.sim import (
+    COMFORT_ACC_MAX,
+    COMFORT_ACC_MIN,
+    DISTANCE_WANTED,
+    LANE_CHANGE_MAX_BRAKING_IMPOSED,
+    LANE_CHANGE_MIN_ACC_GAIN,
+    POLITENESS,
+    TIME_WANTED,
+    idm_acceleration,
+)
+from hpamoec.utils.config import doc, replace_checked
+from hpamoec.utils.io import atomic_write_json
+
+CONFIG_FORMAT = "hpamoec.agents.RuleBasedDriver/1"
+LLC, LK, RLC = 0, 1, 2
+_SQRT_AB = float(np.sqrt(-COMFORT_ACC_MAX * COMFORT_ACC_MIN))
+
+
+@dataclass(frozen=True)
+class RuleConfig:
+    """Settings of the IDM + MOBIL reference driver (defaults = highway-env's IDMVehicle)."""
+
+    variant: str = doc("Method name (informational).", "rule")
+    lane_change_time: float = doc(
+        "Guiding-path length as time at the current speed: l = v_x * this [s], then clipped into "
+        "[l_min, l_max] (Interpretation: 2.5 s, about the time highway-env's lateral controller "
+        "with TAU_LATERAL 0.6 s needs to settle a 4 m lane change).",
+        2.5,
+    )
+    politeness: float = doc("MOBIL politeness p (highway-env IDMVehicle.POLITENESS: 0).", POLITENESS)
+    min_acc_gain: float = doc(
+        "MOBIL incentive threshold [m/s^2] (highway-env LANE_CHANGE_MIN_ACC_GAIN: 0.2).", LANE_CHANGE_MIN_ACC_GAIN
+    )
+    max_braking_imposed: float = doc(
+        "MOBIL safety criterion: the new follower may brake at most this [m/s^2] "
+        "(highway-env LANE_CHANGE_MAX_BRAKING_IMPOSED: 2).",
+        LANE_CHANGE_MAX_BRAKING_IMPOSED,
+    )
+    delta: float = doc("IDM exponent of the ego (highway-env IDMVehicle.DELTA: 4).", 4.0)
+    target_speed: float = doc(
+        "Ego IDM desired speed [m/s]; 0 = the simulator's ego target speed (the speed limit v_t = 18 m/s).", 0.0
+    )
+    seed: int = doc("Unused (the driver is deterministic); kept so every method config has a seed.", 0)
+
+    def __post_init__(self) -> None:
+        if not self.lane_change_time > 0:
+            raise ValueError(f"RuleConfig.lane_change_time = {self.lane_change_time!r}: expected a positive time [s]")
+        if self.delta <= 0:
+            raise ValueError(f"RuleConfig.delta = {self.delta!r}: expected a positive IDM exponent")
+        if self.max_braking_imposed < 0:
+            raise ValueError(f"RuleConfig.max_braking_imposed = {self.max_braking_imposed!r}: expected >= 0")
+        if self.target_speed < 0:
+            raise ValueError(f"RuleConfig.target_speed = {self.target_speed!r}: expected >= 0 (0 = simulator's)")
+
+
+def make_rule_config(overrides: dict | None = None) -> RuleConfig:
+    return replace_checked(RuleConfig(), dict(overrides or {}))
+
+
+def find_core(env: Any):
+    """The batched MDP core (``HighwayMDP``) under a vector env, single env, wrapper or SB3 adapter."""
+    seen = 0
+    obj = env
+    while obj is not None and seen < 16:
+        core = getattr(obj, "core", None)
+        if core is not None and hasattr(core, "sim") and hasattr(core, "action_mode"):
+            return core
+        nxt = getattr(obj, "env", None)
+        if nxt is None or nxt is obj:
+            nxt = getattr(obj, "unwrapped", None)
+            if nxt is obj:
+                nxt = None
+        obj, seen = nxt, seen + 1
+    raise TypeError(
+        f"the rule-based driver needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
+        f"to read the simulator state from; got {type(env).__name__}"
+    )
+
+
+def _projected_dv(v, psi, vf, psif):
+    """``np.dot(ego.velocity - front.velocity, ego.direction)`` (highway-env IDM desired gap)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return (v * c - vf * np.cos(psif)) * c + (v * s - vf * np.sin(psif)) * s
+
+
+class RuleBasedDriver:
+    """IDM + MOBIL ego driver acting through the ``hybrid`` action mode of an hpamoec env."""
+
+    def __init__(self, env: Any = None, config: RuleConfig | None = None, run_dir: str | Path | None = None):
+        self.config = config if config is not None else RuleConfig()
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.num_timesteps = 0
+        self.env = None
+        self.core = None
+        if env is not None:
+            self.set_env(env)
+
+    def set_env(self, env: Any) -> None:
+        core = find_core(env)
+        if core.action_mode.name != "hybrid":
+            raise ValueError(
+                f"the rule-based driver acts through the 'hybrid' action mode; the env has action.type="
+                f"{core.action_mode.name!r}"
+            )
+        self.env, self.core = env, core
+
+    # ------------------------------------------------------------------ the rules
+    def _idm(self, sim, rows, j, k, delta, ego: bool = False):
+        """IDM acceleration of vehicle j [B] behind leader k [B] (-1 = none); 0 where j is none,
+        as highway-env returns 0 for a missing ego_vehicle. ``ego``: j is the ego (its desired
+        speed may be overridden by ``config.target_speed``)."""
+        has_j, has_k = j >= 0, k >= 0
+        jj, kk = np.where(has_j, j, 0), np.where(has_k, k, 0)
+        v, psi = sim.speed[rows, jj], sim.heading[rows, jj]
+        gap = np.where(has_k, wrap_gap_array(sim.x[rows, kk] - sim.x[rows, jj], sim.config.road_length), np.inf)
+        dv = np.where(has_k, _projected_dv(v, psi, sim.speed[rows, kk], sim.heading[rows, kk]), 0.0)
+        target = sim.target_speed[rows, jj]
+        if ego and self.config.target_speed > 0:
+            target = np.full_like(target, self.config.target_speed)
+        acc = idm_acceleration(v, target, gap, dv, delta, sim.config.lane_speed_limit)
+        return np.where(has_j, acc, 0.0)
+
+    def decide(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per road: option [B] (0 LLC, 1 LK, 2 RLC), normalised path-length and acceleration
+        parameters [B] in [-1, 1], from the current simulator state."""
+        if self.core is None:
+            raise ValueError("the rule-based driver has no env; pass one (RuleBasedDriver(env) or load(path, env=...))")
+        core, cfg = self.core, self.config
+        sim, mode = core.sim, core.action_mode
+        B = sim.num_roads
+        rows = np.arange(B)
+        ego = np.zeros(B, dtype=np.int64)
+        lanes, w = mode.lanes, mode.w
+        reach = 0.5 * sim.config.road_length - 1e-3  # the whole periodic road on each side
+        nb = sim.neighbours(front=reach, rear=reach)  # [B, 6]: ahead/behind in same, left, right lane
+        lane = sim.lane[:, 0].astype(np.int64)
+        delta = cfg.delta
+        a_self = self._idm(sim, rows, ego, nb[:, 0], delta, ego=True)  # IDM with the leader in the current lane
+
+        # --- lane change in progress (highway-env: lane != target lane -> keep it, or abort)
+        target_prev = np.clip(np.rint(mode.y_end / w).astype(np.int64), 0, lanes - 1)
+        changing = target_prev != lane
+        if changing.any():
+            changing &= ~self._abort(sim, rows, target_prev, changing)
+        # --- MOBIL for roads not changing lanes (left first, then right: the later one wins)
+        target = np.where(changing, target_prev, lane)
+        can = (~changing) & (np.abs(sim.speed[:, 0]) >= 1.0)
+        for side, (pre_slot, fol_slot) in ((-1, (2, 3)), (1, (4, 5))):
+            cand = lane + side
+            ok = can & (cand >= 0) & (cand < lanes)
+            if not ok.any():
+                continue
+            new_pre, new_fol = nb[:, pre_slot], nb[:, fol_slot]
+            old_pre, old_fol = nb[:, 0], nb[:, 1]
+            new_fol_a = self._idm(sim, rows, new_fol, new_pre, delta)
+            new_fol_pred_a = self._idm(sim, rows, new_fol, ego, delta)
+            safe = new_fol_pred_a >= -cfg.max_braking_imposed
+            self_pred_a = self._idm(sim, rows, ego, new_pre, delta, ego=True)
+            old_fol_a = self._idm(sim, rows, old_fol, ego, delta)
+            old_fol_pred_a = self._idm(sim, rows, old_fol, old_pre, delta)
+            gain = self_pred_a - a_self + cfg.politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
+            take = ok & safe & (gain >= cfg.min_acc_gain)
+            target = np.where(take, cand, target)
+        option = (np.clip(target - lane, -1, 1) + LK).astype(np.int64)
+
+        # --- acceleration: IDM; while changing lanes the minimum with the target lane's leader
+        acc = a_self.copy()
+        moving = target != lane
+        if moving.any():
+            left, right = target < lane, target > lane
+            pre_target = np.where(left, nb[:, 2], np.where(right, nb[:, 4], nb[:, 0]))
+            a_target = self._idm(sim, rows, ego, pre_target, delta, ego=True)
+            acc = np.where(moving, np.minimum(acc, a_target), acc)
+        acc_param = np.clip(acc / mode.acc_max, -1.0, 1.0)
+
+        # --- path length: l = v_x * lane_change_time within [l_min, l_max]
+        vx = sim.speed[:, 0] * np.cos(sim.heading[:, 0])
+        l_min, l_max = mode.path_length_bounds(vx)
+        l_want = np.clip(np.abs(vx) * cfg.lane_change_time, l_min, l_max)
+        span = l_max - l_min
+        l_param = np.where(span > 1e-9, 2.0 * (l_want - l_min) / np.maximum(span, 1e-9) - 1.0, 0.0)
+        return option, np.clip(l_param, -1.0, 1.0), acc_param
+
+    def _abort(self, sim, rows, target, changing):
+        """highway-env's abort test: a vehicle j heading for the same target lane from another lane
+        is ahead of the ego within the IDM desired gap d*."""
+        x, v, psi = sim.x, sim.speed, sim.heading
+        other = sim.active.copy()
+        other[:, 0] = False
+        t = target[:, None]
+        merging = other & (sim.lane != t) & (sim.target_lane == t)
+        d = wrap_gap_array(x - x[:, :1], sim.config.road_length)
+        dv = _projected_dv(v[:, :1], psi[:, :1], v, psi)
+        d_star = DISTANCE_WANTED + v[:, :1] * TIME_WANTED + v[:, :1] * dv / (2 * _SQRT_AB)
+        return changing & np.any(merging & (d > 0) & (d < d_star), axis=1)
+
+    # ------------------------------------------------------------------ agent interface
+    def predict(self, obs: Any = None, deterministic: bool = True):
+        """Hybrid actions ``(o [B], (params [B, 2] x 3))`` for the attached env's roads (SB3-style
+        ``(action, None)``); one road and a single observation give ``(int, (array(2) x 3))``.
+        The parameters of the chosen option are (l, acc); the other options' boxes repeat them."""
+        option, l_param, acc_param = self.decide()
+        B = len(option)
+        if obs is not None:
+            shape = np.shape(obs)
+            n = 1 if len(shape) == 1 else shape[0]
+            if n != B:
+                raise ValueError(f"observation batch of {n} but the attached env has {B} road(s)")
+        params = np.stack([l_param, acc_param], axis=1).astype(np.float32)
+        boxes = (params, params.copy(), params.copy())
+        if obs is not None and np.ndim(obs) == 1:
+            return (int(option[0]), tuple(b[0] for b in boxes)), None
+        return (option, boxes), None
+
+    def learn(self, total_timesteps: int | None = None, callback: Callable | None = None, progress_bar: bool = False):
+        """No learning; writes the run folder's config.json and a checkpoint when ``run_dir`` is set."""
+        if self.run_dir is not None:
+            from hpamoec.utils.runlog import RunLogger
+
+            logger = RunLogger(self.run_dir, tensorboard=False)
+            logger.write_config({"method": "rule", "agent": dataclasses.asdict(self.config)})
+            logger.close()
+            self.save(self.run_dir / "checkpoints" / "latest.pt")
+        return self
+
+    def save(self, path: str | Path) -> Path:
+        """The driver's config as JSON (any file name, e.g. ``checkpoints/latest.pt``)."""
+        return atomic_write_json(path, {"format": CONFIG_FORMAT, "config": dataclasses.asdict(self.config)})
+
+    @classmethod
+    def load(cls, path: str | Path, env: Any = None, device: str | None = None, run_dir=None) -> "RuleBasedDriver":
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path} is not a rule-based driver file: {exc}") from None
+        if data.get("format") != CONFIG_FORMAT:
+            raise ValueError(f"{path} is not a rule-based driver file (format {data.get('format')!r})")
+        return cls(env, RuleConfig(**data["config"]), run_dir=run_dir)
+
+
+def wrap_gap_array(d: np.ndarray, length: float) -> np.ndarray:
+    """``hpamoec.sim.wrap_gap`` (a scalar Numba function) for arrays: differences wrapped into ``[-L/2, L/2)``."""
+    d = np.asarray(d, dtype=np.float64)
+    return d - length * np.floor((d + 0.5 * length) / length)
+
