@@ -113,6 +113,11 @@ def list_recordings(root: str | Path) -> list[int]:
     return sorted(ids)
 
 
+def _show(value: object) -> str:
+    """A cell value for an error message (plain Python repr, not numpy's)."""
+    return repr(value.item() if hasattr(value, "item") else value)
+
+
 def _normalise_id(recording_id: int | str) -> int:
     try:
         rid = int(recording_id)
@@ -210,17 +215,18 @@ def _read_table(path: Path, kind: str) -> pd.DataFrame:
             bad |= ~np.isfinite(values.to_numpy(dtype=float, na_value=np.nan))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
+            cell = df[col].iloc[i]
+            what = "empty value" if pd.isna(cell) else (
+                f"{_show(cell)} is not a {'finite ' if col in _FINITE_COLUMNS[kind] else ''}number")
             raise HighDFormatError(
-                f"{path}: column {col!r}, line {i + 2}: {df[col].iloc[i]!r} is not a "
-                f"{'finite ' if col in _FINITE_COLUMNS[kind] else ''}number"
-                f" ({int(bad.sum())} bad value(s) in this column)"
+                f"{path}: column {col!r}, line {i + 2}: {what} ({int(bad.sum())} bad value(s) in this column)"
             )
         if col in _INT_COLUMNS[kind]:
             arr = values.to_numpy(dtype=float)
             frac = arr != np.round(arr)
             if frac.any():
                 i = int(np.flatnonzero(frac)[0])
-                raise HighDFormatError(f"{path}: column {col!r}, line {i + 2}: {df[col].iloc[i]!r} is not an integer")
+                raise HighDFormatError(f"{path}: column {col!r}, line {i + 2}: {_show(df[col].iloc[i])} is not an integer")
             values = values.astype(np.int64)
         else:
             values = values.astype(np.float64)
@@ -256,7 +262,7 @@ def _validate_recording_meta(rec: pd.DataFrame, path: Path, rid: int) -> tuple[n
 def _validate_tracks_meta(meta: pd.DataFrame, path: Path, upper: np.ndarray, lower: np.ndarray) -> None:
     def fail(mask: np.ndarray, col: str, what: str) -> None:
         i = int(np.flatnonzero(mask)[0])
-        raise HighDFormatError(f"{path}: column {col!r}, line {i + 2} (id {meta['id'].iloc[i]}): {meta[col].iloc[i]!r} {what}")
+        raise HighDFormatError(f"{path}: column {col!r}, line {i + 2} (id {meta['id'].iloc[i]}): {_show(meta[col].iloc[i])} {what}")
 
     dup = meta["id"].duplicated().to_numpy()
     if dup.any():
@@ -296,7 +302,7 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
     for col in ("width", "height"):
         bad = np.flatnonzero(~(tracks[col].to_numpy() > 0))
         if bad.size:
-            fail_row(int(bad[0]), col, f"{tracks[col].iloc[bad[0]]} must be > 0 (m)")
+            fail_row(int(bad[0]), col, f"{_show(tracks[col].iloc[bad[0]])} must be > 0 (m)")
     same = ids[1:] == ids[:-1]
     dup = np.flatnonzero(same & (frames[1:] == frames[:-1]))
     if dup.size:
@@ -612,7 +618,7 @@ def _scene(raw, cfg, direction, marks, m, row_start, row_count, fr, num_steps, s
     k_first = np.ceil((f0 - 1) / fr * f - eps).astype(np.int64)
     k_last = np.floor((f0 - 1 + n_rows - 1) / fr * f + eps).astype(np.int64)
     num_samples = np.maximum(k_last - k_first + 1, 0)
-    offset = np.concatenate([[0], np.cumsum(num_samples)[:-1]]).astype(np.int64)
+    offset = (np.cumsum(num_samples) - num_samples).astype(np.int64)
     S = int(num_samples.sum())
     veh = np.repeat(np.arange(len(m)), num_samples)
     k = np.repeat(k_first, num_samples) + (np.arange(S) - np.repeat(offset, num_samples))
