@@ -70,9 +70,12 @@ class SimConfig:
     view_front: float = doc("Ego view ahead [m]: respawns land outside it; the road must exceed it.", 160.0)
     view_rear: float = doc("Ego view behind [m]: respawns land outside it; the road must exceed it.", 80.0)
     # --- performance ---
-    parallel_min_roads: int = doc(
-        "Step roads on all Numba threads (prange) when num_roads >= this; 0 = always.", 16
+    parallel: bool = doc(
+        "Step the roads on all Numba threads (prange). Faster on an idle multi-core machine, but "
+        "when the cores are shared (e.g. with torch) a descheduled thread stalls every tick, so off.",
+        False,
     )
+    parallel_min_roads: int = doc("With parallel on: use threads only when num_roads >= this.", 16)
 
     def __post_init__(self) -> None:
         def num(key: str) -> float:
@@ -105,8 +108,9 @@ class SimConfig:
             _fail("ego_initial_speed_range", "speeds within highway-env's [-40, 40] m/s", self.ego_initial_speed_range)
         if self.sv_collision not in SV_COLLISION_MODES:
             _fail("sv_collision", f"one of {SV_COLLISION_MODES}", self.sv_collision)
-        if not isinstance(self.enable_lane_change, bool):
-            _fail("enable_lane_change", "a bool", self.enable_lane_change)
+        for key in ("enable_lane_change", "parallel"):
+            if not isinstance(getattr(self, key), bool):
+                _fail(key, "a bool", getattr(self, key))
         if (isinstance(self.parallel_min_roads, bool) or not isinstance(self.parallel_min_roads, int)
                 or self.parallel_min_roads < 0):
             _fail("parallel_min_roads", "an int >= 0", self.parallel_min_roads)

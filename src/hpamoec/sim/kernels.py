@@ -35,14 +35,13 @@ from .models import (
     boxes_intersect_scalar,
     idm_acceleration_scalar,
     idm_desired_gap_scalar,
-    projected_speed_difference_scalar,
     steering_control_scalar,
     wrap_gap,
 )
 
 # float state
-F_X, F_Y, F_HEADING, F_SPEED, F_TARGET_SPEED, F_DELTA, F_TIMER, F_ACC, F_STEER = range(9)
-NF = 9
+F_X, F_Y, F_HEADING, F_SPEED, F_TARGET_SPEED, F_DELTA, F_TIMER, F_ACC, F_STEER, F_COS, F_SIN = range(11)
+NF = 11  # F_COS, F_SIN: cos/sin of the heading, cached at the start of each act phase
 # int state
 I_LANE, I_TARGET_LANE, I_ORDER = range(3)
 NI = 3
@@ -61,7 +60,7 @@ COLLIDE_CRASH = 1
 _COLLISION_RANGE = float(np.sqrt(VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2))  # two half-diagonals
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def closest_lane(y: float, lanes: int, lane_width: float) -> int:
     """``RoadNetwork.get_closest_lane_index`` on straight parallel lanes: argmin |y - i w|, the
     lowest index on a tie (np.argmin)."""
@@ -75,7 +74,7 @@ def closest_lane(y: float, lanes: int, lane_width: float) -> int:
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sort_order(f, order, active_mask):
     """Insertion sort of ``order`` by x (nearly sorted input: O(N)). Inactive slots go last."""
     n = order.shape[0]
@@ -94,7 +93,7 @@ def sort_order(f, order, active_mask):
         order[m + 1] = j
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def build_lane_lists(f, order, active_mask, lanes, lane_width, members, members_x, counts):
     """Per lane, the x-sorted slots on it (|y - lane y| <= w/2 + LANE_MARGIN)."""
     for lane in range(lanes):
@@ -114,7 +113,7 @@ def build_lane_lists(f, order, active_mask, lanes, lane_width, members, members_
                 counts[lane] = c + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def lane_neighbours(f, i, lane, members, members_x, counts, road_length):
     """``Road.neighbour_vehicles(vehicle i, lane)``: (front slot, rear slot), -1 for none.
 
@@ -155,7 +154,17 @@ def lane_neighbours(f, i, lane, members, members_x, counts, road_length):
     return front, rear
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def _dv(f, j, k):
+    """``projected_speed_difference_scalar`` of j w.r.t. its leader k, from the cached cos/sin."""
+    c = f[F_COS, j]
+    s = f[F_SIN, j]
+    vj = f[F_SPEED, j]
+    vk = f[F_SPEED, k]
+    return (vj * c - vk * f[F_COS, k]) * c + (vj * s - vk * f[F_SIN, k]) * s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _idm(f, j, k, delta, speed_limit, road_length):
     """``self.acceleration(ego_vehicle=j, front_vehicle=k)`` with the deciding vehicle's DELTA;
     0 when j is none (highway-env returns 0 for a missing ego_vehicle)."""
@@ -164,11 +173,11 @@ def _idm(f, j, k, delta, speed_limit, road_length):
     if k < 0:
         return idm_acceleration_scalar(f[F_SPEED, j], f[F_TARGET_SPEED, j], np.inf, 0.0, delta, speed_limit)
     gap = wrap_gap(f[F_X, k] - f[F_X, j], road_length)
-    dv = projected_speed_difference_scalar(f[F_SPEED, j], f[F_HEADING, j], f[F_SPEED, k], f[F_HEADING, k])
+    dv = _dv(f, j, k)
     return idm_acceleration_scalar(f[F_SPEED, j], f[F_TARGET_SPEED, j], gap, dv, delta, speed_limit)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _mobil(f, il, i, cand, members, members_x, counts, speed_limit, road_length):
     """``IDMVehicle.mobil(lane)`` for a vehicle without a route (POLITENESS applies)."""
     delta = f[F_DELTA, i]
@@ -188,7 +197,7 @@ def _mobil(f, il, i, cand, members, members_x, counts, speed_limit, road_length)
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _change_lane_policy(f, il, vb, i, lanes, members, members_x, counts, speed_limit, road_length):
     """``IDMVehicle.change_lane_policy`` (straight road: every side lane is reachable)."""
     n = f.shape[1]
@@ -201,7 +210,7 @@ def _change_lane_policy(f, il, vb, i, lanes, members, members_x, counts, speed_l
                 continue
             if il[I_LANE, j] != target and il[I_TARGET_LANE, j] == target:
                 d = wrap_gap(f[F_X, j] - f[F_X, i], road_length)
-                dv = projected_speed_difference_scalar(f[F_SPEED, i], f[F_HEADING, i], f[F_SPEED, j], f[F_HEADING, j])
+                dv = _dv(f, i, j)
                 d_star = idm_desired_gap_scalar(f[F_SPEED, i], dv)
                 if 0 < d < d_star:
                     il[I_TARGET_LANE, i] = lane
@@ -219,7 +228,7 @@ def _change_lane_policy(f, il, vb, i, lanes, members, members_x, counts, speed_l
             il[I_TARGET_LANE, i] = cand
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tick_road(f, il, vb, rf, rb, cmd_steer, cmd_acc, ego_target_lane, members, members_x, counts,
               lanes, lane_width, road_length, dt, speed_limit, lane_change, collide_mode):
     """One tick of one road (see the module docstring). Returns the number of SVs flagged for
@@ -230,6 +239,11 @@ def tick_road(f, il, vb, rf, rb, cmd_steer, cmd_acc, ego_target_lane, members, m
     crashed = vb[V_CRASHED]
     sort_order(f, order, active)
     build_lane_lists(f, order, active, lanes, lane_width, members, members_x, counts)
+
+    for i in range(n):
+        if active[i]:
+            f[F_COS, i] = np.cos(f[F_HEADING, i])
+            f[F_SIN, i] = np.sin(f[F_HEADING, i])
 
     # --- act (Road.act: list order) ---
     for i in range(n):
@@ -317,7 +331,7 @@ def tick_road(f, il, vb, rf, rb, cmd_steer, cmd_acc, ego_target_lane, members, m
     return respawns
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tick_serial(F, I, V, R, RB, cmd_steer, cmd_acc, ego_target_lane, members, members_x, counts,
                 lanes, lane_width, road_length, dt, speed_limit, lane_change, collide_mode):
     """:func:`tick_road` for every road, one thread. Returns the total respawn count."""
@@ -329,7 +343,7 @@ def tick_serial(F, I, V, R, RB, cmd_steer, cmd_acc, ego_target_lane, members, me
     return total
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def tick_parallel(F, I, V, R, RB, cmd_steer, cmd_acc, ego_target_lane, members, members_x, counts,
                   lanes, lane_width, road_length, dt, speed_limit, lane_change, collide_mode):
     """:func:`tick_road` for every road, roads spread over the Numba threads (prange)."""
@@ -342,7 +356,7 @@ def tick_parallel(F, I, V, R, RB, cmd_steer, cmd_acc, ego_target_lane, members, 
     return out.sum()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sort_roads(F, I, V, roads):
     """Re-sort the x order of the given roads (after an external change of positions)."""
     for r in range(roads.shape[0]):
@@ -350,7 +364,7 @@ def sort_roads(F, I, V, roads):
         sort_order(F[b], I[b, I_ORDER], V[b, V_ACTIVE])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ego_neighbours(F, I, V, front_range, rear_range, road_length, lanes, out):
     """Per road: the nearest SV ahead (0 <= gap <= front) and behind (-rear <= gap < 0) of the ego
     in its lane, the lane to its left (index - 1) and to its right (index + 1), by the SVs'

@@ -57,7 +57,7 @@ _SQRT_AB = math.sqrt(-COMFORT_ACC_MAX * COMFORT_ACC_MIN)
 _HALF_DIAGONAL = 0.5 * math.sqrt(VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def not_zero(x: float, eps: float = 1e-2) -> float:
     """highway-env ``utils.not_zero``: x, or +-eps when |x| <= eps."""
     if abs(x) > eps:
@@ -67,14 +67,14 @@ def not_zero(x: float, eps: float = 1e-2) -> float:
     return -eps
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_to_pi(x: float) -> float:
     """highway-env ``utils.wrap_to_pi`` (Python float modulo semantics)."""
     return ((x + np.pi) % (2 * np.pi)) - np.pi
 
 
 # --- kinematic bicycle ---------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def clip_acceleration_scalar(speed: float, acceleration: float, crashed: bool) -> tuple:
     """``Vehicle.clip_actions``: (steering override flag, acceleration actually applied).
 
@@ -90,7 +90,7 @@ def clip_acceleration_scalar(speed: float, acceleration: float, crashed: bool) -
     return crashed, acceleration
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bicycle_step_scalar(
     x: float, y: float, heading: float, speed: float, steering: float, acceleration: float,
     dt: float, crashed: bool = False,
@@ -112,7 +112,7 @@ def bicycle_step_scalar(
     return x, y, heading, speed, steering, acceleration
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bicycle_step_arrays(x, y, heading, speed, steering, acceleration, dt, crashed):
     n = x.size
     out = np.empty((6, n))
@@ -139,7 +139,7 @@ def bicycle_step(x, y, heading, speed, steering, acceleration, dt, crashed=False
 
 
 # --- IDM -----------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def projected_speed_difference_scalar(speed: float, heading: float, front_speed: float, front_heading: float) -> float:
     """``np.dot(ego.velocity - front.velocity, ego.direction)`` of ``IDMVehicle.desired_gap``."""
     c = np.cos(heading)
@@ -147,13 +147,13 @@ def projected_speed_difference_scalar(speed: float, heading: float, front_speed:
     return (speed * c - front_speed * np.cos(front_heading)) * c + (speed * s - front_speed * np.sin(front_heading)) * s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def idm_desired_gap_scalar(speed: float, speed_difference: float) -> float:
     """IDM desired gap d* = d0 + v T + v dv / (2 sqrt(a b)) [m] (``IDMVehicle.desired_gap``)."""
     return DISTANCE_WANTED + speed * TIME_WANTED + speed * speed_difference / (2 * _SQRT_AB)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def idm_acceleration_scalar(
     speed: float, target_speed: float, gap: float, speed_difference: float, delta: float,
     speed_limit: float,
@@ -183,7 +183,7 @@ def idm_acceleration(speed, target_speed, gap=np.inf, speed_difference=0.0, delt
 
 
 # --- ControlledVehicle's low-level controllers ----------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def steering_control_scalar(y: float, heading: float, speed: float, target_y: float) -> float:
     """``ControlledVehicle.steering_control`` toward the centre line ``y = target_y`` of a straight
     lane of heading 0 [rad]: lateral P (KP_LATERAL) -> heading reference (limited to +-pi/4) ->
@@ -204,7 +204,7 @@ def steering_control(y, heading, speed, target_y):
     return steering_control_scalar(y, heading, speed, target_y)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def speed_control_scalar(speed: float, target_speed: float) -> float:
     """``ControlledVehicle.speed_control``: KP_A (target_speed - speed) [m/s^2]."""
     return KP_A * (target_speed - speed)
@@ -217,7 +217,7 @@ def speed_control(speed, target_speed):
 
 
 # --- collisions ----------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def boxes_intersect_scalar(dx: float, dy: float, heading_a: float, heading_b: float) -> bool:
     """Do two VEHICLE_LENGTH x VEHICLE_WIDTH rectangles intersect (touching counts)?
 
@@ -254,7 +254,7 @@ def boxes_intersect(dx, dy, heading_a, heading_b):
     return boxes_intersect_scalar(dx, dy, heading_a, heading_b)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_gap(d: float, length: float) -> float:
     """A longitudinal difference wrapped into ``[-length/2, length/2)`` (periodic road)."""
     return d - length * np.floor((d + 0.5 * length) / length)

@@ -54,7 +54,8 @@ class TrafficSim:
         self._no_target = np.full(B, -1, dtype=np.int64)
         self._nb = np.zeros((B, 6), dtype=np.int64)
         self._collide_mode = K.COLLIDE_RESPAWN if config.sv_collision == "respawn" else K.COLLIDE_CRASH
-        self._tick = K.tick_parallel if B >= config.parallel_min_roads else K.tick_serial
+        self.parallel = config.parallel and B >= config.parallel_min_roads
+        self._tick = K.tick_parallel if self.parallel else K.tick_serial
         self.sv_collisions = np.zeros(B, dtype=np.int64)  # SV-SV collisions since each road's reset
         self.rngs: list[np.random.Generator] = [
             np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)
