@@ -208,3 +208,25 @@ def test_collision_predicate_agrees():
     assert 0.2 < ref.mean() < 0.8  # a balanced sample
     assert (ours == ref).mean() >= 0.99
     assert (ours == ref).all()
+
+
+# exported controllers ------------------------------------------------------------------------------
+def test_steering_and_speed_control_match_controlled_vehicle():
+    from highway_env.vehicle.controller import ControlledVehicle
+
+    from hpamoec.sim import speed_control, steering_control
+
+    rng = np.random.default_rng(5)
+    road = hw_road(3)
+    n = 500
+    y = rng.uniform(-3, 11, n)
+    h = rng.uniform(-1.2, 1.2, n)
+    v = np.concatenate([rng.uniform(-5, 35, n - 20), rng.uniform(-0.02, 0.02, 20)])  # incl. not_zero
+    tl = rng.integers(0, 3, n)
+    vt = rng.uniform(0, 30, n)
+    ours_s = steering_control(y, h, v, tl * 4.0)
+    ours_a = speed_control(v, vt)
+    for k in range(n):
+        cv = ControlledVehicle(road, [500.0, y[k]], h[k], v[k])
+        assert abs(ours_s[k] - cv.steering_control(("0", "1", int(tl[k])))) <= 1e-12
+        assert abs(ours_a[k] - cv.speed_control(vt[k])) <= 1e-12
