@@ -142,8 +142,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "hpa-moec-no-eu": {"exploration": "random"},
 }
 
-# Presets: "paper" is the paper's table exactly; "cpu" is small for quick runs and tests;
-# "stable" keeps the paper's structure with a smaller critic step size (see docs/agent.md).
+# Presets: "paper" is the paper's table exactly; "cpu" is small (2 x 64 networks, batch 64) for quick
+# runs and tests, with the paper's step sizes (Adam at 0.01 was stable on the test task; docs/agent.md).
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
@@ -151,12 +151,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "batch_size": 64,
         "buffer_size": 20_000,
         "total_timesteps": 20_000,
-        "critic_lr": 1e-3,
         "learning_starts": 256,
         "log_interval": 500,
         "checkpoint_every": 5_000,
     },
-    "stable": {"critic_lr": 1e-3},
 }
 
 
