@@ -153,8 +153,9 @@ def test_mobil_decisions_agree():
             agree += int(sim.target_lane[0, k] == ref)
             changes += int(ref != road.vehicles[k].lane_index[2])
             # the IDM acceleration and steering commands are highway-env's too
-            assert abs(sim.acceleration[0, k] - road.vehicles[k].action["acceleration"]) < 1e-9 or \
-                sim.target_lane[0, k] != ref
+            if sim.target_lane[0, k] == ref:
+                assert abs(sim.acceleration[0, k] - road.vehicles[k].action["acceleration"]) < 1e-9
+                assert abs(sim.steering[0, k] - road.vehicles[k].action["steering"]) < 1e-9
     assert total >= 200 * 14
     assert changes > 0.05 * total  # the scenes do exercise lane changes
     assert agree / total >= 0.95
