@@ -31,6 +31,7 @@ import json
 import math
 import pickle
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -374,7 +375,9 @@ class SB3Agent:
         if isinstance(env, VecEnv):
             venv = env
         elif isinstance(env, HighwayVectorEnv):
-            venv = SB3VecEnv(env)
+            with warnings.catch_warnings():  # SB3's VecEnv asks for a render_mode attribute the adapter lacks
+                warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
+                venv = SB3VecEnv(env)
         elif isinstance(env, gym.vector.VectorEnv):
             raise TypeError(
                 f"SB3Agent needs the unwrapped HighwayVectorEnv (its SB3VecEnv adapter scalarises the vector "
@@ -495,6 +498,8 @@ class SB3Agent:
                 self.model.learn(total_timesteps=remaining, callback=sb3_cb, reset_num_timesteps=False,
                                  log_interval=1, progress_bar=False)
             self.num_timesteps = int(self.model.num_timesteps)
+            if self._acc:  # a last progress row for what happened since the previous one
+                self._log()
             if self.run_dir is not None and self._last_ckpt_step != self.num_timesteps:
                 self._save_run_checkpoint(consistent=not self._stopped)
         finally:

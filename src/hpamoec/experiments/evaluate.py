@@ -1,0 +1,270 @@
+"""``hpamoec evaluate``: one evaluator for every method (paper §IV.D: 200 test episodes).
+
+The policy acts deterministically on B roads of one :class:`~hpamoec.envs.HighwayVectorEnv`;
+episode ``k`` always starts from seed ``seed + k`` (a road that finishes an episode is re-seeded
+for the next unassigned one), so the per-episode results depend on the checkpoint and the seeds
+only, not on B or on which road ran which episode. Outputs:
+
+- a per-episode CSV (``method, seed, episode`` then every metric key of
+  :data:`hpamoec.envs.metrics.METRIC_KEYS`), written atomically;
+- a JSON summary beside it (same stem, ``.json``): :func:`hpamoec.envs.metrics.aggregate` plus the
+  evaluation's settings;
+- a printed summary: AR, AS, NL, VS, VA, CR per step %, CR per episode %.
+
+``--scenario sim`` (default) is the simulated highway; ``--scenario highd`` replays HighD-format
+recordings through ``hpamoec.data.replay`` (a hook: refused with a clear message until that
+module exists).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import importlib.util
+import io
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from hpamoec.experiments.methods import env_config_for, method_spec
+
+SUMMARY_KEYS = (("AR", "AR", "{:.3f}"), ("AS", "AS [m/s]", "{:.2f}"), ("NL", "NL", "{:.2f}"),
+                ("VS", "VS [rad^2]", "{:.4f}"), ("VA", "VA [m^2/s^4]", "{:.3f}"),
+                ("CR_step", "CR per step [%]", "{:.3f}"), ("CR_episode", "CR per episode [%]", "{:.2f}"))
+ID_COLUMNS = ("method", "seed", "episode")
+
+
+# ---------------------------------------------------------------------------------------------
+# the evaluation loop
+# ---------------------------------------------------------------------------------------------
+def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: int, scenario: str = "sim"):
+    """The vector env a method is evaluated on (its action mode, vector reward)."""
+    cfg = env_config_for(method, env_config)
+    if scenario == "sim":
+        from hpamoec.envs.vector import HighwayVectorEnv
+
+        return HighwayVectorEnv(num_envs, config=cfg)
+    if scenario == "highd":
+        if importlib.util.find_spec("hpamoec.data.replay") is None:
+            raise ValueError("--scenario highd: the HighD replay env (hpamoec.data.replay) is not available yet; "
+                             "use --scenario sim")
+        replay = importlib.import_module("hpamoec.data.replay")
+        factory = getattr(replay, "make_vector_env", None)
+        if factory is None:
+            raise ValueError("--scenario highd: hpamoec.data.replay has no make_vector_env(num_envs, config) "
+                             "(the hook this evaluator calls)")
+        return factory(num_envs, config=cfg)
+    raise ValueError(f"unknown scenario {scenario!r}; expected 'sim' or 'highd'")
+
+
+def _reset_roads(env: Any, roads: np.ndarray, seeds: list[int], obs: np.ndarray) -> np.ndarray:
+    """Re-seed and reset ``roads`` of a vector env in place of its unseeded autoreset."""
+    core = getattr(env, "core", None)
+    if core is None or not hasattr(core, "reset"):
+        raise TypeError(f"the evaluator needs a vector env with a batched core (env.core.reset(roads, seed)); "
+                        f"got {type(env).__name__}")
+    fresh = core.reset(roads=roads, seed=seeds)
+    obs = np.array(obs, copy=True)
+    obs[roads] = fresh[roads]
+    return obs
+
+
+def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str = "",
+                 progress: bool = False, deterministic: bool = True) -> list[dict[str, Any]]:
+    """Run ``episodes`` episodes of ``agent.predict(obs, deterministic)`` on the vector ``env``.
+
+    Episode k starts from seed ``seed + k``; returns one row per episode in episode order with
+    ``method, seed, episode`` and every metric of ``infos["metrics"]``.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    B = env.num_envs
+    first = min(B, episodes)
+    seeds = [seed + k for k in range(B)]  # roads beyond the episode count run unused episodes
+    obs, _ = env.reset(seed=seeds)
+    episode_of = np.arange(B)
+    active = np.arange(B) < first
+    next_k = first
+    rows: dict[int, dict[str, Any]] = {}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=episodes, unit="episode", desc=f"evaluate {method}".strip())
+    try:
+        while len(rows) < episodes:
+            action, _ = agent.predict(obs, deterministic=deterministic)
+            obs, _, terminated, truncated, infos = env.step(action)
+            done = np.logical_and(np.logical_or(terminated, truncated), active)
+            if not done.any():
+                continue
+            metrics, mask = infos["metrics"], infos["_metrics"]
+            again, again_seeds = [], []
+            for i in np.flatnonzero(done):
+                if not mask[i]:
+                    raise RuntimeError(f"road {i} ended an episode without metrics in infos['metrics']")
+                k = int(episode_of[i])
+                rows[k] = {"method": method, "seed": seed + k, "episode": k,
+                           **{key: float(np.asarray(v)[i]) for key, v in metrics.items() if not key.startswith("_")}}
+                if bar is not None:
+                    bar.update(1)
+                if next_k < episodes:
+                    episode_of[i] = next_k
+                    again.append(int(i))
+                    again_seeds.append(seed + next_k)
+                    next_k += 1
+                else:
+                    active[i] = False
+            if again:
+                obs = _reset_roads(env, np.asarray(again, dtype=np.int64), again_seeds, obs)
+    finally:
+        if bar is not None:
+            bar.close()
+    return [rows[k] for k in range(episodes)]
+
+
+def summarize(rows: list[Mapping[str, Any]]) -> dict[str, float]:
+    from hpamoec.envs.metrics import aggregate
+
+    return {k: float(v) for k, v in aggregate(rows).items()}
+
+
+def format_summary(summary: Mapping[str, float], title: str = "") -> str:
+    lines = [title] if title else []
+    for key, label, fmt in SUMMARY_KEYS:
+        if key in summary:
+            lines.append(f"  {label:<20s} {fmt.format(summary[key])}")
+    if "episodes" in summary:
+        lines.append(f"  {'episodes':<20s} {int(summary['episodes'])}")
+    return "\n".join(lines)
+
+
+def write_csv(path: str | Path, rows: list[Mapping[str, Any]]) -> Path:
+    """Per-episode CSV, atomically: id columns, then the metric keys in METRIC_KEYS order, then any others."""
+    from hpamoec.envs.metrics import METRIC_KEYS
+    from hpamoec.utils.io import atomic_write
+
+    keys = list(ID_COLUMNS) + [k for k in METRIC_KEYS if k in rows[0]]
+    keys += [k for k in rows[0] if k not in keys]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys, restval="")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    return atomic_write(path, lambda fh: fh.write(buf.getvalue()), mode="w")
+
+
+def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = None, episodes: int = 200,
+             seed: int = 0, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
+             out: str | Path | None = None, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Evaluate an agent (anything with ``predict``; the rule driver is attached to the env).
+
+    Returns ``{"rows": [...], "summary": {...}}``; with ``out`` also writes the CSV and the JSON
+    summary beside it.
+    """
+    B = max(1, min(int(num_envs), int(episodes)))
+    env = make_eval_env(method, env_config, B, scenario)
+    if hasattr(agent, "set_env") and method_spec(method).family == "rule":
+        agent.set_env(env)
+    t0 = time.perf_counter()
+    rows = run_episodes(agent, env, episodes, seed=seed, method=method, progress=progress)
+    summary = summarize(rows)
+    result: dict[str, Any] = {"rows": rows, "summary": summary, "seconds": time.perf_counter() - t0}
+    if out is not None:
+        from hpamoec.utils.io import atomic_write_json
+
+        out = Path(out)
+        write_csv(out, rows)
+        info = {"method": method, "label": method_spec(method).label, "scenario": scenario, "episodes": episodes,
+                "seed": seed, "num_envs": B, "csv": out.name, "summary": summary,
+                "env_config": env.config if hasattr(env, "config") else None, **dict(extra or {})}
+        atomic_write_json(out.with_suffix(".json"), info)
+        result["csv"], result["json"] = out, out.with_suffix(".json")
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+# ---------------------------------------------------------------------------------------------
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (
+        "examples:\n"
+        "  hpamoec evaluate runs/sac-h-seed0                  # its checkpoints/latest.pt, 200 episodes\n"
+        "  hpamoec evaluate runs/dqn-seed0/checkpoints/step_00100000.pt --episodes 50\n"
+        "  hpamoec evaluate --algo rule --episodes 200        # the IDM+MOBIL reference driver\n"
+        "Episode k starts from seed SEED + k whatever --num-envs is, so results are reproducible."
+    )
+    p.add_argument("checkpoint", nargs="?", default=None,
+                   help="a run folder (uses RUN_DIR/checkpoints/latest.pt and RUN_DIR/config.json's env) or a "
+                        "checkpoint file; omit with --algo rule")
+    p.add_argument("--algo", default=None,
+                   help="method name; needed only without a checkpoint (--algo rule); with one it must match")
+    p.add_argument("--episodes", type=int, default=200, help="test episodes (paper: 200; default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k (default: %(default)s)")
+    p.add_argument("--num-envs", type=int, default=16,
+                   help="roads stepped in parallel; does not change the results (default: %(default)s)")
+    p.add_argument("--out", default=None,
+                   help="per-episode CSV path (a .json summary is written beside it); default: "
+                        "RUN_DIR/eval/<scenario>_seed<SEED>_n<EPISODES>.csv, or eval/<method>_... without a run folder")
+    p.add_argument("--scenario", choices=("sim", "highd"), default="sim",
+                   help="'sim': the simulated highway (default); 'highd': HighD replay (when hpamoec.data.replay exists)")
+    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an env config key by dotted path, e.g. --env-set duration=60 (repeatable); "
+                        "applied over the run's training env config")
+    p.add_argument("--device", default="cpu", help="torch device for the policy (default: %(default)s)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="show a progress bar")
+    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hpamoec.experiments.train import merge_env_overrides, parse_env_overrides
+
+    env_over = parse_env_overrides(args.env_set)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.num_envs < 1:
+        raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    run_dir = None
+    env_config: dict[str, Any] = {}
+    if args.checkpoint is None:
+        if args.algo is None:
+            raise ValueError("give a run folder / checkpoint, or --algo rule for the rule-based driver")
+        spec = method_spec(args.algo)
+        if spec.family != "rule":
+            raise ValueError(f"method {args.algo!r} needs a checkpoint or run folder to evaluate")
+        from hpamoec.agents.rule_based import RuleBasedDriver
+
+        agent, method, ckpt = RuleBasedDriver(), "rule", None
+    else:
+        from hpamoec.agents.registry import load_agent, resolve_checkpoint
+
+        ckpt = resolve_checkpoint(args.checkpoint)
+        run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else None
+        if run_dir is not None and (run_dir / "config.json").exists():
+            env_config = json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
+        agent = load_agent(ckpt, env=None, device=args.device)
+        method = getattr(agent.config, "variant", None)
+        method_spec(method)
+        if args.algo is not None and args.algo != method:
+            raise ValueError(f"--algo {args.algo!r} but the checkpoint holds method {method!r}")
+    env_config = merge_env_overrides(env_config, env_over)
+    if args.out is not None:
+        out = Path(args.out)
+    else:
+        name = f"{args.scenario}_seed{args.seed}_n{args.episodes}.csv"
+        out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
+    res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
+                   scenario=args.scenario, progress=args.progress and sys.stderr.isatty(), out=out,
+                   extra={"checkpoint": str(ckpt) if ckpt is not None else None,
+                          "num_timesteps": int(getattr(agent, "num_timesteps", 0))})
+    title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "
+             f"{args.seed}..{args.seed + args.episodes - 1} ({res['seconds']:.1f} s)")
+    print(format_summary(res["summary"], title))
+    print(f"wrote {res['csv']} and {res['json']}")
+    return 0

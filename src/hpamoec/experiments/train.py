@@ -1,0 +1,294 @@
+"""``hpamoec train``: train one method (HPA-MoEC, an ablation, a baseline, or the rule driver).
+
+Builds the method's env (experiments/methods.py: action mode, reward) over B roads, its agent
+(hpamoec.agents.registry) from a preset plus ``--set`` overrides, writes the resolved config to
+``RUN_DIR/config.json`` and trains with checkpoints; ``--resume`` continues a run folder from
+its ``checkpoints/latest.pt``. config.json keys written here:
+
+- ``method``, ``label``, ``family``, ``preset``: what was trained;
+- ``agent``: the agent's resolved config (every field);
+- ``env_config``: the resolved env config (what ``HighwayVectorEnv(B, env_config)`` takes);
+- ``train``: ``steps``, ``num_envs``, ``seed``, ``device``, ``checkpoint_every``;
+- ``overrides``: the ``--set`` / ``--env-set`` values as given.
+
+The agents add their own view (``env``: spaces and road count; ``sb3``: versions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from hpamoec.experiments.methods import METHODS, env_config_for, method_spec
+
+
+# ---------------------------------------------------------------------------------------------
+# --env-set parsing
+# ---------------------------------------------------------------------------------------------
+def _parse_value(text: str) -> Any:
+    """A command-line value: JSON when it parses (numbers, true/false, null, [lists], {dicts}),
+    else the plain string; Python spellings True/False/None are accepted."""
+    t = text.strip()
+    low = t.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    try:
+        return json.loads(t)
+    except json.JSONDecodeError:
+        if "," in t and not t.startswith(("[", "{")):
+            parts = [p.strip() for p in t.split(",") if p.strip()]
+            try:
+                return [json.loads(p) for p in parts]
+            except json.JSONDecodeError:
+                return parts
+        return t
+
+
+def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--env-set {item!r} must look like key=value (dotted key, e.g. action.acc_max=2)")
+        key, value = item.split("=", 1)
+        parts = [p.strip() for p in key.strip().split(".")]
+        if not all(parts):
+            raise ValueError(f"--env-set {item!r}: empty part in the dotted key {key!r}")
+        node = out
+        for p in parts[:-1]:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ValueError(f"--env-set {item!r}: {p!r} was already set to a value, not a section")
+            node = nxt
+        node[parts[-1]] = _parse_value(value)
+    return out
+
+
+def merge_env_overrides(base: Mapping[str, Any] | None, over: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep-merge ``over`` into a copy of ``base`` (the env validates the keys)."""
+    out = json.loads(json.dumps(dict(base or {}), default=list))
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge_env_overrides(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The env config with every default filled in and validated (JSON-friendly)."""
+    from hpamoec.envs.config import resolve_config
+
+    return json.loads(json.dumps(resolve_config(env_config_for(method, env_config)), default=list))
+
+
+def _to_jsonable(cfg: Any) -> dict[str, Any]:
+    return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
+
+
+# ---------------------------------------------------------------------------------------------
+# training
+# ---------------------------------------------------------------------------------------------
+def _config_dict(method: str, preset: str, agent_cfg: Any, env_cfg: dict, train: dict, overrides: dict) -> dict:
+    spec = method_spec(method)
+    return {"method": method, "label": spec.label, "family": spec.family, "preset": preset,
+            "agent": _to_jsonable(agent_cfg), "env_config": env_cfg, "train": train, "overrides": overrides}
+
+
+def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
+    """config.json = what the agent wrote, updated with the train command's resolved config."""
+    from hpamoec.utils.io import atomic_write_json
+
+    path = run_dir / "config.json"
+    data: dict[str, Any] = {}
+    if path.exists():
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            data = {}
+    env_view = data.get("env", {})
+    data.update(ours)
+    if env_view:
+        data["env"] = env_view
+    atomic_write_json(path, data)
+
+
+def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
+          out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
+          env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
+          device: str = "auto", progress: bool = False, callback=None) -> tuple[Any, Path]:
+    """Train a new run of ``method`` into ``out``; returns ``(agent, run_dir)``."""
+    from hpamoec.agents.registry import config_class, make_agent, make_method_config
+    from hpamoec.envs.vector import HighwayVectorEnv
+
+    spec = method_spec(method)
+    if num_envs < 1:
+        raise ValueError(f"--num-envs must be >= 1, got {num_envs}")
+    run_dir = Path(out) if out is not None else Path("runs") / f"{method}-seed{seed}"
+    if (run_dir / "checkpoints" / "latest.pt").exists():
+        raise ValueError(f"{run_dir} already holds a run (checkpoints/latest.pt); use --resume to continue it "
+                         f"or choose another --out")
+    over = dict(overrides or {})
+    fields = {f.name for f in dataclasses.fields(config_class(method))}
+    over.setdefault("seed", seed)
+    if "device" in fields:
+        over.setdefault("device", device)
+    if checkpoint_every is not None and "checkpoint_every" in fields:
+        over["checkpoint_every"] = checkpoint_every
+    if steps is not None and "total_timesteps" in fields:
+        over["total_timesteps"] = steps
+    agent_cfg = make_method_config(method, preset, over)
+    env_cfg = resolved_env_config(method, env_overrides)
+    total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
+    train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device,
+                  "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
+    ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
+                        {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
+                         "env_set": dict(env_overrides or {})})
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _merge_config(run_dir, ours)
+    env = HighwayVectorEnv(num_envs, config=env_cfg, seed=seed)
+    agent = make_agent(method, env, run_dir=run_dir, config=agent_cfg)
+    _learn(agent, spec.family, total, run_dir, ours, progress, callback)
+    return agent, run_dir
+
+
+def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
+           callback=None) -> tuple[Any, Path]:
+    """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
+    from hpamoec.agents.registry import load_agent
+    from hpamoec.envs.vector import HighwayVectorEnv
+
+    run_dir = Path(run_dir)
+    cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
+    if not cfg_path.exists() or not ckpt.exists():
+        raise FileNotFoundError(f"{run_dir} is not a resumable run folder (needs config.json and "
+                                f"checkpoints/latest.pt)")
+    ours = json.loads(cfg_path.read_text())
+    method = ours.get("method")
+    spec = method_spec(method)
+    if "train" not in ours or "env_config" not in ours:
+        raise ValueError(f"{cfg_path} was not written by `hpamoec train` (no 'train'/'env_config' keys)")
+    total = int(steps if steps is not None else ours["train"]["steps"])
+    agent = load_agent(ckpt, env=None, device=device)
+    if getattr(agent, "env", None) is None and spec.family != "rule":
+        # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
+        env = HighwayVectorEnv(int(ours["train"]["num_envs"]), config=ours["env_config"],
+                               seed=int(ours["train"]["seed"]))
+        agent = load_agent(ckpt, env=env, device=device)
+    if spec.family == "rule":
+        agent.run_dir = run_dir
+    ours["train"]["steps"] = total
+    _learn(agent, spec.family, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
+    return agent, run_dir
+
+
+def _learn(agent: Any, family: str, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool,
+           callback) -> None:
+    state = {"merged": False}
+
+    def cb(a):
+        if not state["merged"]:  # the agent (re)wrote config.json at the start of learn
+            _merge_config(run_dir, ours)
+            state["merged"] = True
+        if callback is not None:
+            return callback(a)
+        return None
+
+    if family == "rule":
+        agent.learn(total, progress_bar=False)
+    else:
+        agent.learn(total, callback=cb, progress_bar=progress)
+    _merge_config(run_dir, ours)
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+# ---------------------------------------------------------------------------------------------
+def _config_help() -> str:
+    return ("agent config fields: see `python -c \"from hpamoec.agents.registry import config_class; "
+            "from hpamoec.utils.config import field_docs; print(field_docs(config_class('sac-h')))\"` "
+            "or docs/agent.md and docs/baselines.md")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    methods = ", ".join(f"{m} ({s.label})" for m, s in METHODS.items())
+    p.epilog = (
+        f"methods: {methods}\n\n"
+        "examples:\n"
+        "  hpamoec train --algo hpa-moec --preset paper --steps 200000 --out runs/hpa-moec-s0\n"
+        "  hpamoec train --algo sac-h --preset cpu --steps 5000 --num-envs 8 --set learning_rate=3e-4\n"
+        "  hpamoec train --algo dqn --env-set duration=60 --env-set action.acc_max=2\n"
+        "  hpamoec train --resume --out runs/hpa-moec-s0          # continue from checkpoints/latest.pt\n\n"
+        + _config_help()
+    )
+    p.add_argument("--algo", choices=sorted(METHODS), default=None, metavar="METHOD",
+                   help="method to train (required unless --resume): " + ", ".join(sorted(METHODS)))
+    p.add_argument("--preset", default="paper",
+                   help="agent preset: 'paper' (the paper's settings) or 'cpu' (small networks for quick runs); "
+                        "HPA-MoEC also has 'stable' (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="training transitions over all roads (default: the preset's total_timesteps; paper 200,000); "
+                        "with --resume: a new, larger total")
+    p.add_argument("--num-envs", type=int, default=16, help="roads simulated in parallel, B (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the agent and the env (default: %(default)s)")
+    p.add_argument("--out", default=None, help="run folder (default: runs/METHOD-seedSEED)")
+    p.add_argument("--set", dest="set_", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an agent config field, e.g. --set learning_rate=3e-4 --set hidden_sizes=64,64 "
+                        "(repeatable; unknown keys are refused with the list of allowed ones)")
+    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an env config key by dotted path, e.g. --env-set action.acc_max=2 "
+                        "--env-set duration=60 (repeatable; values parsed as JSON when possible)")
+    p.add_argument("--checkpoint-every", type=int, default=None,
+                   help="transitions between checkpoints (default: the preset's checkpoint_every)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run folder --out from its checkpoints/latest.pt (method and configs from its "
+                        "config.json)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help="show a progress bar (default: on)")
+    p.add_argument("--device", default="auto", help="torch device: auto (CUDA if present), cpu, cuda[:i] "
+                   "(default: %(default)s)")
+    p.add_argument("--torch-threads", type=int, default=0, help="torch.set_num_threads (0 = torch's default)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hpamoec.utils.config import parse_overrides
+
+    if args.torch_threads:
+        import torch
+
+        torch.set_num_threads(args.torch_threads)
+    progress = bool(args.progress) and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    if args.resume:
+        if args.out is None:
+            raise ValueError("--resume needs --out RUN_DIR (the run folder to continue)")
+        refused = [name for name, given in (("--set", args.set_), ("--env-set", args.env_set),
+                                            ("--checkpoint-every", args.checkpoint_every is not None)) if given]
+        if refused:
+            raise ValueError(f"--resume continues a run with its saved configs; {', '.join(refused)} cannot change them")
+        saved = json.loads((Path(args.out) / "config.json").read_text()) if (Path(args.out) / "config.json").exists() else {}
+        if args.algo is not None and saved.get("method") not in (None, args.algo):
+            raise ValueError(f"--algo {args.algo!r} but {args.out} holds a {saved.get('method')!r} run")
+        agent, run_dir = resume(args.out, steps=args.steps, device=None if args.device == "auto" else args.device,
+                                progress=progress)
+    else:
+        if args.algo is None:
+            raise ValueError("--algo METHOD is required (or --resume --out RUN_DIR)")
+        agent, run_dir = train(args.algo, preset=args.preset, steps=args.steps, num_envs=args.num_envs,
+                               seed=args.seed, out=args.out, overrides=parse_overrides(args.set_),
+                               env_overrides=parse_env_overrides(args.env_set),
+                               checkpoint_every=args.checkpoint_every, device=args.device, progress=progress)
+    n = int(getattr(agent, "num_timesteps", 0))
+    print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
+    print(f"evaluate with: hpamoec evaluate {run_dir}")
+    return 0
