@@ -113,7 +113,7 @@ def build_lane_lists(f, order, active_mask, lanes, lane_width, members, members_
                 counts[lane] = c + 1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def lane_neighbours(f, i, lane, members, members_x, counts, road_length):
     """``Road.neighbour_vehicles(vehicle i, lane)``: (front slot, rear slot), -1 for none.
 
@@ -154,7 +154,7 @@ def lane_neighbours(f, i, lane, members, members_x, counts, road_length):
     return front, rear
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _dv(f, j, k):
     """``projected_speed_difference_scalar`` of j w.r.t. its leader k, from the cached cos/sin."""
     c = f[F_COS, j]
@@ -164,7 +164,7 @@ def _dv(f, j, k):
     return (vj * c - vk * f[F_COS, k]) * c + (vj * s - vk * f[F_SIN, k]) * s
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _idm(f, j, k, delta, speed_limit, road_length):
     """``self.acceleration(ego_vehicle=j, front_vehicle=k)`` with the deciding vehicle's DELTA;
     0 when j is none (highway-env returns 0 for a missing ego_vehicle)."""
@@ -177,27 +177,29 @@ def _idm(f, j, k, delta, speed_limit, road_length):
     return idm_acceleration_scalar(f[F_SPEED, j], f[F_TARGET_SPEED, j], gap, dv, delta, speed_limit)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _mobil(f, il, i, cand, members, members_x, counts, speed_limit, road_length):
     """``IDMVehicle.mobil(lane)`` for a vehicle without a route (POLITENESS applies)."""
     delta = f[F_DELTA, i]
     new_pre, new_fol = lane_neighbours(f, i, cand, members, members_x, counts, road_length)
-    new_fol_a = _idm(f, new_fol, new_pre, delta, speed_limit, road_length)
     new_fol_pred_a = _idm(f, new_fol, i, delta, speed_limit, road_length)
     if new_fol_pred_a < -LANE_CHANGE_MAX_BRAKING_IMPOSED:
         return False
     old_pre, old_fol = lane_neighbours(f, i, il[I_LANE, i], members, members_x, counts, road_length)
     self_pred_a = _idm(f, i, new_pre, delta, speed_limit, road_length)
     self_a = _idm(f, i, old_pre, delta, speed_limit, road_length)
-    old_fol_a = _idm(f, old_fol, i, delta, speed_limit, road_length)
-    old_fol_pred_a = _idm(f, old_fol, old_pre, delta, speed_limit, road_length)
-    jerk = self_pred_a - self_a + POLITENESS * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
+    jerk = self_pred_a - self_a
+    if POLITENESS != 0.0:  # compile-time constant; with 0 the (finite) followers' terms add exactly 0
+        new_fol_a = _idm(f, new_fol, new_pre, delta, speed_limit, road_length)
+        old_fol_a = _idm(f, old_fol, i, delta, speed_limit, road_length)
+        old_fol_pred_a = _idm(f, old_fol, old_pre, delta, speed_limit, road_length)
+        jerk += POLITENESS * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
     if jerk < LANE_CHANGE_MIN_ACC_GAIN:
         return False
     return True
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _change_lane_policy(f, il, vb, i, lanes, members, members_x, counts, speed_limit, road_length):
     """``IDMVehicle.change_lane_policy`` (straight road: every side lane is reachable)."""
     n = f.shape[1]
@@ -256,7 +258,8 @@ def tick_road(f, il, vb, rf, rb, cmd_steer, cmd_acc, ego_target_lane, members, m
             continue
         if crashed[i]:
             continue  # IDMVehicle.act returns; the bicycle's clip_actions brakes it
-        if lane_change:
+        # (the cheap tests of change_lane_policy first: most vehicles neither change nor decide)
+        if lane_change and (il[I_LANE, i] != il[I_TARGET_LANE, i] or LANE_CHANGE_DELAY < f[F_TIMER, i]):
             _change_lane_policy(f, il, vb, i, lanes, members, members_x, counts, speed_limit, road_length)
         target = il[I_TARGET_LANE, i]
         f[F_STEER, i] = steering_control_scalar(f[F_Y, i], f[F_HEADING, i], f[F_SPEED, i], target * lane_width)

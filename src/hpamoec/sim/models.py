@@ -102,12 +102,17 @@ def bicycle_step_scalar(
     override, acceleration = clip_acceleration_scalar(speed, acceleration, crashed)
     if override:
         steering = 0.0
-    beta = np.arctan(1 / 2 * np.tan(steering))
-    vx = speed * np.cos(heading + beta)
-    vy = speed * np.sin(heading + beta)
-    x = x + vx * dt
-    y = y + vy * dt
-    heading = heading + speed * np.sin(beta) / (VEHICLE_LENGTH / 2) * dt
+    if steering == 0.0 and heading == 0.0:
+        # exact shortcut (beta = 0, cos 0 = 1, sin 0 = 0): SVs cruising on a lane centre
+        x = x + speed * dt
+        y = y + 0.0
+    else:
+        beta = np.arctan(1 / 2 * np.tan(steering))
+        vx = speed * np.cos(heading + beta)
+        vy = speed * np.sin(heading + beta)
+        x = x + vx * dt
+        y = y + vy * dt
+        heading = heading + speed * np.sin(beta) / (VEHICLE_LENGTH / 2) * dt
     speed = speed + acceleration * dt
     return x, y, heading, speed, steering, acceleration
 
@@ -189,6 +194,8 @@ def steering_control_scalar(y: float, heading: float, speed: float, target_y: fl
     lane of heading 0 [rad]: lateral P (KP_LATERAL) -> heading reference (limited to +-pi/4) ->
     heading P (KP_HEADING) -> steering through the bicycle's slip relation, clipped to +-pi/3."""
     lateral = y - target_y
+    if lateral == 0.0 and heading == 0.0:
+        return 0.0  # exact shortcut: every term below is zero
     lateral_speed_command = -KP_LATERAL * lateral
     heading_command = np.arcsin(min(max(lateral_speed_command / not_zero(speed), -1.0), 1.0))
     heading_ref = 0.0 + min(max(heading_command, -MAX_HEADING_COMMAND), MAX_HEADING_COMMAND)
