@@ -1,6 +1,6 @@
 """The Gymnasium faces of the MDP: spaces, checker, vector env, SB3 adapter, bad input."""
 
-import math
+import copy
 
 import gymnasium as gym
 import numpy as np
@@ -13,6 +13,16 @@ from hpamoec.envs.config import ACTION_TYPES, resolve_config
 from hpamoec.envs.observation import OBS_DIM
 
 SHORT = {"duration": 20.0}
+
+
+class _FreshInfo(gym.Wrapper):
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, copy.deepcopy(info)
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        return obs, r, term, trunc, copy.deepcopy(info)
 
 
 @pytest.mark.parametrize("mode", ACTION_TYPES)
@@ -30,7 +40,12 @@ def test_check_env_vector_reward_in_linear_reward(mode):
     env.reset(seed=0)
     _, r, *_ = env.step(env.action_space.sample())
     assert r.dtype == np.float32 and r.shape == (2,)
-    check_env(LinearReward(env, weight=np.array([0.4, 0.6])), skip_render_check=True)
+    linear = LinearReward(env, weight=np.array([0.4, 0.6]))
+    _, rs, *_ = linear.step(env.action_space.sample())
+    assert isinstance(float(rs), float) and np.ndim(rs) == 0
+    # MO-Gymnasium's LinearReward puts the same weight array into every info dict, which the
+    # checker's "infos share an object" test rejects; copy infos so the checker judges our env.
+    check_env(_FreshInfo(linear), skip_render_check=True)
 
 
 def test_observation_layout_and_bounds():
@@ -132,10 +147,11 @@ def test_metrics_match_a_recomputation_from_the_ticks():
 
     core.sim.step = spy
     rng = np.random.default_rng(0)
-    done, info = False, {}
-    while not done:
-        _, _, term, trunc, info = env.step(rng.uniform([-0.05, -1], [0.05, 1]).astype(np.float32))
-        done = term or trunc
+    done, info, k = False, {}, 0
+    while not done:  # small alternating steering keeps the ego on the road
+        _, _, term, trunc, info = env.step(np.array([0.02 * (1, -1, -1, 1)[k % 4], rng.uniform(-1, 1)], np.float32))
+        done, k = term or trunc, k + 1
+    assert trunc and not term
     m = info["metrics"]
     assert m["AS"] == pytest.approx(np.mean(speeds))
     assert m["VS"] == pytest.approx(np.var(steers))
@@ -208,16 +224,24 @@ def test_sb3_vec_env_adapter():
 
 
 def test_traffic_stays_around_the_ego_for_200_s():
-    """A 200 s episode under a rule-based ego (keep lane, IDM-like speed) keeps traffic in view."""
-    env = HighwayEnv(config={"action": {"type": "meta"}})
+    """A 200 s episode under a rule-based ego (keep lane, IDM on the leader) keeps traffic in view."""
+    from hpamoec.sim import idm_acceleration
+
+    env = HighwayEnv(config={"action": {"type": "discrete-acc"}})
     env.reset(seed=2)
+    sim = env.core.sim
     counts = []
     done = False
     while not done:
-        obs, _, term, trunc, info = env.step(1)
+        front = env.core._neighbours[0, 0]
+        gap = np.inf if front < 0 else (sim.x[0, front] - sim.x[0, 0]) % sim.config.road_length
+        dv = 0.0 if front < 0 else sim.speed[0, 0] - sim.speed[0, front]
+        acc = float(idm_acceleration(sim.speed[0, 0], 18.0, gap, dv))
+        p = np.array([np.clip(acc / 3.0, -1, 1)], np.float32)
+        obs, _, term, trunc, info = env.step((1, (p, p, p)))
         counts.append(int(obs[6:].reshape(6, 6)[:, 0].sum()))
         done = term or trunc
-    assert trunc, "the scripted ego should survive 200 s"
+    assert trunc, "the rule-based ego should survive 200 s"
     assert len(counts) == 200
     # neighbours in view through the whole episode: never empty, and as many late as early
     assert min(counts) >= 1
