@@ -39,6 +39,12 @@ from hpamoec.control import (
 from .config import turning_radius
 
 LLC, LK, RLC = 0, 1, 2
+
+
+def periodic_length(sim) -> float | None:
+    """The road's period for longitudinal wraps, or None on an open road."""
+    length = getattr(sim.config, "road_length", None)
+    return float(length) if length is not None and np.isfinite(length) else None
 META_FASTER, META_SLOWER = 3, 4
 OPTION_NAMES = ("LLC", "LK", "RLC")
 META_NAMES = ("LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER")
@@ -196,7 +202,7 @@ class HybridAction(_OptionMode):
         steer = stanley_steering(
             sim.x[:, 0], sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0],
             self.x0, self.coeffs, self.length, self.y_end, config=self.stanley,
-            road_length=sim.config.road_length,
+            road_length=periodic_length(sim),
         )
         return steer, self.acc
 

@@ -39,12 +39,20 @@ def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
 class HighwayMDP:
     """Batched MDP core. ``step`` returns arrays; the Gymnasium classes wrap them."""
 
-    def __init__(self, num_roads: int, config: Mapping[str, Any] | None = None, seed: int | None = None):
+    def __init__(self, num_roads: int, config: Mapping[str, Any] | None = None, seed: int | None = None,
+                 traffic: Any = None):
+        """``traffic``: optional prebuilt traffic source with :class:`~hpamoec.sim.TrafficSim`'s
+        API (e.g. a HighD replay or highway-env); by default our simulator is built from ``config``.
+        """
         if not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
             raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
         self.cfg = resolve_config(config)
         self.B = int(num_roads)
-        self.sim = TrafficSim(sim_config_from(self.cfg), num_roads=self.B, seed=seed)
+        if traffic is None:
+            traffic = TrafficSim(sim_config_from(self.cfg), num_roads=self.B, seed=seed)
+        elif getattr(traffic, "num_roads", None) != self.B:
+            raise ValueError(f"traffic has {getattr(traffic, 'num_roads', None)} roads, expected num_roads={self.B}")
+        self.sim = traffic
         self.action_mode = make_action_mode(self.cfg, self.B)
         self.ticks = ticks_per_decision(self.cfg)
         self.dt = 1.0 / float(self.cfg["simulation_frequency"])

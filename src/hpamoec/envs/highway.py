@@ -42,10 +42,11 @@ class HighwayEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
 
-    def __init__(self, config: dict | None = None, render_mode: str | None = None):
+    def __init__(self, config: dict | None = None, render_mode: str | None = None, traffic=None):
+        """``traffic``: optional one-road traffic source with TrafficSim's API (default: ours)."""
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.core = HighwayMDP(1, config)
+        self.core = HighwayMDP(1, config, traffic=traffic)
         self.config = self.core.cfg
         self.render_mode = render_mode
         self.observation_space = observation_space()
@@ -90,6 +91,7 @@ class HighwayEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        from .actions import periodic_length
         from .render import render_frame
 
         sim = self.core.sim
@@ -97,7 +99,7 @@ class HighwayEnv(gym.Env):
         return render_frame(
             sim.x[0], sim.y[0], sim.heading[0], sim.active[0], ego_index=0,
             lanes_count=self.config["lanes_count"], lane_width=self.config["lane_width"],
-            road_length=sim.config.road_length, path_xy=self.core.action_mode.guiding_path(0, sim),
+            road_length=periodic_length(sim), path_xy=self.core.action_mode.guiding_path(0, sim),
             speed=float(sim.speed[0, 0]), width=r["width"], height=r["height"],
         )
 

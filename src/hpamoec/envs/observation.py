@@ -37,8 +37,11 @@ SV_SLOTS = ("ahead", "behind", "left_ahead", "left_behind", "right_ahead", "righ
 V_LAT = 5.0  # [m/s] lateral-speed scale
 
 
-def wrap(dx: np.ndarray, length: float) -> np.ndarray:
-    """Signed longitudinal gap on a periodic road, in [-L/2, L/2)."""
+def wrap(dx: np.ndarray, length: float | None) -> np.ndarray:
+    """Signed longitudinal gap on a periodic road, in [-L/2, L/2); unchanged on an open road
+    (``length`` None or infinite, e.g. a HighD replay)."""
+    if length is None or not np.isfinite(length):
+        return dx
     return (dx + 0.5 * length) % length - 0.5 * length
 
 

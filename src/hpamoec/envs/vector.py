@@ -26,8 +26,10 @@ class HighwayVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": ["rgb_array"]}
 
-    def __init__(self, num_envs: int, config: dict | None = None, seed: int | None = None, render_mode: str | None = None):
-        self.core = HighwayMDP(num_envs, config, seed=seed)
+    def __init__(self, num_envs: int, config: dict | None = None, seed: int | None = None,
+                 render_mode: str | None = None, traffic=None):
+        """``traffic``: optional traffic source of ``num_envs`` roads with TrafficSim's API."""
+        self.core = HighwayMDP(num_envs, config, seed=seed, traffic=traffic)
         self.config = self.core.cfg
         self.num_envs = self.core.B
         self.single_observation_space = observation_space()
@@ -73,6 +75,7 @@ class HighwayVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, infos
 
     def render(self):
+        from .actions import periodic_length
         from .render import render_frame
 
         sim = self.core.sim
@@ -80,7 +83,7 @@ class HighwayVectorEnv(VectorEnv):
         return render_frame(
             sim.x[0], sim.y[0], sim.heading[0], sim.active[0], ego_index=0,
             lanes_count=self.config["lanes_count"], lane_width=self.config["lane_width"],
-            road_length=sim.config.road_length, path_xy=self.core.action_mode.guiding_path(0, sim),
+            road_length=periodic_length(sim), path_xy=self.core.action_mode.guiding_path(0, sim),
             speed=float(sim.speed[0, 0]), width=r["width"], height=r["height"],
         )
 
