@@ -12,7 +12,9 @@ References, both measured here:
 Ours: ``TrafficSim`` at B roads, single-threaded (the default) and with ``parallel=True`` (prange
 over roads on all Numba threads), (~31 vehicles a road, the default config), ego driven by
 ``speed_control`` toward 18 m/s; timed after a warm-up (Numba compile excluded). Ratios are to
-the faster reference (``highway-env road``).
+the faster reference (``highway-env road``), both per wall-clock second and per CPU-second of
+the process (``time.process_time``: robust when other jobs share the cores; for the prange rows
+it sums both threads).
 """
 
 from __future__ import annotations
@@ -65,21 +67,22 @@ def bench_highway_road(seconds: float, seed: int) -> dict:
     env.reset(seed=seed)
     dt = 1.0 / 15.0
     ticks = vticks = 0
-    timed = 0.0
+    timed = cpu = 0.0
     while timed < seconds:
         road = env.unwrapped.road
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for _ in range(15):
             road.act()
             road.step(dt)
             vticks += len(road.vehicles)
         timed += time.perf_counter() - t
+        cpu += time.process_time() - c
         ticks += 15
         if ticks % 600 == 0:  # a fresh scene every 40 s of simulated time (not timed)
             env.reset(seed=seed + ticks)
     env.close()
-    el = timed
-    return {"vehicle_ticks_per_s": vticks / el, "ticks_per_s": ticks / el, "vehicles": vticks / ticks}
+    return {"vehicle_ticks_per_s": vticks / timed, "vehicle_ticks_per_cpu_s": vticks / cpu,
+            "ticks_per_s": ticks / timed, "vehicles": vticks / ticks}
 
 
 def bench_highway_env(seconds: float, seed: int) -> dict:
@@ -92,18 +95,20 @@ def bench_highway_env(seconds: float, seed: int) -> dict:
     per_step = 15 // 1
     action = np.zeros(2, dtype=np.float32)
     steps = vticks = 0
-    timed = 0.0
+    timed = cpu = 0.0
     while timed < seconds:
         n = len(env.unwrapped.road.vehicles)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         _, _, terminated, truncated, _ = env.step(action)
         timed += time.perf_counter() - t
+        cpu += time.process_time() - c
         steps += 1
         vticks += n * per_step
         if terminated or truncated:
             env.reset(seed=seed + steps)
     env.close()
-    return {"vehicle_ticks_per_s": vticks / timed, "ticks_per_s": steps * per_step / timed,
+    return {"vehicle_ticks_per_s": vticks / timed, "vehicle_ticks_per_cpu_s": vticks / cpu,
+            "ticks_per_s": steps * per_step / timed,
             "vehicles": vticks / (steps * per_step)}
 
 
@@ -117,7 +122,7 @@ def bench_ours(num_roads: int, seconds: float, seed: int, parallel: bool = False
     for _ in range(30):  # warm-up: Numba compile / cache load excluded
         sim.step(steer, speed_control(sim.speed[:, 0], target))
     ticks = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     while True:
         for _ in range(15):
             sim.step(steer, speed_control(sim.speed[:, 0], target))
@@ -125,8 +130,10 @@ def bench_ours(num_roads: int, seconds: float, seed: int, parallel: bool = False
         el = time.perf_counter() - t0
         if el >= seconds:
             break
+    cpu = time.process_time() - c0
     n = int(sim.active.sum()) / num_roads
-    return {"vehicle_ticks_per_s": ticks * num_roads * n / el, "ticks_per_s": ticks / el,
+    return {"vehicle_ticks_per_s": ticks * num_roads * n / el, "vehicle_ticks_per_cpu_s": ticks * num_roads * n / cpu,
+            "ticks_per_s": ticks / el,
             "vehicles": n, "parallel": sim.parallel}
 
 
@@ -153,22 +160,29 @@ def run(args: argparse.Namespace) -> int:
         result["reference"]["highway-env road"] = bench_highway_road(args.seconds, args.seed)
         result["reference"]["highway-env env"] = bench_highway_env(args.seconds, args.seed)
     ref = result["reference"].get("highway-env road", {}).get("vehicle_ticks_per_s")
+    ref_cpu = result["reference"].get("highway-env road", {}).get("vehicle_ticks_per_cpu_s")
     for b in roads:
         for parallel in (False, True) if b > 1 and not args.serial_only else (False,):
             r = bench_ours(b, args.seconds, args.seed, parallel)
             if ref:
                 r["ratio"] = r["vehicle_ticks_per_s"] / ref
+                r["ratio_cpu"] = r["vehicle_ticks_per_cpu_s"] / ref_cpu
             result["ours"][f"{b}{' prange' if parallel else ''}"] = r
     if args.json:
         print(json.dumps(result))
         return 0
     print(f"CPU: {result['cpu']} ({result['cores']} cores, {result['numba_threads']} Numba threads)")
-    print(f"{'simulator':<28}{'veh/road':>9}{'ticks/s':>12}{'veh-ticks/s':>14}{'ratio':>9}")
+    print("wall = wall-clock throughput; cpu = per CPU-second of this process (robust to other load)")
+    print(f"{'simulator':<26}{'veh/road':>9}{'ticks/s':>10}{'veh-ticks/s':>13}{'ratio':>8}"
+          f"{'veh-ticks/cpu-s':>17}{'ratio cpu':>10}")
+
+    def row(name: str, r: dict, ratio: str, ratio_cpu: str) -> None:
+        print(f"{name:<26}{r['vehicles']:>9.1f}{r['ticks_per_s']:>10.3g}{r['vehicle_ticks_per_s']:>13.3g}{ratio:>8}"
+              f"{r['vehicle_ticks_per_cpu_s']:>17.3g}{ratio_cpu:>10}")
+
     for name, r in result["reference"].items():
-        ratio = r["vehicle_ticks_per_s"] / ref if ref else float("nan")
-        print(f"{name:<28}{r['vehicles']:>9.1f}{r['ticks_per_s']:>12.3g}{r['vehicle_ticks_per_s']:>14.3g}{ratio:>9.3g}")
+        row(name, r, f"{r['vehicle_ticks_per_s'] / ref:.2f}", f"{r['vehicle_ticks_per_cpu_s'] / ref_cpu:.2f}")
     for b, r in result["ours"].items():
-        name = f"hpamoec.sim B={b}"
-        ratio = f"{r['ratio']:>9.0f}" if "ratio" in r else f"{'-':>9}"
-        print(f"{name:<28}{r['vehicles']:>9.1f}{r['ticks_per_s']:>12.3g}{r['vehicle_ticks_per_s']:>14.3g}{ratio}")
+        row(f"hpamoec.sim B={b}", r, f"{r['ratio']:.0f}" if "ratio" in r else "-",
+            f"{r['ratio_cpu']:.0f}" if "ratio_cpu" in r else "-")
     return 0

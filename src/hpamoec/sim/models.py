@@ -55,6 +55,7 @@ LANE_MARGIN = 1.0  # [m] Road.neighbour_vehicles: on_lane(..., margin=1)
 
 _SQRT_AB = math.sqrt(-COMFORT_ACC_MAX * COMFORT_ACC_MIN)
 _HALF_DIAGONAL = 0.5 * math.sqrt(VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2)
+_DIAGONAL_SQ = VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2  # (2 half-diagonals)^2
 
 
 @njit(cache=True, error_model="numpy")
@@ -173,7 +174,8 @@ def idm_acceleration_scalar(
     v0 = min(max(target_speed, 0.0), speed_limit)
     acc = COMFORT_ACC_MAX * (1 - np.power(max(speed, 0.0) / abs(not_zero(v0)), delta))
     if gap != np.inf:
-        acc -= COMFORT_ACC_MAX * np.power(idm_desired_gap_scalar(speed, speed_difference) / not_zero(gap), 2)
+        r = idm_desired_gap_scalar(speed, speed_difference) / not_zero(gap)
+        acc -= COMFORT_ACC_MAX * (r * r)  # np.power(r, 2): both correctly rounded, hence identical
     return acc
 
 
@@ -231,7 +233,7 @@ def boxes_intersect_scalar(dx: float, dy: float, heading_a: float, heading_b: fl
     ``(dx, dy)`` = centre of b minus centre of a. Separating axis test on the four edge normals,
     the ``intersecting`` result of highway-env's ``utils.are_polygons_intersecting``.
     """
-    if dx * dx + dy * dy > (2 * _HALF_DIAGONAL) ** 2:
+    if dx * dx + dy * dy > _DIAGONAL_SQ:
         return False
     hl = VEHICLE_LENGTH / 2
     hw = VEHICLE_WIDTH / 2
