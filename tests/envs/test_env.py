@@ -141,8 +141,8 @@ def test_metrics_match_a_recomputation_from_the_ticks():
     speeds, steers, accs, lanes = [], [], [], [core.sim.lane[0, 0]]
     orig = core.sim.step
 
-    def spy(steering, acceleration):
-        orig(steering, acceleration)
+    def spy(steering, acceleration, **kw):
+        orig(steering, acceleration, **kw)
         speeds.append(core.sim.speed[0, 0]); steers.append(steering[0]); accs.append(acceleration[0]); lanes.append(core.sim.lane[0, 0])
 
     core.sim.step = spy

@@ -125,6 +125,10 @@ class ActionMode:
         """Points [K, 2] of the current guiding path of one road (for rendering), or None."""
         return None
 
+    def target_lane(self) -> np.ndarray:
+        """Lane [B] the ego's controller heads for (-1: none), which SVs' MOBIL reads."""
+        return np.full(self.B, -1, dtype=np.int64)
+
     # --- shared helpers -------------------------------------------------------------------
     def _target_lane(self, option: np.ndarray, sim) -> np.ndarray:
         """Lane reached by ``option`` from the ego's current lane; off-road changes become LK."""
@@ -206,6 +210,9 @@ class HybridAction(_OptionMode):
         )
         return steer, self.acc
 
+    def target_lane(self) -> np.ndarray:
+        return np.rint(self.y_end / self.w).astype(np.int64)
+
     def guiding_path(self, road: int, sim) -> np.ndarray | None:
         xs, ys = path_points(self.x0[road], self.coeffs[road], self.length[road], self.y_end[road])
         return np.stack([xs, ys], axis=-1)
@@ -235,19 +242,22 @@ class DiscreteAccAction(_OptionMode):
 
     def __init__(self, cfg: Mapping[str, Any], num_roads: int):
         super().__init__(cfg, num_roads)
-        self.target_lane = np.zeros(num_roads, dtype=np.int64)
+        self.lane_target = np.zeros(num_roads, dtype=np.int64)
 
     def reset(self, roads: np.ndarray, sim) -> None:
         super().reset(roads, sim)
-        self.target_lane[roads] = sim.lane[roads, 0]
+        self.lane_target[roads] = sim.lane[roads, 0]
 
     def decide(self, parsed: Mapping[str, np.ndarray], sim) -> None:
         self.option[:] = parsed["option"]
-        self.target_lane = self._target_lane(parsed["option"], sim)
+        self.lane_target = self._target_lane(parsed["option"], sim)
         self.acc = parsed["params"][:, 0] * self.acc_max
 
+    def target_lane(self) -> np.ndarray:
+        return self.lane_target
+
     def command(self, sim) -> tuple[np.ndarray, np.ndarray]:
-        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.target_lane * self.w)
+        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.lane_target * self.w)
         return np.clip(steer, -self.steering_max, self.steering_max), self.acc
 
 
@@ -259,7 +269,7 @@ class MetaAction(ActionMode):
     def __init__(self, cfg: Mapping[str, Any], num_roads: int):
         super().__init__(cfg, num_roads)
         self.speeds = np.asarray(cfg["action"]["target_speeds"], dtype=np.float64)
-        self.target_lane = np.zeros(num_roads, dtype=np.int64)
+        self.lane_target = np.zeros(num_roads, dtype=np.int64)
         self.speed_index = np.zeros(num_roads, dtype=np.int64)
 
     def single_space(self) -> spaces.Space:
@@ -275,21 +285,24 @@ class MetaAction(ActionMode):
 
     def reset(self, roads: np.ndarray, sim) -> None:
         super().reset(roads, sim)
-        self.target_lane[roads] = sim.lane[roads, 0]
+        self.lane_target[roads] = sim.lane[roads, 0]
         self.speed_index[roads] = self.speed_to_index(sim.speed[roads, 0])
 
     def decide(self, parsed: Mapping[str, np.ndarray], sim) -> None:
         a = parsed["option"]
         # highway-env: lane actions move the *target* lane index by one (clipped to the road).
         step = np.where(a == LLC, -1, np.where(a == RLC, 1, 0))
-        self.target_lane = np.clip(self.target_lane + step, 0, self.lanes - 1)
+        self.lane_target = np.clip(self.lane_target + step, 0, self.lanes - 1)
         current = self.speed_to_index(sim.speed[:, 0])
         idx = np.where(a == META_FASTER, current + 1, np.where(a == META_SLOWER, current - 1, self.speed_index))
         self.speed_index = np.clip(idx, 0, self.speeds.size - 1)
         self.option[:] = np.where(step < 0, LLC, np.where(step > 0, RLC, LK))
 
+    def target_lane(self) -> np.ndarray:
+        return self.lane_target
+
     def command(self, sim) -> tuple[np.ndarray, np.ndarray]:
-        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.target_lane * self.w)
+        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.lane_target * self.w)
         acc = speed_control(sim.speed[:, 0], self.speeds[self.speed_index])
         # Decision: the ego's commands are bounded like every other mode's (|acc| <= acc_max,
         # |steering| <= steering_max) so that VS/VA and R_comf compare across methods.

@@ -5,6 +5,7 @@ are thin Gymnasium faces over this class.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Mapping
 
 import numpy as np
@@ -53,6 +54,9 @@ class HighwayMDP:
         elif getattr(traffic, "num_roads", None) != self.B:
             raise ValueError(f"traffic has {getattr(traffic, 'num_roads', None)} roads, expected num_roads={self.B}")
         self.sim = traffic
+        # Our simulator lets SVs' MOBIL see where the ego heads (highway-env reads a
+        # ControlledVehicle's target lane); other traffic sources may not take the argument.
+        self._pass_target_lane = "ego_target_lane" in inspect.signature(traffic.step).parameters
         self.action_mode = make_action_mode(self.cfg, self.B)
         self.ticks = ticks_per_decision(self.cfg)
         self.dt = 1.0 / float(self.cfg["simulation_frequency"])
@@ -108,7 +112,10 @@ class HighwayMDP:
             steer, acc = self.action_mode.command(sim)
             steer = np.asarray(steer, dtype=np.float64)
             acc = np.asarray(acc, dtype=np.float64)
-            sim.step(steer, acc)
+            if self._pass_target_lane:
+                sim.step(steer, acc, ego_target_lane=self.action_mode.target_lane())
+            else:
+                sim.step(steer, acc)
             lane = sim.lane[:, 0]
             m = alive.astype(np.float64)
             self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64))
