@@ -171,12 +171,13 @@ class RuleBasedDriver:
 
         # --- lane change in progress (highway-env: lane != target lane -> keep it, or abort)
         target_prev = np.clip(np.rint(mode.y_end / w).astype(np.int64), 0, lanes - 1)
-        changing = target_prev != lane
-        if changing.any():
-            changing &= ~self._abort(sim, rows, target_prev, changing)
-        # --- MOBIL for roads not changing lanes (left first, then right: the later one wins)
+        was_changing = target_prev != lane
+        changing = was_changing & ~self._abort(sim, rows, target_prev, was_changing) if was_changing.any() \
+            else was_changing
+        # --- MOBIL for roads that were not changing lanes (an aborted change waits for the next
+        # decision, as highway-env returns after the abort); left first, then right: the later wins
         target = np.where(changing, target_prev, lane)
-        can = (~changing) & (np.abs(sim.speed[:, 0]) >= 1.0)
+        can = (~was_changing) & (np.abs(sim.speed[:, 0]) >= 1.0)
         for side, (pre_slot, fol_slot) in ((-1, (2, 3)), (1, (4, 5))):
             cand = lane + side
             ok = can & (cand >= 0) & (cand < lanes)

@@ -74,12 +74,32 @@ def _reset_roads(env: Any, roads: np.ndarray, seeds: list[int], obs: np.ndarray)
     return obs
 
 
+def _concat_actions(parts: list[Any]) -> Any:
+    """Concatenate batch-format actions along the road axis (tuples leaf by leaf)."""
+    if isinstance(parts[0], tuple):
+        return tuple(_concat_actions([p[j] for p in parts]) for j in range(len(parts[0])))
+    return np.concatenate([np.asarray(p).reshape((-1,) + np.shape(p)[1:]) for p in parts], axis=0)
+
+
+def predict_rows(agent: Any, obs: np.ndarray, deterministic: bool = True) -> Any:
+    """``agent.predict`` one road at a time (batches of 1), concatenated into a batch action.
+
+    A network's output for a row can differ in the last bits with the batch size (the matrix
+    kernels change with the shape); predicting every road alone makes an episode's actions, and
+    so its metrics, independent of how many roads run beside it.
+    """
+    return _concat_actions([agent.predict(obs[i:i + 1], deterministic=deterministic)[0] for i in range(len(obs))])
+
+
 def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str = "",
-                 progress: bool = False, deterministic: bool = True) -> list[dict[str, Any]]:
+                 progress: bool = False, deterministic: bool = True,
+                 batch_invariant: bool = True) -> list[dict[str, Any]]:
     """Run ``episodes`` episodes of ``agent.predict(obs, deterministic)`` on the vector ``env``.
 
     Episode k starts from seed ``seed + k``; returns one row per episode in episode order with
-    ``method, seed, episode`` and every metric of ``infos["metrics"]``.
+    ``method, seed, episode`` and every metric of ``infos["metrics"]``. ``batch_invariant``:
+    predict road by road (:func:`predict_rows`) so the results are bit-identical for any number of
+    roads; False predicts the whole batch at once (faster; last-bit differences across B).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -98,7 +118,10 @@ def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str
         bar = tqdm(total=episodes, unit="episode", desc=f"evaluate {method}".strip())
     try:
         while len(rows) < episodes:
-            action, _ = agent.predict(obs, deterministic=deterministic)
+            if batch_invariant:
+                action = predict_rows(agent, obs, deterministic)
+            else:
+                action, _ = agent.predict(obs, deterministic=deterministic)
             obs, _, terminated, truncated, infos = env.step(action)
             done = np.logical_and(np.logical_or(terminated, truncated), active)
             if not done.any():
@@ -161,18 +184,22 @@ def write_csv(path: str | Path, rows: list[Mapping[str, Any]]) -> Path:
 
 def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = None, episodes: int = 200,
              seed: int = 0, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
-             out: str | Path | None = None, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Evaluate an agent (anything with ``predict``; the rule driver is attached to the env).
+             out: str | Path | None = None, extra: Mapping[str, Any] | None = None,
+             batch_invariant: bool = True) -> dict[str, Any]:
+    """Evaluate an agent (anything with ``predict``; the rule driver is attached to the env and
+    predicts all roads at once: its NumPy rules are row-wise, so already batch-invariant).
 
     Returns ``{"rows": [...], "summary": {...}}``; with ``out`` also writes the CSV and the JSON
     summary beside it.
     """
     B = max(1, min(int(num_envs), int(episodes)))
     env = make_eval_env(method, env_config, B, scenario)
-    if hasattr(agent, "set_env") and method_spec(method).family == "rule":
+    rule = method_spec(method).family == "rule"
+    if rule and hasattr(agent, "set_env"):
         agent.set_env(env)
     t0 = time.perf_counter()
-    rows = run_episodes(agent, env, episodes, seed=seed, method=method, progress=progress)
+    rows = run_episodes(agent, env, episodes, seed=seed, method=method, progress=progress,
+                        batch_invariant=batch_invariant and not rule)
     summary = summarize(rows)
     result: dict[str, Any] = {"rows": rows, "summary": summary, "seconds": time.perf_counter() - t0}
     if out is not None:
@@ -181,7 +208,7 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
         out = Path(out)
         write_csv(out, rows)
         info = {"method": method, "label": method_spec(method).label, "scenario": scenario, "episodes": episodes,
-                "seed": seed, "num_envs": B, "csv": out.name, "summary": summary,
+                "seed": seed, "num_envs": B, "batch_invariant": batch_invariant, "csv": out.name, "summary": summary,
                 "env_config": env.config if hasattr(env, "config") else None, **dict(extra or {})}
         atomic_write_json(out.with_suffix(".json"), info)
         result["csv"], result["json"] = out, out.with_suffix(".json")
@@ -217,6 +244,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an env config key by dotted path, e.g. --env-set duration=60 (repeatable); "
                         "applied over the run's training env config")
+    p.add_argument("--batch-invariant", action=argparse.BooleanOptionalAction, default=True,
+                   help="predict road by road so results are bit-identical for any --num-envs (default: on; "
+                        "--no-batch-invariant predicts all roads at once: faster, last-bit differences across B)")
     p.add_argument("--device", default="cpu", help="torch device for the policy (default: %(default)s)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="show a progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
@@ -261,6 +291,7 @@ def run(args: argparse.Namespace) -> int:
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                    scenario=args.scenario, progress=args.progress and sys.stderr.isatty(), out=out,
+                   batch_invariant=args.batch_invariant,
                    extra={"checkpoint": str(ckpt) if ckpt is not None else None,
                           "num_timesteps": int(getattr(agent, "num_timesteps", 0))})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "
