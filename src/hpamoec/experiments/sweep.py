@@ -1,0 +1,597 @@
+"""``hpamoec sweep``: train and evaluate methods x seeds, on local worker processes or on Ray.
+
+Layout of a sweep folder (docs/experiments.md; the report and other tools rely on it)::
+
+    RUNS_DIR/
+      sweep.json                       the sweep's settings (methods, seeds, steps, preset, env config, ...)
+      <method>/seed<S>/                a run folder of ``hpamoec.experiments.train.train(..., out=this)``
+      <method>/seed<S>/done.json       written atomically once training reached the sweep's step count
+      <method>/seed<S>/eval/<scenario>.csv / .json   per-episode metrics / summary of the final checkpoint
+      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars included)
+
+Each (method, seed) is one *run*, executed by :func:`run_one` in its own process
+(``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED``): train (or resume from
+``checkpoints/latest.pt``, or skip when ``done.json`` exists), then evaluate the final checkpoint
+on every scenario whose CSV is missing. A crash therefore only loses its own run, and re-running
+the same command continues where it stopped.
+
+Every run is evaluated on the same test episodes (episode k starts from seed ``eval_seed + k``),
+so differences between seeds come from training only. The rule-based driver (``rule``) has no
+training and is deterministic: it has one run, ``rule/seed0``, with eval files only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as futures
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from hpamoec.experiments.methods import METHODS, method_spec
+
+SWEEP_FILE = "sweep.json"
+DONE_FILE = "done.json"
+LOG_FILE = "train.log"
+SCENARIOS = ("sim", "highd")
+DEFAULT_EVAL_SEED = 1_000_000  # test episodes start far from the training seeds (0, 1, ... per road)
+RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
+
+# settings that define the runs' contents: a re-run into the same folder must agree on them
+IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "overrides",
+                 "checkpoint_every")
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing
+# ---------------------------------------------------------------------------------------------
+def parse_seeds(text: str) -> list[int]:
+    """``"0-5"`` -> [0..5]; ``"0,2,7"`` and mixes ``"0-2,9"`` too."""
+    seeds: list[int] = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            if "-" in part[1:]:
+                lo, hi = part.split("-", 1) if not part.startswith("-") else (part, "")
+                a, b = int(lo), int(hi)
+                if b < a:
+                    raise ValueError
+                seeds.extend(range(a, b + 1))
+            else:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(f"--seeds {text!r}: expected integers and ranges like '0-5' or '0,2,7'") from None
+    if not seeds:
+        raise ValueError(f"--seeds {text!r}: no seed given")
+    if any(s < 0 for s in seeds):
+        raise ValueError(f"--seeds {text!r}: seeds must be >= 0")
+    return sorted(set(seeds))
+
+
+def parse_methods(text: str | None) -> list[str]:
+    """Comma-separated method names (``all``: every method), in METHODS order."""
+    if text is None or text.strip() in ("", "all"):
+        return list(METHODS)
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    for m in names:
+        method_spec(m)  # ValueError naming the known methods
+    return [m for m in METHODS if m in names]
+
+
+def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) -> dict[str, dict[str, str]]:
+    """``--set key=value`` (every learning method) or ``--set METHOD:key=value`` (that method only)
+    -> ``{method: {key: value}}`` for the learning methods of the sweep."""
+    learners = [m for m in methods if method_spec(m).family != "rule"]
+    out: dict[str, dict[str, str]] = {m: {} for m in learners}
+    for item in items or []:
+        scope, text = None, item
+        head = item.split("=", 1)[0]
+        if ":" in head:
+            scope, text = item.split(":", 1)
+            scope = scope.strip()
+            method_spec(scope)
+        if "=" not in text:
+            raise ValueError(f"--set {item!r} must look like key=value or METHOD:key=value")
+        key, value = (s.strip() for s in text.split("=", 1))
+        if not key:
+            raise ValueError(f"--set {item!r}: empty key")
+        if scope is not None and scope not in out:
+            raise ValueError(f"--set {item!r}: method {scope!r} is not a learning method of this sweep "
+                             f"({', '.join(learners) or 'none'})")
+        for m in [scope] if scope else learners:
+            out[m][key] = value
+    return out
+
+
+def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str) -> None:
+    """Resolve every method's config now, so an unknown key or bad value fails before any run starts."""
+    from hpamoec.agents.registry import make_method_config
+
+    for method, over in overrides.items():
+        try:
+            make_method_config(method, preset, dict(over))
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{method}: {exc} (use --set METHOD:key=value for a key only some methods have)") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# the sweep's settings and its runs
+# ---------------------------------------------------------------------------------------------
+def run_dir_of(runs_dir: str | Path, method: str, seed: int) -> Path:
+    return Path(runs_dir) / method / f"seed{int(seed)}"
+
+
+def runs_of(settings: Mapping[str, Any]) -> list[tuple[str, int]]:
+    """The (method, seed) runs of a sweep, methods in METHODS order."""
+    out = []
+    for m in settings["methods"]:
+        seeds = RULE_SEEDS if method_spec(m).family == "rule" else settings["seeds"]
+        out.extend((m, int(s)) for s in seeds)
+    return out
+
+
+def is_trained(run_dir: Path, steps: int) -> bool:
+    """``done.json`` exists and records at least ``steps`` transitions."""
+    path = Path(run_dir) / DONE_FILE
+    if not path.exists():
+        return False
+    try:
+        return int(json.loads(path.read_text()).get("num_timesteps", -1)) >= int(steps)
+    except (json.JSONDecodeError, ValueError, TypeError):
+        return False
+
+
+def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool:
+    """Trained (or the rule driver) and every scenario's evaluation CSV present."""
+    run_dir = Path(run_dir)
+    if method_spec(method).family != "rule" and not is_trained(run_dir, settings["steps"]):
+        return False
+    return all((run_dir / "eval" / f"{sc}.csv").exists() for sc in settings["scenarios"])
+
+
+def _merge_settings(runs_dir: Path, new: dict[str, Any]) -> dict[str, Any]:
+    """Write sweep.json; an existing one must agree on the identity keys (methods, seeds, scenarios
+    are merged, so a sweep can be extended)."""
+    from hpamoec.utils.io import atomic_write_json
+
+    path = runs_dir / SWEEP_FILE
+    if path.exists():
+        old = json.loads(path.read_text())
+        diff = [k for k in IDENTITY_KEYS if json.dumps(old.get(k), sort_keys=True) != json.dumps(new.get(k), sort_keys=True)]
+        if diff:
+            detail = "; ".join(f"{k}: {old.get(k)!r} in the folder vs {new.get(k)!r} now" for k in diff)
+            raise ValueError(f"{runs_dir} holds a sweep with other settings ({detail}); use another --out, "
+                             f"or repeat the original settings to resume it")
+        merged = dict(new)
+        merged["methods"] = [m for m in METHODS if m in set(old.get("methods", [])) | set(new["methods"])]
+        merged["seeds"] = sorted(set(old.get("seeds", [])) | set(new["seeds"]))
+        merged["scenarios"] = [s for s in SCENARIOS if s in set(old.get("scenarios", [])) | set(new["scenarios"])]
+        merged["created"] = old.get("created", new["created"])
+        if old.get("highd_dir") and not new.get("highd_dir"):
+            merged["highd_dir"] = old["highd_dir"]
+    else:
+        merged = new
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, merged)
+    return merged
+
+
+def load_settings(runs_dir: str | Path) -> dict[str, Any]:
+    path = Path(runs_dir) / SWEEP_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"{runs_dir} has no {SWEEP_FILE} (not a sweep folder made by `hpamoec sweep`)")
+    return json.loads(path.read_text())
+
+
+# ---------------------------------------------------------------------------------------------
+# one run (inside its worker process)
+# ---------------------------------------------------------------------------------------------
+def _say(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def _fresh_start(run_dir: Path) -> None:
+    """A run that died before its first checkpoint: drop its partial logs so train() starts clean."""
+    for name in ("progress.csv", "episodes.csv", DONE_FILE):
+        (run_dir / name).unlink(missing_ok=True)
+    shutil.rmtree(run_dir / "tb", ignore_errors=True)
+
+
+def _eval_env_config(run_dir: Path, method: str, settings: Mapping[str, Any]) -> dict[str, Any]:
+    if method_spec(method).family == "rule":
+        return dict(settings.get("env_overrides") or {})
+    return json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
+
+
+def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
+    """Train (or resume, or skip) and evaluate one run of a sweep folder; returns what it did."""
+    from hpamoec.experiments.evaluate import evaluate, format_summary
+    from hpamoec.utils.io import atomic_write_json
+
+    runs_dir = Path(runs_dir)
+    settings = load_settings(runs_dir)
+    spec = method_spec(method)
+    run_dir = run_dir_of(runs_dir, method, seed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    steps = int(settings["steps"])
+    did: dict[str, Any] = {"method": method, "seed": seed, "trained": "skipped", "evaluated": []}
+    if settings.get("torch_threads"):
+        import torch
+
+        torch.set_num_threads(int(settings["torch_threads"]))
+
+    if spec.family != "rule":
+        from hpamoec.experiments.train import resume, train
+
+        if is_trained(run_dir, steps):
+            _say(f"{method}/seed{seed}: trained already ({DONE_FILE}), skipping training")
+        else:
+            t0 = time.perf_counter()
+            if (run_dir / "checkpoints" / "latest.pt").exists():
+                _say(f"{method}/seed{seed}: resuming from checkpoints/latest.pt up to {steps} transitions")
+                agent, _ = resume(run_dir, steps=steps, progress=True)
+                did["trained"] = "resumed"
+            else:
+                _fresh_start(run_dir)
+                _say(f"{method}/seed{seed}: training {steps} transitions ({settings['preset']} preset, "
+                     f"B = {settings['num_envs']})")
+                agent, _ = train(method, preset=settings["preset"], steps=steps, num_envs=int(settings["num_envs"]),
+                                 seed=int(seed), out=run_dir, overrides=settings["overrides"].get(method, {}),
+                                 env_overrides=settings.get("env_overrides") or {},
+                                 checkpoint_every=settings.get("checkpoint_every"),
+                                 device=settings.get("device", "auto"), progress=True)
+                did["trained"] = "trained"
+            n = int(getattr(agent, "num_timesteps", 0))
+            if n < steps:
+                raise RuntimeError(f"training stopped at {n} of {steps} transitions")
+            atomic_write_json(run_dir / DONE_FILE, {"num_timesteps": n, "steps": steps, "how": did["trained"],
+                                                   "seconds": time.perf_counter() - t0,
+                                                   "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+            _say(f"{method}/seed{seed}: training done ({n} transitions, {time.perf_counter() - t0:.1f} s)")
+
+    agent = None
+    for scenario in settings["scenarios"]:
+        out = run_dir / "eval" / f"{scenario}.csv"
+        if out.exists():
+            _say(f"{method}/seed{seed}: eval/{scenario}.csv exists, skipping")
+            continue
+        if agent is None:
+            if spec.family == "rule":
+                from hpamoec.agents.rule_based import RuleBasedDriver
+
+                agent = RuleBasedDriver()
+            else:
+                from hpamoec.agents.registry import load_agent
+
+                agent = load_agent(run_dir / "checkpoints" / "latest.pt", env=None, device="cpu")
+        env_cfg = _eval_env_config(run_dir, method, settings)
+        extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.family != "rule" else None,
+                 "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
+        kwargs: dict[str, Any] = {}
+        if scenario == "highd":
+            kwargs = _highd_kwargs(settings)
+        res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
+                       num_envs=int(settings.get("eval_num_envs", 16)), scenario=scenario, progress=True, out=out,
+                       extra=extra, **kwargs)
+        print(format_summary(res["summary"], f"{spec.label} on {scenario} ({res['seconds']:.1f} s)"), flush=True)
+        did["evaluated"].append(scenario)
+    return did
+
+
+def _highd_kwargs(settings: Mapping[str, Any]) -> dict[str, Any]:
+    """How the HighD directory reaches the evaluator (a keyword of evaluate() once it takes one)."""
+    import inspect
+
+    from hpamoec.experiments.evaluate import evaluate
+
+    if "highd_dir" in inspect.signature(evaluate).parameters:
+        return {"highd_dir": settings.get("highd_dir")}
+    return {}
+
+
+def _check_highd(settings: Mapping[str, Any]) -> None:
+    import importlib.util
+    import inspect
+
+    from hpamoec.experiments.evaluate import evaluate
+
+    if "highd" not in settings["scenarios"]:
+        return
+    if not settings.get("highd_dir"):
+        raise ValueError("--scenarios highd needs --highd-dir PATH (a folder of HighD-format recordings)")
+    if not Path(settings["highd_dir"]).is_dir():
+        raise FileNotFoundError(f"--highd-dir {settings['highd_dir']}: no such folder")
+    missing = []
+    if importlib.util.find_spec("hpamoec.data.replay") is None:
+        missing.append("the HighD replay env (hpamoec.data.replay)")
+    if "highd_dir" not in inspect.signature(evaluate).parameters:
+        missing.append("evaluate(..., highd_dir=...) in hpamoec.experiments.evaluate")
+    if missing:
+        raise ValueError("--scenarios highd is not available yet: missing " + " and ".join(missing)
+                         + "; use --scenarios sim")
+
+
+def worker_main(argv: Sequence[str]) -> int:
+    """``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED`` (stdout = the run's log)."""
+    runs_dir, method, seed = argv[0], argv[1], int(argv[2])
+    t0 = time.perf_counter()
+    try:
+        did = run_one(runs_dir, method, seed)
+    except BaseException:  # the traceback is the log's last lines; the exit code marks the failure
+        traceback.print_exc()
+        sys.stdout.flush()
+        return 1
+    _say(f"{method}/seed{seed}: finished in {time.perf_counter() - t0:.1f} s ({did})")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# executing runs: local processes or Ray tasks, both through the worker command
+# ---------------------------------------------------------------------------------------------
+def worker_command(runs_dir: Path, method: str, seed: int) -> list[str]:
+    return [sys.executable, "-u", "-m", "hpamoec.experiments.sweep", "--worker", str(runs_dir), method, str(seed)]
+
+
+def _launch(cmd: list[str], log_path: str, threads: int) -> int:
+    """Run one worker with its output appended to its log; returns the exit code."""
+    env = dict(os.environ)
+    if threads:
+        for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+            env[k] = str(threads)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "ab") as log:
+        log.write(f"\n===== {time.strftime('%Y-%m-%dT%H:%M:%S')} {' '.join(cmd)}\n".encode())
+        log.flush()
+        return subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+
+
+def _ray_task(cmd: list[str], log_path: str, threads: int) -> int:
+    return _launch(cmd, log_path, threads)
+
+
+@dataclass
+class Tracker:
+    """Counts runs and prints the sweep-level summary line as runs finish."""
+
+    total: int
+    workers: int
+    done: int = 0
+    failed: list[tuple[str, int, Path]] = field(default_factory=list)
+    running: int = 0
+    durations: list[float] = field(default_factory=list)
+    t0: float = field(default_factory=time.perf_counter)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def start(self) -> None:
+        with self.lock:
+            self.running += 1
+
+    def finish(self, method: str, seed: int, rc: int, seconds: float, log: Path) -> None:
+        with self.lock:
+            self.running -= 1
+            self.durations.append(seconds)
+            if rc == 0:
+                self.done += 1
+                status = "done"
+            else:
+                self.failed.append((method, seed, log))
+                status = f"FAILED (exit {rc}; log {log})"
+            print(f"{method}/seed{seed}: {status} in {_fmt_time(seconds)} | {self.line()}", flush=True)
+
+    def line(self) -> str:
+        finished = self.done + len(self.failed)
+        pending = self.total - finished - self.running
+        eta = "?"
+        if self.durations:
+            mean = sum(self.durations) / len(self.durations)
+            eta = _fmt_time(mean * (pending + 0.5 * self.running) / max(1, self.workers))
+        return (f"{finished}/{self.total} finished: done {self.done}, failed {len(self.failed)}, "
+                f"running {self.running}, pending {pending}, elapsed {_fmt_time(time.perf_counter() - self.t0)}, "
+                f"ETA {eta}")
+
+
+def _fmt_time(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else (f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s")
+
+
+def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local", workers: int | None = None,
+            ray_address: str | None = None, threads: int = 0) -> Tracker:
+    """Run ``todo`` (method, seed) pairs; returns the tracker (failed runs listed)."""
+    workers = max(1, int(workers or os.cpu_count() or 1))
+    tracker = Tracker(total=len(todo), workers=workers)
+    if not todo:
+        return tracker
+    print(f"sweep {runs_dir}: {len(todo)} runs on {backend} ({workers} workers) | {tracker.line()}", flush=True)
+    if backend == "local":
+        def job(method: str, seed: int) -> None:
+            log = run_dir_of(runs_dir, method, seed) / LOG_FILE
+            tracker.start()
+            t0 = time.perf_counter()
+            rc = _launch(worker_command(runs_dir, method, seed), str(log), threads)
+            tracker.finish(method, seed, rc, time.perf_counter() - t0, log)
+
+        with futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            for f in futures.as_completed([pool.submit(job, m, s) for m, s in todo]):
+                f.result()
+        return tracker
+    if backend == "ray":
+        ray = _import_ray()
+        started_here = not ray.is_initialized()
+        if started_here:
+            kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            if ray_address:
+                kw["address"] = ray_address
+            else:
+                kw["num_cpus"] = workers
+            ray.init(**kw)
+        try:
+            task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+            refs = {}
+            for m, s in todo:
+                log = run_dir_of(runs_dir, m, s) / LOG_FILE
+                refs[task.remote(worker_command(runs_dir, m, s), str(log), threads)] = (m, s, log, time.perf_counter())
+                tracker.start()
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                m, s, log, t0 = refs[ready[0]]
+                try:
+                    rc = int(ray.get(ready[0]))
+                except Exception as exc:  # the task itself died (node lost, ...)
+                    with open(log, "a") as fh:
+                        fh.write(f"\nRay task failed: {exc}\n")
+                    rc = -1
+                tracker.finish(m, s, rc, time.perf_counter() - t0, log)
+        finally:
+            if started_here:
+                ray.shutdown()
+        return tracker
+    raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install 'hpamoec[ray]' (or pip install ray)") from None
+    return ray
+
+
+# ---------------------------------------------------------------------------------------------
+# the command
+# ---------------------------------------------------------------------------------------------
+def sweep(out: str | Path, methods: Sequence[str], seeds: Sequence[int], steps: int, *, preset: str = "cpu",
+          num_envs: int = 16, episodes: int = 200, scenarios: Sequence[str] = ("sim",), highd_dir: str | None = None,
+          overrides: Mapping[str, Mapping[str, str]] | None = None, env_overrides: Mapping[str, Any] | None = None,
+          backend: str = "local", workers: int | None = None, ray_address: str | None = None,
+          eval_seed: int = DEFAULT_EVAL_SEED, eval_num_envs: int = 16, checkpoint_every: int | None = None,
+          device: str = "auto", torch_threads: int | None = None) -> Tracker:
+    """Prepare the sweep folder and execute its unfinished runs (see the module doc)."""
+    from hpamoec.agents.registry import presets_for
+
+    runs_dir = Path(out)
+    if steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {steps}")
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if num_envs < 1:
+        raise ValueError(f"--num-envs must be >= 1, got {num_envs}")
+    scenarios = list(scenarios)
+    for sc in scenarios:
+        if sc not in SCENARIOS:
+            raise ValueError(f"unknown scenario {sc!r}; expected some of {list(SCENARIOS)}")
+    if not methods:
+        raise ValueError("--methods: no method given")
+    for m in methods:
+        if method_spec(m).family != "rule" and preset not in presets_for(m):
+            raise ValueError(f"--preset {preset!r} is not a preset of {m!r} (has {list(presets_for(m))})")
+    over = {m: dict(v) for m, v in (overrides or {}).items()}
+    for m in methods:
+        if method_spec(m).family != "rule":
+            over.setdefault(m, {})
+    validate_overrides(over, preset)
+    if env_overrides:
+        from hpamoec.experiments.train import resolved_env_config
+
+        resolved_env_config(methods[0], env_overrides)  # an unknown env key fails here, not in every run
+    workers = max(1, int(workers or os.cpu_count() or 1))
+    threads = int(torch_threads) if torch_threads else max(1, (os.cpu_count() or 1) // workers)
+    new = {"methods": list(methods), "seeds": [int(s) for s in seeds], "steps": int(steps), "preset": preset,
+           "num_envs": int(num_envs), "episodes": int(episodes), "eval_seed": int(eval_seed),
+           "eval_num_envs": int(eval_num_envs), "scenarios": scenarios,
+           "highd_dir": str(highd_dir) if highd_dir else None, "env_overrides": dict(env_overrides or {}),
+           "overrides": over, "checkpoint_every": checkpoint_every, "device": device, "torch_threads": threads,
+           "rule_seeds": list(RULE_SEEDS), "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    _check_highd(new)
+    settings = _merge_settings(runs_dir, new)
+    # this invocation runs its own methods/seeds (the folder may hold more from earlier calls)
+    wanted = runs_of({**settings, "methods": list(methods), "seeds": list(seeds)})
+    todo = [(m, s) for m, s in wanted if not is_finished(run_dir_of(runs_dir, m, s), m, settings)]
+    skipped = len(wanted) - len(todo)
+    if skipped:
+        print(f"sweep {runs_dir}: {skipped} of {len(wanted)} runs already finished, skipping them", flush=True)
+    return execute(runs_dir, todo, backend=backend, workers=workers, ray_address=ray_address, threads=threads)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (
+        "examples:\n"
+        "  hpamoec sweep --methods hpa-moec,sac-h,rule --seeds 0-5 --steps 200000 --preset paper --out runs/paper\n"
+        "  hpamoec sweep --methods dqn,ppo-h --seeds 0-1 --steps 2000 --env-set duration=20 --out runs/quick\n"
+        "  hpamoec sweep ... --backend ray --ray-address auto      # on a Ray cluster (shared RUNS_DIR)\n"
+        "Re-running the same command resumes: finished runs are skipped, interrupted ones resume from\n"
+        "their last checkpoint, missing evaluations are run. See docs/experiments.md."
+    )
+    p.add_argument("--methods", default="all",
+                   help="comma-separated methods (default: all): " + ", ".join(METHODS))
+    p.add_argument("--seeds", default="0-5", help="seeds, e.g. 0-5 or 0,2,7 (paper: six; default: %(default)s)")
+    p.add_argument("--steps", type=int, required=True, help="training transitions per run (paper: 200000)")
+    p.add_argument("--out", required=True, help="sweep folder RUNS_DIR")
+    p.add_argument("--preset", default="cpu", help="agent preset: paper or cpu (default: %(default)s)")
+    p.add_argument("--num-envs", type=int, default=16, help="roads per training run, B (default: %(default)s)")
+    p.add_argument("--episodes", type=int, default=200, help="test episodes per run and scenario (default: %(default)s)")
+    p.add_argument("--eval-seed", type=int, default=DEFAULT_EVAL_SEED,
+                   help="test episode k starts from seed EVAL_SEED + k, the same for every run (default: %(default)s)")
+    p.add_argument("--eval-num-envs", type=int, default=16, help="roads stepped in parallel in evaluation "
+                   "(does not change results; default: %(default)s)")
+    p.add_argument("--scenarios", default="sim", help="test scenarios: sim[,highd] (default: %(default)s)")
+    p.add_argument("--highd-dir", default=None, help="folder of HighD-format recordings (for --scenarios highd)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="where runs execute (default: local)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel runs (default: the number of CPU cores); with Ray and no address, the local "
+                        "Ray instance's CPUs")
+    p.add_argument("--ray-address", default=None, help="an existing Ray cluster ('auto' or HOST:PORT)")
+    p.add_argument("--set", dest="set_", action="append", default=[], metavar="[METHOD:]KEY=VALUE",
+                   help="agent config override for every learning method, or for one with METHOD:KEY=VALUE (repeatable)")
+    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="env config override by dotted path, e.g. --env-set duration=60 (repeatable)")
+    p.add_argument("--checkpoint-every", type=int, default=None,
+                   help="transitions between checkpoints (default: the preset's); interrupted runs resume from the last")
+    p.add_argument("--device", default="auto", help="torch device for training (default: %(default)s)")
+    p.add_argument("--torch-threads", type=int, default=None,
+                   help="threads per run (default: cores // workers)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hpamoec.experiments.train import parse_env_overrides
+
+    methods = parse_methods(args.methods)
+    tracker = sweep(args.out, methods, parse_seeds(args.seeds), args.steps, preset=args.preset,
+                    num_envs=args.num_envs, episodes=args.episodes,
+                    scenarios=[s.strip() for s in args.scenarios.split(",") if s.strip()], highd_dir=args.highd_dir,
+                    overrides=parse_method_overrides(args.set_, methods),
+                    env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
+                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
+                    checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads)
+    if tracker.failed:
+        lines = [f"  {m}/seed{s}: see {log}" for m, s, log in tracker.failed]
+        print(f"hpamoec sweep: {len(tracker.failed)} of {tracker.total} runs failed:\n" + "\n".join(lines)
+              + "\nfix the cause and re-run the same command to resume", file=sys.stderr)
+        return 1
+    print(f"sweep {args.out}: all runs finished; make the report with: hpamoec report {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) >= 2 and sys.argv[1] == "--worker":
+        if len(sys.argv) != 5:
+            print("usage: python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED", file=sys.stderr)
+            sys.exit(2)
+        sys.exit(worker_main(sys.argv[2:]))
+    from hpamoec.cli import main
+
+    sys.exit(main(["sweep", *sys.argv[1:]]))
