@@ -136,7 +136,8 @@ class HighwayMDP:
             reward = vector_reward(terms, normalize=True, acc_max=self.action_mode.acc_max)
         self.steps += 1
         terminated = unsafe.copy()
-        truncated = (~terminated) & (sim.time >= self.cfg["duration"] - 1e-9)
+        data_end = getattr(sim, "truncated", None)  # optional [B]: a traffic source's data ran out (HighD replay)
+        truncated = (~terminated) & ((sim.time >= self.cfg["duration"] - 1e-9) | (False if data_end is None else data_end))
         return obs, reward, terminated, truncated, terms
 
     def _reward_terms(self, steer_abs: np.ndarray, acc_abs: np.ndarray) -> dict[str, np.ndarray]:
