@@ -362,6 +362,7 @@ class SB3Agent:
         self._bar = None
         self._user_callback = None
         self._t_interval = (time.perf_counter(), self.num_timesteps)
+        self._last_log_step = self.num_timesteps
         self.last_log: dict[str, float] = {}
 
     # ------------------------------------------------------------------ setup
@@ -498,7 +499,7 @@ class SB3Agent:
                 self.model.learn(total_timesteps=remaining, callback=sb3_cb, reset_num_timesteps=False,
                                  log_interval=1, progress_bar=False)
             self.num_timesteps = int(self.model.num_timesteps)
-            if self._acc:  # a last progress row for what happened since the previous one
+            if self.num_timesteps > self._last_log_step:  # a last progress row at the final step
                 self._log()
             if self.run_dir is not None and self._last_ckpt_step != self.num_timesteps:
                 self._save_run_checkpoint(consistent=not self._stopped)
@@ -579,6 +580,7 @@ class SB3Agent:
         row["train/steps_per_second"] = (self.num_timesteps - n0) / max(now - t0, 1e-9)
         self._t_interval = (now, self.num_timesteps)
         self._acc = {}
+        self._last_log_step = self.num_timesteps
         self.last_log = row
         if self._logger is not None:
             self._logger.log(self.num_timesteps, row)

@@ -137,6 +137,10 @@ class RuleBasedDriver:
         self.env, self.core = env, core
 
     # ------------------------------------------------------------------ the rules
+    @staticmethod
+    def _length(sim) -> float:
+        return float(getattr(sim.config, "road_length", np.inf))
+
     def _idm(self, sim, rows, j, k, delta, ego: bool = False):
         """IDM acceleration of vehicle j [B] behind leader k [B] (-1 = none); 0 where j is none,
         as highway-env returns 0 for a missing ego_vehicle. ``ego``: j is the ego (its desired
@@ -144,12 +148,12 @@ class RuleBasedDriver:
         has_j, has_k = j >= 0, k >= 0
         jj, kk = np.where(has_j, j, 0), np.where(has_k, k, 0)
         v, psi = sim.speed[rows, jj], sim.heading[rows, jj]
-        gap = np.where(has_k, wrap_gap_array(sim.x[rows, kk] - sim.x[rows, jj], sim.config.road_length), np.inf)
+        gap = np.where(has_k, wrap_gap_array(sim.x[rows, kk] - sim.x[rows, jj], self._length(sim)), np.inf)
         dv = np.where(has_k, _projected_dv(v, psi, sim.speed[rows, kk], sim.heading[rows, kk]), 0.0)
         target = sim.target_speed[rows, jj]
         if ego and self.config.target_speed > 0:
             target = np.full_like(target, self.config.target_speed)
-        acc = idm_acceleration(v, target, gap, dv, delta, sim.config.lane_speed_limit)
+        acc = idm_acceleration(v, target, gap, dv, delta, float(getattr(sim.config, "lane_speed_limit", np.inf)))
         return np.where(has_j, acc, 0.0)
 
     def decide(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -163,7 +167,9 @@ class RuleBasedDriver:
         rows = np.arange(B)
         ego = np.zeros(B, dtype=np.int64)
         lanes, w = mode.lanes, mode.w
-        reach = 0.5 * sim.config.road_length - 1e-3  # the whole periodic road on each side
+        # the whole road on each side (periodic simulator road: half its length; open replay road: all)
+        length = float(getattr(sim.config, "road_length", np.inf))
+        reach = 0.5 * length - 1e-3 if np.isfinite(length) else 1e9
         nb = sim.neighbours(front=reach, rear=reach)  # [B, 6]: ahead/behind in same, left, right lane
         lane = sim.lane[:, 0].astype(np.int64)
         delta = cfg.delta
@@ -222,7 +228,7 @@ class RuleBasedDriver:
         other[:, 0] = False
         t = target[:, None]
         merging = other & (sim.lane != t) & (sim.target_lane == t)
-        d = wrap_gap_array(x - x[:, :1], sim.config.road_length)
+        d = wrap_gap_array(x - x[:, :1], self._length(sim))
         dv = _projected_dv(v[:, :1], psi[:, :1], v, psi)
         d_star = DISTANCE_WANTED + v[:, :1] * TIME_WANTED + v[:, :1] * dv / (2 * _SQRT_AB)
         return changing & np.any(merging & (d > 0) & (d < d_star), axis=1)
@@ -275,5 +281,7 @@ class RuleBasedDriver:
 def wrap_gap_array(d: np.ndarray, length: float) -> np.ndarray:
     """``hpamoec.sim.wrap_gap`` (a scalar Numba function) for arrays: differences wrapped into ``[-L/2, L/2)``."""
     d = np.asarray(d, dtype=np.float64)
+    if not np.isfinite(length):  # an open road (HighD replay): no wrap
+        return d
     return d - length * np.floor((d + 0.5 * length) / length)
 

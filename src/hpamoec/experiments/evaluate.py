@@ -11,9 +11,9 @@ only, not on B or on which road ran which episode. Outputs:
   evaluation's settings;
 - a printed summary: AR, AS, NL, VS, VA, CR per step %, CR per episode %.
 
-``--scenario sim`` (default) is the simulated highway; ``--scenario highd`` replays HighD-format
-recordings through ``hpamoec.data.replay`` (a hook: refused with a clear message until that
-module exists).
+``--scenario sim`` (default) is the simulated highway; ``--scenario highd --highd-dir DIR``
+replays HighD-format recordings through ``hpamoec.data.replay.make_vector_env`` (the same MDP
+with recorded traffic; episode k's ego is drawn from seed + k there too).
 """
 
 from __future__ import annotations
@@ -42,10 +42,17 @@ ID_COLUMNS = ("method", "seed", "episode")
 # ---------------------------------------------------------------------------------------------
 # the evaluation loop
 # ---------------------------------------------------------------------------------------------
-def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: int, scenario: str = "sim"):
-    """The vector env a method is evaluated on (its action mode, vector reward)."""
+def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: int, scenario: str = "sim",
+                  highd: Mapping[str, Any] | None = None):
+    """The vector env a method is evaluated on (its action mode, vector reward).
+
+    ``scenario="highd"``: ``hpamoec.data.replay.make_vector_env(num_envs, config, **highd)`` with
+    ``highd = {"highd_dir": ..., "recordings": ...}`` (recorded traffic; same MDP otherwise).
+    """
     cfg = env_config_for(method, env_config)
     if scenario == "sim":
+        if highd:
+            raise ValueError("--highd-dir / --recordings only apply to --scenario highd")
         from hpamoec.envs.vector import HighwayVectorEnv
 
         return HighwayVectorEnv(num_envs, config=cfg)
@@ -56,9 +63,9 @@ def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: i
         replay = importlib.import_module("hpamoec.data.replay")
         factory = getattr(replay, "make_vector_env", None)
         if factory is None:
-            raise ValueError("--scenario highd: hpamoec.data.replay has no make_vector_env(num_envs, config) "
+            raise ValueError("--scenario highd: hpamoec.data.replay has no make_vector_env(num_envs, config, ...) "
                              "(the hook this evaluator calls)")
-        return factory(num_envs, config=cfg)
+        return factory(num_envs, config=cfg, **dict(highd or {}))
     raise ValueError(f"unknown scenario {scenario!r}; expected 'sim' or 'highd'")
 
 
@@ -185,7 +192,7 @@ def write_csv(path: str | Path, rows: list[Mapping[str, Any]]) -> Path:
 def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = None, episodes: int = 200,
              seed: int = 0, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
              out: str | Path | None = None, extra: Mapping[str, Any] | None = None,
-             batch_invariant: bool = True) -> dict[str, Any]:
+             batch_invariant: bool = True, highd: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Evaluate an agent (anything with ``predict``; the rule driver is attached to the env and
     predicts all roads at once: its NumPy rules are row-wise, so already batch-invariant).
 
@@ -193,7 +200,7 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
     summary beside it.
     """
     B = max(1, min(int(num_envs), int(episodes)))
-    env = make_eval_env(method, env_config, B, scenario)
+    env = make_eval_env(method, env_config, B, scenario, highd)
     rule = method_spec(method).family == "rule"
     if rule and hasattr(agent, "set_env"):
         agent.set_env(env)
@@ -209,7 +216,8 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
         write_csv(out, rows)
         info = {"method": method, "label": method_spec(method).label, "scenario": scenario, "episodes": episodes,
                 "seed": seed, "num_envs": B, "batch_invariant": batch_invariant, "csv": out.name, "summary": summary,
-                "env_config": env.config if hasattr(env, "config") else None, **dict(extra or {})}
+                "env_config": env.config if hasattr(env, "config") else None,
+                "highd": {k: str(v) for k, v in dict(highd or {}).items()} or None, **dict(extra or {})}
         atomic_write_json(out.with_suffix(".json"), info)
         result["csv"], result["json"] = out, out.with_suffix(".json")
     return result
@@ -241,6 +249,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "RUN_DIR/eval/<scenario>_seed<SEED>_n<EPISODES>.csv, or eval/<method>_... without a run folder")
     p.add_argument("--scenario", choices=("sim", "highd"), default="sim",
                    help="'sim': the simulated highway (default); 'highd': HighD replay (when hpamoec.data.replay exists)")
+    p.add_argument("--highd-dir", default=None,
+                   help="--scenario highd: folder of HighD-format recordings (XX_tracks.csv, XX_tracksMeta.csv, "
+                        "XX_recordingMeta.csv)")
+    p.add_argument("--recordings", default=None,
+                   help="--scenario highd: recording ids, e.g. 1,2 (default: every recording in --highd-dir)")
     p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an env config key by dotted path, e.g. --env-set duration=60 (repeatable); "
                         "applied over the run's training env config")
@@ -284,6 +297,13 @@ def run(args: argparse.Namespace) -> int:
         if args.algo is not None and args.algo != method:
             raise ValueError(f"--algo {args.algo!r} but the checkpoint holds method {method!r}")
     env_config = merge_env_overrides(env_config, env_over)
+    highd = {}
+    if args.highd_dir is not None:
+        highd["highd_dir"] = args.highd_dir
+    if args.recordings is not None:
+        highd["recordings"] = args.recordings
+    if args.scenario == "highd" and "highd_dir" not in highd:
+        raise ValueError("--scenario highd needs --highd-dir DIR (a folder of HighD-format recordings)")
     if args.out is not None:
         out = Path(args.out)
     else:
@@ -291,7 +311,7 @@ def run(args: argparse.Namespace) -> int:
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                    scenario=args.scenario, progress=args.progress and sys.stderr.isatty(), out=out,
-                   batch_invariant=args.batch_invariant,
+                   batch_invariant=args.batch_invariant, highd=highd,
                    extra={"checkpoint": str(ckpt) if ckpt is not None else None,
                           "num_timesteps": int(getattr(agent, "num_timesteps", 0))})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "

@@ -1,0 +1,222 @@
+"""`hpamoec train` / `hpamoec evaluate` end to end, the evaluator's reproducibility, resume."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from hpamoec.cli import build_parser, main
+from hpamoec.envs.metrics import METRIC_KEYS
+from hpamoec.experiments.evaluate import evaluate, run_episodes
+from hpamoec.experiments.train import parse_env_overrides, resolved_env_config, resume, train
+
+torch.set_num_threads(1)
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def sac_run(tmp_path_factory):
+    """`hpamoec train --algo sac-h --steps 200 ...` once for the module."""
+    out = tmp_path_factory.mktemp("runs") / "sac-h"
+    rc = main(["train", "--algo", "sac-h", "--preset", "cpu", "--steps", "200", "--num-envs", "8",
+               "--seed", "3", "--out", str(out), "--env-set", "duration=15", "--env-set", "action.acc_max=2.5",
+               "--set", "log_interval=64", "--checkpoint-every", "100", "--no-progress"])
+    assert rc == 0
+    return out
+
+
+@pytest.mark.slow
+def test_cli_train_writes_the_run_folder(sac_run):
+    names = sorted(p.name for p in sac_run.iterdir())
+    assert names == ["checkpoints", "config.json", "episodes.csv", "progress.csv", "tb"]
+    ckpts = sorted(p.name for p in (sac_run / "checkpoints").iterdir())
+    assert ckpts[0] == "latest.pt" and "step_00000200.pt" in ckpts and len(ckpts) >= 3
+    conf = json.loads((sac_run / "config.json").read_text())
+    assert conf["method"] == "sac-h" and conf["label"] == "SAC-H" and conf["preset"] == "cpu"
+    assert conf["agent"]["log_interval"] == 64 and conf["agent"]["seed"] == 3 and conf["agent"]["hidden_sizes"] == [64, 64]
+    assert conf["env_config"]["duration"] == 15 and conf["env_config"]["action"]["acc_max"] == 2.5
+    assert conf["env_config"]["action"]["type"] == "box-hybrid"
+    assert conf["train"] == {"steps": 200, "num_envs": 8, "seed": 3, "device": "auto", "checkpoint_every": 100}
+    assert conf["env"]["num_envs"] == 8  # the agent's own view is kept
+    prog = read_csv(sac_run / "progress.csv")
+    assert [int(r["step"]) for r in prog][-1] == 200
+    eps = read_csv(sac_run / "episodes.csv")
+    assert eps and {"AR", "CR_episode", "return_total"} <= set(eps[0])
+
+
+@pytest.mark.slow
+def test_cli_evaluate_files_and_columns(sac_run, capsys):
+    rc = main(["evaluate", str(sac_run), "--episodes", "6", "--num-envs", "4", "--seed", "10", "--no-progress"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    for label in ("AR", "AS [m/s]", "NL", "VS", "VA", "CR per step [%]", "CR per episode [%]"):
+        assert label in printed
+    path = sac_run / "eval" / "sim_seed10_n6.csv"
+    rows = read_csv(path)
+    assert list(rows[0]) == ["method", "seed", "episode", *METRIC_KEYS]
+    assert [int(r["episode"]) for r in rows] == list(range(6))
+    assert [int(r["seed"]) for r in rows] == list(range(10, 16))
+    assert {r["method"] for r in rows} == {"sac-h"}
+    assert all(float(r["duration"]) <= 15.0 + 1e-9 for r in rows)  # the run's env config (duration 15 s)
+    summary = json.loads(path.with_suffix(".json").read_text())
+    assert summary["method"] == "sac-h" and summary["episodes"] == 6 and summary["num_timesteps"] == 200
+    mean_ar = np.mean([float(r["AR"]) for r in rows])
+    assert summary["summary"]["AR"] == pytest.approx(mean_ar)
+    unsafe = sum(max(float(r["collision"]), float(r["offroad"])) for r in rows)
+    steps = sum(float(r["steps"]) for r in rows)
+    assert summary["summary"]["CR_step"] == pytest.approx(100.0 * unsafe / steps)
+    # the same checkpoint and seeds: the same file, whatever the number of roads
+    rc = main(["evaluate", str(sac_run / "checkpoints" / "latest.pt"), "--episodes", "6", "--seed", "10",
+               "--num-envs", "1", "--out", str(sac_run / "eval" / "b1.csv"), "--env-set", "duration=15",
+               "--no-progress"])
+    assert rc == 0
+    again = read_csv(sac_run / "eval" / "b1.csv")
+    for a, b in zip(rows, again):
+        for k in METRIC_KEYS:
+            assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-12, abs=1e-12), k
+
+
+def test_evaluator_reproducible_across_runs_and_batch_sizes():
+    from hpamoec.agents.rule_based import RuleBasedDriver
+
+    cfg = {"duration": 25.0}
+    ref = evaluate(RuleBasedDriver(), "rule", cfg, episodes=7, seed=42, num_envs=3)["rows"]
+    assert ref == evaluate(RuleBasedDriver(), "rule", cfg, episodes=7, seed=42, num_envs=3)["rows"]
+    for B in (1, 7, 16):
+        rows = evaluate(RuleBasedDriver(), "rule", cfg, episodes=7, seed=42, num_envs=B)["rows"]
+        assert [r["seed"] for r in rows] == list(range(42, 49))
+        for a, b in zip(ref, rows):
+            for k in METRIC_KEYS:  # return_base's dot product may differ in the last bit with B
+                assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-12)
+    other = evaluate(RuleBasedDriver(), "rule", cfg, episodes=7, seed=43, num_envs=3)["rows"]
+    assert other[0]["AS"] == pytest.approx(ref[1]["AS"], rel=1e-12)  # episode 0 of seed 43 = episode 1 of seed 42
+    with pytest.raises(ValueError, match="episodes"):
+        run_episodes(RuleBasedDriver(), None, 0)
+
+
+def test_rule_train_and_evaluate_without_checkpoint(tmp_path, capsys):
+    out = tmp_path / "rule.csv"
+    assert main(["evaluate", "--algo", "rule", "--episodes", "4", "--num-envs", "2", "--out", str(out),
+                 "--env-set", "duration=10", "--no-progress"]) == 0
+    rows = read_csv(out)
+    assert len(rows) == 4 and rows[0]["method"] == "rule"
+    assert json.loads(out.with_suffix(".json").read_text())["checkpoint"] is None
+    run = tmp_path / "rule-run"
+    assert main(["train", "--algo", "rule", "--out", str(run), "--no-progress"]) == 0
+    assert (run / "checkpoints" / "latest.pt").exists() and json.loads((run / "config.json").read_text())["method"] == "rule"
+    assert main(["evaluate", str(run), "--episodes", "2", "--env-set", "duration=5", "--no-progress"]) == 0
+    assert (run / "eval" / "sim_seed0_n2.csv").exists()
+
+
+class Interrupt(Exception):
+    pass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["sac-h", "ppo-h", "hpa-moec"])
+def test_resume_finishes_an_interrupted_run(tmp_path, method):
+    out = tmp_path / method
+    # small batches / rollouts so that checkpoints (PPO: at rollout starts) fall before the crash
+    over = {"hpa-moec": {"learning_starts": 16, "batch_size": 16}, "ppo-h": {"rollout_steps": 32, "batch_size": 16},
+            "sac-h": {}}[method]
+
+    def crash(agent):
+        if agent.num_timesteps >= 100:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        train(method, preset="cpu", steps=160, num_envs=4, seed=1, out=out, overrides=over,
+              env_overrides={"duration": 10}, checkpoint_every=48, callback=crash)
+    ckpt = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    saved = ckpt["counters"]["num_timesteps"]
+    assert 0 < saved < 160
+    assert main(["train", "--resume", "--out", str(out), "--no-progress"]) == 0
+    ckpt = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    assert ckpt["counters"]["num_timesteps"] >= 160
+    conf = json.loads((out / "config.json").read_text())
+    assert conf["method"] == method and conf["train"]["steps"] == 160 and conf["env_config"]["duration"] == 10
+    rows = read_csv(out / "episodes.csv") if (out / "episodes.csv").exists() else []
+    steps = [int(r["step"]) for r in rows]
+    assert steps == sorted(steps)
+    # resuming a finished run is a no-op; a larger --steps extends it
+    if method == "sac-h":
+        agent, _ = resume(out, steps=192)
+        assert agent.num_timesteps == 192
+
+
+def test_env_set_parsing_and_errors(tmp_path, capsys):
+    over = parse_env_overrides(["action.acc_max=2", "duration=60", "sim.sv_target_speed_range=[0.9,1.1]",
+                                "reward.normalize=true", "road_length=None"])
+    assert over == {"action": {"acc_max": 2}, "duration": 60, "sim": {"sv_target_speed_range": [0.9, 1.1]},
+                    "reward": {"normalize": True}, "road_length": None}
+    cfg = resolved_env_config("dqn", over)
+    assert cfg["action"]["type"] == "meta" and cfg["action"]["acc_max"] == 2 and cfg["reward"]["normalize"] is True
+    with pytest.raises(ValueError, match="key=value"):
+        parse_env_overrides(["duration"])
+    with pytest.raises(ValueError, match="unknown config key 'action.acc_mx'"):
+        resolved_env_config("dqn", parse_env_overrides(["action.acc_mx=2"]))
+    with pytest.raises(ValueError, match="drives the 'meta' action mode"):
+        resolved_env_config("dqn", {"action": {"type": "hybrid"}})
+    # CLI errors: one line, exit code 2
+    assert main(["train", "--algo", "sac-h", "--set", "lr=1", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "unknown config key 'lr'" in capsys.readouterr().err
+    assert main(["train", "--no-progress"]) == 2
+    assert "--algo METHOD is required" in capsys.readouterr().err
+    assert main(["train", "--resume", "--out", str(tmp_path / "none"), "--no-progress"]) == 2
+    assert "not a resumable run folder" in capsys.readouterr().err
+    assert main(["evaluate", "--algo", "dqn", "--no-progress"]) == 2
+    assert "needs a checkpoint" in capsys.readouterr().err
+    assert main(["evaluate", str(tmp_path / "missing"), "--no-progress"]) == 2
+    assert "no checkpoint or run folder" in capsys.readouterr().err
+
+
+def test_existing_run_is_not_overwritten(tmp_path, capsys):
+    run = tmp_path / "r"
+    assert main(["train", "--algo", "rule", "--out", str(run), "--no-progress"]) == 0
+    assert main(["train", "--algo", "rule", "--out", str(run), "--no-progress"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["train", "--resume", "--algo", "dqn", "--out", str(run), "--no-progress"]) == 2
+    assert "holds a 'rule' run" in capsys.readouterr().err
+
+
+def test_highd_scenario(tmp_path, capsys, monkeypatch):
+    highd = tmp_path / "highd"
+    assert main(["highd", "synth", str(highd), "--seconds", "20", "--warmup", "2", "--recordings", "1"]) == 0
+    out = tmp_path / "rule_highd.csv"
+    assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--highd-dir", str(highd), "--episodes", "3",
+                 "--num-envs", "2", "--out", str(out), "--no-progress"]) == 0
+    rows = read_csv(out)
+    assert len(rows) == 3 and all(float(r["steps"]) >= 1 for r in rows)
+    assert json.loads(out.with_suffix(".json").read_text())["scenario"] == "highd"
+    capsys.readouterr()
+    assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--no-progress"]) == 2
+    assert "needs --highd-dir" in capsys.readouterr().err
+    # without the replay module: a clear refusal
+    import hpamoec.experiments.evaluate as ev
+
+    monkeypatch.setattr(ev.importlib.util, "find_spec", lambda name: None)
+    assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--highd-dir", str(highd), "--no-progress"]) == 2
+    assert "not available yet" in capsys.readouterr().err
+
+
+def test_help_explains_every_option(capsys):
+    parser = build_parser()
+    for cmd, options in (("train", ["--algo", "--preset", "--steps", "--num-envs", "--seed", "--out", "--set",
+                                    "--env-set", "--checkpoint-every", "--resume", "--progress", "--device"]),
+                         ("evaluate", ["--episodes", "--seed", "--num-envs", "--out", "--algo", "--scenario",
+                                       "--env-set", "--batch-invariant"])):
+        with pytest.raises(SystemExit):
+            parser.parse_args([cmd, "--help"])
+        text = capsys.readouterr().out
+        for opt in options:
+            assert opt in text, (cmd, opt)
+        if cmd == "train":
+            assert "sac-h (SAC-H)" in text and "rule (Rule-based" in text
