@@ -78,6 +78,46 @@ def draw_scene(scenario: SimConfig, rng: np.random.Generator) -> dict[str, np.nd
             "delta": sim.delta[0, on].copy(), "timer": sim.timer[0, on].copy()}
 
 
+def neighbour_slots(road: Road, ego: Vehicle, vehicles: Sequence[Vehicle], lanes: int, front: float, rear: float,
+                    mode: str = "highway-env") -> list[int]:
+    """Six indices into ``vehicles`` (-1 = none): the nearest vehicle ahead (gap in [0, front]) and
+    behind (gap in [-rear, 0)) of ``ego`` in its lane, the lane to its left (index - 1) and to its
+    right (+ 1). ``mode``: ``"highway-env"`` asks ``road.neighbour_vehicles(ego, lane)`` for each
+    lane (a vehicle within w/2 + 1 m of a lane's centre is on it, so one between two lanes can fill
+    a slot of each); ``"closest-lane"`` uses each vehicle's closest lane (our simulator's rule)."""
+    x_e = ego.position[0]
+    lane0 = ego.lane_index[2]
+    out = [-1] * 6
+    if mode == "highway-env":
+        index = {id(v): i for i, v in enumerate(vehicles)}
+        _from, _to = ego.lane_index[:2]
+        for k, dl in enumerate((0, -1, 1)):
+            lane = lane0 + dl
+            if not 0 <= lane < lanes:
+                continue
+            f, r = road.neighbour_vehicles(ego, (_from, _to, lane))
+            if f is not None and id(f) in index and 0.0 <= f.position[0] - x_e <= front:
+                out[2 * k] = index[id(f)]
+            if r is not None and id(r) in index and -rear <= r.position[0] - x_e < 0.0:
+                out[2 * k + 1] = index[id(r)]
+        return out
+    best = [math.inf] * 6
+    for i, v in enumerate(vehicles):
+        if v is ego:
+            continue
+        dl = v.lane_index[2] - lane0
+        if dl not in (0, -1, 1):
+            continue
+        k = (0, 2, 4)[(0, -1, 1).index(dl)]
+        g = v.position[0] - x_e
+        if 0.0 <= g <= front:
+            if g < best[k]:
+                best[k], out[k] = g, i
+        elif -rear <= g < 0.0 and -g < best[k + 1]:
+            best[k + 1], out[k + 1] = -g, i
+    return out
+
+
 class RoadScene:
     """A highway-env ``Road`` with an ego (``road.vehicles[0]``) and IDMVehicle SVs in a fixed order."""
 
@@ -251,38 +291,8 @@ class RoadScene:
         return (NODES[0], NODES[1], int(lane))
 
     def neighbour_slots(self, front: float, rear: float, mode: str) -> list[int]:
-        """Six vehicle indices (-1 = none) into ``road.vehicles``: ahead/behind in the ego's lane,
-        the left lane (index - 1), the right lane (+ 1), within [0, front] / [-rear, 0)."""
-        ego, vehicles = self.ego, self.road.vehicles
-        x_e = ego.position[0]
-        lane0 = ego.lane_index[2]
-        out = [-1] * 6
-        if mode == "highway-env":
-            index = {id(v): i for i, v in enumerate(vehicles)}
-            for k, dl in enumerate((0, -1, 1)):
-                lane = lane0 + dl
-                if not 0 <= lane < self.config.lanes_count:
-                    continue
-                f, r = self.road.neighbour_vehicles(ego, self.lane_index(lane))
-                if f is not None and 0.0 <= f.position[0] - x_e <= front:
-                    out[2 * k] = index[id(f)]
-                if r is not None and -rear <= r.position[0] - x_e < 0.0:
-                    out[2 * k + 1] = index[id(r)]
-            return out
-        best = [math.inf] * 6
-        for i in range(1, len(vehicles)):
-            v = vehicles[i]
-            dl = v.lane_index[2] - lane0
-            if dl not in (0, -1, 1):
-                continue
-            k = (0, 2, 4)[(0, -1, 1).index(dl)]
-            g = v.position[0] - x_e
-            if 0.0 <= g <= front:
-                if g < best[k]:
-                    best[k], out[k] = g, i
-            elif -rear <= g < 0.0 and -g < best[k + 1]:
-                best[k + 1], out[k + 1] = -g, i
-        return out
+        """Six indices into ``road.vehicles`` (-1 = none), see :func:`neighbour_slots`."""
+        return neighbour_slots(self.road, self.ego, self.road.vehicles, self.config.lanes_count, front, rear, mode)
 
     def fill(self, b: int, arrays: dict[str, np.ndarray]) -> None:
         """Write this road's vehicles into row ``b`` of the [B, N] arrays (rebuilt every tick)."""

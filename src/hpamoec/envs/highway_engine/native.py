@@ -1,0 +1,399 @@
+"""highway-env-native classes: the paper's action, state and rewards inside highway-env's own env.
+
+- :class:`HybridParameterizedAction` (type name ``"HybridParameterizedAction"``): an ``ActionType``
+  for the hybrid parameterized action (b, l, acc). Its ``act`` plans the quintic guiding path once
+  per decision; its vehicle class :class:`GuidedVehicle` recomputes the Stanley steering in its own
+  ``act()`` at **every simulation tick** (``Road.act`` calls it each frame of ``_simulate``), as
+  highway-env's ``ControlledVehicle`` does for meta actions. Both reuse our action modes
+  (:mod:`hpamoec.envs.actions`, :mod:`hpamoec.control`) on a one-vehicle view, so the semantics
+  are exactly those of our MDP. ``mode=`` selects any of our five modes (default ``"hybrid"``).
+- :class:`PaperStateObservation` (type name ``"PaperState"``): the 42-number state, computed by
+  :func:`hpamoec.envs.observation.observe` on arrays built from the road.
+- :class:`PaperHighwayEnv`: a ``highway_env.envs.HighwayEnv`` whose ``default_config`` selects
+  both, with the paper's scenario (:mod:`.scene`: our spawning and density upkeep on highway-env's
+  road), termination on collision or road departure, the paper's reward terms
+  (:mod:`hpamoec.envs.rewards`: ``info["rewards"]``; reward R_base, or ``[R_safe, R_gen]`` with
+  ``config["reward"]["mode"] = "vector"``) and the episode metrics in ``info["metrics"]``.
+
+highway-env's ``action_factory`` / ``observation_factory`` only know their own type names.
+``PaperHighwayEnv.define_spaces`` knows ours; for any other highway-env env call
+:func:`use_hpamoec_types` once (an explicit, reversible patch of the two factories).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from highway_env.envs.common import abstract as _abstract
+from highway_env.envs.common.action import ActionType, action_factory
+from highway_env.envs.common.observation import ObservationType, observation_factory
+from highway_env.envs.highway_env import HighwayEnv
+from highway_env.vehicle.kinematics import Vehicle
+
+from hpamoec.envs.actions import make_action_mode
+from hpamoec.envs.config import default_config as hpamoec_default_config
+from hpamoec.envs.config import resolve_config
+from hpamoec.envs.metrics import EpisodeMetrics
+from hpamoec.envs.observation import OBS_DIM, observe
+from hpamoec.envs.rewards import objective_ranges, r_base_range, reward_terms, time_to_collision, vector_reward
+
+from . import engine_config_from
+from .scene import RoadScene, neighbour_slots
+
+ACTION_TYPE_NAME = "HybridParameterizedAction"
+OBSERVATION_TYPE_NAME = "PaperState"
+REWARD_MODES = ("scalar", "vector")
+_SCENARIO_KEYS = ("lanes_count", "lane_width", "vc_ratio", "lane_capacity", "speed_limit", "road_length",
+                  "simulation_frequency", "policy_frequency", "duration", "sim")
+
+
+class _OpenRoad:
+    road_length = math.inf
+
+
+class _Arrays:
+    """A one-road, TrafficSim-like snapshot ([1, n] arrays) for our observation and action code."""
+
+    config = _OpenRoad()
+    num_roads = 1
+
+
+class _EgoView:
+    """The ego vehicle as a one-road, one-vehicle 'sim' (x, y, heading, speed, lane: [1, 1])."""
+
+    config = _OpenRoad()
+    num_roads = 1
+
+    def __init__(self, vehicle: Vehicle):
+        self.vehicle = vehicle
+
+    @property
+    def x(self):
+        return np.array([[self.vehicle.position[0]]])
+
+    @property
+    def y(self):
+        return np.array([[self.vehicle.position[1]]])
+
+    @property
+    def heading(self):
+        return np.array([[float(self.vehicle.heading)]])
+
+    @property
+    def speed(self):
+        return np.array([[float(self.vehicle.speed)]])
+
+    @property
+    def lane(self):
+        return np.array([[self.vehicle.lane_index[2]]], dtype=np.int64)
+
+
+def _mdp_config(env_config: dict, **action: Any) -> dict:
+    """Our resolved MDP config from a highway-env env config (its scenario keys, our action and
+    observation keys) and action-type kwargs."""
+    ours = hpamoec_default_config()
+    cfg = {k: copy.deepcopy(env_config[k]) for k in _SCENARIO_KEYS if k in env_config and k in ours}
+    if "lane_width" not in env_config:
+        cfg["lane_width"] = 4.0  # highway-env's StraightLane.DEFAULT_WIDTH
+    if "duration" in cfg:
+        cfg["duration"] = float(cfg["duration"])
+    obs = env_config.get("observation", {}) if isinstance(env_config.get("observation"), dict) else {}
+    cfg["observation"] = {k: obs[k] for k in ours["observation"] if k in obs}
+    cfg["reward"] = {k: v for k, v in dict(env_config.get("reward", {}) or {}).items() if k in ours["reward"]}
+    mode = action.pop("mode", "hybrid")
+    cfg["action"] = {"type": mode, **{k: v for k, v in action.items() if k in ours["action"] and k != "type"}}
+    unknown = sorted(k for k in action if k not in ours["action"] and k != "type")
+    if unknown:
+        raise ValueError(f"{ACTION_TYPE_NAME}: unknown action option(s) {unknown}; allowed: 'mode' and "
+                         f"{sorted(k for k in ours['action'] if k != 'type')}")
+    return resolve_config(cfg)
+
+
+# ------------------------------------------------------------------------------------------------
+class GuidedVehicle(Vehicle):
+    """A highway-env ``Vehicle`` whose ``act()`` asks an hpamoec action mode for its command at every
+    simulation tick (Stanley on the guiding path for the hybrid mode); an explicit ``act(dict)``
+    still sets the command directly, as for a plain ``Vehicle``."""
+
+    def __init__(self, road, position, heading: float = 0, speed: float = 0):
+        super().__init__(road, position, heading, speed)
+        self.mode = None
+        self.view = _EgoView(self)
+
+    def bind(self, mode) -> None:
+        """Drive with ``mode`` (an :class:`hpamoec.envs.actions.ActionMode` of one road) from now on."""
+        self.mode = mode
+        mode.reset(np.array([0]), self.view)
+
+    def act(self, action: dict | str | None = None) -> None:
+        if action:
+            super().act(action)
+            return
+        if self.mode is not None:
+            steer, acc = self.mode.command(self.view)
+            super().act({"steering": float(np.asarray(steer).reshape(-1)[0]),
+                         "acceleration": float(np.asarray(acc).reshape(-1)[0])})
+
+
+class HybridParameterizedAction(ActionType):
+    """The paper's hybrid parameterized action as a highway-env ``ActionType``.
+
+    Space ``Tuple(Discrete(3), Tuple(Box(-1, 1, (2,)) x 3))`` (option 0 LLC, 1 LK, 2 RLC; params
+    (l, acc)). ``mode`` picks another of our action modes ("discrete-acc", "meta", "continuous",
+    "box-hybrid"); the other kwargs are our ``action`` config keys (acc_max, stanley_gain, ...).
+    """
+
+    def __init__(self, env, mode: str = "hybrid", **kwargs) -> None:
+        super().__init__(env)
+        kwargs.pop("type", None)
+        self.config = _mdp_config(env.config, mode=mode, **kwargs)
+        self.mode = make_action_mode(self.config, 1)
+        self.last_action = None
+
+    def space(self) -> spaces.Space:
+        return self.mode.space
+
+    @property
+    def vehicle_class(self):
+        return GuidedVehicle
+
+    def act(self, action) -> None:
+        vehicle = self.controlled_vehicle
+        if not isinstance(vehicle, GuidedVehicle):
+            raise TypeError(f"{ACTION_TYPE_NAME} drives a GuidedVehicle (its vehicle_class); the controlled vehicle "
+                            f"is a {type(vehicle).__name__}")
+        if vehicle.mode is not self.mode:
+            vehicle.bind(self.mode)
+        self.mode.decide(self.mode.parse(action, batched=False), vehicle.view)
+        self.last_action = action
+
+    def get_available_actions(self):
+        raise NotImplementedError(f"{ACTION_TYPE_NAME} is a parameterized action space")
+
+
+class PaperStateObservation(ObservationType):
+    """The paper's 42-number state (SPEC §4) of the observer vehicle, as a highway-env ``ObservationType``.
+
+    ``neighbours``: how the six SV slots are found ("highway-env": ``Road.neighbour_vehicles``;
+    "closest-lane": our simulator's rule). The progress feature x uses the distance the observer
+    travelled along x since it was first observed (a new vehicle object = a new episode).
+    """
+
+    def __init__(self, env, front_range: float = 160.0, rear_range: float = 80.0, neighbours: str = "highway-env",
+                 **kwargs) -> None:
+        super().__init__(env)
+        if not (front_range > 0 and rear_range > 0):
+            raise ValueError(f"{OBSERVATION_TYPE_NAME}: front_range and rear_range must be > 0 m, got {front_range}, {rear_range}")
+        if neighbours not in ("highway-env", "closest-lane"):
+            raise ValueError(f"{OBSERVATION_TYPE_NAME}: neighbours must be 'highway-env' or 'closest-lane', got {neighbours!r}")
+        self.front_range, self.rear_range, self.neighbours = float(front_range), float(rear_range), neighbours
+        self._origin: tuple[int, float] | None = None
+        self.slots: list[int] = [-1] * 6  # road.vehicles indices of the last observation's SV slots
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(-1.0, 1.0, (OBS_DIM,), dtype=np.float32)
+
+    def snapshot(self) -> _Arrays:
+        """[1, n] arrays of the road's vehicles, the observer first (slot 0)."""
+        ego, road = self.observer_vehicle, self.env.road
+        vehicles = [ego] + [v for v in road.vehicles if v is not ego]
+        if self._origin is None or self._origin[0] != id(ego):
+            self._origin = (id(ego), float(ego.position[0]))
+        a = _Arrays()
+        a.vehicles = vehicles
+        a.x = np.array([[v.position[0] for v in vehicles]])
+        a.y = np.array([[v.position[1] for v in vehicles]])
+        a.heading = np.array([[float(v.heading) for v in vehicles]])
+        a.speed = np.array([[float(v.speed) for v in vehicles]])
+        a.lane = np.array([[v.lane_index[2] for v in vehicles]], dtype=np.int64)
+        a.acceleration = np.array([[float(v.action["acceleration"]) for v in vehicles]])
+        a.ego_distance = np.array([ego.position[0] - self._origin[1]])
+        lanes = len(road.network.graph[ego.lane_index[0]][ego.lane_index[1]])
+        a.neighbours = np.array([neighbour_slots(road, ego, vehicles, lanes, self.front_range, self.rear_range,
+                                                 self.neighbours)], dtype=np.int64)
+        return a
+
+    def observe(self) -> np.ndarray:
+        a = self.snapshot()
+        self.slots = a.neighbours[0].tolist()
+        ego, net, c = self.observer_vehicle, self.env.road.network, self.env.config
+        lanes = len(net.graph[ego.lane_index[0]][ego.lane_index[1]])
+        return observe(a, a.neighbours, lanes=lanes, lane_width=float(net.get_lane(ego.lane_index).width),
+                       v_ref=float(c.get("speed_limit", 18.0)), duration=float(c.get("duration", 200.0)),
+                       front_range=self.front_range, rear_range=self.rear_range)[0]
+
+
+def _make_action(env, config: dict) -> ActionType:
+    if config.get("type") == ACTION_TYPE_NAME:
+        return HybridParameterizedAction(env, **{k: v for k, v in config.items() if k != "type"})
+    return action_factory(env, config)
+
+
+def _make_observation(env, config: dict) -> ObservationType:
+    if config.get("type") == OBSERVATION_TYPE_NAME:
+        return PaperStateObservation(env, **{k: v for k, v in config.items() if k != "type"})
+    return observation_factory(env, config)
+
+
+_ORIGINAL = {"action_factory": action_factory, "observation_factory": observation_factory}
+
+
+def use_hpamoec_types(enable: bool = True) -> None:
+    """Let every highway-env env (``AbstractEnv.define_spaces``) build our types from their names
+    ``"HybridParameterizedAction"`` and ``"PaperState"``, e.g. ``gym.make("highway-v0", config=
+    {"action": {"type": "HybridParameterizedAction"}, "observation": {"type": "PaperState"}})``.
+    Patches the two factory names in ``highway_env.envs.common.abstract`` (unknown names still go to
+    highway-env's factories); ``enable=False`` restores them. Never done at import time."""
+    _abstract.action_factory = _make_action if enable else _ORIGINAL["action_factory"]
+    _abstract.observation_factory = _make_observation if enable else _ORIGINAL["observation_factory"]
+
+
+# ------------------------------------------------------------------------------------------------
+class PaperHighwayEnv(HighwayEnv):
+    """highway-env's ``HighwayEnv`` with the paper's scenario, hybrid action, 42-number state and rewards."""
+
+    @classmethod
+    def default_config(cls) -> dict:
+        config = super().default_config()
+        ours = hpamoec_default_config()
+        config.update({
+            "observation": {"type": OBSERVATION_TYPE_NAME, **ours["observation"], "neighbours": "highway-env"},
+            "action": {"type": ACTION_TYPE_NAME, "mode": "hybrid",
+                       **{k: v for k, v in ours["action"].items() if k != "type"}},
+            **{k: ours[k] for k in _SCENARIO_KEYS},
+            "reward": {**ours["reward"], "mode": "scalar"},  # scalar: R_base; vector: [R_safe, R_gen]
+            "engine": {},  # HighwayEngineConfig overrides (ego_target_speed, neighbours)
+            "offroad_terminal": True,  # f_unsafe: a collision or leaving the road ends the episode
+        })
+        return config
+
+    # --- spaces ---------------------------------------------------------------------------------
+    def define_spaces(self) -> None:
+        self.observation_type = _make_observation(self, self.config["observation"])
+        self.action_type = _make_action(self, self.config["action"])
+        self.observation_space = self.observation_type.space()
+        self.action_space = self.action_type.space()
+        mode = dict(self.config.get("reward", {})).get("mode", "scalar")
+        if mode not in REWARD_MODES:
+            raise ValueError(f"config['reward']['mode'] = {mode!r}: expected one of {REWARD_MODES}")
+        if mode == "vector":
+            cfg = self._mdp()
+            if cfg["reward"]["normalize"]:
+                self.reward_space = spaces.Box(0.0, 1.0, (2,), dtype=np.float32)
+            else:
+                rng = objective_ranges(cfg["action"]["acc_max"])
+                self.reward_space = spaces.Box(rng[:, 0].astype(np.float32), rng[:, 1].astype(np.float32), dtype=np.float32)
+            self.reward_dim = 2
+
+    def _mdp(self) -> dict:
+        act = {k: v for k, v in self.config["action"].items() if k != "type"}
+        if self.config["action"].get("type") != ACTION_TYPE_NAME:
+            act = {}
+        return _mdp_config(self.config, **act)
+
+    # --- scene ----------------------------------------------------------------------------------
+    def _reset(self) -> None:
+        self.mdp_config = cfg = self._mdp()
+        engine = engine_config_from(cfg, self.config.get("engine") or {})
+        self.scene = RoadScene(engine, self.np_random, ego_factory=self.action_type.vehicle_class)
+        self.scene.spawn()
+        self.road = self.scene.road
+        self.road.record_history = self.config["show_trajectories"]
+        self.controlled_vehicles = [self.scene.ego]
+        acc_max = cfg["action"]["acc_max"]
+        self.weights = np.asarray(cfg["reward"]["weights"], dtype=np.float64)
+        self.metrics = EpisodeMetrics(1, r_base_range(tuple(self.weights), acc_max))
+        self._lane = self.scene.ego.lane_index[2]
+        self._comfort = (0.0, 0.0)
+        self._terms = None
+
+    def _simulate(self, action=None) -> None:
+        """``AbstractEnv._simulate`` plus, after each frame, the density upkeep and the per-tick sums."""
+        frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
+        dt = 1 / self.config["simulation_frequency"]
+        ego = self.vehicle
+        alive = not (ego.crashed or not ego.on_road)
+        steer_abs = acc_abs = n = 0.0
+        for frame in range(frames):
+            if action is not None and not self.config["manual_control"] and self.steps % frames == 0:
+                self.action_type.act(action)
+            self.road.act()
+            steer, acc = float(ego.action["steering"]), float(ego.action["acceleration"])  # the command
+            self.road.step(dt)
+            self.steps += 1
+            self.scene.maintain()
+            lane = ego.lane_index[2]
+            m = np.array([alive])
+            self.metrics.add_tick(m, np.array([ego.speed]), np.array([steer]), np.array([acc]),
+                                  np.array([float(lane != self._lane)]))
+            self._lane = lane
+            if alive:
+                steer_abs, acc_abs, n = steer_abs + abs(steer), acc_abs + abs(acc), n + 1
+            alive = alive and not (ego.crashed or not ego.on_road)
+            if frame < frames - 1:
+                self._automatic_rendering()
+        self.enable_auto_render = False
+        n = max(n, 1.0)
+        self._comfort = (steer_abs / n, acc_abs / n)
+        self._terms = None
+
+    # --- rewards --------------------------------------------------------------------------------
+    def _rewards(self, action) -> dict[str, float]:
+        """The paper's named reward terms (hpamoec.envs.rewards) at the current state."""
+        if self._terms is not None:
+            return dict(self._terms)
+        cfg = self.mdp_config
+        ego = self.vehicle
+        obs_t = self.observation_type
+        if isinstance(obs_t, PaperStateObservation):
+            front, rear, mode = obs_t.front_range, obs_t.rear_range, obs_t.neighbours
+        else:
+            front, rear, mode = cfg["observation"]["front_range"], cfg["observation"]["rear_range"], "highway-env"
+        vehicles = self.road.vehicles
+        slots = neighbour_slots(self.road, ego, vehicles, cfg["lanes_count"], front, rear, mode)
+        gap, closing = math.inf, 0.0
+        if slots[0] >= 0:
+            f = vehicles[slots[0]]
+            gap = f.position[0] - ego.position[0] - ego.LENGTH
+            closing = ego.speed * math.cos(ego.heading) - f.speed * math.cos(f.heading)
+        sv_acc = sum(abs(float(vehicles[i].action["acceleration"])) for i in slots if i >= 0)
+        a, r = cfg["action"], cfg["reward"]
+        terms = reward_terms(
+            unsafe=np.array([ego.crashed or not ego.on_road]), ttc=time_to_collision(np.array([gap]), np.array([closing])),
+            speed=np.array([ego.speed]), steering=np.array([self._comfort[0]]), acceleration=np.array([self._comfort[1]]),
+            sv_abs_acc_sum=np.array([sv_acc]), target_speed=cfg["speed_limit"], low_speed=r["low_speed"],
+            ttc_max=r["ttc_max"], steering_max=a["steering_max"], acc_max=a["acc_max"])
+        self._terms = {k: float(v[0]) for k, v in terms.items()}
+        return dict(self._terms)
+
+    def _vector(self, normalize: bool) -> np.ndarray:
+        terms = {k: np.array([v]) for k, v in self._rewards(None).items()}
+        return vector_reward(terms, normalize=normalize, acc_max=self.mdp_config["action"]["acc_max"])[0]
+
+    def _reward(self, action):
+        vec = self._vector(self.mdp_config["reward"]["normalize"])
+        if self.config["reward"].get("mode", "scalar") == "vector":
+            return vec
+        return float(self.weights @ vec.astype(np.float64))
+
+    def _is_terminated(self) -> bool:
+        return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and not self.vehicle.on_road))
+
+    def _is_truncated(self) -> bool:
+        return bool(self.time >= self.mdp_config["duration"] - 1e-9)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        raw = self._vector(False).astype(np.float64)
+        ego = self.vehicle
+        self.metrics.add_step(raw[None], np.array([self.weights @ raw]), np.array([ego.crashed]),
+                              np.array([not ego.on_road]))
+        info["vector_reward"] = self._vector(self.mdp_config["reward"]["normalize"])
+        info["offroad"] = not ego.on_road
+        if terminated or truncated:
+            info["metrics"] = {k: float(v[0]) for k, v in self.metrics.finish(np.array([0]), 1 / self.config["simulation_frequency"]).items()}
+        return obs, reward, terminated, truncated, info
