@@ -46,8 +46,7 @@ DEFAULT_EVAL_SEED = 1_000_000  # test episodes start far from the training seeds
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
 
 # settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "overrides",
-                 "checkpoint_every")
+IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -167,15 +166,20 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any]) -> dict[str, Any]:
     path = runs_dir / SWEEP_FILE
     if path.exists():
         old = json.loads(path.read_text())
-        diff = [k for k in IDENTITY_KEYS if json.dumps(old.get(k), sort_keys=True) != json.dumps(new.get(k), sort_keys=True)]
+        same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
+        diff = [(k, old.get(k), new.get(k)) for k in IDENTITY_KEYS if not same(old.get(k), new.get(k))]
+        old_over = old.get("overrides", {})
+        diff += [(f"--set for {m}", old_over[m], v) for m, v in new["overrides"].items()
+                 if m in old_over and not same(old_over[m], v)]
         if diff:
-            detail = "; ".join(f"{k}: {old.get(k)!r} in the folder vs {new.get(k)!r} now" for k in diff)
+            detail = "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
             raise ValueError(f"{runs_dir} holds a sweep with other settings ({detail}); use another --out, "
                              f"or repeat the original settings to resume it")
         merged = dict(new)
         merged["methods"] = [m for m in METHODS if m in set(old.get("methods", [])) | set(new["methods"])]
         merged["seeds"] = sorted(set(old.get("seeds", [])) | set(new["seeds"]))
         merged["scenarios"] = [s for s in SCENARIOS if s in set(old.get("scenarios", [])) | set(new["scenarios"])]
+        merged["overrides"] = {**old_over, **new["overrides"]}
         merged["created"] = old.get("created", new["created"])
         if old.get("highd_dir") and not new.get("highd_dir"):
             merged["highd_dir"] = old["highd_dir"]

@@ -1,0 +1,164 @@
+"""``hpamoec render``: write one episode of any method (or a random / rule policy) to GIF or MP4.
+
+The policy acts on a single :class:`~hpamoec.envs.HighwayEnv` with ``render_mode="rgb_array"``
+once per decision step (deterministic, as in evaluation); a frame is drawn after **every
+simulation tick** (15 per second by default), so the video plays in real time at
+``--fps 15`` and shows the guiding path of the current decision. The env steps all ticks of a
+decision inside ``step``; the frames are taken by wrapping its traffic source's ``step`` (one
+call per tick) for the duration of the episode, so the env itself is unchanged.
+
+The episode lasts ``--seconds`` (the env's ``duration`` is set to it) or ends earlier on a
+collision or road departure; the last frame is then held for one second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from hpamoec.experiments.methods import env_config_for, method_spec
+
+
+class RandomPolicy:
+    """Uniform random actions of the env's action space (seeded)."""
+
+    def __init__(self, env: Any, seed: int = 0):
+        self.space = env.action_space
+        self.space.seed(seed)
+
+    def predict(self, obs: Any, deterministic: bool = True):
+        return self.space.sample(), None
+
+
+def load_policy(source: str | None, algo: str | None, random: bool, seed: int, device: str = "cpu"):
+    """``(policy or None, method, env_config)``; the rule driver and the random policy are built
+    once the env exists (``policy`` None)."""
+    if random:
+        if source is not None or algo not in (None, "random"):
+            raise ValueError("--random takes no checkpoint and no --algo")
+        return None, "random", {}
+    if source is None:
+        if algo is None:
+            raise ValueError("give a checkpoint / run folder, --algo rule, or --random")
+        if method_spec(algo).family != "rule":
+            raise ValueError(f"method {algo!r} needs a checkpoint or run folder to render")
+        return None, "rule", {}
+    from hpamoec.agents.registry import load_agent, resolve_checkpoint
+
+    ckpt = resolve_checkpoint(source)
+    run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else None
+    env_config: dict[str, Any] = {}
+    if run_dir is not None and (run_dir / "config.json").exists():
+        env_config = json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
+    agent = load_agent(ckpt, env=None, device=device)
+    method = getattr(agent.config, "variant", None)
+    method_spec(method)
+    if algo is not None and algo != method:
+        raise ValueError(f"--algo {algo!r} but the checkpoint holds method {method!r}")
+    return agent, method, env_config
+
+
+def record_episode(policy: Any, env: Any, seed: int = 0, on_decision: Callable[[dict], None] | None = None
+                   ) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """Frames (one per simulation tick, plus the initial state) of one episode and its info.
+
+    ``policy.predict(obs, deterministic=True)`` is asked once per decision step.
+    """
+    sim = env.unwrapped.core.sim
+    frames: list[np.ndarray] = []
+    original = sim.step
+
+    def step_and_draw(*args, **kwargs):
+        original(*args, **kwargs)
+        frames.append(env.render())
+
+    obs, info = env.reset(seed=seed)
+    frames.append(env.render())
+    sim.step = step_and_draw  # an instance attribute shadows the method for this episode only
+    try:
+        done, decisions, info = False, 0, {}
+        while not done:
+            action, _ = policy.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            decisions += 1
+            done = bool(terminated or truncated)
+            if on_decision is not None:
+                on_decision(info)
+    finally:
+        del sim.step
+    return frames, {"decisions": decisions, "ticks": len(frames) - 1, "metrics": info.get("metrics", {}),
+                    "crashed": bool(info.get("crashed", False)), "offroad": bool(info.get("offroad", False))}
+
+
+def render_episode(source: str | None = None, out: str | Path = "episode.gif", *, algo: str | None = None,
+                   random: bool = False, seconds: float = 30.0, seed: int = 0, fps: float | None = None,
+                   env_overrides: Mapping[str, Any] | None = None, device: str = "cpu") -> dict[str, Any]:
+    """Record one episode and write it; returns the episode's info with ``path``."""
+    import gymnasium as gym
+
+    import hpamoec.envs  # noqa: F401  (registers hpamoec/Highway-v0)
+    from hpamoec.envs.render import write_video
+    from hpamoec.experiments.train import merge_env_overrides
+
+    if not seconds > 0:
+        raise ValueError(f"--seconds must be > 0, got {seconds}")
+    policy, method, env_config = load_policy(source, algo, random, seed, device)
+    env_config = merge_env_overrides(env_config, {**dict(env_overrides or {}), "duration": float(seconds)})
+    if method != "random":
+        env_config = env_config_for(method, env_config)
+    env = gym.make("hpamoec/Highway-v0", config=env_config, render_mode="rgb_array")
+    if method == "rule":
+        from hpamoec.agents.rule_based import RuleBasedDriver
+
+        policy = RuleBasedDriver(env)
+    elif method == "random":
+        policy = RandomPolicy(env, seed)
+    frames, info = record_episode(policy, env, seed=seed)
+    tick_hz = float(env.unwrapped.config["simulation_frequency"])
+    fps = float(fps) if fps else tick_hz
+    if info["crashed"] or info["offroad"]:
+        frames += [frames[-1]] * int(round(fps))  # hold the last frame one second
+    path = write_video(frames, out, fps=fps)
+    env.close()
+    return {**info, "method": method, "path": path, "frames": len(frames), "fps": fps,
+            "seconds_simulated": info["ticks"] / tick_hz}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (
+        "examples:\n"
+        "  hpamoec render runs/paper/hpa-moec/seed0 --out hpa-moec.gif\n"
+        "  hpamoec render --algo rule --seconds 20 --out rule.gif\n"
+        "  hpamoec render --random --seed 3 --out random.mp4      # MP4 needs imageio-ffmpeg\n"
+        "One frame per simulation tick: --fps 15 (the default tick rate) plays in real time."
+    )
+    p.add_argument("checkpoint", nargs="?", default=None,
+                   help="run folder (its checkpoints/latest.pt and config.json's env) or checkpoint file")
+    p.add_argument("--algo", default=None, help="'rule' for the IDM+MOBIL driver (without a checkpoint)")
+    p.add_argument("--random", action="store_true", help="uniform random actions (hybrid action mode by default)")
+    p.add_argument("--out", default="episode.gif", help="output .gif or .mp4 (default: %(default)s)")
+    p.add_argument("--seconds", type=float, default=30.0, help="episode length [s] (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="traffic seed of the episode (default: %(default)s)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frames per second of the video (default: the simulation frequency, i.e. real time)")
+    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
+                   help="env config override by dotted path (repeatable), e.g. --env-set render.width=900")
+    p.add_argument("--device", default="cpu", help="torch device for the policy (default: %(default)s)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hpamoec.experiments.train import parse_env_overrides
+
+    res = render_episode(args.checkpoint, args.out, algo=args.algo, random=args.random, seconds=args.seconds,
+                         seed=args.seed, fps=args.fps, env_overrides=parse_env_overrides(args.env_set),
+                         device=args.device)
+    end = "collision" if res["crashed"] else ("road departure" if res["offroad"] else "time limit")
+    print(f"{res['method']}: {res['decisions']} decisions, {res['seconds_simulated']:.1f} s simulated "
+          f"(ended by {end}); wrote {res['frames']} frames at {res['fps']:g} fps to {res['path']}")
+    return 0

@@ -1,0 +1,490 @@
+"""``hpamoec report``: the paper's tables and figures, regenerated from a sweep folder.
+
+Reads the sweep layout of :mod:`hpamoec.experiments.sweep` (``<method>/seed<S>/eval/<scenario>.csv``
+for the tables and box plots, ``episodes.csv`` for the training curves, ``progress.csv`` for the
+epistemic uncertainty) and writes to ``REPORT_DIR`` (default ``RUNS_DIR/report``):
+
+- ``report.md``: every table and figure on one page;
+- ``table_<scenario>_<group>.md`` / ``.tex``: the paper's table layout (group ``comparison``:
+  DQN, SAC-C, PPO-H, SAC-H, HPA-MoEC; ``ablation``: HPA-MoEC, HPA-Mo, HPA, DA-Mo, w/o EU-E; both
+  end with the rule-based driver), cells ``mean ± std`` over seeds, and the paper's published
+  numbers in a row labelled "paper" under each method the paper reports for that scenario;
+- ``summary.csv`` (scenario, method, metric, mean, std, seeds) and ``per_seed.csv`` (each seed's
+  value of each metric): the numbers behind the tables at full precision;
+- ``fig_train_<group>.png``: (a) total reward per training episode and (b) collision rate of
+  training episodes vs transitions, smoothed, mean over seeds with a ±1 std band;
+- ``fig_test_<scenario>_<group>.png``: box plots of AR, AS, VS, VA over all test episodes;
+- ``fig_eu.png``: epistemic uncertainty during training, (a) average and (b-d) per lane decision
+  (LLC, LK, RLC), HPA-MoEC vs w/o EU-E.
+
+How a table cell is computed: for every seed, the metric over that seed's test episodes (the
+mean; for CR per step the pooled rate ``100 * unsafe episodes / decision steps``, as
+:func:`hpamoec.envs.metrics.aggregate`); then the mean and the sample standard deviation
+(``ddof = 1``) of those per-seed values. Methods missing from the sweep are left out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from hpamoec.experiments.methods import METHODS, method_spec
+from hpamoec.experiments.paper_results import PAPER_TABLES, paper_row
+
+#: Table groups: (name, title, methods in the paper's row order). The rule driver closes each.
+GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "comparison": ("Comparison with the baselines", ("dqn", "sac-c", "ppo-h", "sac-h", "hpa-moec", "rule")),
+    "ablation": ("Ablation study", ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu", "rule")),
+}
+SCENARIO_TITLES = {"sim": "Test with rule-based SVs (simulated highway)", "highd": "Test in the HighD dataset"}
+
+# (metric key, Markdown header, LaTeX header, format)
+TABLE_COLUMNS = (
+    ("AR", "AR", r"\textbf{AR}", "{:.3f}"),
+    ("AS", "AS [m/s]", r"\textbf{AS} [m/s]", "{:.2f}"),
+    ("NL", "NL", r"\textbf{NL}", "{:.2f}"),
+    ("VS", "VS [rad²]", r"\textbf{VS} [rad$^2$]", "{:.4f}"),
+    ("VA", "VA [m²/s⁴]", r"\textbf{VA} [m$^2$/s$^4$]", "{:.3f}"),
+    ("CR_step", "CR per step [%]", r"\textbf{CR} step [\%]", "{:.3f}"),
+    ("CR_episode", "CR per episode [%]", r"\textbf{CR} episode [\%]", "{:.2f}"),
+)
+TABLE_METRICS = tuple(c[0] for c in TABLE_COLUMNS)
+# (metric, panel title, y label, scale applied to the values for display)
+BOX_METRICS = (("AR", "Average reward", "AR", 1.0), ("AS", "Average speed", "AS [m/s]", 1.0),
+               ("VS", "Steering variance", "VS [10$^{-3}$ rad$^2$]", 1e3),
+               ("VA", "Acceleration variance", "VA [m$^2$/s$^4$]", 1.0))
+EU_KEYS = (("train/sigma2_e", "Average"), ("train/sigma2_e_o0", "Left lane change (LLC)"),
+           ("train/sigma2_e_o1", "Lane keeping (LK)"), ("train/sigma2_e_o2", "Right lane change (RLC)"))
+PAPER_LABEL = "paper"
+
+
+def label(method: str) -> str:
+    """Display name; the paper's 'w/o EU-E' is typeset with its script E."""
+    return "w/o EU-$\\mathcal{E}$" if method == "hpa-moec-no-eu" else method_spec(method).label
+
+
+def short_label(method: str) -> str:
+    return "Rule-based" if method == "rule" else label(method)
+
+
+# ---------------------------------------------------------------------------------------------
+# reading a sweep
+# ---------------------------------------------------------------------------------------------
+def discover_runs(runs_dir: str | Path) -> dict[str, dict[int, Path]]:
+    """``{method: {seed: run_dir}}`` of every ``<method>/seed<S>`` folder, methods in METHODS order."""
+    runs_dir = Path(runs_dir)
+    if not runs_dir.is_dir():
+        raise FileNotFoundError(f"no sweep folder at {runs_dir}")
+    out: dict[str, dict[int, Path]] = {}
+    for method in METHODS:
+        mdir = runs_dir / method
+        if not mdir.is_dir():
+            continue
+        seeds = {}
+        for d in mdir.iterdir():
+            if d.is_dir() and d.name.startswith("seed") and d.name[4:].isdigit():
+                seeds[int(d.name[4:])] = d
+        if seeds:
+            out[method] = dict(sorted(seeds.items()))
+    return out
+
+
+def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
+    """All per-episode test rows: a DataFrame with ``scenario, method, run_seed`` and the CSV columns."""
+    import pandas as pd
+
+    frames = []
+    for method, seeds in runs.items():
+        for seed, run_dir in seeds.items():
+            for csv in sorted((run_dir / "eval").glob("*.csv")) if (run_dir / "eval").is_dir() else []:
+                df = pd.read_csv(csv)
+                df = df.drop(columns=["method"], errors="ignore").rename(columns={"seed": "episode_seed"})
+                df.insert(0, "run_seed", seed)
+                df.insert(0, "method", method)
+                df.insert(0, "scenario", csv.stem)
+                frames.append(df)
+    if not frames:
+        return pd.DataFrame(columns=["scenario", "method", "run_seed", *TABLE_METRICS])
+    return pd.concat(frames, ignore_index=True)
+
+
+def per_seed_metrics(episodes) -> Any:
+    """One row per (scenario, method, run_seed): each table metric over that seed's episodes."""
+    import pandas as pd
+
+    rows = []
+    for (scenario, method, seed), g in episodes.groupby(["scenario", "method", "run_seed"], sort=False):
+        row: dict[str, Any] = {"scenario": scenario, "method": method, "run_seed": int(seed), "episodes": len(g)}
+        for key in TABLE_METRICS:
+            if key == "CR_step":  # pooled: unsafe episodes per decision step (metrics.aggregate)
+                unsafe = np.maximum(g["collision"].to_numpy(float), g["offroad"].to_numpy(float))
+                row[key] = 100.0 * unsafe.sum() / max(g["steps"].to_numpy(float).sum(), 1.0)
+            else:
+                row[key] = float(g[key].mean())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summarize_seeds(per_seed) -> Any:
+    """Long table ``scenario, method, metric, mean, std, seeds`` (std: sample std over seeds, NaN for one)."""
+    import pandas as pd
+
+    rows = []
+    for (scenario, method), g in per_seed.groupby(["scenario", "method"], sort=False):
+        for key in TABLE_METRICS:
+            v = g[key].to_numpy(float)
+            rows.append({"scenario": scenario, "method": method, "metric": key, "mean": float(v.mean()),
+                         "std": float(v.std(ddof=1)) if len(v) > 1 else math.nan, "seeds": len(v)})
+    return pd.DataFrame(rows, columns=["scenario", "method", "metric", "mean", "std", "seeds"])
+
+
+# ---------------------------------------------------------------------------------------------
+# tables
+# ---------------------------------------------------------------------------------------------
+def _cell(mean: float, std: float, fmt: str, tex: bool) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    s = fmt.format(mean)
+    if math.isfinite(std):
+        s += (r" $\pm$ " if tex else " ± ") + fmt.format(std)
+    return s
+
+
+def table_rows(summary, scenario: str, group: str) -> list[dict[str, Any]]:
+    """Rows of one table: ours for every method present (and the paper's under it where it has one)."""
+    _, members = GROUPS[group]
+    rows = []
+    for method in members:
+        sel = summary[(summary["scenario"] == scenario) & (summary["method"] == method)]
+        if sel.empty:
+            continue
+        stats = {r["metric"]: (r["mean"], r["std"]) for _, r in sel.iterrows()}
+        rows.append({"method": method, "kind": "ours", "stats": stats, "seeds": int(sel["seeds"].iloc[0])})
+        paper = paper_row(scenario, method)
+        if paper is not None:
+            rows.append({"method": method, "kind": PAPER_LABEL, "stats": {k: (v, math.nan) for k, v in paper.items()},
+                         "seeds": None})
+    return rows
+
+
+def _fmt_of(row: Mapping[str, Any], key: str, fmt: str) -> str:
+    return "{:.2f}" if row["kind"] == PAPER_LABEL and key == "CR_step" else fmt  # the paper's precision
+
+
+def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    head = ["Method", *[c[1] for c in TABLE_COLUMNS], "seeds"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":---:"] * (len(head) - 1)) + "|"]
+    for r in rows:
+        name = short_label(r["method"]).replace("$\\mathcal{E}$", "E")
+        if r["kind"] == PAPER_LABEL:
+            name = f"*↳ {name} ({PAPER_LABEL})*"
+        cells = [_cell(*r["stats"].get(k, (math.nan, math.nan)), _fmt_of(r, k, fmt), tex=False)
+                 for k, _, _, fmt in TABLE_COLUMNS]
+        if r["kind"] == PAPER_LABEL:
+            cells = [f"*{c}*" if c != "–" else c for c in cells]
+        lines.append("| " + " | ".join([name, *cells, str(r["seeds"]) if r["seeds"] else ""]) + " |")
+    return "\n".join(lines)
+
+
+def _seed_text(rows: Sequence[Mapping[str, Any]]) -> str:
+    learned = sorted({r["seeds"] for r in rows if r["kind"] == "ours" and r["method"] != "rule"})
+    text = (f"{learned[0]} seeds" if len(learned) == 1 else f"{'/'.join(map(str, learned))} seeds") if learned else "seeds"
+    if any(r["method"] == "rule" for r in rows):
+        text += " (rule-based: one deterministic run)"
+    return text
+
+
+def latex_table(rows: Sequence[Mapping[str, Any]], caption: str, tex_label: str) -> str:
+    cols = "l|" + "c" * len(TABLE_COLUMNS)
+    out = [r"\begin{table*}[!tb]", rf"\caption{{{caption}}}", r"\centering", r"\begin{threeparttable}",
+           rf"\begin{{tabular}}{{{cols}}}", r"\toprule",
+           r"\textbf{Method} & " + " & ".join(c[2] for c in TABLE_COLUMNS) + r" \\", r"\midrule"]
+    for i, r in enumerate(rows):
+        if r["method"] == "rule" and r["kind"] == "ours" and i > 0:
+            out.append(r"\midrule")
+        cells = [_cell(*r["stats"].get(k, (math.nan, math.nan)), _fmt_of(r, k, fmt), tex=True)
+                 for k, _, _, fmt in TABLE_COLUMNS]
+        if r["kind"] == PAPER_LABEL:
+            name = rf"\quad\textit{{{PAPER_LABEL}}}"
+            cells = [rf"\textit{{{c}}}" if c != "–" else "--" for c in cells]
+        else:
+            name = short_label(r["method"])
+        out.append(f"{name} & " + " & ".join(cells) + r" \\")
+    out += [r"\bottomrule", r"\end{tabular}", r"\begin{tablenotes}", r"\footnotesize",
+            rf"\item[*] Mean $\pm$ sample std over {_seed_text(rows)} of each seed's mean over its test episodes "
+            rf"(CR per step pools the episodes). \textit{{{PAPER_LABEL}}}: the published values.",
+            r"\end{tablenotes}", r"\end{threeparttable}", rf"\label{{{tex_label}}}", r"\end{table*}"]
+    return "\n".join(out) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------------------------
+def _colors() -> dict[str, Any]:
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10"]
+    order = ("hpa-moec", "sac-h", "ppo-h", "sac-c", "dqn", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu")
+    c = {m: cmap(i) for i, m in enumerate(order)}
+    c["rule"] = (0.45, 0.45, 0.45, 1.0)
+    return c
+
+
+def _style():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
+                         "xtick.labelsize": 8, "ytick.labelsize": 8, "axes.spines.top": False,
+                         "axes.spines.right": False, "savefig.dpi": 200, "figure.dpi": 100})
+    return plt
+
+
+def smoothed_curve(steps: np.ndarray, values: np.ndarray, window: int, weights: np.ndarray | None = None):
+    """Trailing moving average over ``window`` points (weighted: sum(values) / sum(weights))."""
+    import pandas as pd
+
+    v = pd.Series(values, dtype=float)
+    if weights is None:
+        return v.rolling(window, min_periods=1).mean().to_numpy()
+    w = pd.Series(weights, dtype=float)
+    return (v.rolling(window, min_periods=1).sum() / w.rolling(window, min_periods=1).sum().clip(lower=1e-12)).to_numpy()
+
+
+def seed_band(curves: Sequence[tuple[np.ndarray, np.ndarray]], points: int = 200):
+    """Mean and std over seeds of curves ``(steps, values)`` on a common step grid (interpolated
+    inside the range every seed covers)."""
+    curves = [(s, v) for s, v in curves if len(s)]
+    if not curves:
+        return None
+    lo = max(float(s[0]) for s, _ in curves)
+    hi = min(float(s[-1]) for s, _ in curves)
+    if hi <= lo:
+        hi = max(float(s[-1]) for s, _ in curves)
+    grid = np.linspace(lo, hi, points)
+    ys = np.stack([np.interp(grid, s, v) for s, v in curves])
+    return grid, ys.mean(0), (ys.std(0, ddof=1) if len(ys) > 1 else np.zeros_like(grid)), len(ys)
+
+
+def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
+    import pandas as pd
+
+    out = {"reward": [], "cr": []}
+    for run_dir in runs.values():
+        path = run_dir / "episodes.csv"
+        if not path.exists():
+            continue
+        df = pd.read_csv(path).sort_values("step", kind="stable")
+        if df.empty:
+            continue
+        ret = df["return_base"] if "return_base" in df else df["return_total"]
+        unsafe = 100.0 * np.maximum(df["collision"].to_numpy(float), df["offroad"].to_numpy(float)) \
+            if "collision" in df else df["CR_episode"].to_numpy(float)
+        window = int(np.clip(len(df) // 10, 1, 100))  # Interpretation: 10 % of the run's episodes, <= 100
+        steps = df["step"].to_numpy(float)
+        out["reward"].append((steps, smoothed_curve(steps, ret.to_numpy(float), window)))
+        out["cr"].append((steps, smoothed_curve(steps, unsafe, window)))
+    return out
+
+
+def _plot_band(ax, band, color, name):
+    grid, mean, std, n = band
+    ax.plot(grid, mean, color=color, lw=1.4, label=f"{name} ({n} seed{'s' if n > 1 else ''})")
+    if n > 1:
+        ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2, lw=0)
+
+
+def _steps_axis(ax):
+    from matplotlib.ticker import EngFormatter
+
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))
+    ax.set_xlabel("training transitions (all roads)")
+    ax.grid(alpha=0.3, lw=0.5)
+
+
+def figure_training(runs, group: str, path: Path) -> Path | None:
+    """(a) total reward per episode and (b) collision rate during training for one group."""
+    colors = _colors()
+    members = [m for m in GROUPS[group][1] if m in runs and method_spec(m).family != "rule"]
+    curves = {m: _training_curves(runs[m]) for m in members}
+    members = [m for m in members if curves[m]["reward"]]
+    if not members:
+        return None
+    plt = _style()
+    fig, axes = plt.subplots(1, 2, figsize=(7.2, 2.9), constrained_layout=True)
+    for m in members:
+        for ax, key in zip(axes, ("reward", "cr")):
+            band = seed_band(curves[m][key])
+            if band is not None:
+                _plot_band(ax, band, colors[m], label(m))
+    axes[0].set_ylabel("total reward per episode")
+    axes[0].set_title("(a) Total reward")
+    axes[1].set_ylabel("episodes ending in a collision [%]")
+    axes[1].set_title("(b) Collision rate")
+    axes[1].set_ylim(bottom=0)
+    for ax in axes:
+        _steps_axis(ax)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), frameon=False)
+    fig.suptitle(f"Training: {GROUPS[group][0].lower()} (mean ± std over seeds, moving average)", fontsize=9)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def figure_test_boxes(episodes, scenario: str, group: str, path: Path) -> Path | None:
+    """Box plots of AR, AS, VS, VA over every test episode (all seeds pooled) per method."""
+    colors = _colors()
+    df = episodes[episodes["scenario"] == scenario]
+    members = [m for m in GROUPS[group][1] if (df["method"] == m).any()]
+    if not members:
+        return None
+    plt = _style()
+    fig, axes = plt.subplots(1, 4, figsize=(7.2 if len(members) <= 4 else 9.0, 3.0), constrained_layout=True)
+    names = [short_label(m) for m in members]
+    for ax, (key, title, ylabel, scale), letter in zip(axes, BOX_METRICS, "abcd"):
+        data = [scale * df.loc[df["method"] == m, key].to_numpy(float) for m in members]
+        bp = ax.boxplot(data, tick_labels=names, patch_artist=True, widths=0.6, showmeans=True,
+                        medianprops={"color": "black", "lw": 1},
+                        meanprops={"marker": "D", "markersize": 3, "markerfacecolor": "white", "markeredgecolor": "black"},
+                        flierprops={"marker": ".", "markersize": 3, "alpha": 0.5})
+        for patch, m in zip(bp["boxes"], members):
+            patch.set_facecolor(colors[m])
+            patch.set_alpha(0.6)
+        ax.set_title(f"({letter}) {title}")
+        ax.set_ylabel(ylabel)
+        ax.tick_params(axis="x", rotation=45)
+        for t in ax.get_xticklabels():
+            t.set_horizontalalignment("right")
+        ax.grid(axis="y", alpha=0.3, lw=0.5)
+    n = df.groupby("method").size()
+    fig.suptitle(f"{SCENARIO_TITLES.get(scenario, scenario)}, {group} ({int(n.max())} episodes per method, "
+                 f"seeds pooled; box: quartiles, line: median, ◇: mean)", fontsize=9)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def figure_eu(runs, path: Path) -> Path | None:
+    """Epistemic uncertainty sigma^2_e during training: average and per lane decision."""
+    import pandas as pd
+
+    colors = _colors()
+    data: dict[str, list] = {}
+    for m in ("hpa-moec", "hpa-moec-no-eu"):
+        if m not in runs:
+            continue
+        frames = []
+        for run_dir in runs[m].values():
+            p = run_dir / "progress.csv"
+            if p.exists():
+                df = pd.read_csv(p)
+                if "train/sigma2_e" in df:
+                    frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
+        if frames:
+            data[m] = frames
+    if not data:
+        return None
+    plt = _style()
+    fig, axes = plt.subplots(2, 2, figsize=(7.2, 4.6), sharex=True, constrained_layout=True)
+    for ax, (key, title), letter in zip(axes.flat, EU_KEYS, "abcd"):
+        for m, frames in data.items():
+            curves = [(f["step"].to_numpy(float), smoothed_curve(f["step"].to_numpy(float), f[key].to_numpy(float),
+                                                                 max(1, len(f) // 20)))
+                      for f in frames if key in f]
+            band = seed_band(curves)
+            if band is not None:
+                _plot_band(ax, band, colors[m], label(m))
+        ax.set_title(f"({letter}) {title}")
+        ax.set_ylabel(r"epistemic uncertainty $\sigma_e^2$")
+        _steps_axis(ax)
+        ax.set_ylim(bottom=0)
+    for ax in axes[0]:
+        ax.set_xlabel("")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
+    fig.suptitle("Epistemic uncertainty of the chosen parameters during training (mean ± std over seeds)",
+                 fontsize=9)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# the report
+# ---------------------------------------------------------------------------------------------
+def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bool = True) -> dict[str, Any]:
+    """Write every table and figure; returns ``{"files": [...], "summary": DataFrame, ...}``."""
+    from hpamoec.utils.io import atomic_write_text
+
+    runs_dir = Path(runs_dir)
+    out = Path(out) if out is not None else runs_dir / "report"
+    runs = discover_runs(runs_dir)
+    if not runs:
+        raise FileNotFoundError(f"{runs_dir} holds no <method>/seed<S> run folders (methods: {', '.join(METHODS)})")
+    out.mkdir(parents=True, exist_ok=True)
+    episodes = load_test_episodes(runs)
+    per_seed = per_seed_metrics(episodes) if len(episodes) else None
+    summary = summarize_seeds(per_seed) if per_seed is not None else None
+    files: list[Path] = []
+    md = [f"# Report of `{runs_dir}`", "",
+          "Cells: mean ± sample std over seeds of each seed's value over its test episodes (CR per step "
+          "pools the episodes); rows *↳ paper*: the paper's published values (one policy, 200 episodes). "
+          "Generated by `hpamoec report`.", ""]
+    scenarios = [s for s in ("sim", "highd") if summary is not None and (summary["scenario"] == s).any()]
+    if summary is not None:
+        files.append(atomic_write_text(out / "summary.csv", summary.to_csv(index=False)))
+        files.append(atomic_write_text(out / "per_seed.csv", per_seed.to_csv(index=False)))
+    for scenario in scenarios:
+        for group, (title, _) in GROUPS.items():
+            rows = table_rows(summary, scenario, group)
+            if not any(r["kind"] == "ours" and r["method"] != "rule" for r in rows):
+                continue
+            caption = f"{title}: {SCENARIO_TITLES.get(scenario, scenario)}"
+            mtab = markdown_table(rows)
+            tex_label = PAPER_TABLES.get((scenario, group), f"table:{scenario} {group}")
+            files.append(atomic_write_text(out / f"table_{scenario}_{group}.md", f"**{caption}**\n\n{mtab}\n"))
+            files.append(atomic_write_text(out / f"table_{scenario}_{group}.tex", latex_table(rows, caption, tex_label)))
+            md += [f"## {caption}", "", mtab, ""]
+    if figures:
+        figs: list[tuple[str, Path | None]] = []
+        for group in GROUPS:
+            figs.append((f"Training, {group}", figure_training(runs, group, out / f"fig_train_{group}.png")))
+        for scenario in scenarios:
+            for group in GROUPS:
+                figs.append((f"Test metrics, {scenario}, {group}",
+                             figure_test_boxes(episodes, scenario, group, out / f"fig_test_{scenario}_{group}.png")))
+        figs.append(("Epistemic uncertainty", figure_eu(runs, out / "fig_eu.png")))
+        md += ["## Figures", ""]
+        for title, p in figs:
+            if p is not None:
+                files.append(p)
+                md += [f"### {title}", "", f"![{title}]({p.name})", ""]
+    missing = [m for m in METHODS if m not in runs]
+    if missing:
+        md += [f"Methods not in this sweep: {', '.join(missing)}.", ""]
+    files.append(atomic_write_text(out / "report.md", "\n".join(md)))
+    return {"files": files, "summary": summary, "per_seed": per_seed, "episodes": episodes, "out": out}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("runs_dir", metavar="RUNS_DIR", help="a sweep folder (hpamoec sweep --out)")
+    p.add_argument("--out", default=None, help="report folder (default: RUNS_DIR/report)")
+    p.add_argument("--no-figures", action="store_true", help="tables only")
+    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    res = make_report(args.runs_dir, args.out, figures=not args.no_figures)
+    for f in res["files"]:
+        print(f"wrote {f}")
+    if res["summary"] is None:
+        print("no evaluation CSVs found (<method>/seed<S>/eval/<scenario>.csv): tables are empty", file=sys.stderr)
+    return 0
