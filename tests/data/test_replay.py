@@ -347,6 +347,11 @@ def test_ego_selection_reproducible_min_duration_and_lane_changes(synth):
     tr.reset(roads=np.array([False, True, False]))
     got.append(tr.episode(1))
     assert [(e["recording_id"], e["direction"], e["ego_id"]) for e in got] == [tuple(d) for d in draws]
+    # an int seed re-seeds road b with child b of SeedSequence(seed), as TrafficSim.reset
+    tr.reset(seed=9)
+    children = np.random.SeedSequence(9).spawn(3)
+    assert [tr.episode(b)["ego_id"] for b in range(3)] == [
+        refs[int(np.random.default_rng(c).integers(len(refs)))].vehicle_id for c in children]
     # same seed on another road: same episode (episodes depend on the seed only)
     tr.reset(seed=[11], roads=[2])
     assert tr.episode(2)["ego_id"] == got[0]["ego_id"]

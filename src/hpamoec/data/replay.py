@@ -51,8 +51,8 @@ F_X, F_Y, F_HEADING, F_SPEED, F_ACC, F_STEER, F_LENGTH, F_WIDTH, F_TARGET_SPEED 
 NF = 9
 # samples [5, S]
 S_X, S_Y, S_HEADING, S_SPEED, S_AX = range(5)
-# per-road ints [B, 3]
-RI_K0, RI_TICK, RI_NTICKS = range(3)
+# per-road ints [B, 4]
+RI_K0, RI_TICK, RI_NTICKS, RI_CURSOR = range(4)
 # per-road floats [B, 5]
 RF_TIME, RF_DIST, RF_YLO, RF_YHI, RF_XEND = range(5)
 # per-road bools [B, 3]
@@ -196,19 +196,31 @@ def _closest(y: float, centres: np.ndarray) -> int:
 
 
 @njit(cache=True, error_model="numpy")
-def _place(b, k, k_last, F, LANE, VID, ACTIVE, W, lo, hi, G_off, G_first, G_size, G_id, S, centres):
-    """Road ``b``'s SVs at scene step ``k`` (none after ``k_last``): clears slots 1.. then writes
-    every window vehicle present at ``k`` into its slot."""
+def _place(b, k, F, LANE, VID, ACTIVE, OCC, RI, W, lo, hi, G_off, G_first, G_size, G_id, S, centres):
+    """Road ``b``'s SVs at scene step ``k`` (steps visited one by one from the episode's first).
+
+    ``W[:, lo:hi]`` = the road's window vehicles (global index, first step, end step, slot),
+    sorted by first step; ``OCC[b, i]`` = the window entry (relative to ``lo``) in slot i, -1 if
+    none; ``RI[b, RI_CURSOR]`` = the next entry to enter. Slots were coloured so that an entry
+    only enters a slot whose previous occupant has left: O(N) per tick.
+    """
     n = F.shape[2]
+    k_last = RI[b, RI_K0] + RI[b, RI_NTICKS]
     for i in range(1, n):
-        ACTIVE[b, i] = False
-    if k > k_last:
-        return
-    for j in range(lo, hi):
-        if not (W[1, j] <= k < W[2, j]):
+        j = OCC[b, i]
+        if j >= 0 and (W[2, lo + j] <= k or k > k_last):
+            OCC[b, i] = -1
+            ACTIVE[b, i] = False
+    c = RI[b, RI_CURSOR]
+    while lo + c < hi and W[1, lo + c] <= k and k <= k_last:
+        OCC[b, W[3, lo + c]] = c
+        c += 1
+    RI[b, RI_CURSOR] = c
+    for i in range(1, n):
+        j = OCC[b, i]
+        if j < 0:
             continue
-        g = W[0, j]
-        i = W[3, j]
+        g = W[0, lo + j]
         r = G_off[g] + k - G_first[g]
         F[F_X, b, i] = S[S_X, r]
         F[F_Y, b, i] = S[S_Y, r]
@@ -225,7 +237,7 @@ def _place(b, k, k_last, F, LANE, VID, ACTIVE, W, lo, hi, G_off, G_first, G_size
 
 
 @njit(cache=True, error_model="numpy")
-def _tick(F, LANE, VID, ACTIVE, RI, RF, RB, W, WLO, WHI, G_off, G_first, G_size, G_id, S, centres,
+def _tick(F, LANE, VID, ACTIVE, OCC, RI, RF, RB, W, WLO, WHI, G_off, G_first, G_size, G_id, S, centres,
           steer, acc, dt):
     """One tick of every road: the ego's bicycle step, the SVs' recorded step k0 + tick, then the
     per-road flags (off-road, collision, end of the recorded section)."""
@@ -246,8 +258,7 @@ def _tick(F, LANE, VID, ACTIVE, RI, RF, RB, W, WLO, WHI, G_off, G_first, G_size,
         LANE[b, 0] = _closest(y, centres[b])
         RF[b, RF_DIST] += x - x0
         RF[b, RF_TIME] += dt
-        _place(b, k, RI[b, RI_K0] + RI[b, RI_NTICKS], F, LANE, VID, ACTIVE, W, WLO[b], WHI[b],
-               G_off, G_first, G_size, G_id, S, centres)
+        _place(b, k, F, LANE, VID, ACTIVE, OCC, RI, W, WLO[b], WHI[b], G_off, G_first, G_size, G_id, S, centres)
         RB[b, RB_OFFROAD] = y < RF[b, RF_YLO] or y > RF[b, RF_YHI]
         la, wa = F[F_LENGTH, b, 0], F[F_WIDTH, b, 0]
         for i in range(1, n):
@@ -379,7 +390,8 @@ class ReplayTraffic:
         self._LANE = np.zeros((B, N), dtype=np.int64)
         self._VID = np.zeros((B, N), dtype=np.int64)
         self._ACTIVE = np.zeros((B, N), dtype=np.bool_)
-        self._RI = np.zeros((B, 3), dtype=np.int64)
+        self._RI = np.zeros((B, 4), dtype=np.int64)
+        self._OCC = np.full((B, N), -1, dtype=np.int64)
         self._RF = np.zeros((B, 5))
         self._RB = np.zeros((B, 3), dtype=np.bool_)
         self._centres = np.zeros((B, L))
@@ -490,9 +502,9 @@ class ReplayTraffic:
             self._pack_windows()
             for b in idx:
                 b = int(b)
-                _place(b, int(self._RI[b, RI_K0]), int(self._RI[b, RI_K0] + self._RI[b, RI_NTICKS]), self._F,
-                       self._LANE, self._VID, self._ACTIVE, self._W, int(self._WLO[b]), int(self._WHI[b]),
-                       self._G_off, self._G_first, self._G_size, self._G_id, self._S, self._centres)
+                _place(b, int(self._RI[b, RI_K0]), self._F, self._LANE, self._VID, self._ACTIVE, self._OCC, self._RI,
+                       self._W, int(self._WLO[b]), int(self._WHI[b]), self._G_off, self._G_first, self._G_size,
+                       self._G_id, self._S, self._centres)
 
     def _start(self, b: int, s: int, v: int) -> None:
         """Road ``b`` replays scene ``s`` with vehicle ``v`` as ego, from its first sample."""
@@ -509,9 +521,11 @@ class ReplayTraffic:
         start = np.maximum(sc.first_step[others], k0)
         stop = np.minimum(end[others], k_last + 1)
         slots = assign_slots(start, stop)
-        self._windows[b] = np.stack([self._vbase[s] + others, start, stop, slots]).astype(np.int64)
+        order = np.argsort(start, kind="stable")  # entries enter in order of their first step
+        self._windows[b] = np.stack([self._vbase[s] + others, start, stop, slots])[:, order].astype(np.int64)
+        self._OCC[b] = -1
         self._road_scene[b], self._road_ego[b] = s, v
-        self._RI[b] = (k0, 0, n_ticks)
+        self._RI[b] = (k0, 0, n_ticks, 0)
         self._RF[b] = 0.0
         self._RF[b, RF_YLO], self._RF[b, RF_YHI] = sc.lane_boundaries[0], sc.lane_boundaries[-1]
         self._RF[b, RF_XEND] = sc.x_extent
@@ -550,7 +564,7 @@ class ReplayTraffic:
                 f"step: ego_steering and ego_acceleration must have shape ({B},), got {steer.shape} and {acc.shape}")
         if not (np.isfinite(steer).all() and np.isfinite(acc).all()):
             raise ValueError("step: ego_steering and ego_acceleration must be finite (got NaN or inf)")
-        _tick(self._F, self._LANE, self._VID, self._ACTIVE, self._RI, self._RF, self._RB, self._W, self._WLO,
+        _tick(self._F, self._LANE, self._VID, self._ACTIVE, self._OCC, self._RI, self._RF, self._RB, self._W, self._WLO,
               self._WHI, self._G_off, self._G_first, self._G_size, self._G_id, self._S, self._centres,
               np.ascontiguousarray(steer), np.ascontiguousarray(acc), self.config.dt)
 
