@@ -130,6 +130,7 @@ class RoadScene:
         self.road: Road | None = None
         self.ego: Vehicle | None = None
         self.sv_collisions = 0  # SV-SV collisions since the last reset (respawn mode)
+        self.recycled = 0  # SVs moved across the window since the last reset
         self.start_x = config.ego_start
 
     # ------------------------------------------------------------------ building scenes
@@ -186,6 +187,7 @@ class RoadScene:
         self.road, self.ego = road, ego
         self.start_x = float(x[0])
         self.sv_collisions = 0
+        self.recycled = 0
 
     # ------------------------------------------------------------------ one tick
     def tick(self, steering: float | None, acceleration: float | None) -> None:
@@ -219,6 +221,7 @@ class RoadScene:
             dx = v.position[0] - x_e
             if -D <= dx < D:
                 continue
+            self.recycled += 1
             image = (dx + D) % (2 * D) - D  # the periodic road's wrap, seen from the ego
             lane = v.lane_index[2]
             if self._free(lane, image, exclude=v):

@@ -70,7 +70,8 @@ class HighwayEnvTraffic:
         self._offroad = np.zeros(B, dtype=bool)
         self._time = np.zeros(B)
         self._distance = np.zeros(B)
-        self.sv_collisions = np.zeros(B, dtype=np.int64)
+        self.sv_collisions = np.zeros(B, dtype=np.int64)  # SV-SV collisions since each road's reset
+        self.recycled = np.zeros(B, dtype=np.int64)  # SVs moved across the traffic window since each reset
         for name, arr in self._a.items():
             setattr(self, name, _readonly(arr))
         self.crashed = _readonly(self._crashed)
@@ -138,7 +139,6 @@ class HighwayEnvTraffic:
     def _after_reset(self, b: int) -> None:
         self._time[b] = 0.0
         self._distance[b] = 0.0
-        self.sv_collisions[b] = 0
         self._read(b)
 
     def _read(self, b: int) -> None:
@@ -147,6 +147,7 @@ class HighwayEnvTraffic:
         self._crashed[b] = bool(scene.ego.crashed)
         self._offroad[b] = not scene.ego.on_road
         self.sv_collisions[b] = scene.sv_collisions
+        self.recycled[b] = scene.recycled
 
     # ------------------------------------------------------------------------------------------
     def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
