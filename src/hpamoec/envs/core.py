@@ -18,7 +18,7 @@ from .metrics import EpisodeMetrics
 from .observation import OBS_DIM, observe, wrap
 from .rewards import r_base_range, reward_terms, time_to_collision, vector_reward
 
-EGO_LENGTH = 5.0  # [m] highway-env's Vehicle.LENGTH (all vehicles)
+EGO_LENGTH = 5.0  # [m] highway-env's Vehicle.LENGTH (all vehicles): centre-to-centre minus this = bumper gap
 
 
 def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
@@ -146,7 +146,9 @@ class HighwayMDP:
         front = nb[:, 0]
         has_front = front >= 0
         fi = np.where(has_front, front, 0)
-        gap = wrap(sim.x[rows, fi] - sim.x[:, 0], sim.config.road_length) - EGO_LENGTH
+        lengths = getattr(sim, "length", None)  # real vehicle lengths where the source has them (HighD)
+        half = EGO_LENGTH if lengths is None else 0.5 * (lengths[rows, fi] + lengths[:, 0])
+        gap = wrap(sim.x[rows, fi] - sim.x[:, 0], sim.config.road_length) - half  # bumper to bumper
         gap = np.where(has_front, gap, np.inf)
         closing = sim.speed[:, 0] * np.cos(sim.heading[:, 0]) - sim.speed[rows, fi] * np.cos(sim.heading[rows, fi])
         ttc = time_to_collision(gap, np.where(has_front, closing, 0.0))
