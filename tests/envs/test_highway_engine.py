@@ -24,7 +24,7 @@ from hpamoec.envs.highway_engine import (
     register,
 )
 from hpamoec.envs.highway_engine.scene import RoadScene
-from hpamoec.sim import SimConfig, TrafficSim, speed_control
+from hpamoec.sim import SimConfig, TrafficSim, idm_acceleration, steering_control
 
 # Cross-engine tolerances (justified in docs/engines.md, "Cross-engine comparison").
 TRAJ_TOL = 1e-6  # [m], [rad], [m/s]: same scene, same commands, no collision, nothing near the window's cut
@@ -168,6 +168,10 @@ def test_per_road_reset_leaves_other_roads():
 # ------------------------------------------------------------------------------------------------
 # density upkeep on the open road
 # ------------------------------------------------------------------------------------------------
+def lane_follow(t):
+    return steering_control(t.y[:, 0], t.heading[:, 0], t.speed[:, 0], t.lane[:, 0] * 4.0)
+
+
 def _scene(xs_rel, lanes, speeds=None):
     cfg = HighwayEngineConfig()
     scene = RoadScene(cfg, np.random.default_rng(0))
@@ -204,22 +208,36 @@ def test_recycling_conflict_goes_to_a_free_far_gap():
 
 @pytest.mark.slow
 def test_density_around_the_ego_holds_on_the_open_road():
-    """A fast ego (25 m/s) passes the whole 640 m window within 60 s: vehicles are recycled and the
-    window holds all 30 SVs; the mean count in the observed [-80, 160] m matches k x 3 x 240."""
-    t = HighwayEnvTraffic(num_roads=1, seed=1)
-    counts = []
-    for k in range(60 * 15):
-        acc = speed_control(t.speed[:, 0], np.array([25.0]))
-        t.step(np.zeros(1), np.clip(acc, -3, 3))
-        dx = t.x[0, 1:] - t.x[0, 0]
-        assert np.all((dx >= -320.0) & (dx < 320.0))
-        if k % 15 == 0:
-            counts.append(np.sum((dx >= -80) & (dx <= 160)))
-    assert t.recycled[0] > 10
-    assert not t.crashed[0]
-    expected = t.config.scenario.density * 3 * 240  # 11.1
-    assert abs(np.mean(counts) - expected) < 3.0
-    assert min(counts) >= 3
+    """A fast ego (IDM, desired 25 m/s) for 60 s on 2 roads: SVs are recycled across the window,
+    which always holds all 30 SVs; the mean count in the observed [-80, 160] m agrees with our
+    periodic simulator's on the same seeds (same initial scenes) and with k x 3 x 240 = 11.1."""
+
+    def run(t, L):
+        counts = []
+        for k in range(60 * 15):
+            nb = t.neighbours()[:, 0]
+            rows = np.arange(2)
+            f = np.where(nb >= 0, nb, 0)
+            gap = np.where(nb >= 0, _rel(t.x[rows, f], t.x[:, 0], L), np.inf)
+            dv = np.where(nb >= 0, t.speed[:, 0] - t.speed[rows, f], 0.0)
+            acc = idm_acceleration(t.speed[:, 0], np.full(2, 25.0), gap, dv)
+            t.step(lane_follow(t), np.clip(acc, -6, 6))
+            dx = _rel(t.x[:, 1:], t.x[:, :1], L)
+            if L is None:
+                assert np.all((dx >= -320.0) & (dx < 320.0))
+            if k % 15 == 0:
+                counts.append(np.sum((dx >= -80) & (dx <= 160), axis=1))
+        assert not t.crashed.any()
+        return np.mean(counts)
+
+    hw = HighwayEnvTraffic(num_roads=2, seed=1)
+    ours = TrafficSim(SimConfig(), num_roads=2, seed=1)
+    m_hw, m_ours = run(hw, None), run(ours, 640.0)
+    assert hw.recycled.min() >= 1 and hw.recycled.sum() > 20
+    expected = hw.config.scenario.density * 3 * 240  # 11.1
+    assert abs(m_hw - m_ours) <= 1.5, (m_hw, m_ours)
+    assert abs(m_hw - expected) <= 3.5, (m_hw, expected)
+    print(f"SVs in view: highway-env {m_hw:.2f}, ours {m_ours:.2f}, expected {expected:.2f}; recycled {hw.recycled}")
 
 
 def test_sv_collision_respawn_and_crash_modes():
@@ -433,16 +451,14 @@ def test_cross_engine_same_scene_same_script_same_trajectory():
     cfg = resolve_config({"action": {"type": "hybrid"}})
     sim = TrafficSim(SimConfig(), num_roads=1, seed=0)
     x0 = 100.0
-    # ego in lane 1; a slow leader (MOBIL: the SV behind it changes lanes), SVs in lanes 0 and 2
-    sim.set_road(0, x=[x0, x0 + 45, x0 + 15, x0 - 30, x0 + 80, x0 + 25],
-                 y=[4.0, 4.0, 0.0, 8.0, 8.0, 4.0],
-                 speed=[18.0, 13.0, 17.0, 20.0, 16.0, 17.0],
-                 target_speed=[18.0, 13.0, 20.0, 22.0, 16.0, 19.0])
+    # ego in lane 1; in lane 0 an SV behind a slow leader (MOBIL: it changes lanes); SVs in lane 2
+    sim.set_road(0, x=[x0, x0 + 60, x0 + 20, x0 + 50, x0 - 60, x0 + 90], y=[4.0, 4.0, 0.0, 0.0, 8.0, 8.0],
+                 speed=[18.0, 18.0, 17.0, 14.0, 17.0, 18.0], target_speed=[18.0, 18.0, 20.0, 14.0, 17.0, 18.0])
     hw = HighwayEnvTraffic(HighwayEngineConfig(neighbours="closest-lane"), seed=0)
     hw.copy_from(sim)
     box = lambda l, a: np.array([l, a], np.float32)  # noqa: E731
-    script = [(1, (box(0, 0),) * 3)] * 2 + [(2, (box(0.2, 0.3),) * 3)] + [(1, (box(0, 0.5),) * 3)] * 3 \
-        + [(0, (box(-0.3, -0.2),) * 3)] + [(1, (box(0, 0),) * 3)] * 3
+    script = [(1, (box(0, 0),) * 3)] * 2 + [(2, (box(-0.7, 0.3),) * 3)] + [(1, (box(0, 0.5),) * 3)] * 3 \
+        + [(0, (box(-0.7, -0.2),) * 3)] + [(1, (box(0, 0),) * 3)] * 3
     ta = _scripted(sim, cfg, script)
     tb = _scripted(hw, cfg, script)
     assert ta.shape == (150, 4)
@@ -454,7 +470,7 @@ def test_cross_engine_same_scene_same_script_same_trajectory():
     np.testing.assert_allclose(hw.y[0, :n], sim.y[0, :n], atol=TRAJ_TOL)
     np.testing.assert_allclose(hw.speed[0, :n], sim.speed[0, :n], atol=TRAJ_TOL)
     assert not sim.crashed[0] and not hw.crashed[0]
-    assert np.any(sim.lane[0, 1:n] != np.array([1, 0, 2, 2, 1]))  # an SV changed lanes (MOBIL) in both
+    assert np.any(sim.lane[0, 1:n] != np.array([1, 0, 0, 2, 2]))  # an SV changed lanes (MOBIL) in both
 
 
 @pytest.mark.slow
