@@ -12,7 +12,8 @@ __version__ = "0.1.0"
 
 
 def register_envs() -> None:
-    """Register ``hpamoec/Highway-v0`` (vector reward) and ``hpamoec/HighwayScalar-v0`` (R_base).
+    """Register ``hpamoec/Highway-v0`` (vector reward), ``hpamoec/HighwayScalar-v0`` (R_base), and the
+    highway-env-engine ids ``hpamoec/HighwayEnvEngine-v0`` and ``hpamoec/PaperHighwayEnv-v0``.
 
     Lazy string entry points: registering imports nothing heavy.
     """
@@ -23,6 +24,10 @@ def register_envs() -> None:
         # MO-Gymnasium's mo.make disables it the same way.
         gym.register(id="hpamoec/Highway-v0", entry_point="hpamoec.envs.highway:HighwayEnv", disable_env_checker=True)
         gym.register(id="hpamoec/HighwayScalar-v0", entry_point="hpamoec.envs.wrappers:make_scalar_env")
+        # The same MDP on highway-env's own road and vehicles (optional extra "highway").
+        gym.register(id="hpamoec/HighwayEnvEngine-v0", entry_point="hpamoec.envs.highway_engine:make_env",
+                     disable_env_checker=True)
+        gym.register(id="hpamoec/PaperHighwayEnv-v0", entry_point="hpamoec.envs.highway_engine.native:PaperHighwayEnv")
 
 
 register_envs()

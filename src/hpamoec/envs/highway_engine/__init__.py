@@ -75,15 +75,11 @@ def make_env(config: dict | None = None, seed: int | None = None, render_mode: s
 
 
 def register() -> None:
-    """Register ``hpamoec/HighwayEnvEngine-v0`` (our MDP on highway-env, vector reward) and
-    ``hpamoec/PaperHighwayEnv-v0`` (the highway-env-native subclass); lazy string entry points."""
-    import gymnasium as gym
+    """Register ``hpamoec/HighwayEnvEngine-v0`` and ``hpamoec/PaperHighwayEnv-v0`` (``import hpamoec``
+    already does: one registration table, :func:`hpamoec.register_envs`)."""
+    from hpamoec import register_envs
 
-    if ENV_ID not in gym.registry:
-        # Vector reward: Gymnasium's passive checker expects a scalar (as hpamoec/Highway-v0).
-        gym.register(id=ENV_ID, entry_point="hpamoec.envs.highway_engine:make_env", disable_env_checker=True)
-    if NATIVE_ENV_ID not in gym.registry:
-        gym.register(id=NATIVE_ENV_ID, entry_point="hpamoec.envs.highway_engine.native:PaperHighwayEnv")
+    register_envs()
 
 
 def __getattr__(name: str):
