@@ -1,0 +1,272 @@
+"""End-to-end: `hpamoec sweep` (local and Ray), resumability, failures, `hpamoec report`, `hpamoec render`.
+
+Tiny settings everywhere (16-120 transitions, B = 2, 10 s episodes, 3 test episodes): the tests check
+the pipeline's plumbing and arithmetic, not learning.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from hpamoec.cli import main
+from hpamoec.experiments import sweep as sw
+from hpamoec.experiments.paper_results import PAPER_RESULTS
+
+TINY = ["--num-envs", "2", "--episodes", "3", "--env-set", "duration=10", "--eval-num-envs", "3"]
+
+
+def _sweep(out: Path, *extra: str) -> int:
+    return main(["sweep", "--out", str(out), *TINY, *extra])
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory) -> Path:
+    """2 methods x 2 seeds (+ the rule driver) trained and evaluated through the CLI."""
+    out = tmp_path_factory.mktemp("sweep") / "runs"
+    rc = _sweep(out, "--methods", "hpa-moec,sac-h,rule", "--seeds", "0-1", "--steps", "64", "--workers", "2",
+                "--set", "learning_starts=32", "--set", "log_interval=16", "--checkpoint-every", "32")
+    assert rc == 0
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing
+# ---------------------------------------------------------------------------------------------
+def test_parse_seeds_and_methods():
+    assert sw.parse_seeds("0-5") == [0, 1, 2, 3, 4, 5]
+    assert sw.parse_seeds("3,0-1,3") == [0, 1, 3]
+    for bad in ("", "a", "5-2", "-1"):
+        with pytest.raises(ValueError, match="--seeds"):
+            sw.parse_seeds(bad)
+    assert sw.parse_methods("sac-h,hpa-moec") == ["hpa-moec", "sac-h"]  # METHODS order
+    with pytest.raises(ValueError, match="unknown method 'nope'"):
+        sw.parse_methods("hpa-moec,nope")
+
+
+def test_method_scoped_overrides():
+    over = sw.parse_method_overrides(["log_interval=10", "sac-h:learning_rate=0.001", "device=cuda:0"],
+                                     ["hpa-moec", "sac-h", "rule"])
+    assert over == {"hpa-moec": {"log_interval": "10", "device": "cuda:0"},
+                    "sac-h": {"log_interval": "10", "learning_rate": "0.001", "device": "cuda:0"}}
+    with pytest.raises(ValueError, match="not a learning method of this sweep"):
+        sw.parse_method_overrides(["dqn:tau=0.1"], ["hpa-moec"])
+    with pytest.raises(ValueError, match="key=value"):
+        sw.parse_method_overrides(["novalue"], ["hpa-moec"])
+
+
+def test_bad_settings_fail_before_any_run(tmp_path, capsys):
+    out = tmp_path / "runs"
+    assert _sweep(out, "--methods", "hpa-moec", "--seeds", "0", "--steps", "8", "--set", "bogus_key=1") == 2
+    err = capsys.readouterr().err
+    assert "unknown config key 'bogus_key'" in err and "hpa-moec" in err
+    assert _sweep(out, "--methods", "rule", "--seeds", "0", "--steps", "8", "--scenarios", "sim,mars") == 2
+    assert "unknown scenario 'mars'" in capsys.readouterr().err
+    assert not (out / "hpa-moec").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# the sweep layout
+# ---------------------------------------------------------------------------------------------
+def test_sweep_layout(swept):
+    settings = json.loads((swept / "sweep.json").read_text())
+    assert settings["methods"] == ["hpa-moec", "sac-h", "rule"] and settings["seeds"] == [0, 1]
+    assert settings["steps"] == 64 and settings["env_overrides"] == {"duration": 10}
+    for method in ("hpa-moec", "sac-h"):
+        for seed in (0, 1):
+            run = swept / method / f"seed{seed}"
+            done = json.loads((run / "done.json").read_text())
+            assert done["num_timesteps"] >= 64 and done["how"] == "trained"
+            cfg = json.loads((run / "config.json").read_text())
+            assert cfg["method"] == method and cfg["train"]["seed"] == seed and cfg["env_config"]["duration"] == 10
+            assert (run / "checkpoints" / "latest.pt").exists()
+            ep = pd.read_csv(run / "eval" / "sim.csv")
+            assert list(ep["episode"]) == [0, 1, 2]
+            assert list(ep["seed"]) == [sw.DEFAULT_EVAL_SEED + k for k in range(3)]  # shared test episodes
+            summary = json.loads((run / "eval" / "sim.json").read_text())
+            assert summary["episodes"] == 3 and summary["run_seed"] == seed
+            log = (run / "train.log").read_text()
+            assert "training 64 transitions" in log and "100%" in log  # the run's progress bar
+    assert sorted(p.name for p in (swept / "rule").iterdir()) == ["seed0"]  # one deterministic run
+    assert (swept / "rule" / "seed0" / "eval" / "sim.csv").exists()
+    assert not (swept / "rule" / "seed0" / "done.json").exists()
+
+
+def test_rerun_skips_finished_runs(swept, capsys):
+    stamps = {p: p.stat().st_mtime_ns for p in swept.glob("*/seed*/*.json")}
+    stamps.update({p: p.stat().st_mtime_ns for p in swept.glob("*/seed*/eval/*.csv")})
+    rc = _sweep(swept, "--methods", "hpa-moec,sac-h,rule", "--seeds", "0-1", "--steps", "64",
+                "--set", "learning_starts=32", "--set", "log_interval=16", "--checkpoint-every", "32")
+    assert rc == 0
+    assert "5 of 5 runs already finished" in capsys.readouterr().out
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    # other settings into the same folder are refused
+    assert _sweep(swept, "--methods", "hpa-moec", "--seeds", "0", "--steps", "200") == 2
+    assert "other settings (steps: 64 in the folder vs 200 now" in capsys.readouterr().err
+
+
+def test_interrupted_run_resumes_from_its_checkpoint(tmp_path, capsys):
+    """A run that died after its checkpoint at 40 transitions (logs already past it) is resumed by the
+    re-run and finished; nothing else is redone."""
+    import torch
+
+    from hpamoec.experiments.train import train
+
+    out = tmp_path / "runs"
+    run = out / "hpa-moec" / "seed0"
+
+    class Killed(Exception):
+        pass
+
+    def die(agent):
+        if agent.num_timesteps >= 56:  # past the checkpoint at 40, before the end at 120
+            raise Killed
+
+    over = {"learning_starts": "16", "batch_size": "16", "log_interval": "8"}
+    with pytest.raises(Killed):  # exactly what the sweep's worker would have run, interrupted
+        train("hpa-moec", preset="cpu", steps=120, num_envs=2, seed=0, out=run, overrides=over,
+              env_overrides={"duration": 10}, checkpoint_every=40, callback=die)
+    ckpt = run / "checkpoints" / "latest.pt"
+    assert torch.load(ckpt, map_location="cpu", weights_only=False)["counters"]["num_timesteps"] == 40
+    assert pd.read_csv(run / "progress.csv")["step"].max() > 40  # rows written after the checkpoint
+    args = ["--methods", "hpa-moec,rule", "--seeds", "0", "--steps", "120", "--checkpoint-every", "40",
+            "--set", "learning_starts=16", "--set", "batch_size=16", "--set", "log_interval=8"]
+    assert _sweep(out, *args) == 0
+    done = json.loads((run / "done.json").read_text())
+    assert done["how"] == "resumed" and done["num_timesteps"] == 120
+    assert "resuming from checkpoints/latest.pt" in (run / "train.log").read_text()
+    assert torch.load(ckpt, map_location="cpu", weights_only=False)["counters"]["num_timesteps"] == 120
+    progress = pd.read_csv(run / "progress.csv")
+    assert progress["step"].is_unique and progress["step"].is_monotonic_increasing  # no duplicated rows
+    assert progress["step"].max() == 120
+    assert (run / "eval" / "sim.csv").exists()
+    # a finished run is not redone; a lost evaluation is
+    (run / "eval" / "sim.csv").unlink()
+    stamp = (run / "done.json").stat().st_mtime_ns
+    assert _sweep(out, *args) == 0
+    assert (run / "done.json").stat().st_mtime_ns == stamp and (run / "eval" / "sim.csv").exists()
+    assert "trained already (done.json), skipping training" in (run / "train.log").read_text()
+
+
+def test_failed_runs_are_listed_with_their_logs(tmp_path, capsys):
+    out = tmp_path / "runs"
+    # passes config validation, fails when the agent is built (no such CUDA device)
+    rc = _sweep(out, "--methods", "hpa-moec,rule", "--seeds", "0", "--steps", "8", "--set", "device=cuda:99")
+    assert rc == 1
+    err = capsys.readouterr().err
+    log = out / "hpa-moec" / "seed0" / "train.log"
+    assert "1 of 2 runs failed" in err and f"hpa-moec/seed0: see {log}" in err
+    assert "Traceback" in log.read_text()
+    assert not (out / "hpa-moec" / "seed0" / "done.json").exists()
+    assert (out / "rule" / "seed0" / "eval" / "sim.csv").exists()  # the other run was not affected
+
+
+@pytest.mark.slow
+def test_ray_backend(tmp_path, capsys):
+    pytest.importorskip("ray")
+    out = tmp_path / "runs"
+    rc = _sweep(out, "--methods", "hpa-moec,rule", "--seeds", "0", "--steps", "16", "--backend", "ray",
+                "--workers", "2")
+    assert rc == 0
+    assert "2 runs on ray" in capsys.readouterr().out
+    assert json.loads((out / "hpa-moec" / "seed0" / "done.json").read_text())["num_timesteps"] >= 16
+    for m in ("hpa-moec", "rule"):
+        assert len(pd.read_csv(out / m / "seed0" / "eval" / "sim.csv")) == 3
+
+
+# ---------------------------------------------------------------------------------------------
+# the report
+# ---------------------------------------------------------------------------------------------
+def _expected(swept: Path) -> dict[tuple[str, str], tuple[float, float]]:
+    """(method, metric) -> (mean, std over seeds), recomputed from the per-episode CSVs."""
+    out = {}
+    for method in ("hpa-moec", "sac-h", "rule"):
+        per_seed = {k: [] for k in ("AR", "AS", "NL", "VS", "VA", "CR_step", "CR_episode")}
+        for csv in sorted((swept / method).glob("seed*/eval/sim.csv")):
+            ep = pd.read_csv(csv)
+            for k in ("AR", "AS", "NL", "VS", "VA", "CR_episode"):
+                per_seed[k].append(ep[k].mean())
+            unsafe = np.maximum(ep["collision"], ep["offroad"]).sum()
+            per_seed["CR_step"].append(100.0 * unsafe / ep["steps"].sum())
+        for k, v in per_seed.items():
+            out[(method, k)] = (float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else math.nan)
+    return out
+
+
+def test_report_tables_equal_the_episode_csvs(swept, tmp_path):
+    rep = tmp_path / "report"
+    assert main(["report", str(swept), "--out", str(rep)]) == 0
+    names = {p.name for p in rep.iterdir()}
+    for f in ("report.md", "summary.csv", "per_seed.csv", "table_sim_comparison.md", "table_sim_comparison.tex",
+              "table_sim_ablation.md", "table_sim_ablation.tex", "fig_train_comparison.png",
+              "fig_train_ablation.png", "fig_test_sim_comparison.png", "fig_test_sim_ablation.png", "fig_eu.png"):
+        assert f in names, f
+    assert not any("highd" in n for n in names)  # no HighD evaluation in this sweep
+    for png in rep.glob("*.png"):
+        with Image.open(png) as im:
+            assert im.size[0] > 800 and im.size[1] > 300
+    summary = pd.read_csv(rep / "summary.csv")
+    expected = _expected(swept)
+    for (method, metric), (mean, std) in expected.items():
+        row = summary[(summary.method == method) & (summary.metric == metric) & (summary.scenario == "sim")]
+        assert len(row) == 1
+        assert row["mean"].iloc[0] == pytest.approx(mean, rel=1e-12, abs=1e-12)
+        if math.isnan(std):
+            assert math.isnan(row["std"].iloc[0])
+        else:
+            assert row["std"].iloc[0] == pytest.approx(std, rel=1e-12, abs=1e-12)
+    # the Markdown table shows the same numbers, rounded, in the paper's row order, with the paper's rows
+    lines = (rep / "table_sim_comparison.md").read_text().splitlines()
+    body = [ln for ln in lines if ln.startswith("| ") and not ln.startswith("| Method")]
+    names_in_order = [ln.split("|")[1].strip() for ln in body]
+    assert names_in_order == ["SAC-H", "*↳ SAC-H (paper)*", "HPA-MoEC", "*↳ HPA-MoEC (paper)*", "Rule-based"]
+    hpa = body[2].split("|")[2:-1]
+    m, s = expected[("hpa-moec", "AR")]
+    assert hpa[0].strip() == f"{m:.3f} ± {s:.3f}"
+    m, s = expected[("hpa-moec", "CR_step")]
+    assert hpa[5].strip() == f"{m:.3f} ± {s:.3f}"
+    assert hpa[7].strip() == "2"  # seeds
+    paper = [c.strip() for c in body[3].split("|")[2:-1]]
+    assert paper[:6] == ["*0.932*", "*10.87*", "*7.14*", "*0.0019*", "*0.181*", "*0.04*"]
+    assert PAPER_RESULTS["sim"]["hpa-moec"]["AR"] == 0.932
+    rule = [c.strip() for c in body[4].split("|")[2:-1]]
+    assert rule[0] == f"{expected[('rule', 'AR')][0]:.3f}"  # one run: no ± part
+    tex = (rep / "table_sim_comparison.tex").read_text()
+    assert r"\label{table:test comp}" in tex and r"\textit{paper}" in tex and r"$\pm$" in tex
+
+
+# ---------------------------------------------------------------------------------------------
+# render
+# ---------------------------------------------------------------------------------------------
+def test_render_frames_every_tick(tmp_path):
+    import gymnasium as gym
+
+    import hpamoec.envs  # noqa: F401
+    from hpamoec.experiments.render import RandomPolicy, record_episode
+
+    env = gym.make("hpamoec/Highway-v0", config={"duration": 3.0}, render_mode="rgb_array")
+    frames, info = record_episode(RandomPolicy(env, seed=1), env, seed=1)
+    ticks_per_decision = env.unwrapped.config["simulation_frequency"] // env.unwrapped.config["policy_frequency"]
+    assert len(frames) == 1 + info["decisions"] * ticks_per_decision
+    assert all(f.shape == frames[0].shape and f.dtype == np.uint8 for f in frames)
+    assert not np.array_equal(frames[0], frames[1])  # the scene moves between ticks
+    assert "step" not in vars(env.unwrapped.core.sim)  # the tick hook is removed afterwards
+
+
+def test_render_command_rule_and_checkpoint(swept, tmp_path, capsys):
+    gif = tmp_path / "rule.gif"
+    assert main(["render", "--algo", "rule", "--seconds", "2", "--out", str(gif)]) == 0
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames > 10
+    assert "rule: 2 decisions" in capsys.readouterr().out
+    gif = tmp_path / "hpa.gif"
+    assert main(["render", str(swept / "hpa-moec" / "seed0"), "--seconds", "2", "--out", str(gif)]) == 0
+    assert gif.exists() and "hpa-moec:" in capsys.readouterr().out
+    assert main(["render", "--algo", "sac-h", "--out", str(gif)]) == 2
+    assert "needs a checkpoint" in capsys.readouterr().err
