@@ -41,6 +41,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "comparison": ("Comparison with the baselines", ("dqn", "sac-c", "ppo-h", "sac-h", "hpa-moec", "rule")),
     "ablation": ("Ablation study", ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu", "rule")),
 }
+SCENARIO_SHORT = {"sim": "Test with rule-based SVs", "highd": "Test in HighD"}
 SCENARIO_TITLES = {"sim": "Test with rule-based SVs (simulated highway)", "highd": "Test in the HighD dataset"}
 
 # (metric key, Markdown header, LaTeX header, format)
@@ -57,7 +58,7 @@ TABLE_METRICS = tuple(c[0] for c in TABLE_COLUMNS)
 # (metric, panel title, y label, scale applied to the values for display)
 BOX_METRICS = (("AR", "Average reward", "AR", 1.0), ("AS", "Average speed", "AS [m/s]", 1.0),
                ("VS", "Steering variance", "VS [10$^{-3}$ rad$^2$]", 1e3),
-               ("VA", "Acceleration variance", "VA [m$^2$/s$^4$]", 1.0))
+               ("VA", "Accel. variance", "VA [m$^2$/s$^4$]", 1.0))
 EU_KEYS = (("train/sigma2_e", "Average"), ("train/sigma2_e_o0", "Left lane change (LLC)"),
            ("train/sigma2_e_o1", "Lane keeping (LK)"), ("train/sigma2_e_o2", "Right lane change (RLC)"))
 PAPER_LABEL = "paper"
@@ -229,8 +230,10 @@ def _colors() -> dict[str, Any]:
     import matplotlib
 
     cmap = matplotlib.colormaps["tab10"]
-    order = ("hpa-moec", "sac-h", "ppo-h", "sac-c", "dqn", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu")
-    c = {m: cmap(i) for i, m in enumerate(order)}
+    # tab10 slots; w/o EU-E shares red with SAC-C (never in the same figure), grey is the rule driver's
+    slots = {"hpa-moec": 0, "sac-h": 1, "ppo-h": 2, "sac-c": 3, "dqn": 4, "hpa-mo": 5, "hpa": 6, "da-mo": 9,
+             "hpa-moec-no-eu": 3}
+    c = {m: cmap(i) for m, i in slots.items()}
     c["rule"] = (0.45, 0.45, 0.45, 1.0)
     return c
 
@@ -294,11 +297,12 @@ def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
     return out
 
 
-def _plot_band(ax, band, color, name):
+def _plot_band(ax, band, color, name, lo: float = -np.inf, hi: float = np.inf):
+    """Mean line and a ±1 std band, clipped to the quantity's range [lo, hi]."""
     grid, mean, std, n = band
     ax.plot(grid, mean, color=color, lw=1.4, label=f"{name} ({n} seed{'s' if n > 1 else ''})")
     if n > 1:
-        ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2, lw=0)
+        ax.fill_between(grid, np.clip(mean - std, lo, hi), np.clip(mean + std, lo, hi), color=color, alpha=0.2, lw=0)
 
 
 def _steps_axis(ax):
@@ -323,7 +327,7 @@ def figure_training(runs, group: str, path: Path) -> Path | None:
         for ax, key in zip(axes, ("reward", "cr")):
             band = seed_band(curves[m][key])
             if band is not None:
-                _plot_band(ax, band, colors[m], label(m))
+                _plot_band(ax, band, colors[m], label(m), *((0.0, 100.0) if key == "cr" else ()))
     axes[0].set_ylabel("total reward per episode")
     axes[0].set_title("(a) Total reward")
     axes[1].set_ylabel("episodes ending in a collision [%]")
@@ -347,7 +351,7 @@ def figure_test_boxes(episodes, scenario: str, group: str, path: Path) -> Path |
     if not members:
         return None
     plt = _style()
-    fig, axes = plt.subplots(1, 4, figsize=(7.2 if len(members) <= 4 else 9.0, 3.0), constrained_layout=True)
+    fig, axes = plt.subplots(1, 4, figsize=(8.0 if len(members) <= 4 else 9.6, 3.0), constrained_layout=True)
     names = [short_label(m) for m in members]
     for ax, (key, title, ylabel, scale), letter in zip(axes, BOX_METRICS, "abcd"):
         data = [scale * df.loc[df["method"] == m, key].to_numpy(float) for m in members]
@@ -365,8 +369,8 @@ def figure_test_boxes(episodes, scenario: str, group: str, path: Path) -> Path |
             t.set_horizontalalignment("right")
         ax.grid(axis="y", alpha=0.3, lw=0.5)
     n = df.groupby("method").size()
-    fig.suptitle(f"{SCENARIO_TITLES.get(scenario, scenario)}, {group} ({int(n.max())} episodes per method, "
-                 f"seeds pooled; box: quartiles, line: median, ◇: mean)", fontsize=9)
+    fig.suptitle(f"{SCENARIO_SHORT.get(scenario, scenario)}, {group}: {int(n.max())} episodes per method, "
+                 f"seeds pooled; ◇ mean", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -401,7 +405,7 @@ def figure_eu(runs, path: Path) -> Path | None:
                       for f in frames if key in f]
             band = seed_band(curves)
             if band is not None:
-                _plot_band(ax, band, colors[m], label(m))
+                _plot_band(ax, band, colors[m], label(m), 0.0)
         ax.set_title(f"({letter}) {title}")
         ax.set_ylabel(r"epistemic uncertainty $\sigma_e^2$")
         _steps_axis(ax)
