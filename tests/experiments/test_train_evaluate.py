@@ -44,7 +44,8 @@ def test_cli_train_writes_the_run_folder(sac_run):
     assert conf["agent"]["log_interval"] == 64 and conf["agent"]["seed"] == 3 and conf["agent"]["hidden_sizes"] == [64, 64]
     assert conf["env_config"]["duration"] == 15 and conf["env_config"]["action"]["acc_max"] == 2.5
     assert conf["env_config"]["action"]["type"] == "box-hybrid"
-    assert conf["train"] == {"steps": 200, "num_envs": 8, "seed": 3, "device": "auto", "checkpoint_every": 100}
+    assert conf["train"] == {"steps": 200, "num_envs": 8, "seed": 3, "device": "auto", "checkpoint_every": 100,
+                             "engine": "ours"}
     assert conf["env"]["num_envs"] == 8  # the agent's own view is kept
     prog = read_csv(sac_run / "progress.csv")
     assert [int(r["step"]) for r in prog][-1] == 200
@@ -113,7 +114,7 @@ def test_rule_train_and_evaluate_without_checkpoint(tmp_path, capsys):
     assert main(["train", "--algo", "rule", "--out", str(run), "--no-progress"]) == 0
     assert (run / "checkpoints" / "latest.pt").exists() and json.loads((run / "config.json").read_text())["method"] == "rule"
     assert main(["evaluate", str(run), "--episodes", "2", "--env-set", "duration=5", "--no-progress"]) == 0
-    assert (run / "eval" / "sim_seed0_n2.csv").exists()
+    assert (run / "eval" / "sim_seed1000000_n2.csv").exists()
 
 
 class Interrupt(Exception):

@@ -376,9 +376,7 @@ class SB3Agent:
         if isinstance(env, VecEnv):
             venv = env
         elif isinstance(env, HighwayVectorEnv):
-            with warnings.catch_warnings():  # SB3's VecEnv asks for a render_mode attribute the adapter lacks
-                warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
-                venv = SB3VecEnv(env)
+            venv = SB3VecEnv(env)
         elif isinstance(env, gym.vector.VectorEnv):
             raise TypeError(
                 f"SB3Agent needs the unwrapped HighwayVectorEnv (its SB3VecEnv adapter scalarises the vector "

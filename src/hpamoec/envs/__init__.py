@@ -14,15 +14,27 @@ _LAZY = {
     "HighwayMDP": "core", "HighwayEnv": "highway", "HighwayVectorEnv": "vector",
     "ScalarizeReward": "wrappers", "ScalarizeVectorReward": "wrappers", "SB3VecEnv": "sb3",
 }
-__all__ = sorted(_LAZY) + ["make_vector_env"]
+__all__ = sorted(_LAZY) + ["ENGINES", "make_vector_env"]
+
+ENGINES = ("ours", "highway-env")  # the traffic engines the same MDP runs on (docs/engines.md)
 
 
-def make_vector_env(num_envs: int, config: dict | None = None, seed: int | None = None, scalar: bool = False):
-    """B roads in one process; ``scalar=True`` wraps the rewards into R_base."""
-    from .vector import HighwayVectorEnv
+def make_vector_env(num_envs: int, config: dict | None = None, seed: int | None = None, scalar: bool = False,
+                    engine: str = "ours"):
+    """B roads of the MDP on ``engine`` (our batched simulator, or highway-env's own road);
+    ``scalar=True`` wraps the rewards into R_base."""
     from .wrappers import ScalarizeVectorReward
 
-    env = HighwayVectorEnv(num_envs, config=config, seed=seed)
+    if engine == "ours":
+        from .vector import HighwayVectorEnv
+
+        env = HighwayVectorEnv(num_envs, config=config, seed=seed)
+    elif engine == "highway-env":
+        from .highway_engine import make_vector_env as make_highway_env
+
+        env = make_highway_env(num_envs, config=config, seed=seed)
+    else:
+        raise ValueError(f"unknown engine {engine!r}; expected one of {ENGINES}")
     return ScalarizeVectorReward(env) if scalar else env
 
 

@@ -129,9 +129,10 @@ class HighwayMDP:
         obs = self.observe()
         terms = self._reward_terms(steer_abs / n, acc_abs / n)
         reward = vector_reward(terms, normalize=False, acc_max=self.action_mode.acc_max)
-        r_base = reward.astype(np.float64) @ self.weights
+        r64 = reward.astype(np.float64)
+        r_base = r64[:, 0] * self.weights[0] + r64[:, 1] * self.weights[1]  # elementwise: bit-identical for any B
         unsafe = sim.crashed | sim.offroad
-        self.metrics.add_step(reward.astype(np.float64), r_base, sim.crashed, sim.offroad)
+        self.metrics.add_step(r64, r_base, sim.crashed, sim.offroad)
         if self.cfg["reward"]["normalize"]:
             reward = vector_reward(terms, normalize=True, acc_max=self.action_mode.acc_max)
         self.steps += 1

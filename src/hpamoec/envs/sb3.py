@@ -26,6 +26,7 @@ class SB3VecEnv(VecEnv):
                 f"SB3VecEnv needs a Box or Discrete action space (modes meta, continuous, box-hybrid); "
                 f"action.type={env.config['action']['type']!r} has {env.single_action_space}"
             )
+        self.render_mode = None  # SB3's VecEnv reads it in __init__ (rendering goes through the vector env)
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
         self.env = env
         self.weights = np.asarray(weights if weights is not None else env.config["reward"]["weights"], dtype=np.float64)

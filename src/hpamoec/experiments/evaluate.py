@@ -42,8 +42,11 @@ ID_COLUMNS = ("method", "seed", "episode")
 # ---------------------------------------------------------------------------------------------
 # the evaluation loop
 # ---------------------------------------------------------------------------------------------
+DEFAULT_EVAL_SEED = 1_000_000  # test episodes start far from the training seeds (0, 1, ... per road)
+
+
 def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: int, scenario: str = "sim",
-                  highd: Mapping[str, Any] | None = None):
+                  highd: Mapping[str, Any] | None = None, engine: str = "ours"):
     """The vector env a method is evaluated on (its action mode, vector reward).
 
     ``scenario="highd"``: ``hpamoec.data.replay.make_vector_env(num_envs, config, **highd)`` with
@@ -53,9 +56,9 @@ def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: i
     if scenario == "sim":
         if highd:
             raise ValueError("--highd-dir / --recordings only apply to --scenario highd")
-        from hpamoec.envs.vector import HighwayVectorEnv
+        from hpamoec.envs import make_vector_env
 
-        return HighwayVectorEnv(num_envs, config=cfg)
+        return make_vector_env(num_envs, config=cfg, engine=engine)
     if scenario == "highd":
         if importlib.util.find_spec("hpamoec.data.replay") is None:
             raise ValueError("--scenario highd: the HighD replay env (hpamoec.data.replay) is not available yet; "
@@ -190,9 +193,10 @@ def write_csv(path: str | Path, rows: list[Mapping[str, Any]]) -> Path:
 
 
 def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = None, episodes: int = 200,
-             seed: int = 0, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
+             seed: int = DEFAULT_EVAL_SEED, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
              out: str | Path | None = None, extra: Mapping[str, Any] | None = None,
-             batch_invariant: bool = True, highd: Mapping[str, Any] | None = None) -> dict[str, Any]:
+             batch_invariant: bool = True, highd: Mapping[str, Any] | None = None,
+             engine: str = "ours") -> dict[str, Any]:
     """Evaluate an agent (anything with ``predict``; the rule driver is attached to the env and
     predicts all roads at once: its NumPy rules are row-wise, so already batch-invariant).
 
@@ -200,7 +204,7 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
     summary beside it.
     """
     B = max(1, min(int(num_envs), int(episodes)))
-    env = make_eval_env(method, env_config, B, scenario, highd)
+    env = make_eval_env(method, env_config, B, scenario, highd, engine)
     rule = method_spec(method).family == "rule"
     if rule and hasattr(agent, "set_env"):
         agent.set_env(env)
@@ -215,7 +219,7 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
         out = Path(out)
         write_csv(out, rows)
         info = {"method": method, "label": method_spec(method).label, "scenario": scenario, "episodes": episodes,
-                "seed": seed, "num_envs": B, "batch_invariant": batch_invariant, "csv": out.name, "summary": summary,
+                "seed": seed, "num_envs": B, "engine": engine, "batch_invariant": batch_invariant, "csv": out.name, "summary": summary,
                 "env_config": env.config if hasattr(env, "config") else None,
                 "highd": {k: str(v) for k, v in dict(highd or {}).items()} or None, **dict(extra or {})}
         atomic_write_json(out.with_suffix(".json"), info)
@@ -241,7 +245,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--algo", default=None,
                    help="method name; needed only without a checkpoint (--algo rule); with one it must match")
     p.add_argument("--episodes", type=int, default=200, help="test episodes (paper: 200; default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=DEFAULT_EVAL_SEED,
+                   help="episode k uses seed SEED + k (default: %(default)s, far from the training seeds)")
+    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
+                   help="traffic engine for --scenario sim: 'ours' (default) or 'highway-env' (docs/engines.md)")
     p.add_argument("--num-envs", type=int, default=16,
                    help="roads stepped in parallel; does not change the results (default: %(default)s)")
     p.add_argument("--out", default=None,
@@ -311,7 +318,7 @@ def run(args: argparse.Namespace) -> int:
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                    scenario=args.scenario, progress=args.progress and sys.stderr.isatty(), out=out,
-                   batch_invariant=args.batch_invariant, highd=highd,
+                   batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
                    extra={"checkpoint": str(ckpt) if ckpt is not None else None,
                           "num_timesteps": int(getattr(agent, "num_timesteps", 0))})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "

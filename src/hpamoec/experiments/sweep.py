@@ -36,17 +36,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.experiments.methods import METHODS, method_spec
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
 LOG_FILE = "train.log"
 SCENARIOS = ("sim", "highd")
-DEFAULT_EVAL_SEED = 1_000_000  # test episodes start far from the training seeds (0, 1, ... per road)
+
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
 
 # settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every")
+IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every", "engine")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,7 +254,8 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
                                  seed=int(seed), out=run_dir, overrides=settings["overrides"].get(method, {}),
                                  env_overrides=settings.get("env_overrides") or {},
                                  checkpoint_every=settings.get("checkpoint_every"),
-                                 device=settings.get("device", "auto"), progress=True)
+                                 device=settings.get("device", "auto"), progress=True,
+                                 engine=settings.get("engine", "ours"))
                 did["trained"] = "trained"
             n = int(getattr(agent, "num_timesteps", 0))
             if n < steps:
@@ -281,48 +283,22 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
         env_cfg = _eval_env_config(run_dir, method, settings)
         extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.family != "rule" else None,
                  "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
-        kwargs: dict[str, Any] = {}
-        if scenario == "highd":
-            kwargs = _highd_kwargs(settings)
+        highd = {"highd_dir": settings["highd_dir"]} if scenario == "highd" else None
         res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
                        num_envs=int(settings.get("eval_num_envs", 16)), scenario=scenario, progress=True, out=out,
-                       extra=extra, **kwargs)
+                       extra=extra, highd=highd, engine=settings.get("engine", "ours"))
         print(format_summary(res["summary"], f"{spec.label} on {scenario} ({res['seconds']:.1f} s)"), flush=True)
         did["evaluated"].append(scenario)
     return did
 
 
-def _highd_kwargs(settings: Mapping[str, Any]) -> dict[str, Any]:
-    """How the HighD directory reaches the evaluator (a keyword of evaluate() once it takes one)."""
-    import inspect
-
-    from hpamoec.experiments.evaluate import evaluate
-
-    if "highd_dir" in inspect.signature(evaluate).parameters:
-        return {"highd_dir": settings.get("highd_dir")}
-    return {}
-
-
 def _check_highd(settings: Mapping[str, Any]) -> None:
-    import importlib.util
-    import inspect
-
-    from hpamoec.experiments.evaluate import evaluate
-
     if "highd" not in settings["scenarios"]:
         return
     if not settings.get("highd_dir"):
         raise ValueError("--scenarios highd needs --highd-dir PATH (a folder of HighD-format recordings)")
     if not Path(settings["highd_dir"]).is_dir():
         raise FileNotFoundError(f"--highd-dir {settings['highd_dir']}: no such folder")
-    missing = []
-    if importlib.util.find_spec("hpamoec.data.replay") is None:
-        missing.append("the HighD replay env (hpamoec.data.replay)")
-    if "highd_dir" not in inspect.signature(evaluate).parameters:
-        missing.append("evaluate(..., highd_dir=...) in hpamoec.experiments.evaluate")
-    if missing:
-        raise ValueError("--scenarios highd is not available yet: missing " + " and ".join(missing)
-                         + "; use --scenarios sim")
 
 
 def worker_main(argv: Sequence[str]) -> int:
@@ -481,7 +457,7 @@ def sweep(out: str | Path, methods: Sequence[str], seeds: Sequence[int], steps: 
           overrides: Mapping[str, Mapping[str, str]] | None = None, env_overrides: Mapping[str, Any] | None = None,
           backend: str = "local", workers: int | None = None, ray_address: str | None = None,
           eval_seed: int = DEFAULT_EVAL_SEED, eval_num_envs: int = 16, checkpoint_every: int | None = None,
-          device: str = "auto", torch_threads: int | None = None) -> Tracker:
+          device: str = "auto", torch_threads: int | None = None, engine: str = "ours") -> Tracker:
     """Prepare the sweep folder and execute its unfinished runs (see the module doc)."""
     from hpamoec.agents.registry import presets_for
 
@@ -517,6 +493,7 @@ def sweep(out: str | Path, methods: Sequence[str], seeds: Sequence[int], steps: 
            "eval_num_envs": int(eval_num_envs), "scenarios": scenarios,
            "highd_dir": str(highd_dir) if highd_dir else None, "env_overrides": dict(env_overrides or {}),
            "overrides": over, "checkpoint_every": checkpoint_every, "device": device, "torch_threads": threads,
+           "engine": engine,
            "rule_seeds": list(RULE_SEEDS), "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
     _check_highd(new)
     settings = _merge_settings(runs_dir, new)
@@ -565,6 +542,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint-every", type=int, default=None,
                    help="transitions between checkpoints (default: the preset's); interrupted runs resume from the last")
     p.add_argument("--device", default="auto", help="torch device for training (default: %(default)s)")
+    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
+                   help="traffic engine for training and the sim scenario: 'ours' (default) or 'highway-env' "
+                        "(same MDP on highway-env; slow; docs/engines.md)")
     p.add_argument("--torch-threads", type=int, default=None,
                    help="threads per run (default: cores // workers)")
     p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
@@ -580,7 +560,8 @@ def run(args: argparse.Namespace) -> int:
                     overrides=parse_method_overrides(args.set_, methods),
                     env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
                     ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
-                    checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads)
+                    checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads,
+                    engine=args.engine)
     if tracker.failed:
         lines = [f"  {m}/seed{s}: see {log}" for m, s, log in tracker.failed]
         print(f"hpamoec sweep: {len(tracker.failed)} of {tracker.total} runs failed:\n" + "\n".join(lines)

@@ -123,12 +123,14 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
 def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
           out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
-          device: str = "auto", progress: bool = False, callback=None) -> tuple[Any, Path]:
-    """Train a new run of ``method`` into ``out``; returns ``(agent, run_dir)``."""
+          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours") -> tuple[Any, Path]:
+    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``."""
     from hpamoec.agents.registry import config_class, make_agent, make_method_config
-    from hpamoec.envs.vector import HighwayVectorEnv
+    from hpamoec.envs import ENGINES, make_vector_env
 
     spec = method_spec(method)
+    if engine not in ENGINES:
+        raise ValueError(f"--engine must be one of {ENGINES}, got {engine!r}")
     if num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {num_envs}")
     run_dir = Path(out) if out is not None else Path("runs") / f"{method}-seed{seed}"
@@ -147,14 +149,14 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     agent_cfg = make_method_config(method, preset, over)
     env_cfg = resolved_env_config(method, env_overrides)
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
-    train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device,
+    train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
     ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
                         {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
                          "env_set": dict(env_overrides or {})})
     run_dir.mkdir(parents=True, exist_ok=True)
     _merge_config(run_dir, ours)
-    env = HighwayVectorEnv(num_envs, config=env_cfg, seed=seed)
+    env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
     agent = make_agent(method, env, run_dir=run_dir, config=agent_cfg)
     _learn(agent, spec.family, total, run_dir, ours, progress, callback)
     return agent, run_dir
@@ -164,7 +166,7 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
            callback=None) -> tuple[Any, Path]:
     """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
     from hpamoec.agents.registry import load_agent
-    from hpamoec.envs.vector import HighwayVectorEnv
+    from hpamoec.envs import make_vector_env
 
     run_dir = Path(run_dir)
     cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
@@ -180,8 +182,8 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     agent = load_agent(ckpt, env=None, device=device)
     if getattr(agent, "env", None) is None and spec.family != "rule":
         # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
-        env = HighwayVectorEnv(int(ours["train"]["num_envs"]), config=ours["env_config"],
-                               seed=int(ours["train"]["seed"]))
+        env = make_vector_env(int(ours["train"]["num_envs"]), config=ours["env_config"],
+                              seed=int(ours["train"]["seed"]), engine=ours["train"].get("engine", "ours"))
         agent = load_agent(ckpt, env=env, device=device)
     if spec.family == "rule":
         agent.run_dir = run_dir
@@ -192,20 +194,12 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
 
 def _learn(agent: Any, family: str, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool,
            callback) -> None:
-    state = {"merged": False}
-
-    def cb(a):
-        if not state["merged"]:  # the agent (re)wrote config.json at the start of learn
-            _merge_config(run_dir, ours)
-            state["merged"] = True
-        if callback is not None:
-            return callback(a)
-        return None
-
+    # The agent merges its own keys into config.json at the start of learn (RunLogger.write_config);
+    # ours go back on top at the end so the train command's view is the final word.
     if family == "rule":
         agent.learn(total, progress_bar=False)
     else:
-        agent.learn(total, callback=cb, progress_bar=progress)
+        agent.learn(total, callback=callback, progress_bar=progress)
     _merge_config(run_dir, ours)
 
 
@@ -257,6 +251,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="auto", help="torch device: auto (CUDA if present), cpu, cuda[:i] "
                    "(default: %(default)s)")
     p.add_argument("--torch-threads", type=int, default=0, help="torch.set_num_threads (0 = torch's default)")
+    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
+                   help="traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
+                        "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)")
     p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
 
 
@@ -273,7 +270,8 @@ def run(args: argparse.Namespace) -> int:
         if args.out is None:
             raise ValueError("--resume needs --out RUN_DIR (the run folder to continue)")
         refused = [name for name, given in (("--set", args.set_), ("--env-set", args.env_set),
-                                            ("--checkpoint-every", args.checkpoint_every is not None)) if given]
+                                            ("--checkpoint-every", args.checkpoint_every is not None),
+                                            ("--engine", args.engine != "ours")) if given]
         if refused:
             raise ValueError(f"--resume continues a run with its saved configs; {', '.join(refused)} cannot change them")
         saved = json.loads((Path(args.out) / "config.json").read_text()) if (Path(args.out) / "config.json").exists() else {}
@@ -287,7 +285,8 @@ def run(args: argparse.Namespace) -> int:
         agent, run_dir = train(args.algo, preset=args.preset, steps=args.steps, num_envs=args.num_envs,
                                seed=args.seed, out=args.out, overrides=parse_overrides(args.set_),
                                env_overrides=parse_env_overrides(args.env_set),
-                               checkpoint_every=args.checkpoint_every, device=args.device, progress=progress)
+                               checkpoint_every=args.checkpoint_every, device=args.device, progress=progress,
+                               engine=args.engine)
     n = int(getattr(agent, "num_timesteps", 0))
     print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
     print(f"evaluate with: hpamoec evaluate {run_dir}")

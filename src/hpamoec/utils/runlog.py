@@ -17,6 +17,7 @@ after the checkpoint by the interrupted run) are dropped, and TensorBoard purges
 from __future__ import annotations
 
 import csv
+import json
 import io
 import math
 import os
@@ -99,7 +100,17 @@ class RunLogger:
             self._tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=resume_step)
 
     def write_config(self, config: Mapping[str, Any]) -> None:
-        atomic_write_json(self.run_dir / "config.json", dict(config))
+        """Merge ``config``'s top-level keys into config.json (keys written by others, e.g. the
+        train command's env config, survive an agent's write at the start of ``learn``)."""
+        path = self.run_dir / "config.json"
+        data: dict[str, Any] = {}
+        if path.exists():
+            try:
+                data = json.loads(path.read_text())
+            except json.JSONDecodeError:
+                data = {}
+        data.update(config)
+        atomic_write_json(path, data)
 
     def log(self, step: int, scalars: Mapping[str, float]) -> None:
         """One progress.csv row and the same keys in TensorBoard."""
