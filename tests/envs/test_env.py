@@ -206,7 +206,6 @@ def test_single_env_equals_vector_env_road():
 
 
 def test_sb3_vec_env_adapter():
-    from stable_baselines3.common.env_checker import check_env as sb3_check  # noqa: F401
     from hpamoec.envs import SB3VecEnv
 
     venv = SB3VecEnv(HighwayVectorEnv(3, config={"duration": 2.0, "action": {"type": "box-hybrid"}}, seed=0))
@@ -246,3 +245,15 @@ def test_traffic_stays_around_the_ego_for_200_s():
     # neighbours in view through the whole episode: never empty, and as many late as early
     assert min(counts) >= 1
     assert np.mean(counts[-50:]) >= 0.7 * np.mean(counts[:50])
+
+
+def test_env_render_frame_is_not_blank():
+    env = HighwayEnv(config=SHORT, render_mode="rgb_array")
+    env.reset(seed=3)
+    env.step((0, (np.array([0.5, 0.3], np.float32),) * 3))
+    frame = env.render()
+    assert frame.shape == (150, 600, 3) and frame.dtype == np.uint8
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) >= 6
+    green = (frame[..., 1] > 150) & (frame[..., 0] < 120) & (frame[..., 2] < 120)
+    assert green[:, 185:215].any(), "the ego (green) is drawn where the view puts it: 80 m of 240 m from the left"
+    assert HighwayEnv(config=SHORT).render() is None  # no render_mode: nothing drawn

@@ -27,11 +27,9 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
 import math
 import pickle
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -512,19 +510,14 @@ class SB3Agent:
 
     def _write_config(self) -> None:
         """Merge this agent's view into config.json (keeps what the train command wrote)."""
-        path = self.run_dir / "config.json"
-        data: dict[str, Any] = {}
-        if path.exists():
-            try:
-                data = json.loads(path.read_text())
-            except json.JSONDecodeError:
-                data = {}
-        data.update({"method": self.config.variant, "agent": dataclasses.asdict(self.config),
+        from hpamoec.utils.io import read_json
+
+        data = read_json(self.run_dir / "config.json", {})
+        self._logger.write_config({"method": self.config.variant, "agent": dataclasses.asdict(self.config),
                      "env": {**data.get("env", {}), "num_envs": self.num_envs,
                              "obs_shape": list(self.env.observation_space.shape),
                              "action_space": str(self.env.action_space)},
                      "sb3": {"algorithm": self.algo_name, "version": _sb3().__version__}})
-        self._logger.write_config(data)
 
     def _accumulate(self, d: dict[str, float]) -> None:
         for k, v in d.items():
@@ -626,12 +619,9 @@ class SB3Agent:
 
     def save(self, path: str | Path) -> Path:
         """Write a full checkpoint (SB3 model zip, replay buffer, RNGs, env snapshot) atomically."""
-        from hpamoec.utils.io import atomic_write
+        from hpamoec.utils.io import atomic_torch_save
 
-        buf = io.BytesIO()
-        torch.save(self._state(), buf)
-        data = buf.getvalue()
-        return atomic_write(path, lambda fh: fh.write(data))
+        return atomic_torch_save(self._state(), path)
 
     @classmethod
     def load(cls, path: str | Path, env: Any = None, device: str | None = None,

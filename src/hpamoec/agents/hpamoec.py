@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import io
 import math
 import pickle
 import time
@@ -189,7 +188,7 @@ class HPAMoEC:
         self.N = len(omega)  # objectives the critics learn (1 for the HPA ablation)
         self.omega = torch.tensor(omega, dtype=torch.float32, device=self.device)
         self.env_omega = np.asarray(cfg.omega, dtype=np.float64)
-        K, D = self.pspace.num_options, self.pspace.param_dim
+        D = self.pspace.param_dim
         self.critic = MultiPassCritic(self.obs_dim, self.pspace.dims, self.N, cfg.num_critics,
                                       cfg.hidden_sizes, cfg.activation).to(self.device)
         self.actor = Actor(self.obs_dim, D, cfg.hidden_sizes, cfg.activation).to(self.device)
@@ -510,12 +509,9 @@ class HPAMoEC:
 
     def save(self, path: str | Path) -> Path:
         """Write a full checkpoint (networks, optimisers, buffer, RNGs, env snapshot) atomically."""
-        from hpamoec.utils.io import atomic_write
+        from hpamoec.utils.io import atomic_torch_save
 
-        buf = io.BytesIO()
-        torch.save(self._state(), buf)
-        data = buf.getvalue()
-        return atomic_write(path, lambda fh: fh.write(data))
+        return atomic_torch_save(self._state(), path)
 
     @classmethod
     def load(cls, path: str | Path, env: Any = None, device: str | None = None,

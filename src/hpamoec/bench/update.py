@@ -21,8 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from hpamoec.agents import core
-from hpamoec.agents.networks import MultiPassCritic, soft_update
+from hpamoec.agents.networks import MultiPassCritic
 
 
 class ReferenceUpdate:

@@ -42,6 +42,7 @@ from numba import njit
 from hpamoec.data.egos import EgoSelection, ego_candidates
 from hpamoec.data.highd import Recording, Scene, list_recordings, load_recording
 from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, bicycle_step_scalar
+from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
 from hpamoec.utils.config import doc, replace_checked
 
 EGO_SIZES = ("recorded", "simulator")
@@ -458,21 +459,7 @@ class ReplayTraffic:
         return pool
 
     def _road_indices(self, roads: Any) -> np.ndarray:
-        B = self.num_roads
-        if roads is None:
-            return np.arange(B)
-        arr = np.asarray(roads)
-        if arr.dtype == np.bool_:
-            if arr.shape != (B,):
-                raise ValueError(f"roads: a bool mask must have shape ({B},), got {arr.shape}")
-            return np.flatnonzero(arr)
-        if arr.ndim == 0:
-            arr = arr.reshape(1)
-        if arr.ndim != 1 or not (arr.size == 0 or np.issubdtype(arr.dtype, np.integer)):
-            raise ValueError(f"roads must be None, int indices or a bool mask of shape ({B},), got {roads!r}")
-        if arr.size and (arr.min() < 0 or arr.max() >= B):
-            raise ValueError(f"roads: indices must lie in [0, {B}), got {arr.tolist()}")
-        return arr.astype(np.int64)
+        return road_indices(roads, self.num_roads)
 
     def reset(self, seed: int | Sequence[int] | None = None, roads: Any = None) -> None:
         """Start a new episode on ``roads`` (None: all; int indices; bool mask [B]).
@@ -483,18 +470,8 @@ class ReplayTraffic:
         env pass). The road's generator then draws the ego uniformly from :attr:`pool`.
         """
         idx = self._road_indices(roads)
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-                children = np.random.SeedSequence(int(seed)).spawn(self.num_roads)
-                for b in idx:
-                    self.rngs[b] = np.random.default_rng(children[b])
-            else:
-                seeds = list(seed)
-                if len(seeds) != len(idx):
-                    raise ValueError(f"seed: a sequence needs one seed per reset road ({len(idx)}), got {len(seeds)}")
-                for b, s in zip(idx, seeds):
-                    if s is not None:
-                        self.rngs[b] = np.random.default_rng(int(s))
+        for b, rng in road_seeds(seed, idx, self.num_roads):
+            self.rngs[b] = rng
         for b in idx:
             s, v = self.pool[int(self.rngs[b].integers(len(self.pool)))]
             self._start(int(b), s, v)
@@ -557,13 +534,7 @@ class ReplayTraffic:
     def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
         """One tick of ``config.dt``: egos by the bicycle model, SVs one recorded step further."""
         B = self.num_roads
-        steer = np.asarray(ego_steering, dtype=np.float64)
-        acc = np.asarray(ego_acceleration, dtype=np.float64)
-        if steer.shape != (B,) or acc.shape != (B,):
-            raise ValueError(
-                f"step: ego_steering and ego_acceleration must have shape ({B},), got {steer.shape} and {acc.shape}")
-        if not (np.isfinite(steer).all() and np.isfinite(acc).all()):
-            raise ValueError("step: ego_steering and ego_acceleration must be finite (got NaN or inf)")
+        steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         _tick(self._F, self._LANE, self._VID, self._ACTIVE, self._OCC, self._RI, self._RF, self._RB, self._W, self._WLO,
               self._WHI, self._G_off, self._G_first, self._G_size, self._G_id, self._S, self._centres,
               np.ascontiguousarray(steer), np.ascontiguousarray(acc), self.config.dt)

@@ -171,5 +171,18 @@ class HighwayMDP:
             acc_max=a["acc_max"],
         )
 
+    def render_road(self, road: int = 0) -> np.ndarray:
+        """Top-down RGB frame [H, W, 3] of one road: lanes, SVs, the ego, its guiding path, speed."""
+        from .actions import periodic_length
+        from .render import render_frame
+
+        sim, r = self.sim, self.cfg["render"]
+        return render_frame(
+            sim.x[road], sim.y[road], sim.heading[road], sim.active[road], ego_index=0,
+            lanes_count=self.cfg["lanes_count"], lane_width=self.cfg["lane_width"],
+            road_length=periodic_length(sim), path_xy=self.action_mode.guiding_path(road, sim),
+            speed=float(sim.speed[road, 0]), width=r["width"], height=r["height"],
+        )
+
     def finish(self, roads: np.ndarray) -> dict[str, np.ndarray]:
         return self.metrics.finish(roads, self.dt)

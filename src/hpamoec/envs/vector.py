@@ -75,17 +75,7 @@ class HighwayVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, infos
 
     def render(self):
-        from .actions import periodic_length
-        from .render import render_frame
-
-        sim = self.core.sim
-        r = self.config["render"]
-        return render_frame(
-            sim.x[0], sim.y[0], sim.heading[0], sim.active[0], ego_index=0,
-            lanes_count=self.config["lanes_count"], lane_width=self.config["lane_width"],
-            road_length=periodic_length(sim), path_xy=self.core.action_mode.guiding_path(0, sim),
-            speed=float(sim.speed[0, 0]), width=r["width"], height=r["height"],
-        )
+        return self.core.render_road(0)
 
     def r_base_range(self) -> tuple[float, float]:
         return r_base_range(self.config["reward"]["weights"], self.config["action"]["acc_max"])

@@ -100,7 +100,7 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
     """Record one episode and write it; returns the episode's info with ``path``."""
     import gymnasium as gym
 
-    import hpamoec.envs  # noqa: F401  (registers hpamoec/Highway-v0)
+    import hpamoec  # noqa: F401  (registers hpamoec/Highway-v0)
     from hpamoec.envs.render import write_video
     from hpamoec.experiments.train import merge_env_overrides
 

@@ -103,21 +103,12 @@ def _config_dict(method: str, preset: str, agent_cfg: Any, env_cfg: dict, train:
 
 
 def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
-    """config.json = what the agent wrote, updated with the train command's resolved config."""
-    from hpamoec.utils.io import atomic_write_json
+    """config.json = what the agent wrote, updated with the train command's resolved config
+    (the agent's ``env`` view is kept)."""
+    from hpamoec.utils.io import merge_json, read_json
 
-    path = run_dir / "config.json"
-    data: dict[str, Any] = {}
-    if path.exists():
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            data = {}
-    env_view = data.get("env", {})
-    data.update(ours)
-    if env_view:
-        data["env"] = env_view
-    atomic_write_json(path, data)
+    env_view = (read_json(run_dir / "config.json", {}) or {}).get("env", {})
+    merge_json(run_dir / "config.json", {**ours, **({"env": env_view} if env_view else {})})
 
 
 def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,

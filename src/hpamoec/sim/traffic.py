@@ -17,6 +17,56 @@ from .models import DELTA, LANE_CHANGE_DELAY
 _EGO = 0
 
 
+def road_indices(roads: Any, num_roads: int) -> np.ndarray:
+    """Road selection of every traffic source's ``reset``: None (all), int indices or a bool mask [B]."""
+    B = num_roads
+    if roads is None:
+        return np.arange(B)
+    arr = np.asarray(roads)
+    if arr.dtype == np.bool_:
+        if arr.shape != (B,):
+            raise ValueError(f"roads: a bool mask must have shape ({B},), got {arr.shape}")
+        return np.flatnonzero(arr)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1 or not (arr.size == 0 or np.issubdtype(arr.dtype, np.integer)):
+        raise ValueError(f"roads must be None, int indices or a bool mask of shape ({B},), got {roads!r}")
+    if arr.size and (arr.min() < 0 or arr.max() >= B):
+        raise ValueError(f"roads: indices must lie in [0, {B}), got {arr.tolist()}")
+    return arr.astype(np.int64)
+
+
+def road_seeds(seed: Any, idx: np.ndarray, num_roads: int) -> list[tuple[int, np.random.Generator]]:
+    """The new generators of a ``reset(seed=...)`` (the same rule for every traffic source).
+
+    None: none (each road's generator keeps running); an int s: road b gets child b of
+    ``SeedSequence(s)`` whichever roads are reset with it; a sequence: the k-th reset road gets
+    ``default_rng(seed[k])`` (None entries keep their generator).
+    """
+    if seed is None:
+        return []
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        children = np.random.SeedSequence(int(seed)).spawn(num_roads)
+        return [(int(b), np.random.default_rng(children[b])) for b in idx]
+    seeds = list(seed)
+    if len(seeds) != len(idx):
+        raise ValueError(f"seed: a sequence needs one seed per reset road ({len(idx)}), got {len(seeds)}")
+    return [(int(b), np.random.default_rng(int(s))) for b, s in zip(idx, seeds) if s is not None]
+
+
+def ego_commands(ego_steering: Any, ego_acceleration: Any, num_roads: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ego commands of a ``step`` as float arrays [B]; ValueError on a wrong shape or NaN/inf."""
+    B = num_roads
+    steer = np.asarray(ego_steering, dtype=np.float64)
+    acc = np.asarray(ego_acceleration, dtype=np.float64)
+    if steer.shape != (B,) or acc.shape != (B,):
+        raise ValueError(
+            f"step: ego_steering and ego_acceleration must have shape ({B},), got {steer.shape} and {acc.shape}")
+    if not (np.isfinite(steer).all() and np.isfinite(acc).all()):
+        raise ValueError("step: ego_steering and ego_acceleration must be finite (got NaN or inf)")
+    return steer, acc
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
@@ -86,21 +136,7 @@ class TrafficSim:
         return self.config.dt
 
     def _road_indices(self, roads: Any) -> np.ndarray:
-        B = self.num_roads
-        if roads is None:
-            return np.arange(B)
-        arr = np.asarray(roads)
-        if arr.dtype == np.bool_:
-            if arr.shape != (B,):
-                raise ValueError(f"roads: a bool mask must have shape ({B},), got {arr.shape}")
-            return np.flatnonzero(arr)
-        if arr.ndim == 0:
-            arr = arr.reshape(1)
-        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
-            raise ValueError(f"roads must be None, int indices or a bool mask of shape ({B},), got {roads!r}")
-        if arr.size and (arr.min() < 0 or arr.max() >= B):
-            raise ValueError(f"roads: indices must lie in [0, {B}), got {arr.tolist()}")
-        return arr.astype(np.int64)
+        return road_indices(roads, self.num_roads)
 
     def reset(self, seed: int | Sequence[int] | None = None, roads: Any = None) -> None:
         """Respawn ``roads`` (None: all; int indices; bool mask [B]); others are untouched.
@@ -110,19 +146,8 @@ class TrafficSim:
         a sequence gives the k-th reset road ``np.random.default_rng(seed[k])``.
         """
         idx = self._road_indices(roads)
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-                children = np.random.SeedSequence(int(seed)).spawn(self.num_roads)
-                for b in idx:
-                    self.rngs[b] = np.random.default_rng(children[b])
-            else:
-                seeds = list(seed)
-                if len(seeds) != len(idx):
-                    raise ValueError(f"seed: a sequence needs one seed per reset road ({len(idx)}), got {len(seeds)}")
-                for b, s in zip(idx, seeds):
-                    if s is None:
-                        continue
-                    self.rngs[b] = np.random.default_rng(int(s))
+        for b, rng in road_seeds(seed, idx, self.num_roads):
+            self.rngs[b] = rng
         for b in idx:
             self._spawn_road(int(b))
         if idx.size:
@@ -261,13 +286,7 @@ class TrafficSim:
         for; SVs read it in MOBIL's abort test as highway-env reads a ControlledVehicle's target.
         """
         B = self.num_roads
-        steer = np.asarray(ego_steering, dtype=np.float64)
-        acc = np.asarray(ego_acceleration, dtype=np.float64)
-        if steer.shape != (B,) or acc.shape != (B,):
-            raise ValueError(
-                f"step: ego_steering and ego_acceleration must have shape ({B},), got {steer.shape} and {acc.shape}")
-        if not (np.isfinite(steer).all() and np.isfinite(acc).all()):
-            raise ValueError("step: ego_steering and ego_acceleration must be finite (got NaN or inf)")
+        steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         if ego_target_lane is None:
             tl = self._no_target
         else:

@@ -33,3 +33,35 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def read_json(path: str | os.PathLike, default: Any = None) -> Any:
+    """The JSON in ``path``, or ``default`` when the file is missing or not valid JSON."""
+    path = Path(path)
+    if not path.exists():
+        return default
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return default
+
+
+def merge_json(path: str | os.PathLike, updates: dict[str, Any]) -> dict[str, Any]:
+    """Update the top-level keys of the JSON object in ``path`` (atomically); returns the result."""
+    data = read_json(path, {})
+    data = dict(data) if isinstance(data, dict) else {}
+    data.update(updates)
+    atomic_write_json(path, data)
+    return data
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
+    """``torch.save`` to ``path`` atomically (a crash keeps the previous file)."""
+    import io as _io
+
+    import torch
+
+    buf = _io.BytesIO()
+    torch.save(obj, buf)
+    data = buf.getvalue()
+    return atomic_write(path, lambda fh: fh.write(data))

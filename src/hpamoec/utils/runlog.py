@@ -17,14 +17,13 @@ after the checkpoint by the interrupted run) are dropped, and TensorBoard purges
 from __future__ import annotations
 
 import csv
-import json
 import io
 import math
 import os
 from pathlib import Path
 from typing import Any, Mapping
 
-from hpamoec.utils.io import atomic_write, atomic_write_json
+from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json
 
 
 class CsvTable:
@@ -102,15 +101,7 @@ class RunLogger:
     def write_config(self, config: Mapping[str, Any]) -> None:
         """Merge ``config``'s top-level keys into config.json (keys written by others, e.g. the
         train command's env config, survive an agent's write at the start of ``learn``)."""
-        path = self.run_dir / "config.json"
-        data: dict[str, Any] = {}
-        if path.exists():
-            try:
-                data = json.loads(path.read_text())
-            except json.JSONDecodeError:
-                data = {}
-        data.update(config)
-        atomic_write_json(path, data)
+        merge_json(self.run_dir / "config.json", dict(config))
 
     def log(self, step: int, scalars: Mapping[str, float]) -> None:
         """One progress.csv row and the same keys in TensorBoard."""
@@ -125,19 +116,9 @@ class RunLogger:
 
     def save_checkpoint(self, state: Mapping[str, Any], step: int, step_state: Mapping[str, Any] | None = None) -> Path:
         """``latest.pt`` (atomic) and, if ``step_state`` is given, ``step_XXXXXXXX.pt``."""
-        import torch
-
-        def dump(obj):
-            buf = io.BytesIO()
-            torch.save(dict(obj), buf)
-            return buf.getvalue()
-
-        latest = self.ckpt_dir / "latest.pt"
-        data = dump(state)
-        atomic_write(latest, lambda fh: fh.write(data))
+        latest = atomic_torch_save(dict(state), self.ckpt_dir / "latest.pt")
         if step_state is not None:
-            data = dump(step_state)
-            atomic_write(self.ckpt_dir / f"step_{int(step):08d}.pt", lambda fh: fh.write(data))
+            atomic_torch_save(dict(step_state), self.ckpt_dir / f"step_{int(step):08d}.pt")
         if self._tb is not None:
             self._tb.flush()
         return latest

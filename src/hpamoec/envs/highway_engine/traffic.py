@@ -21,6 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from hpamoec.sim import SimConfig
+from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
 
 from .config import HighwayEngineConfig
 from .scene import RoadScene
@@ -94,21 +95,7 @@ class HighwayEnvTraffic:
         return [s.ego for s in self.scenes]
 
     def _road_indices(self, roads: Any) -> np.ndarray:
-        B = self.num_roads
-        if roads is None:
-            return np.arange(B)
-        arr = np.asarray(roads)
-        if arr.dtype == np.bool_:
-            if arr.shape != (B,):
-                raise ValueError(f"roads: a bool mask must have shape ({B},), got {arr.shape}")
-            return np.flatnonzero(arr)
-        if arr.ndim == 0:
-            arr = arr.reshape(1)
-        if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
-            raise ValueError(f"roads must be None, int indices or a bool mask of shape ({B},), got {roads!r}")
-        if arr.size and (arr.min() < 0 or arr.max() >= B):
-            raise ValueError(f"roads: indices must lie in [0, {B}), got {arr.tolist()}")
-        return arr.astype(np.int64)
+        return road_indices(roads, self.num_roads)
 
     def _set_rng(self, b: int, rng: np.random.Generator) -> None:
         self.rngs[b] = rng
@@ -120,18 +107,8 @@ class HighwayEnvTraffic:
         sequence gives the k-th reset road ``default_rng(seed[k])``. The same seed spawns the same
         scene (relative to the ego) as our simulator."""
         idx = self._road_indices(roads)
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-                children = np.random.SeedSequence(int(seed)).spawn(self.num_roads)
-                for b in idx:
-                    self._set_rng(int(b), np.random.default_rng(children[b]))
-            else:
-                seeds = list(seed)
-                if len(seeds) != len(idx):
-                    raise ValueError(f"seed: a sequence needs one seed per reset road ({len(idx)}), got {len(seeds)}")
-                for b, s in zip(idx, seeds):
-                    if s is not None:
-                        self._set_rng(int(b), np.random.default_rng(int(s)))
+        for b, rng in road_seeds(seed, idx, self.num_roads):
+            self._set_rng(b, rng)
         for b in idx:
             self.scenes[b].spawn()
             self._after_reset(int(b))
@@ -153,13 +130,7 @@ class HighwayEnvTraffic:
     def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
         """One tick of every road (rad, m/s^2: arrays [B], finite)."""
         B = self.num_roads
-        steer = np.asarray(ego_steering, dtype=np.float64)
-        acc = np.asarray(ego_acceleration, dtype=np.float64)
-        if steer.shape != (B,) or acc.shape != (B,):
-            raise ValueError(
-                f"step: ego_steering and ego_acceleration must have shape ({B},), got {steer.shape} and {acc.shape}")
-        if not (np.isfinite(steer).all() and np.isfinite(acc).all()):
-            raise ValueError("step: ego_steering and ego_acceleration must be finite (got NaN or inf)")
+        steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         limit = self.config.open_road_length - self.config.window
         for b, scene in enumerate(self.scenes):
             x_before = scene.ego.position[0]
