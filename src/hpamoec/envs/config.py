@@ -54,7 +54,12 @@ def default_config() -> dict[str, Any]:
             "low_speed": 5.0,  # [m/s] v_p, low-speed penalty threshold
             "normalize": False,  # map R_safe and R_gen each to [0, 1] by their attainable ranges
         },
-        "render": {"width": 600, "height": 150},  # [px] rgb_array frame size
+        "render": {
+            "width": 600,  # [px] rgb_array frame width
+            "height": 150,  # [px] rgb_array frame height
+            "window": (-80.0, 160.0),  # [m] longitudinal view around the ego (default: the observation range)
+            "lateral_exaggeration": 1.0,  # [-] lateral zoom factor (> 1 makes lanes wider on screen)
+        },
     }
 
 
@@ -128,6 +133,11 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(0 < rew["low_speed"] < cfg["speed_limit"], "reward.low_speed", f"in (0, speed_limit={cfg['speed_limit']})", rew["low_speed"])
     _check(isinstance(rew["normalize"], bool), "reward.normalize", "a bool", rew["normalize"])
     _check(isinstance(cfg["sim"], Mapping), "sim", "a dict of SimConfig fields", cfg["sim"])
+    ren = cfg["render"]
+    win = tuple(float(v) for v in ren["window"])
+    _check(len(win) == 2 and win[0] < 0 < win[1], "render.window", "(rear < 0, front > 0) metres", ren["window"])
+    ren["window"] = win
+    _check(ren["lateral_exaggeration"] > 0, "render.lateral_exaggeration", "> 0", ren["lateral_exaggeration"])
     return cfg
 
 

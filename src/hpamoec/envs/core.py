@@ -182,6 +182,7 @@ class HighwayMDP:
             lanes_count=self.cfg["lanes_count"], lane_width=self.cfg["lane_width"],
             road_length=periodic_length(sim), path_xy=self.action_mode.guiding_path(road, sim),
             speed=float(sim.speed[road, 0]), width=r["width"], height=r["height"],
+            window=r["window"], lateral_exaggeration=r["lateral_exaggeration"],
         )
 
     def finish(self, roads: np.ndarray) -> dict[str, np.ndarray]:
