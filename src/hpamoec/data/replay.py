@@ -42,6 +42,7 @@ from numba import njit
 from hpamoec.data.egos import EgoSelection, ego_candidates
 from hpamoec.data.highd import Recording, Scene, list_recordings, load_recording
 from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, bicycle_step_scalar
+from hpamoec.sim.models import boxes_overlap_scalar as boxes_overlap  # real vehicle sizes
 from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
 from hpamoec.utils.config import doc, replace_checked
 
@@ -158,31 +159,6 @@ def assign_slots(start: np.ndarray, end: np.ndarray, first_slot: int = 1) -> np.
 # ------------------------------------------------------------------------------------------------
 # Numba kernels
 # ------------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def boxes_overlap(dx: float, dy: float, ha: float, la: float, wa: float, hb: float, lb: float, wb: float) -> bool:
-    """Do two oriented rectangles intersect (touching counts)? Box a (heading ``ha``, length ``la``,
-    width ``wa``) at the origin, box b at ``(dx, dy)``. Separating axis test on the four edge
-    normals; equals :func:`hpamoec.sim.boxes_intersect` for two 5 x 2 m boxes."""
-    ra = 0.5 * math.sqrt(la * la + wa * wa)
-    rb = 0.5 * math.sqrt(lb * lb + wb * wb)
-    if dx * dx + dy * dy > (ra + rb) * (ra + rb):
-        return False
-    ca, sa = math.cos(ha), math.sin(ha)
-    cb, sb = math.cos(hb), math.sin(hb)
-    c = abs(ca * cb + sa * sb)
-    s = abs(ca * sb - sa * cb)
-    hla, hwa, hlb, hwb = 0.5 * la, 0.5 * wa, 0.5 * lb, 0.5 * wb
-    if abs(dx * ca + dy * sa) > hla + hlb * c + hwb * s:
-        return False
-    if abs(-dx * sa + dy * ca) > hwa + hlb * s + hwb * c:
-        return False
-    if abs(dx * cb + dy * sb) > hlb + hla * c + hwa * s:
-        return False
-    if abs(-dx * sb + dy * cb) > hwb + hla * s + hwa * c:
-        return False
-    return True
-
-
 @njit(cache=True, error_model="numpy")
 def _closest(y: float, centres: np.ndarray) -> int:
     """argmin |y - centre_i| (lowest index on a tie), as highway-env's closest lane."""

@@ -55,7 +55,6 @@ LANE_MARGIN = 1.0  # [m] Road.neighbour_vehicles: on_lane(..., margin=1)
 
 _SQRT_AB = math.sqrt(-COMFORT_ACC_MAX * COMFORT_ACC_MIN)
 _HALF_DIAGONAL = 0.5 * math.sqrt(VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2)
-_DIAGONAL_SQ = VEHICLE_LENGTH**2 + VEHICLE_WIDTH**2  # (2 half-diagonals)^2
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,35 +225,43 @@ def speed_control(speed, target_speed):
 
 
 # --- collisions ----------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def boxes_intersect_scalar(dx: float, dy: float, heading_a: float, heading_b: float) -> bool:
-    """Do two VEHICLE_LENGTH x VEHICLE_WIDTH rectangles intersect (touching counts)?
-
-    ``(dx, dy)`` = centre of b minus centre of a. Separating axis test on the four edge normals,
-    the ``intersecting`` result of highway-env's ``utils.are_polygons_intersecting``.
-    """
-    if dx * dx + dy * dy > _DIAGONAL_SQ:
+@njit(cache=True, error_model="numpy", inline="always")
+def boxes_overlap_scalar(dx: float, dy: float, ha: float, la: float, wa: float, hb: float, lb: float,
+                         wb: float) -> bool:
+    """Do two oriented rectangles intersect (touching counts)? Box a (heading ``ha``, length ``la``,
+    width ``wa``) at the origin, box b at ``(dx, dy)`` (centre of b minus centre of a). Separating
+    axis test on the four edge normals: the ``intersecting`` result of highway-env's
+    ``utils.are_polygons_intersecting``. Used with real sizes by the HighD replay."""
+    hla, hwa, hlb, hwb = 0.5 * la, 0.5 * wa, 0.5 * lb, 0.5 * wb
+    reach = math.sqrt(hla * hla + hwa * hwa) + math.sqrt(hlb * hlb + hwb * hwb)
+    if dx * dx + dy * dy > reach * reach:
         return False
-    hl = VEHICLE_LENGTH / 2
-    hw = VEHICLE_WIDTH / 2
-    ca = np.cos(heading_a)
-    sa = np.sin(heading_a)
-    cb = np.cos(heading_b)
-    sb = np.sin(heading_b)
+    ca = np.cos(ha)
+    sa = np.sin(ha)
+    cb = np.cos(hb)
+    sb = np.sin(hb)
     # |cos| and |sin| of the relative angle, projected half-extents of the other box.
     c = abs(ca * cb + sa * sb)
     s = abs(ca * sb - sa * cb)
     # axes of a: (ca, sa) and (-sa, ca)
-    if abs(dx * ca + dy * sa) > hl + hl * c + hw * s:
+    if abs(dx * ca + dy * sa) > hla + hlb * c + hwb * s:
         return False
-    if abs(-dx * sa + dy * ca) > hw + hl * s + hw * c:
+    if abs(-dx * sa + dy * ca) > hwa + hlb * s + hwb * c:
         return False
     # axes of b
-    if abs(dx * cb + dy * sb) > hl + hl * c + hw * s:
+    if abs(dx * cb + dy * sb) > hlb + hla * c + hwa * s:
         return False
-    if abs(-dx * sb + dy * cb) > hw + hl * s + hw * c:
+    if abs(-dx * sb + dy * cb) > hwb + hla * s + hwa * c:
         return False
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def boxes_intersect_scalar(dx: float, dy: float, heading_a: float, heading_b: float) -> bool:
+    """Do two VEHICLE_LENGTH x VEHICLE_WIDTH rectangles intersect (touching counts)? (``(dx, dy)`` =
+    centre of b minus centre of a; :func:`boxes_overlap_scalar` with highway-env's vehicle size.)"""
+    return boxes_overlap_scalar(dx, dy, heading_a, VEHICLE_LENGTH, VEHICLE_WIDTH,
+                                heading_b, VEHICLE_LENGTH, VEHICLE_WIDTH)
 
 
 @vectorize(["boolean(float64, float64, float64, float64)"], cache=True)
