@@ -1,0 +1,42 @@
+"""`hpamoec bench sim|env|update` run end to end on tiny settings and report ratios (no timing asserted)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hpamoec.cli import main
+
+
+def _json_out(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_bench_sim_json(capsys):
+    res = _json_out(capsys, ["bench", "sim", "--json", "--roads", "1,4", "--seconds", "0.2", "--serial-only"])
+    text = json.dumps(res)
+    assert "ratio" in text and "highway" in text
+
+
+@pytest.mark.slow
+def test_bench_env_json(capsys):
+    res = _json_out(capsys, ["bench", "env", "--json", "--batch", "2", "--modes", "hybrid", "meta",
+                             "--seconds", "0.2", "--reference-seconds", "0.5"])
+    assert res["highway_env_steps_per_s"] > 0
+    assert [r["mode"] for r in res["ours"]] == ["hybrid", "meta"]
+    assert all(r["steps_per_s"] > 0 and r["ratio"] == pytest.approx(r["steps_per_s"] / res["highway_env_steps_per_s"])
+               for r in res["ours"])
+
+
+def test_bench_update_json(capsys):
+    res = _json_out(capsys, ["bench", "update", "--json", "--hidden", "16", "16", "--batch", "8",
+                             "--repeats", "1", "--warmup", "1", "--threads", "1"])
+    assert "speedup" in json.dumps(res)
+
+
+def test_bench_env_refuses_bad_batch(capsys):
+    assert main(["bench", "env", "--batch", "0", "--no-reference"]) == 2
+    assert "--batch" in capsys.readouterr().err
