@@ -291,6 +291,14 @@ class HPAMoEC:
         return (o, boxes), None
 
     # ------------------------------------------------------------------ update
+    def _descend(self, opt: torch.optim.Optimizer, loss: torch.Tensor, module: torch.nn.Module) -> None:
+        """One gradient step on ``loss`` (norm clipped at ``max_grad_norm`` when > 0)."""
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.config.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(module.parameters(), self.config.max_grad_norm)
+        opt.step()
+
     def _update(self) -> UpdateStats:
         """One gradient update: Algorithm 1, lines 11-21."""
         cfg = self.config
@@ -319,11 +327,7 @@ class HPAMoEC:
                     raise FloatingPointError(f"non-finite {name} ({v}) at update step {step} "
                                              f"(timestep {self.num_timesteps}); no checkpoint written")
         # lines 13-14: critic step (Adam, alpha).
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_total.backward()
-        if cfg.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
-        self.critic_opt.step()
+        self._descend(self.critic_opt, critic_total, self.critic)
 
         # line 15: actor loss L_mu at mu(s_t); lines 16-17: actor step (Adam, beta).
         a_loss = core.actor_loss(self.critic, self.actor, obs, self.omega)
@@ -331,11 +335,7 @@ class HPAMoEC:
         if cfg.check_finite and not math.isfinite(a_val):
             raise FloatingPointError(f"non-finite actor loss L_mu ({a_val}) at update step {step} "
                                      f"(timestep {self.num_timesteps}); no checkpoint written")
-        self.actor_opt.zero_grad(set_to_none=True)
-        a_loss.backward()
-        if cfg.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
-        self.actor_opt.step()
+        self._descend(self.actor_opt, a_loss, self.actor)
 
         # lines 18-21: soft-update every target network.
         soft_update(self.critic_target, self.critic, cfg.tau)

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import tempfile
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from hpamoec.utils.io import atomic_write
+from hpamoec.utils.io import atomic_path, atomic_write
 
 #: Colours (RGB).
 OFFROAD_COLOR = (196, 204, 188)
@@ -222,17 +221,9 @@ def write_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: floa
             )
         import imageio.v2 as imageio
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".mp4", dir=path.parent)
-        os.close(fd)
-        try:
-            with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=1) as writer:
+        with atomic_path(path, suffix=".mp4") as tmp:  # imageio picks the format from the name
+            with imageio.get_writer(str(tmp), fps=fps, codec="libx264", macro_block_size=1) as writer:
                 for f in frames:
                     writer.append_data(f)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
         return path
     raise ValueError(f"video path must end in .gif or .mp4; got {path.name!r}")
