@@ -335,6 +335,11 @@ class SB3Agent:
     None (prediction only, from :meth:`load`). ``run_dir``: where ``learn`` writes the run folder.
     """
 
+    # the method table's contract (hpamoec.agents.methods)
+    PRESETS = tuple(SB3_PRESETS)
+    config_class = staticmethod(sb3_config_class)
+    make_config = staticmethod(make_sb3_config)
+
     def __init__(self, env: Any, config: SB3Config | None = None, run_dir: str | Path | None = None,
                  _model: Any = None):
         self.config = config if config is not None else make_sb3_config("sac-h")
@@ -388,7 +393,7 @@ class SB3Agent:
         else:
             raise TypeError(f"env must be a HighwayVectorEnv, an SB3 VecEnv or a gymnasium.Env, got {type(env).__name__}")
         action_type = _action_type_of(venv)
-        from hpamoec.experiments.methods import method_spec
+        from hpamoec.agents.methods import method_spec
 
         want = method_spec(self.config.variant).action_type
         if action_type is not None and action_type != want:

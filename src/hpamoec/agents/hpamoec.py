@@ -28,7 +28,7 @@ import torch
 
 from hpamoec.agents import core
 from hpamoec.agents.buffer import ReplayBuffer
-from hpamoec.agents.config import HPAMoECConfig, config_from_dict, make_config
+from hpamoec.agents.config import PRESETS, HPAMoECConfig, config_from_dict, make_config
 from hpamoec.agents.networks import Actor, MultiPassCritic, soft_update
 from hpamoec.agents.spaces import ParamSpace, parse_action_space
 from hpamoec.utils.device import resolve_device
@@ -123,6 +123,17 @@ class HPAMoEC:
     ``reward_space`` (N = its length); ``config.omega`` must have N entries.
     ``run_dir``: where ``learn`` writes the run folder (None = no files).
     """
+
+    # the method table's contract (hpamoec.agents.methods)
+    PRESETS = tuple(PRESETS)
+
+    @staticmethod
+    def config_class(method: str) -> type:
+        return HPAMoECConfig
+
+    @staticmethod
+    def make_config(method: str, preset: str = "paper", overrides: dict | None = None) -> HPAMoECConfig:
+        return make_config(variant=method, preset=preset, overrides=overrides)
 
     def __init__(self, env: Any, config: HPAMoECConfig | None = None, run_dir: str | Path | None = None,
                  _spaces: dict | None = None):

@@ -1,4 +1,4 @@
-"""One place that builds and restores the agent of every method of experiments/methods.py.
+"""Build and restore the agent of any method of the table in :mod:`hpamoec.agents.methods`.
 
 ```python
 from hpamoec.agents.registry import make_agent, load_agent, make_method_config
@@ -6,17 +6,8 @@ agent = make_agent("sac-h", env, {"learning_rate": 3e-4}, run_dir="runs/sac-h", 
 agent = load_agent("runs/sac-h")            # a run folder (its checkpoints/latest.pt) or a checkpoint file
 ```
 
-=========  ================================================  =====================================
-family     agent class                                       config (``make_method_config``)
-=========  ================================================  =====================================
-hpamoec    :class:`hpamoec.agents.HPAMoEC`                   ``hpamoec.agents.make_config(variant, preset)``
-sb3        :class:`hpamoec.agents.baselines.SB3Agent`        ``make_sb3_config(method, preset)``
-rule       :class:`hpamoec.agents.rule_based.RuleBasedDriver`  ``RuleConfig``
-=========  ================================================  =====================================
-
-The env a method needs (action mode, vector or scalar reward) is given by
-:func:`hpamoec.experiments.methods.env_config_for`; every family takes the batched
-``HighwayVectorEnv`` (vector reward) directly.
+Every function is one line over :class:`~hpamoec.agents.methods.MethodSpec`; the env a method
+needs (action mode) is ``method_spec(method).env_config(...)``.
 """
 
 from __future__ import annotations
@@ -24,84 +15,33 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-from hpamoec.experiments.methods import METHODS, method_spec
-
-PRESET_NAMES = ("paper", "cpu")
+from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.utils.runlog import read_checkpoint_header
 
 
 def presets_for(method: str) -> tuple[str, ...]:
     """The preset names a method accepts."""
-    family = method_spec(method).family
-    if family == "hpamoec":
-        from hpamoec.agents.config import PRESETS
-
-        return tuple(PRESETS)
-    if family == "sb3":
-        from hpamoec.agents.baselines import SB3_PRESETS
-
-        return tuple(SB3_PRESETS)
-    return PRESET_NAMES  # the rule-based driver has nothing to size; every preset is the same driver
+    return method_spec(method).presets
 
 
 def config_class(method: str) -> type:
     """The frozen config dataclass of a method (for ``--set`` help and validation)."""
-    family = method_spec(method).family
-    if family == "hpamoec":
-        from hpamoec.agents.config import HPAMoECConfig
-
-        return HPAMoECConfig
-    if family == "sb3":
-        from hpamoec.agents.baselines import sb3_config_class
-
-        return sb3_config_class(method)
-    from hpamoec.agents.rule_based import RuleConfig
-
-    return RuleConfig
+    return method_spec(method).config_class
 
 
 def make_method_config(method: str, preset: str = "paper", overrides: Mapping[str, Any] | None = None):
-    """The resolved agent config of ``method`` under ``preset`` with ``overrides`` (strings are coerced
-    to the field types; ValueError names an unknown key or preset)."""
-    spec = method_spec(method)
-    if preset not in presets_for(method):
-        raise ValueError(f"unknown preset {preset!r} for method {method!r}; expected one of {list(presets_for(method))}")
-    if spec.family == "hpamoec":
-        from hpamoec.agents.config import make_config
-
-        return make_config(variant=method, preset=preset, overrides=overrides)
-    if spec.family == "sb3":
-        from hpamoec.agents.baselines import make_sb3_config
-
-        return make_sb3_config(method, preset, dict(overrides or {}))
-    from hpamoec.agents.rule_based import make_rule_config
-
-    return make_rule_config(dict(overrides or {}))
+    """The resolved agent config of ``method`` under ``preset`` with ``overrides``."""
+    return method_spec(method).make_config(preset, overrides)
 
 
 def make_agent(method: str, env: Any, config_overrides: Mapping[str, Any] | None = None,
                run_dir: str | Path | None = None, preset: str = "paper", config: Any = None):
-    """A new agent of ``method`` on ``env`` (a HighwayVectorEnv built with ``env_config_for(method)``).
-
-    ``config``: an already resolved config (then ``preset`` and ``config_overrides`` must be unset).
-    """
+    """A new agent of ``method`` on ``env``; ``config``: an already resolved config (then
+    ``preset`` and ``config_overrides`` must be unset)."""
     spec = method_spec(method)
-    if config is None:
-        config = make_method_config(method, preset, config_overrides)
-    elif config_overrides:
+    if config is not None and config_overrides:
         raise ValueError("make_agent: give either config or config_overrides, not both")
-    if getattr(config, "variant", method) != method:
-        raise ValueError(f"make_agent: config is for {config.variant!r}, not {method!r}")
-    if spec.family == "hpamoec":
-        from hpamoec.agents.hpamoec import HPAMoEC
-
-        return HPAMoEC(env, config, run_dir=run_dir)
-    if spec.family == "sb3":
-        from hpamoec.agents.baselines import SB3Agent
-
-        return SB3Agent(env, config, run_dir=run_dir)
-    from hpamoec.agents.rule_based import RuleBasedDriver
-
-    return RuleBasedDriver(env, config, run_dir=run_dir)
+    return spec.build(env, config if config is not None else spec.make_config(preset, config_overrides), run_dir)
 
 
 def resolve_checkpoint(path: str | Path) -> Path:
@@ -118,52 +58,16 @@ def resolve_checkpoint(path: str | Path) -> Path:
 
 
 def checkpoint_method(path: str | Path) -> str:
-    """The method name stored in a checkpoint (or run folder)."""
+    """The method name stored in a checkpoint (or run folder), from its header."""
     ckpt = resolve_checkpoint(path)
-    fmt, cfg = _read_header(ckpt)
-    if fmt.startswith("hpamoec.agents.RuleBasedDriver"):
-        return "rule"
-    method = cfg.get("variant")
+    method = read_checkpoint_header(ckpt)["method"]
     if method not in METHODS:
         raise ValueError(f"{ckpt}: checkpoint names method {method!r}, which is not in {sorted(METHODS)}")
     return method
-
-
-def _read_header(ckpt: Path) -> tuple[str, dict]:
-    with open(ckpt, "rb") as fh:
-        head = fh.read(1)
-    if head == b"{":
-        import json
-
-        data = json.loads(ckpt.read_text())
-        return str(data.get("format")), dict(data.get("config", {}))
-    import torch
-
-    data = torch.load(ckpt, map_location="cpu", weights_only=False)
-    if not isinstance(data, dict) or "format" not in data:
-        raise ValueError(f"{ckpt} is not an hpamoec checkpoint")
-    return str(data["format"]), dict(data.get("config", {}))
 
 
 def load_agent(path: str | Path, env: Any = None, device: str | None = None, run_dir: str | Path | None = None):
     """Restore any method's agent from a checkpoint file or a run folder (see each class's ``load``
     for what ``env=None`` means: exact resume from the env snapshot, else prediction only)."""
     ckpt = resolve_checkpoint(path)
-    with open(ckpt, "rb") as fh:
-        head = fh.read(1)
-    if head == b"{":
-        from hpamoec.agents.rule_based import RuleBasedDriver
-
-        return RuleBasedDriver.load(ckpt, env=env, run_dir=run_dir)
-    import torch
-
-    fmt = torch.load(ckpt, map_location="cpu", weights_only=False).get("format", "")
-    if str(fmt).startswith("hpamoec.agents.SB3Agent"):
-        from hpamoec.agents.baselines import SB3Agent
-
-        return SB3Agent.load(ckpt, env=env, device=device, run_dir=run_dir)
-    if str(fmt).startswith("hpamoec.agents.HPAMoEC"):
-        from hpamoec.agents.hpamoec import HPAMoEC
-
-        return HPAMoEC.load(ckpt, env=env, device=device, run_dir=run_dir)
-    raise ValueError(f"{ckpt}: unknown checkpoint format {fmt!r}")
+    return method_spec(checkpoint_method(ckpt)).load(ckpt, env=env, device=device, run_dir=run_dir)

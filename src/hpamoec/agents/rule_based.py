@@ -118,6 +118,17 @@ def _projected_dv(v, psi, vf, psif):
 class RuleBasedDriver:
     """IDM + MOBIL ego driver acting through the ``hybrid`` action mode of an hpamoec env."""
 
+    # the method table's contract (hpamoec.agents.methods): nothing to size, every preset is the same driver
+    PRESETS = ("paper", "cpu")
+
+    @staticmethod
+    def config_class(method: str) -> type:
+        return RuleConfig
+
+    @staticmethod
+    def make_config(method: str, preset: str = "paper", overrides: dict | None = None) -> RuleConfig:
+        return make_rule_config(overrides)
+
     def __init__(self, env: Any = None, config: RuleConfig | None = None, run_dir: str | Path | None = None):
         self.config = config if config is not None else RuleConfig()
         self.run_dir = Path(run_dir) if run_dir is not None else None

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from hpamoec.experiments.methods import env_config_for, method_spec
+from hpamoec.agents.methods import env_config_for, method_spec
 
 SUMMARY_KEYS = (("AR", "AR", "{:.3f}"), ("AS", "AS [m/s]", "{:.2f}"), ("NL", "NL", "{:.2f}"),
                 ("VS", "VS [rad^2]", "{:.4f}"), ("VA", "VA [m^2/s^4]", "{:.3f}"),
@@ -205,7 +205,7 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
     """
     B = max(1, min(int(num_envs), int(episodes)))
     env = make_eval_env(method, env_config, B, scenario, highd, engine)
-    rule = method_spec(method).family == "rule"
+    rule = not method_spec(method).learns
     if rule and hasattr(agent, "set_env"):
         agent.set_env(env)
     t0 = time.perf_counter()
@@ -286,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
         if args.algo is None:
             raise ValueError("give a run folder / checkpoint, or --algo rule for the rule-based driver")
         spec = method_spec(args.algo)
-        if spec.family != "rule":
+        if spec.learns:
             raise ValueError(f"method {args.algo!r} needs a checkpoint or run folder to evaluate")
         from hpamoec.agents.rule_based import RuleBasedDriver
 

@@ -20,7 +20,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from hpamoec.experiments.methods import env_config_for, method_spec
+from hpamoec.agents.methods import env_config_for, method_spec
 
 
 class RandomPolicy:
@@ -44,7 +44,7 @@ def load_policy(source: str | None, algo: str | None, random: bool, seed: int, d
     if source is None:
         if algo is None:
             raise ValueError("give a checkpoint / run folder, --algo rule, or --random")
-        if method_spec(algo).family != "rule":
+        if method_spec(algo).learns:
             raise ValueError(f"method {algo!r} needs a checkpoint or run folder to render")
         return None, "rule", {}
     from hpamoec.agents.registry import load_agent, resolve_checkpoint

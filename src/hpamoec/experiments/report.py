@@ -33,7 +33,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from hpamoec.experiments.methods import METHODS, method_spec
+from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.paper_results import PAPER_TABLES, paper_row
 
 #: Table groups: (name, title, methods in the paper's row order). The rule driver closes each.
@@ -316,7 +316,7 @@ def _steps_axis(ax):
 def figure_training(runs, group: str, path: Path) -> Path | None:
     """(a) total reward per episode and (b) collision rate during training for one group."""
     colors = _colors()
-    members = [m for m in GROUPS[group][1] if m in runs and method_spec(m).family != "rule"]
+    members = [m for m in GROUPS[group][1] if m in runs and method_spec(m).learns]
     curves = {m: _training_curves(runs[m]) for m in members}
     members = [m for m in members if curves[m]["reward"]]
     if not members:

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
-from hpamoec.experiments.methods import METHODS, method_spec
+from hpamoec.agents.methods import METHODS, method_spec
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
@@ -91,7 +91,7 @@ def parse_methods(text: str | None) -> list[str]:
 def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) -> dict[str, dict[str, str]]:
     """``--set key=value`` (every learning method) or ``--set METHOD:key=value`` (that method only)
     -> ``{method: {key: value}}`` for the learning methods of the sweep."""
-    learners = [m for m in methods if method_spec(m).family != "rule"]
+    learners = [m for m in methods if method_spec(m).learns]
     out: dict[str, dict[str, str]] = {m: {} for m in learners}
     for item in items or []:
         scope, text = None, item
@@ -135,7 +135,7 @@ def runs_of(settings: Mapping[str, Any]) -> list[tuple[str, int]]:
     """The (method, seed) runs of a sweep, methods in METHODS order."""
     out = []
     for m in settings["methods"]:
-        seeds = RULE_SEEDS if method_spec(m).family == "rule" else settings["seeds"]
+        seeds = RULE_SEEDS if not method_spec(m).learns else settings["seeds"]
         out.extend((m, int(s)) for s in seeds)
     return out
 
@@ -154,7 +154,7 @@ def is_trained(run_dir: Path, steps: int) -> bool:
 def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool:
     """Trained (or the rule driver) and every scenario's evaluation CSV present."""
     run_dir = Path(run_dir)
-    if method_spec(method).family != "rule" and not is_trained(run_dir, settings["steps"]):
+    if method_spec(method).learns and not is_trained(run_dir, settings["steps"]):
         return False
     return all((run_dir / "eval" / f"{sc}.csv").exists() for sc in settings["scenarios"])
 
@@ -213,7 +213,7 @@ def _fresh_start(run_dir: Path) -> None:
 
 
 def _eval_env_config(run_dir: Path, method: str, settings: Mapping[str, Any]) -> dict[str, Any]:
-    if method_spec(method).family == "rule":
+    if not method_spec(method).learns:
         return dict(settings.get("env_overrides") or {})
     return json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
 
@@ -235,7 +235,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
 
         torch.set_num_threads(int(settings["torch_threads"]))
 
-    if spec.family != "rule":
+    if spec.learns:
         from hpamoec.experiments.train import resume, train
 
         if is_trained(run_dir, steps):
@@ -272,7 +272,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
             _say(f"{method}/seed{seed}: eval/{scenario}.csv exists, skipping")
             continue
         if agent is None:
-            if spec.family == "rule":
+            if not spec.learns:
                 from hpamoec.agents.rule_based import RuleBasedDriver
 
                 agent = RuleBasedDriver()
@@ -281,7 +281,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
 
                 agent = load_agent(run_dir / "checkpoints" / "latest.pt", env=None, device="cpu")
         env_cfg = _eval_env_config(run_dir, method, settings)
-        extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.family != "rule" else None,
+        extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.learns else None,
                  "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
         highd = {"highd_dir": settings["highd_dir"]} if scenario == "highd" else None
         res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
@@ -475,11 +475,11 @@ def sweep(out: str | Path, methods: Sequence[str], seeds: Sequence[int], steps: 
     if not methods:
         raise ValueError("--methods: no method given")
     for m in methods:
-        if method_spec(m).family != "rule" and preset not in presets_for(m):
+        if method_spec(m).learns and preset not in presets_for(m):
             raise ValueError(f"--preset {preset!r} is not a preset of {m!r} (has {list(presets_for(m))})")
     over = {m: dict(v) for m, v in (overrides or {}).items()}
     for m in methods:
-        if method_spec(m).family != "rule":
+        if method_spec(m).learns:
             over.setdefault(m, {})
     validate_overrides(over, preset)
     if env_overrides:

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
-from hpamoec.experiments.methods import METHODS, env_config_for, method_spec
+from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 
 
 # ---------------------------------------------------------------------------------------------
@@ -86,7 +86,11 @@ def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> di
     """The env config with every default filled in and validated (JSON-friendly)."""
     from hpamoec.envs.config import resolve_config
 
-    return json.loads(json.dumps(resolve_config(env_config_for(method, env_config)), default=list))
+    return _jsonable(resolve_config(env_config_for(method, env_config)))
+
+
+def _jsonable(env_config: Mapping[str, Any]) -> dict[str, Any]:
+    return json.loads(json.dumps(dict(env_config), default=list))
 
 
 def _to_jsonable(cfg: Any) -> dict[str, Any]:
@@ -116,7 +120,6 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
           env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
           device: str = "auto", progress: bool = False, callback=None, engine: str = "ours") -> tuple[Any, Path]:
     """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``."""
-    from hpamoec.agents.registry import config_class, make_agent, make_method_config
     from hpamoec.envs import ENGINES, make_vector_env
 
     spec = method_spec(method)
@@ -129,7 +132,7 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
         raise ValueError(f"{run_dir} already holds a run (checkpoints/latest.pt); use --resume to continue it "
                          f"or choose another --out")
     over = dict(overrides or {})
-    fields = {f.name for f in dataclasses.fields(config_class(method))}
+    fields = {f.name for f in dataclasses.fields(spec.config_class)}
     over.setdefault("seed", seed)
     if "device" in fields:
         over.setdefault("device", device)
@@ -137,8 +140,8 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
         over["checkpoint_every"] = checkpoint_every
     if steps is not None and "total_timesteps" in fields:
         over["total_timesteps"] = steps
-    agent_cfg = make_method_config(method, preset, over)
-    env_cfg = resolved_env_config(method, env_overrides)
+    agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides)
+    env_cfg = _jsonable(env_cfg)
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
     train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
@@ -148,15 +151,14 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     run_dir.mkdir(parents=True, exist_ok=True)
     _merge_config(run_dir, ours)
     env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
-    agent = make_agent(method, env, run_dir=run_dir, config=agent_cfg)
-    _learn(agent, spec.family, total, run_dir, ours, progress, callback)
+    agent = spec.build(env, agent_cfg, run_dir=run_dir)
+    _learn(agent, total, run_dir, ours, progress, callback)
     return agent, run_dir
 
 
 def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
            callback=None) -> tuple[Any, Path]:
     """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
-    from hpamoec.agents.registry import load_agent
     from hpamoec.envs import make_vector_env
 
     run_dir = Path(run_dir)
@@ -170,27 +172,21 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     if "train" not in ours or "env_config" not in ours:
         raise ValueError(f"{cfg_path} was not written by `hpamoec train` (no 'train'/'env_config' keys)")
     total = int(steps if steps is not None else ours["train"]["steps"])
-    agent = load_agent(ckpt, env=None, device=device)
-    if getattr(agent, "env", None) is None and spec.family != "rule":
+    agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
+    if getattr(agent, "env", None) is None and spec.learns:
         # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
         env = make_vector_env(int(ours["train"]["num_envs"]), config=ours["env_config"],
                               seed=int(ours["train"]["seed"]), engine=ours["train"].get("engine", "ours"))
-        agent = load_agent(ckpt, env=env, device=device)
-    if spec.family == "rule":
-        agent.run_dir = run_dir
+        agent = spec.load(ckpt, env=env, device=device, run_dir=run_dir)
     ours["train"]["steps"] = total
-    _learn(agent, spec.family, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
+    _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
     return agent, run_dir
 
 
-def _learn(agent: Any, family: str, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool,
-           callback) -> None:
+def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool, callback) -> None:
     # The agent merges its own keys into config.json at the start of learn (RunLogger.write_config);
     # ours go back on top at the end so the train command's view is the final word.
-    if family == "rule":
-        agent.learn(total, progress_bar=False)
-    else:
-        agent.learn(total, callback=callback, progress_bar=progress)
+    agent.learn(total, callback=callback, progress_bar=progress)
     _merge_config(run_dir, ours)
 
 

@@ -69,13 +69,38 @@ def merge_json(path: str | os.PathLike, updates: dict[str, Any]) -> dict[str, An
     return data
 
 
-def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
-    """``torch.save`` to ``path`` atomically (a crash keeps the previous file)."""
+def atomic_torch_save(obj: Any, path: str | os.PathLike, header: dict[str, Any] | None = None) -> Path:
+    """``torch.save`` to ``path`` atomically (a crash keeps the previous file).
+
+    ``header``: a small JSON object stored beside the pickle inside the zip archive (member
+    ``archive/hpamoec_header.json``), readable with :func:`read_torch_header` without unpickling
+    the payload; ``torch.load`` ignores it.
+    """
     import io as _io
 
     import torch
 
     buf = _io.BytesIO()
     torch.save(obj, buf)
+    if header is not None:
+        import zipfile
+
+        with zipfile.ZipFile(buf, "a") as zf:
+            zf.writestr(f"archive/{TORCH_HEADER}", json.dumps(header))
     data = buf.getvalue()
     return atomic_write(path, lambda fh: fh.write(data))
+
+
+TORCH_HEADER = "hpamoec_header.json"
+
+
+def read_torch_header(path: str | os.PathLike) -> dict[str, Any] | None:
+    """The header :func:`atomic_torch_save` stored in ``path``; None when the file has none."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = [n for n in zf.namelist() if n.endswith("/" + TORCH_HEADER)]
+            return json.loads(zf.read(names[0])) if names else None
+    except (zipfile.BadZipFile, json.JSONDecodeError, OSError):
+        return None

@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json
+from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json, read_torch_header
 
 
 class CsvTable:
@@ -116,9 +116,10 @@ class RunLogger:
 
     def save_checkpoint(self, state: Mapping[str, Any], step: int, step_state: Mapping[str, Any] | None = None) -> Path:
         """``latest.pt`` (atomic) and, if ``step_state`` is given, ``step_XXXXXXXX.pt``."""
-        latest = atomic_torch_save(dict(state), self.ckpt_dir / "latest.pt")
+        latest = atomic_torch_save(dict(state), self.ckpt_dir / "latest.pt", header=checkpoint_header(state))
         if step_state is not None:
-            atomic_torch_save(dict(step_state), self.ckpt_dir / f"step_{int(step):08d}.pt")
+            atomic_torch_save(dict(step_state), self.ckpt_dir / f"step_{int(step):08d}.pt",
+                              header=checkpoint_header(step_state))
         if self._tb is not None:
             self._tb.flush()
         return latest
@@ -127,3 +128,37 @@ class RunLogger:
         if self._tb is not None:
             self._tb.close()
             self._tb = None
+
+
+def checkpoint_header(state: Mapping[str, Any]) -> dict[str, Any]:
+    """The small header stored inside a checkpoint: its format, method and step."""
+    config = state.get("config") or {}
+    return {"format": str(state.get("format", "")), "method": config.get("variant"),
+            "num_timesteps": int((state.get("counters") or {}).get("num_timesteps", 0))}
+
+
+def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
+    """``{"format", "method", "num_timesteps"}`` of a checkpoint, without loading its payload
+    (a JSON checkpoint, e.g. the rule driver's, is read whole: it is only a config)."""
+    import json
+
+    path = Path(path)
+    with open(path, "rb") as fh:
+        head = fh.read(1)
+    if head == b"{":
+        try:
+            return checkpoint_header(json.loads(path.read_text()))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path} is not an hpamoec checkpoint: {exc}") from None
+    header = read_torch_header(path)
+    if header is not None:
+        return header
+    import torch  # a checkpoint written before headers existed: read it whole
+
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:
+        raise ValueError(f"{path} is not an hpamoec checkpoint: {exc}") from None
+    if not isinstance(data, dict) or "format" not in data:
+        raise ValueError(f"{path} is not an hpamoec checkpoint")
+    return checkpoint_header(data)

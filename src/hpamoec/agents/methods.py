@@ -1,0 +1,147 @@
+"""The table of methods (paper §IV.C): one :class:`MethodSpec` per method, owning everything a
+method is made of (docs/architecture.md, "How to add a method").
+
+A spec says which agent class trains the method, which action mode of the env it drives, whether
+it sees the vector reward ``[R_safe, R_gen]`` or the scalar ``R_base``, and which paper table it
+belongs to. The agent class (imported lazily: Stable-Baselines3 is an optional extra) supplies
+the rest through four class-level members that every agent class offers:
+
+- ``PRESETS``: the preset names it accepts;
+- ``config_class(method)``: its frozen config dataclass (for ``--set`` help and validation);
+- ``make_config(method, preset, overrides)``: the resolved config;
+- ``load(path, env=None, device=None, run_dir=None)``: restore from a checkpoint;
+
+and its constructor ``Agent(env, config, run_dir=...)``. ``MethodSpec.build`` and
+``MethodSpec.load`` go through them, so no caller dispatches on the family.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import importlib
+import math
+from typing import Any, Mapping
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodSpec:
+    name: str  # CLI name (also the ``variant`` field of its config)
+    label: str  # the paper's name (tables)
+    family: str  # "hpamoec" (our agent), "sb3" (Stable-Baselines3), "rule" (no learning): informational
+    action_type: str  # env action mode
+    vector_reward: bool  # the agent sees [R_safe, R_gen] (else R_base)
+    group: str  # "comparison", "ablation" or "reference" (which paper table)
+    agent: str  # "module:Class" of the agent class
+    learns: bool = True  # False: nothing to train (one deterministic run per sweep)
+
+    @property
+    def agent_class(self) -> type:
+        module, name = self.agent.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    @property
+    def presets(self) -> tuple[str, ...]:
+        return tuple(self.agent_class.PRESETS)
+
+    @property
+    def config_class(self) -> type:
+        return self.agent_class.config_class(self.name)
+
+    def make_config(self, preset: str = "paper", overrides: Mapping[str, Any] | None = None) -> Any:
+        """The resolved config under ``preset`` with ``overrides`` (strings are coerced to the field
+        types; ValueError names an unknown key or preset)."""
+        if preset not in self.presets:
+            raise ValueError(f"unknown preset {preset!r} for method {self.name!r}; expected one of {list(self.presets)}")
+        return self.agent_class.make_config(self.name, preset, dict(overrides or {}))
+
+    def build(self, env: Any, cfg: Any = None, run_dir: Any = None) -> Any:
+        """A new agent on ``env`` (a HighwayVectorEnv built with :meth:`env_config`)."""
+        cfg = cfg if cfg is not None else self.make_config()
+        if getattr(cfg, "variant", self.name) != self.name:
+            raise ValueError(f"config is for {cfg.variant!r}, not {self.name!r}")
+        return self.agent_class(env, cfg, run_dir=run_dir)
+
+    def load(self, checkpoint: Any, env: Any = None, device: str | None = None, run_dir: Any = None) -> Any:
+        """The agent stored in ``checkpoint`` (a file); see the agent class's ``load``."""
+        return self.agent_class.load(checkpoint, env=env, device=device, run_dir=run_dir)
+
+    def env_config(self, env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The env config this method trains and is evaluated on: the user's with its action mode.
+
+        Setting a different ``action.type`` than the method's is refused (it would not be the method).
+        """
+        cfg = copy.deepcopy(dict(env_config or {}))
+        action = dict(cfg.get("action", {}))
+        if "type" in action and action["type"] != self.action_type:
+            raise ValueError(f"method {self.name!r} drives the {self.action_type!r} action mode; config sets "
+                             f"action.type={action['type']!r}")
+        action["type"] = self.action_type
+        cfg["action"] = action
+        return cfg
+
+    def resolve(self, preset: str = "paper", overrides: Mapping[str, Any] | None = None,
+                env_overrides: Mapping[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """The agent config and the resolved env config of one run, with one omega.
+
+        The agent's ``omega`` and the env's ``reward.weights`` (its metrics' R_base and the SB3
+        scalarisation) are one setting: giving one sets the other; giving both with different
+        values is refused.
+        """
+        from hpamoec.envs.config import resolve_config
+
+        over, env_over = dict(overrides or {}), copy.deepcopy(dict(env_overrides or {}))
+        has_omega = "omega" in {f.name for f in dataclasses.fields(self.config_class)}
+        weights = (env_over.get("reward") or {}).get("weights") if isinstance(env_over.get("reward"), dict) else None
+        if has_omega and "omega" in over:
+            omega = self.make_config(preset, {"omega": over["omega"]}).omega
+            if weights is not None and not _same_weights(omega, weights):
+                raise ValueError(f"--set omega={over['omega']} and --env-set reward.weights={weights} disagree; "
+                                 f"they are one setting (give one of them)")
+            env_over.setdefault("reward", {})["weights"] = list(omega)
+        elif has_omega and weights is not None:
+            over["omega"] = tuple(float(w) for w in weights)
+        agent_cfg = self.make_config(preset, over)
+        env_cfg = resolve_config(self.env_config(env_over))
+        if has_omega and not _same_weights(agent_cfg.omega, env_cfg["reward"]["weights"]):
+            raise ValueError(f"agent omega {agent_cfg.omega} and env reward.weights {env_cfg['reward']['weights']} "
+                             f"disagree; they are one setting")
+        return agent_cfg, env_cfg
+
+
+def _same_weights(a: Any, b: Any) -> bool:
+    a, b = [float(x) for x in a], [float(x) for x in b]
+    return len(a) == len(b) and all(math.isclose(x, y, abs_tol=1e-9) for x, y in zip(a, b))
+
+
+_HPA = "hpamoec.agents.hpamoec:HPAMoEC"
+_SB3 = "hpamoec.agents.baselines:SB3Agent"
+_RULE = "hpamoec.agents.rule_based:RuleBasedDriver"
+
+METHODS: dict[str, MethodSpec] = {
+    m.name: m
+    for m in (
+        MethodSpec("hpa-moec", "HPA-MoEC", "hpamoec", "hybrid", True, "comparison", _HPA),
+        MethodSpec("hpa-mo", "HPA-Mo", "hpamoec", "hybrid", True, "ablation", _HPA),
+        MethodSpec("hpa", "HPA", "hpamoec", "hybrid", True, "ablation", _HPA),  # the agent scalarises (N = 1)
+        MethodSpec("da-mo", "DA-Mo", "hpamoec", "discrete-acc", True, "ablation", _HPA),
+        MethodSpec("hpa-moec-no-eu", "w/o EU-E", "hpamoec", "hybrid", True, "ablation", _HPA),
+        MethodSpec("dqn", "DQN", "sb3", "meta", False, "comparison", _SB3),
+        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, "comparison", _SB3),
+        MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, "comparison", _SB3),
+        MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, "comparison", _SB3),
+        MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, "reference", _RULE, learns=False),
+    )
+}
+
+
+def method_spec(name: str) -> MethodSpec:
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ValueError(f"unknown method {name!r}; expected one of {sorted(METHODS)}") from None
+
+
+def env_config_for(method: str, env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """:meth:`MethodSpec.env_config` of ``method``."""
+    return method_spec(method).env_config(env_config)
