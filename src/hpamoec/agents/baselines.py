@@ -27,17 +27,17 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import math
 import pickle
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Mapping
 
 import gymnasium as gym
 import numpy as np
 import torch
 
+from hpamoec.agents.spaces import declared_reward_dim
+from hpamoec.agents.runloop import RunAgent
 from hpamoec.utils.config import doc, replace_checked
 
 CHECKPOINT_FORMAT = "hpamoec.agents.SB3Agent/1"
@@ -308,8 +308,7 @@ def _make_callback(agent: "SB3Agent", extra=None):
         last transition stored, the last training phase done)."""
 
         def _on_rollout_start(self) -> None:
-            agent.num_timesteps = int(self.model.num_timesteps)
-            if agent._ckpt_due:
+            if agent.loop.checkpoint_due:
                 agent._save_run_checkpoint()
 
         def _on_step(self) -> bool:
@@ -326,7 +325,7 @@ def _make_callback(agent: "SB3Agent", extra=None):
 # ---------------------------------------------------------------------------------------------
 # the agent
 # ---------------------------------------------------------------------------------------------
-class SB3Agent:
+class SB3Agent(RunAgent):
     """A Stable-Baselines3 baseline with HPA-MoEC's interface and run folder.
 
     ``env``: an :class:`hpamoec.envs.HighwayVectorEnv` (wrapped into :class:`SB3VecEnv`, which
@@ -339,6 +338,9 @@ class SB3Agent:
     PRESETS = tuple(SB3_PRESETS)
     config_class = staticmethod(sb3_config_class)
     make_config = staticmethod(make_sb3_config)
+    CHECKPOINT_FORMAT = CHECKPOINT_FORMAT
+    LABEL = "SB3 baseline"
+    LOG_AT_END = True
 
     def __init__(self, env: Any, config: SB3Config | None = None, run_dir: str | Path | None = None,
                  _model: Any = None):
@@ -347,59 +349,19 @@ class SB3Agent:
             raise ValueError(f"unknown SB3 baseline {self.config.variant!r}; expected one of {sorted(SB3_ALGOS)}")
         self.algo_name = SB3_ALGOS[self.config.variant]
         self.run_dir = Path(run_dir) if run_dir is not None else None
-        self.env = self._wrap_env(env) if env is not None else None
-        self._own_env = None  # the HighwayVectorEnv under an SB3VecEnv built here (snapshotted)
-        if self.env is not None and hasattr(self.env, "env") and hasattr(getattr(self.env, "env"), "core"):
-            self._own_env = self.env.env
+        self.env = _wrap_env(env, self.config.variant) if env is not None else None
+        from hpamoec.envs.sb3 import SB3VecEnv
+
+        # the HighwayVectorEnv under an SB3VecEnv: its env is snapshotted for exact resume
+        self._own_env = self.env.env if isinstance(self.env, SB3VecEnv) else None
         self._capture = _CaptureWriter()
         self.model = _model if _model is not None else self._build()
         self.model.set_logger(_make_logger(self._capture))
-        self.num_timesteps = int(self.model.num_timesteps)
-        self.num_episodes = 0
-        self._next_log = self.config.log_interval
-        self._next_ckpt = self.config.checkpoint_every or 0
-        self._acc: dict[str, list[float]] = {}
-        self._ckpt_due = False
-        self._logger = None
-        self._last_ckpt_step = -1
-        self._bar = None
-        self._user_callback = None
-        self._t_interval = (time.perf_counter(), self.num_timesteps)
-        self._last_log_step = self.num_timesteps
-        self.last_log: dict[str, float] = {}
+        self._init_loop(defer_checkpoints=True)  # checkpoints at rollout starts (a consistent state)
 
-    # ------------------------------------------------------------------ setup
-    def _wrap_env(self, env: Any):
-        from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-
-        from hpamoec.envs.sb3 import SB3VecEnv
-        from hpamoec.envs.vector import HighwayVectorEnv
-        from hpamoec.envs.wrappers import ScalarizeReward
-
-        if isinstance(env, VecEnv):
-            venv = env
-        elif isinstance(env, HighwayVectorEnv):
-            venv = SB3VecEnv(env)
-        elif isinstance(env, gym.vector.VectorEnv):
-            raise TypeError(
-                f"SB3Agent needs the unwrapped HighwayVectorEnv (its SB3VecEnv adapter scalarises the vector "
-                f"reward itself), got {type(env).__name__}"
-            )
-        elif isinstance(env, gym.Env):
-            # R_base: scalarise a vector-reward env (unless it already is scalarised).
-            vector = hasattr(env.unwrapped, "reward_dim") and not _has_wrapper(env, ScalarizeReward)
-            single = ScalarizeReward(env) if vector else env
-            venv = DummyVecEnv([lambda: single])
-        else:
-            raise TypeError(f"env must be a HighwayVectorEnv, an SB3 VecEnv or a gymnasium.Env, got {type(env).__name__}")
-        action_type = _action_type_of(venv)
-        from hpamoec.agents.methods import method_spec
-
-        want = method_spec(self.config.variant).action_type
-        if action_type is not None and action_type != want:
-            raise ValueError(f"method {self.config.variant!r} drives the {want!r} action mode; the env has "
-                             f"action.type={action_type!r}")
-        return venv
+    @property
+    def num_timesteps(self) -> int:
+        return int(self.model.num_timesteps)
 
     def _policy_kwargs(self) -> dict[str, Any]:
         cfg = self.config
@@ -465,222 +427,129 @@ class SB3Agent:
         action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=deterministic)
         return action, None
 
-    # ------------------------------------------------------------------ training
-    def learn(self, total_timesteps: int | None = None, callback: Callable[["SB3Agent"], Any] | Any = None,
-              progress_bar: bool = False) -> "SB3Agent":
-        """Train until ``num_timesteps`` (transitions over all roads) reaches ``total_timesteps``.
-
-        Continues from the current state (a loaded checkpoint resumes). ``callback(agent)`` runs after
-        every vector step; returning ``False`` stops (an SB3 ``BaseCallback`` is also accepted). PPO
-        collects whole rollouts, so it may end past ``total_timesteps`` by up to one rollout.
-        """
-        if self.env is None:
-            raise ValueError("this agent has no env; load it with SB3Agent.load(path, env=...)")
-        cfg = self.config
-        total = int(total_timesteps if total_timesteps is not None else cfg.total_timesteps)
-        self.num_timesteps = int(self.model.num_timesteps)
+    # ------------------------------------------------------------------ training (the loop: agents/runloop.py)
+    def _train(self, total: int, callback: Any) -> None:
+        """SB3's own loop; PPO collects whole rollouts, so it may end past ``total`` by up to one
+        rollout. An SB3 ``BaseCallback`` is also accepted as ``callback``."""
+        native = _is_sb3_callback(callback)
+        if native:
+            self.loop.callback = None
         remaining = total - self.num_timesteps
-        if self.run_dir is not None and self._logger is None:
-            from hpamoec.utils.runlog import RunLogger
+        if remaining > 0:
+            # reset_num_timesteps=False: SB3 keeps its counters and schedules (progress is measured
+            # against num_timesteps + remaining = total) and its last observation.
+            self.model.learn(total_timesteps=remaining, callback=_make_callback(self, callback if native else None),
+                             reset_num_timesteps=False, log_interval=1, progress_bar=False)
 
-            self._logger = RunLogger(self.run_dir, resume_step=self.num_timesteps or None)
-            self._write_config()
-        self._user_callback = callback if callable(callback) and not _is_sb3_callback(callback) else None
-        sb3_cb = _make_callback(self, callback if _is_sb3_callback(callback) else None)
-        if progress_bar:
-            from tqdm.auto import tqdm
+    def _consistent_at_end(self) -> bool:
+        return not self.loop.stopped  # a stop mid-rollout leaves the env ahead of the stored transitions
 
-            self._bar = tqdm(total=total, initial=self.num_timesteps, unit="step", desc=cfg.variant)
-        self._t_interval = (time.perf_counter(), self.num_timesteps)
-        self._stopped = False
-        try:
-            if remaining > 0:
-                # reset_num_timesteps=False: SB3 keeps its counters and schedules (progress is measured
-                # against num_timesteps + remaining = total) and its last observation.
-                self.model.learn(total_timesteps=remaining, callback=sb3_cb, reset_num_timesteps=False,
-                                 log_interval=1, progress_bar=False)
-            self.num_timesteps = int(self.model.num_timesteps)
-            if self.num_timesteps > self._last_log_step:  # a last progress row at the final step
-                self._log()
-            if self.run_dir is not None and self._last_ckpt_step != self.num_timesteps:
-                self._save_run_checkpoint(consistent=not self._stopped)
-        finally:
-            if self._bar is not None:
-                self._bar.close()
-                self._bar = None
-            if self._logger is not None:
-                self._logger.close()
-                self._logger = None
-        return self
-
-    def _write_config(self) -> None:
-        """Merge this agent's view into config.json (keeps what the train command wrote)."""
+    def _config_view(self) -> dict[str, Any]:
+        """This agent's view in config.json (keeps the env keys the train command wrote)."""
         from hpamoec.utils.io import read_json
 
-        data = read_json(self.run_dir / "config.json", {})
-        self._logger.write_config({"method": self.config.variant, "agent": dataclasses.asdict(self.config),
-                     "env": {**data.get("env", {}), "num_envs": self.num_envs,
-                             "obs_shape": list(self.env.observation_space.shape),
-                             "action_space": str(self.env.action_space)},
-                     "sb3": {"algorithm": self.algo_name, "version": _sb3().__version__}})
-
-    def _accumulate(self, d: dict[str, float]) -> None:
-        for k, v in d.items():
-            self._acc.setdefault(k, []).append(float(v))
+        data = read_json(self.run_dir / "config.json", {}) if self.run_dir is not None else {}
+        return {"env": {**(data or {}).get("env", {}), "num_envs": self.num_envs,
+                        "obs_shape": list(self.env.observation_space.shape),
+                        "action_space": str(self.env.action_space)},
+                "sb3": {"algorithm": self.algo_name, "version": _sb3().__version__}}
 
     def _on_step(self, loc: dict[str, Any]) -> bool:
-        """After every vector step (SB3 ``on_step``): episodes, progress rows, user callback."""
-        n = int(self.model.num_timesteps)
-        self.num_timesteps = n
+        """After every vector step (SB3 ``on_step``): episode rows, then the run loop."""
         infos, dones = loc.get("infos", []), np.asarray(loc.get("dones", []))
+        episodes = []
         for i in np.flatnonzero(dones):
             info = infos[i]
             m = {k: float(v) for k, v in info.get("metrics", {}).items()}
             ep = info.get("episode", {})
-            row = {"env": int(i), "episode": self.num_episodes, "length": int(ep.get("l", m.get("steps", 0)))}
+            row = {"length": int(ep.get("l", m.get("steps", 0)))}
             if "return_safe" in m:
                 row.update({"return_0": m["return_safe"], "return_1": m["return_gen"]})
             row["return_total"] = float(ep.get("r", m.get("return_base", float("nan"))))
             row["terminated"] = not bool(info.get("TimeLimit.truncated", False))
             row.update(m)
-            self.num_episodes += 1
-            if self._logger is not None:
-                self._logger.log_episode(n, row)
-            self._accumulate({f"objective/{k}": float(v) for k, v in row.items() if k not in ("env", "episode")})
-        if self._bar is not None:
-            self._bar.update(n - self._bar.n)
-        if n >= self._next_log:
-            self._log()
-            self._next_log += self.config.log_interval * max(1, math.ceil((n - self._next_log + 1)
-                                                                          / self.config.log_interval))
-        if self.config.checkpoint_every and n >= self._next_ckpt and self.run_dir is not None:
-            self._next_ckpt += self.config.checkpoint_every * max(1, math.ceil((n - self._next_ckpt + 1)
-                                                                               / self.config.checkpoint_every))
-            self._ckpt_due = True  # written at the next rollout start (a consistent state)
-        if self._user_callback is not None and self._user_callback(self) is False:
-            self._stopped = True
-            return False
-        return True
+            episodes.append((int(i), row))
+        return self.loop.after_step(episodes)
 
-    def _log(self) -> None:
-        now = time.perf_counter()
-        t0, n0 = self._t_interval
-        row = {k: float(np.mean(v)) for k, v in sorted(self._acc.items())}
-        row["objective/episodes"] = float(len(self._acc.get("objective/length", [])))
+    def _log_values(self) -> dict[str, float]:
+        row = {}
         sb3_vals = {**self._capture.values, **{k: v for k, v in self.model.logger.name_to_value.items()
                                                if isinstance(v, (int, float, np.number))}}
         for k, v in sb3_vals.items():
             if k.startswith(("train/", "rollout/exploration")):
                 row[k if k.startswith("train/") else "train/" + k.split("/", 1)[1]] = float(v)
-        row["train/episodes_total"] = float(self.num_episodes)
-        row["train/steps_per_second"] = (self.num_timesteps - n0) / max(now - t0, 1e-9)
-        self._t_interval = (now, self.num_timesteps)
-        self._acc = {}
-        self._last_log_step = self.num_timesteps
-        self.last_log = row
-        if self._logger is not None:
-            self._logger.log(self.num_timesteps, row)
+        return row
 
-    # ------------------------------------------------------------------ persistence
+    # ------------------------------------------------------------------ persistence (what a checkpoint holds)
     def _model_bytes(self) -> bytes:
         buf = io.BytesIO()
         self.model.save(buf)
         return buf.getvalue()
 
-    def _state(self, full: bool = True, consistent: bool = True) -> dict[str, Any]:
-        state: dict[str, Any] = {
-            "format": CHECKPOINT_FORMAT,
-            "config": dataclasses.asdict(self.config),
-            "algorithm": self.algo_name,
-            "model_zip": self._model_bytes(),
-            "counters": {"num_timesteps": int(self.model.num_timesteps), "num_episodes": self.num_episodes},
-        }
-        if not full:
-            return state
-        replay = getattr(self.model, "replay_buffer", None)
-        env_blob = None
-        if self._own_env is not None and consistent:
-            try:
-                env_blob = pickle.dumps(self.env)
-            except Exception:  # an env that cannot be pickled resumes from a fresh, seeded reset
-                env_blob = None
-        state.update({
-            "replay_buffer": pickle.dumps(replay, protocol=pickle.HIGHEST_PROTOCOL) if replay is not None else None,
-            "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            "loop": {"next_log": self._next_log, "next_ckpt": self._next_ckpt, "acc": self._acc,
-                     "num_envs": self.num_envs},
-            "env_pickle": env_blob,
-        })
+    def _state(self, full: bool) -> dict[str, Any]:
+        state: dict[str, Any] = {"algorithm": self.algo_name, "model_zip": self._model_bytes()}
+        if full:
+            replay = getattr(self.model, "replay_buffer", None)
+            state["replay_buffer"] = pickle.dumps(replay, protocol=pickle.HIGHEST_PROTOCOL) if replay is not None else None
         return state
 
-    def _save_run_checkpoint(self, consistent: bool = True) -> None:
-        assert self._logger is not None
-        self._ckpt_due = False
-        step = int(self.model.num_timesteps)
-        step_state = self._state(full=False) if self.config.save_step_checkpoints else None
-        self._logger.save_checkpoint(self._state(consistent=consistent), step, step_state)
-        self._last_ckpt_step = step
-
-    def save(self, path: str | Path) -> Path:
-        """Write a full checkpoint (SB3 model zip, replay buffer, RNGs, env snapshot) atomically."""
-        from hpamoec.utils.io import atomic_torch_save
-
-        return atomic_torch_save(self._state(), path)
+    def _snapshot_target(self) -> Any:
+        return self.env if self._own_env is not None else None
 
     @classmethod
-    def load(cls, path: str | Path, env: Any = None, device: str | None = None,
-             run_dir: str | Path | None = None) -> "SB3Agent":
-        """Restore a baseline. ``env=None``: use the env snapshot in the checkpoint when there is one
-        (exact resume) or build a prediction-only agent. A given env continues from a fresh reset
-        seeded with ``seed + num_timesteps``. ``run_dir`` defaults to the run folder holding ``path``."""
-        path = Path(path)
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-            fmt = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
-            raise ValueError(f"{path} is not an SB3 baseline checkpoint (format {fmt!r})")
-        cfg = sb3_config_from_dict(ckpt["config"])
-        if device is not None:
-            cfg = dataclasses.replace(cfg, device=device)
-        restored = False
-        if env is None and ckpt.get("env_pickle") is not None:
-            env, restored = pickle.loads(ckpt["env_pickle"]), True
-        if run_dir is None and path.parent.name == "checkpoints":
-            run_dir = path.parent.parent
-        sb3 = _sb3()
-        algo = getattr(sb3, ckpt["algorithm"])
+    def _config_from_dict(cls, d: Mapping[str, Any]) -> SB3Config:
+        return sb3_config_from_dict(dict(d))
+
+    @classmethod
+    def _restore(cls, ckpt: Mapping[str, Any], cfg: SB3Config, env: Any, restored_env: bool,
+                 run_dir: Any) -> "SB3Agent":
+        algo = getattr(_sb3(), ckpt["algorithm"])
         wrapped = None
         if env is not None:
-            holder = cls.__new__(cls)
-            holder.config = cfg
-            wrapped = env if restored else holder._wrap_env(env)
-            if not restored:
+            wrapped = env if restored_env else _wrap_env(env, cfg.variant)
+            if not restored_env:
                 wrapped.seed(cfg.seed + int(ckpt["counters"]["num_timesteps"]))
-        model = algo.load(io.BytesIO(ckpt["model_zip"]), env=wrapped, device=cfg.device, force_reset=not restored)
+        model = algo.load(io.BytesIO(ckpt["model_zip"]), env=wrapped, device=cfg.device, force_reset=not restored_env)
         agent = cls(wrapped, cfg, run_dir=run_dir, _model=model)
-        if restored:
-            agent._own_env = wrapped.env if hasattr(wrapped, "env") else None
-        agent.num_episodes = int(ckpt["counters"]["num_episodes"])
-        if "loop" in ckpt:
-            if ckpt.get("replay_buffer") is not None and hasattr(model, "replay_buffer"):
-                model.replay_buffer = pickle.loads(ckpt["replay_buffer"])
-                model.replay_buffer.device = model.device
-            torch.set_rng_state(ckpt["torch_rng"])
-            np.random.set_state(ckpt["numpy_rng"])
-            if ckpt.get("cuda_rng") is not None and torch.cuda.is_available():
-                torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
-            loop = ckpt["loop"]
-            agent._next_log, agent._next_ckpt, agent._acc = loop["next_log"], loop["next_ckpt"], loop["acc"]
-        agent._last_ckpt_step = agent.num_timesteps
+        if ckpt.get("replay_buffer") is not None and hasattr(model, "replay_buffer"):
+            model.replay_buffer = pickle.loads(ckpt["replay_buffer"])
+            model.replay_buffer.device = model.device
         return agent
 
 
-def _has_wrapper(env: Any, cls: type) -> bool:
-    while isinstance(env, gym.Wrapper):
-        if isinstance(env, cls):
-            return True
-        env = env.env
-    return False
+def _wrap_env(env: Any, method: str):
+    """The SB3 ``VecEnv`` an agent of ``method`` trains on; refuses an env of another action mode."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+    from hpamoec.agents.methods import method_spec
+    from hpamoec.envs.sb3 import SB3VecEnv
+    from hpamoec.envs.vector import HighwayVectorEnv
+    from hpamoec.envs.wrappers import ScalarizeReward
+
+    if isinstance(env, VecEnv):
+        venv = env
+        action_type = getattr(env, "action_type", None)  # declared by SB3VecEnv
+    elif isinstance(env, HighwayVectorEnv):
+        venv, action_type = SB3VecEnv(env), env.action_type
+    elif isinstance(env, gym.vector.VectorEnv):
+        raise TypeError(
+            f"SB3Agent needs the unwrapped HighwayVectorEnv (its SB3VecEnv adapter scalarises the vector "
+            f"reward itself), got {type(env).__name__}"
+        )
+    elif isinstance(env, gym.Env):
+        # R_base: scalarise a vector-reward env (a ScalarizeReward declares reward_dim = 1)
+        single = ScalarizeReward(env) if declared_reward_dim(env) > 1 else env
+        venv = DummyVecEnv([lambda: single])
+        try:
+            action_type = env.get_wrapper_attr("action_type")
+        except AttributeError:
+            action_type = None
+    else:
+        raise TypeError(f"env must be a HighwayVectorEnv, an SB3 VecEnv or a gymnasium.Env, got {type(env).__name__}")
+    want = method_spec(method).action_type
+    if action_type is not None and action_type != want:
+        raise ValueError(f"method {method!r} drives the {want!r} action mode; the env has action.type={action_type!r}")
+    return venv
 
 
 def _is_sb3_callback(cb: Any) -> bool:
@@ -689,16 +558,3 @@ def _is_sb3_callback(cb: Any) -> bool:
     from stable_baselines3.common.callbacks import BaseCallback
 
     return isinstance(cb, BaseCallback)
-
-
-def _action_type_of(venv: Any) -> str | None:
-    inner = getattr(venv, "env", None)
-    cfg = getattr(inner, "config", None)
-    if isinstance(cfg, dict) and "action" in cfg:
-        return cfg["action"].get("type")
-    envs = getattr(venv, "envs", None)
-    if envs:
-        cfg = getattr(envs[0].unwrapped, "config", None)
-        if isinstance(cfg, dict) and "action" in cfg:
-            return cfg["action"].get("type")
-    return None

@@ -16,21 +16,21 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import pickle
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Mapping
 
 import gymnasium as gym
 import numpy as np
 import torch
+from gymnasium.vector.utils import batch_space, concatenate, create_empty_array, iterate
 
 from hpamoec.agents import core
 from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import PRESETS, HPAMoECConfig, config_from_dict, make_config
 from hpamoec.agents.networks import Actor, MultiPassCritic, soft_update
-from hpamoec.agents.spaces import ParamSpace, parse_action_space
+from hpamoec.agents.runloop import RunAgent
+from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, parse_action_space
 from hpamoec.utils.device import resolve_device
 
 CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
@@ -56,40 +56,37 @@ class UpdateStats:
         return d
 
 
-class _ReturnEnv:
-    """A picklable ``env_fn`` returning an existing env (a lambda would make the snapshot unpicklable)."""
+class OneEnvVector(gym.vector.VectorEnv):
+    """A single ``gym.Env`` as a 1-road vector env with same-step autoreset (our vector env's info
+    convention: ``final_obs``/``_final_obs``, ``metrics``/``_metrics``); rewards [1] or [1, N]."""
 
-    def __init__(self, env: gym.Env):
-        self.env = env
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
 
-    def __call__(self) -> gym.Env:
-        return self.env
+    def __init__(self, env: gym.Env, reward_dim: int):
+        self.env, self.num_envs, self.reward_dim = env, 1, int(reward_dim)
+        self.single_observation_space, self.single_action_space = env.observation_space, env.action_space
+        self.observation_space = batch_space(env.observation_space, 1)
+        self.action_space = batch_space(env.action_space, 1)
 
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        seed = seed[0] if isinstance(seed, (list, tuple)) else seed
+        obs, _ = self.env.reset(seed=seed, options=options)
+        return concatenate(self.single_observation_space, [obs], create_empty_array(self.single_observation_space, 1)), {}
 
-class _SameStepSyncVectorEnv(gym.vector.SyncVectorEnv):
-    """``SyncVectorEnv`` with same-step autoreset whose reward array also holds vector rewards."""
-
-    def __init__(self, env_fns, reward_dim: int | None):
-        super().__init__(env_fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-        if reward_dim is not None:
-            self._rewards = np.zeros((self.num_envs, reward_dim), dtype=np.float64)
-            self.single_reward_space = gym.spaces.Box(-np.inf, np.inf, (reward_dim,), np.float64)
-
-
-def _reward_dim_of(env: Any) -> int | None:
-    """Length of a vector reward (``reward_space``/``single_reward_space``/``reward_dim``), None if scalar."""
-    subs = getattr(env, "envs", None) or [None]  # SyncVectorEnv: ask its first env
-    for obj in (env, getattr(env, "unwrapped", None), subs[0], getattr(subs[0], "unwrapped", None)):
-        if obj is None:
-            continue
-        for name in ("single_reward_space", "reward_space"):
-            space = getattr(obj, name, None)
-            if space is not None and getattr(space, "shape", None):
-                return int(space.shape[-1])
-        dim = getattr(obj, "reward_dim", None)
-        if isinstance(dim, (int, np.integer)):
-            return int(dim)
-    return None
+    def step(self, actions):
+        action = next(iterate(self.action_space, actions))
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        infos: dict[str, Any] = {}
+        if terminated or truncated:
+            infos["final_obs"], infos["_final_obs"] = np.array([obs]), np.ones(1, bool)
+            if isinstance(info.get("metrics"), dict):
+                infos["metrics"] = {k: np.array([v]) for k, v in info["metrics"].items()}
+                infos["_metrics"] = np.ones(1, bool)
+            obs, _ = self.env.reset()
+        empty = create_empty_array(self.single_observation_space, 1)
+        reward = np.asarray(reward, dtype=np.float64).reshape(1, -1) if self.reward_dim > 1 else np.array([float(reward)])
+        return (concatenate(self.single_observation_space, [obs], empty), reward, np.array([bool(terminated)]),
+                np.array([bool(truncated)]), infos)
 
 
 def _autoreset_is_same_step(env: gym.vector.VectorEnv) -> bool:
@@ -115,17 +112,20 @@ def _episode_metrics(infos: dict, i: int) -> dict[str, float]:
     return out
 
 
-class HPAMoEC:
+class HPAMoEC(RunAgent):
     """HPA-MoEC on any env with action space ``Tuple(Discrete(K), Tuple(Box_1..Box_K))``.
 
-    ``env``: a ``gym.Env`` (wrapped into a 1-env same-step ``SyncVectorEnv``) or a
-    ``gym.vector.VectorEnv`` with same-step autoreset. Reward: scalar (N = 1) or a vector exposing
-    ``reward_space`` (N = its length); ``config.omega`` must have N entries.
+    ``env``: a ``gym.Env`` (wrapped into a 1-road same-step :class:`OneEnvVector`) or a
+    ``gym.vector.VectorEnv`` with same-step autoreset. Reward: scalar (N = 1) or a vector whose env
+    declares ``reward_dim`` = N; ``config.omega`` must have N entries, and equal the env's
+    ``reward_weights`` where it declares them (one omega).
     ``run_dir``: where ``learn`` writes the run folder (None = no files).
     """
 
     # the method table's contract (hpamoec.agents.methods)
     PRESETS = tuple(PRESETS)
+    CHECKPOINT_FORMAT = CHECKPOINT_FORMAT
+    LABEL = "HPA-MoEC"
 
     @staticmethod
     def config_class(method: str) -> type:
@@ -167,20 +167,21 @@ class HPAMoEC:
                     "(metadata['autoreset_mode'] == gymnasium.vector.AutoresetMode.SAME_STEP)"
                 )
             venv, act_space, obs_space = env, env.single_action_space, env.single_observation_space
-            reward_dim = _reward_dim_of(env)
+            reward_dim = declared_reward_dim(env)
         elif isinstance(env, gym.Env):
             act_space, obs_space = env.action_space, env.observation_space
             parse_action_space(act_space)  # TypeError before wrapping
-            reward_dim = _reward_dim_of(env)
-            venv = _SameStepSyncVectorEnv([_ReturnEnv(env)], reward_dim)
+            reward_dim = declared_reward_dim(env)
+            venv = OneEnvVector(env, reward_dim)
         else:
             raise TypeError(f"env must be a gymnasium.Env or gymnasium.vector.VectorEnv, got {type(env).__name__}")
         pspace = parse_action_space(act_space)
         if not isinstance(obs_space, gym.spaces.Box):
             raise TypeError(f"HPAMoEC needs a Box observation space, got {obs_space}")
         self.pspace, self.obs_shape = pspace, tuple(obs_space.shape)
-        self.env_reward_dim = reward_dim or 1
+        self.env_reward_dim = reward_dim
         self.env, self.num_envs = venv, venv.num_envs
+        self._env_weights = getattr(venv, "reward_weights", None)  # declared by hpamoec's envs
 
     def _check_omega(self) -> None:
         cfg = self.config
@@ -189,6 +190,10 @@ class HPAMoEC:
                 f"config.omega has {len(cfg.omega)} weights but the env's reward has {self.env_reward_dim} "
                 f"component(s); give one weight per reward component (e.g. omega=(1.0,) for a scalar reward)"
             )
+        w = getattr(self, "_env_weights", None)
+        if w is not None and not np.allclose(np.asarray(w, dtype=np.float64), cfg.omega, rtol=0.0, atol=1e-9):
+            raise ValueError(f"agent omega {tuple(cfg.omega)} differs from the env's reward.weights {tuple(w)}; "
+                             f"they are one setting (set one, e.g. --set omega=... or --env-set reward.weights=...)")
 
     def _build(self) -> None:
         cfg = self.config
@@ -210,18 +215,13 @@ class HPAMoEC:
         self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, D, self.N)
         self.num_timesteps = 0  # transitions collected (road-steps)
         self.num_updates = 0
-        self.num_episodes = 0
         self._update_credit = 0.0
         self._schedule_total = cfg.schedule_timesteps or 0
         self._obs: np.ndarray | None = None
         self._ep_return = np.zeros((self.num_envs, self.env_reward_dim))
         self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
-        self._next_log = cfg.log_interval
-        self._next_ckpt = cfg.checkpoint_every or 0
-        self._acc: dict[str, list[float]] = {}
-        self._logger = None
         self._env_reset_seed: int | None = cfg.seed
-        self._last_ckpt_step = -1
+        self._init_loop()
 
     # ------------------------------------------------------------------ schedules
     def schedule_values(self) -> dict[str, float]:
@@ -239,11 +239,13 @@ class HPAMoEC:
     def _tensor(self, x: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(np.asarray(x, dtype=np.float32).reshape(len(x), -1), device=self.device)
 
-    def _act(self, obs: np.ndarray, explore: bool) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Options [B], normalised parameters [B, D] and diagnostics for a batch of observations."""
+    def _act(self, obs: np.ndarray, explore: bool, warmup: bool = False
+             ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Options [B], normalised parameters [B, D] and diagnostics for a batch of observations.
+        ``warmup``: uniform random actions (training, before ``learning_starts`` transitions)."""
         cfg = self.config
         B, K, D = len(obs), self.pspace.num_options, self.pspace.param_dim
-        if explore and len(self.buffer) < cfg.learning_starts:  # warm-up: uniform random actions
+        if explore and warmup:  # warm-up: uniform random actions
             return (self.rng.integers(0, K, size=B), self.rng.uniform(-1.0, 1.0, size=(B, D)),
                     {"warmup": np.ones(B, bool)})
         s = self._tensor(obs)
@@ -289,13 +291,7 @@ class HPAMoEC:
         batch = obs.reshape(1, -1) if single else obs.reshape(obs.shape[0], -1)
         if batch.shape[1] != self.obs_dim:
             raise ValueError(f"observation of shape {obs.shape} does not match the agent's {self.obs_shape}")
-        saved = self.buffer.size
-        if not deterministic:
-            self.buffer.size = max(saved, self.config.learning_starts)  # skip the warm-up branch
-        try:
-            options, params, _ = self._act(batch, explore=not deterministic)
-        finally:
-            self.buffer.size = saved
+        options, params, _ = self._act(batch, explore=not deterministic)
         o, boxes = self._to_env_action(options, params)
         if single:
             return (int(o[0]), tuple(b[0] for b in boxes)), None
@@ -355,71 +351,28 @@ class HPAMoEC:
         return UpdateStats(critic_loss=diag[0], L_ij=diag[1], L_i=diag[2], L_all=diag[3], L_conv=diag[4],
                            actor_loss=a_val, q_mean=tuple(diag[7:]), q_all_mean=diag[5], sigma2_mean=diag[6])
 
-    # ------------------------------------------------------------------ training loop
-    def _accumulate(self, d: dict[str, float]) -> None:
-        for k, v in d.items():
-            self._acc.setdefault(k, []).append(float(v))
+    # ------------------------------------------------------------------ training (the loop: agents/runloop.py)
+    def _config_view(self) -> dict[str, Any]:
+        return {"env": {"num_envs": self.num_envs, "reward_dim": self.env_reward_dim,
+                        "param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape)}}
 
-    def learn(self, total_timesteps: int | None = None, callback: Callable[["HPAMoEC"], Any] | None = None,
-              progress_bar: bool = False) -> "HPAMoEC":
-        """Train until ``num_timesteps`` (transitions over all roads) reaches ``total_timesteps``.
-
-        Continues from the current state, so a loaded checkpoint resumes. ``callback(agent)`` runs
-        after every vector step; returning ``False`` stops. Checkpoints and logs go to ``run_dir``.
-        """
-        if self.env is None:
-            raise ValueError("this agent has no env; load it with HPAMoEC.load(path, env=...)")
-        cfg = self.config
-        total = int(total_timesteps if total_timesteps is not None else cfg.total_timesteps)
+    def _train(self, total: int, callback: Any) -> None:
         if not self._schedule_total:
             self._schedule_total = total
-        if self.run_dir is not None and self._logger is None:
-            from hpamoec.utils.runlog import RunLogger
-
-            self._logger = RunLogger(self.run_dir, resume_step=self.num_timesteps if self.num_timesteps else None)
-            self._logger.write_config({"method": cfg.variant, "agent": dataclasses.asdict(cfg),
-                                       "env": {"num_envs": self.num_envs, "reward_dim": self.env_reward_dim,
-                                               "param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape)}})
         if self._obs is None:
             self._obs, _ = self.env.reset(seed=self._env_reset_seed)
             self._ep_return[:] = 0.0
             self._ep_length[:] = 0
-        bar = None
-        if progress_bar:
-            from tqdm.auto import tqdm
+        while self.num_timesteps < total:
+            episodes = self._collect()
+            self._maybe_update()
+            if not self.loop.after_step(episodes):
+                break
 
-            bar = tqdm(total=total, initial=self.num_timesteps, unit="step", desc=cfg.variant)
-        t0, n0 = time.perf_counter(), self.num_timesteps
-        self._t_interval = (t0, n0)
-        try:
-            while self.num_timesteps < total:
-                self._collect()
-                self._maybe_update()
-                if bar is not None:
-                    bar.update(self.num_envs)
-                if self.num_timesteps >= self._next_log:
-                    self._log()
-                    self._next_log += cfg.log_interval * max(1, math.ceil((self.num_timesteps - self._next_log + 1)
-                                                                          / cfg.log_interval))
-                if cfg.checkpoint_every and self.num_timesteps >= self._next_ckpt and self.run_dir is not None:
-                    self._next_ckpt += cfg.checkpoint_every
-                    self._save_run_checkpoint()
-                if callback is not None and callback(self) is False:
-                    break
-            if self.run_dir is not None and self._last_ckpt_step != self.num_timesteps:
-                self._save_run_checkpoint()
-        finally:
-            if bar is not None:
-                bar.close()
-            if self._logger is not None:
-                self._logger.close()
-                self._logger = None
-        return self
-
-    def _collect(self) -> None:
-        """Algorithm 1 lines 3-10 for all B roads at once."""
+    def _collect(self) -> list[tuple[int, dict[str, Any]]]:
+        """Algorithm 1 lines 3-10 for all B roads at once; returns the finished episodes' rows."""
         obs = self._obs
-        options, params, info = self._act(obs, explore=True)
+        options, params, info = self._act(obs, explore=True, warmup=len(self.buffer) < self.config.learning_starts)
         next_obs, reward, terminated, truncated, infos = self.env.step(self._to_env_action(options, params))
         reward = np.asarray(reward, dtype=np.float64).reshape(self.num_envs, self.env_reward_dim)
         real_next = np.array(next_obs, dtype=np.float32, copy=True)
@@ -436,23 +389,21 @@ class HPAMoEC:
         self.num_timesteps += self.num_envs
         if "sigma2" in info:
             sig = info["sigma2"]
-            self._accumulate({"train/sigma2_e": float(sig.mean()),
+            self.loop.accumulate({"train/sigma2_e": float(sig.mean()),
                               **{f"train/sigma2_e_o{o}": float(sig[:, o].mean()) for o in range(sig.shape[1])}})
         if "explored" in info:
-            self._accumulate({"train/explore_share": float(np.mean(info["explored"]))})
+            self.loop.accumulate({"train/explore_share": float(np.mean(info["explored"]))})
+        episodes = []
         for i in np.flatnonzero(done):
             ret = self._ep_return[i]
-            row = {"env": int(i), "episode": self.num_episodes, "length": int(self._ep_length[i]),
-                   **{f"return_{k}": float(ret[k]) for k in range(self.env_reward_dim)},
-                   "return_total": float(ret @ self.env_omega), "terminated": bool(terminated[i]),
-                   **_episode_metrics(infos, i)}
-            self.num_episodes += 1
-            if self._logger is not None:
-                self._logger.log_episode(self.num_timesteps, row)
-            self._accumulate({f"objective/{k}": float(v) for k, v in row.items() if k not in ("env", "episode")})
+            episodes.append((int(i), {"length": int(self._ep_length[i]),
+                                      **{f"return_{k}": float(ret[k]) for k in range(self.env_reward_dim)},
+                                      "return_total": float(ret @ self.env_omega), "terminated": bool(terminated[i]),
+                                      **_episode_metrics(infos, i)}))
             self._ep_return[i] = 0.0
             self._ep_length[i] = 0
         self._obs = next_obs
+        return episodes
 
     def _maybe_update(self) -> None:
         cfg = self.config
@@ -462,116 +413,61 @@ class HPAMoEC:
         n = int(self._update_credit)
         self._update_credit -= n
         for _ in range(n):
-            self._accumulate(self._update().as_dict())
+            self.loop.accumulate(self._update().as_dict())
 
-    def _log(self) -> None:
-        now = time.perf_counter()
-        t0, n0 = self._t_interval
-        row = {k: float(np.mean(v)) for k, v in sorted(self._acc.items())}
-        row["objective/episodes"] = float(len(self._acc.get("objective/length", [])))
-        row.update({f"train/{k}": v for k, v in self.schedule_values().items()})
-        row["train/updates"] = float(self.num_updates)
-        row["train/episodes_total"] = float(self.num_episodes)
-        row["train/steps_per_second"] = (self.num_timesteps - n0) / max(now - t0, 1e-9)
-        self._t_interval = (now, self.num_timesteps)
-        self._acc = {}
-        self.last_log = row
-        if self._logger is not None:
-            self._logger.log(self.num_timesteps, row)
+    def _log_values(self) -> dict[str, float]:
+        return {**{f"train/{k}": v for k, v in self.schedule_values().items()},
+                "train/updates": float(self.num_updates)}
 
-    # ------------------------------------------------------------------ persistence
-    def _state(self, full: bool = True) -> dict[str, Any]:
+    # ------------------------------------------------------------------ persistence (what a checkpoint holds)
+    def _state(self, full: bool) -> dict[str, Any]:
         state: dict[str, Any] = {
-            "format": CHECKPOINT_FORMAT,
-            "config": dataclasses.asdict(self.config),
             "spaces": {"param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape),
                        "env_reward_dim": self.env_reward_dim},
             "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-            "counters": {"num_timesteps": self.num_timesteps, "num_updates": self.num_updates,
-                         "num_episodes": self.num_episodes},
+            "counters": {"num_updates": self.num_updates},
         }
-        if not full:
-            return state
-        env_blob = None
-        if self.env is not None:
-            try:
-                env_blob = pickle.dumps(self.env)
-            except Exception:  # an env that cannot be pickled resumes from a fresh, seeded reset
-                env_blob = None
-        state.update({
-            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
-            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            "loop": {"update_credit": self._update_credit, "schedule_total": self._schedule_total,
-                     "next_log": self._next_log, "next_ckpt": self._next_ckpt, "acc": self._acc,
-                     "obs": self._obs, "ep_return": self._ep_return, "ep_length": self._ep_length,
-                     "num_envs": self.num_envs},
-            "env_pickle": env_blob,
-        })
+        if full:
+            state.update({
+                "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+                "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+                "buffer": self.buffer.state_dict(), "rng": self.rng.bit_generator.state,
+                "collect": {"update_credit": self._update_credit, "schedule_total": self._schedule_total,
+                            "obs": self._obs, "ep_return": self._ep_return, "ep_length": self._ep_length,
+                            "num_envs": self.num_envs},
+            })
         return state
 
-    def _save_run_checkpoint(self) -> None:
-        assert self._logger is not None
-        step_state = self._state(full=False) if self.config.save_step_checkpoints else None
-        self._logger.save_checkpoint(self._state(), self.num_timesteps, step_state)
-        self._last_ckpt_step = self.num_timesteps
-
-    def save(self, path: str | Path) -> Path:
-        """Write a full checkpoint (networks, optimisers, buffer, RNGs, env snapshot) atomically."""
-        from hpamoec.utils.io import atomic_torch_save
-
-        return atomic_torch_save(self._state(), path)
+    def _snapshot_target(self) -> Any:
+        return self.env
 
     @classmethod
-    def load(cls, path: str | Path, env: Any = None, device: str | None = None,
-             run_dir: str | Path | None = None) -> "HPAMoEC":
-        """Restore an agent. ``env=None``: use the env snapshot in the checkpoint when there is one
-        (exact resume) or build a prediction-only agent. A given env continues from a fresh reset
-        seeded with ``seed + num_timesteps``. ``run_dir`` defaults to the run folder holding
-        ``path`` (``RUN_DIR/checkpoints/*.pt``) so ``learn`` keeps logging there.
-        """
-        path = Path(path)
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        if ckpt.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not an HPA-MoEC checkpoint (format {ckpt.get('format')!r})")
-        cfg = config_from_dict(ckpt["config"])
-        if device is not None:
-            cfg = dataclasses.replace(cfg, device=device)
-        restored_env = False
-        if env is None and ckpt.get("env_pickle") is not None:
-            env, restored_env = pickle.loads(ckpt["env_pickle"]), True
-        if run_dir is None and path.parent.name == "checkpoints":
-            run_dir = path.parent.parent
-        agent = cls(env, cfg, run_dir=run_dir, _spaces=ckpt["spaces"])
-        agent._load_state(ckpt, restored_env)
-        return agent
+    def _config_from_dict(cls, d: Mapping[str, Any]) -> HPAMoECConfig:
+        return config_from_dict(d)
 
-    def _load_state(self, ckpt: dict, restored_env: bool) -> None:
-        self.actor.load_state_dict(ckpt["actor"])
-        self.critic.load_state_dict(ckpt["critic"])
-        c = ckpt["counters"]
-        self.num_timesteps, self.num_updates, self.num_episodes = c["num_timesteps"], c["num_updates"], c["num_episodes"]
+    @classmethod
+    def _restore(cls, ckpt: Mapping[str, Any], cfg: HPAMoECConfig, env: Any, restored_env: bool,
+                 run_dir: Any) -> "HPAMoEC":
+        agent = cls(env, cfg, run_dir=run_dir, _spaces=ckpt["spaces"])
+        agent.actor.load_state_dict(ckpt["actor"])
+        agent.critic.load_state_dict(ckpt["critic"])
+        agent.num_timesteps = int(ckpt["counters"]["num_timesteps"])
+        agent.num_updates = int(ckpt["counters"]["num_updates"])
         if "actor_target" not in ckpt:  # a networks-only step checkpoint: prediction / fine-tuning
-            self.actor_target.load_state_dict(ckpt["actor"])
-            self.critic_target.load_state_dict(ckpt["critic"])
-            return
-        self.actor_target.load_state_dict(ckpt["actor_target"])
-        self.critic_target.load_state_dict(ckpt["critic_target"])
-        self.actor_opt.load_state_dict(ckpt["actor_opt"])
-        self.critic_opt.load_state_dict(ckpt["critic_opt"])
-        self.buffer.load_state_dict(ckpt["buffer"])
-        self.rng.bit_generator.state = ckpt["rng"]
-        torch.set_rng_state(ckpt["torch_rng"])
-        if ckpt.get("cuda_rng") is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
-        loop = ckpt["loop"]
-        self._update_credit, self._schedule_total = loop["update_credit"], loop["schedule_total"]
-        self._next_log, self._next_ckpt, self._acc = loop["next_log"], loop["next_ckpt"], loop["acc"]
-        self._last_ckpt_step = self.num_timesteps
-        if restored_env and loop["num_envs"] == self.num_envs:
-            self._obs, self._ep_return, self._ep_length = loop["obs"], loop["ep_return"], loop["ep_length"]
+            agent.actor_target.load_state_dict(ckpt["actor"])
+            agent.critic_target.load_state_dict(ckpt["critic"])
+            return agent
+        agent.actor_target.load_state_dict(ckpt["actor_target"])
+        agent.critic_target.load_state_dict(ckpt["critic_target"])
+        agent.actor_opt.load_state_dict(ckpt["actor_opt"])
+        agent.critic_opt.load_state_dict(ckpt["critic_opt"])
+        agent.buffer.load_state_dict(ckpt["buffer"])
+        agent.rng.bit_generator.state = ckpt["rng"]
+        col = ckpt["collect"]
+        agent._update_credit, agent._schedule_total = col["update_credit"], col["schedule_total"]
+        if restored_env and col["num_envs"] == agent.num_envs:
+            agent._obs, agent._ep_return, agent._ep_length = col["obs"], col["ep_return"], col["ep_length"]
         else:  # continue from a fresh reset of the given env (not bit-identical to an uninterrupted run)
-            self._obs = None
-            self._env_reset_seed = self.config.seed + self.num_timesteps
+            agent._obs = None
+            agent._env_reset_seed = cfg.seed + agent.num_timesteps
+        return agent

@@ -89,24 +89,16 @@ def make_rule_config(overrides: dict | None = None) -> RuleConfig:
     return replace_checked(RuleConfig(), dict(overrides or {}))
 
 
-def find_core(env: Any):
-    """The batched MDP core (``HighwayMDP``) under a vector env, single env, wrapper or SB3 adapter."""
-    seen = 0
-    obj = env
-    while obj is not None and seen < 16:
-        core = getattr(obj, "core", None)
-        if core is not None and hasattr(core, "sim") and hasattr(core, "action_mode"):
-            return core
-        nxt = getattr(obj, "env", None)
-        if nxt is None or nxt is obj:
-            nxt = getattr(obj, "unwrapped", None)
-            if nxt is obj:
-                nxt = None
-        obj, seen = nxt, seen + 1
-    raise TypeError(
-        f"the rule-based driver needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
-        f"to read the simulator state from; got {type(env).__name__}"
-    )
+def mdp_core(env: Any):
+    """The batched MDP core (``HighwayMDP``) an hpamoec env declares as ``core`` (a vector env,
+    a single env, or any Gymnasium wrapper of one through ``unwrapped``)."""
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    if core is None or not hasattr(core, "action_mode"):
+        raise TypeError(
+            f"the rule-based driver needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
+            f"to read the simulator state from; got {type(env).__name__}"
+        )
+    return core
 
 
 def _projected_dv(v, psi, vf, psif):
@@ -139,7 +131,7 @@ class RuleBasedDriver:
             self.set_env(env)
 
     def set_env(self, env: Any) -> None:
-        core = find_core(env)
+        core = mdp_core(env)
         if core.action_mode.name != "hybrid":
             raise ValueError(
                 f"the rule-based driver acts through the 'hybrid' action mode; the env has action.type="

@@ -7,8 +7,10 @@ D = sum_k dim_k entries in [-1, 1]; ``ParamSpace.to_env`` maps them affinely ont
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import gymnasium as gym
 from gymnasium import spaces
 
 EXPECTED = "Tuple(Discrete(K), Tuple(Box_1, ..., Box_K)) with one finite 1-D Box per option"
@@ -75,3 +77,13 @@ def parse_action_space(space: spaces.Space) -> ParamSpace:
         highs.append(box.high.astype(np.float64))
         dtypes.append(box.dtype)
     return ParamSpace(K, tuple(dims), np.concatenate(lows), np.concatenate(highs), tuple(dtypes))
+
+
+def declared_reward_dim(env: Any) -> int:
+    """The reward length an env declares (``reward_dim``, MO-Gymnasium's attribute; found through
+    wrappers with ``get_wrapper_attr``); 1 = a scalar reward."""
+    try:
+        dim = env.get_wrapper_attr("reward_dim") if isinstance(env, gym.Env) else getattr(env, "reward_dim", 1)
+    except AttributeError:
+        return 1
+    return int(dim)

@@ -52,7 +52,9 @@ class HighwayEnv(gym.Env):
         self.observation_space = observation_space()
         self.action_space = self.core.action_mode.space
         self.reward_space = reward_space_for(self.config)
-        self.reward_dim = 2
+        self.reward_dim = 2  # declared contract (docs/architecture.md): length of the vector reward
+        self.reward_weights = tuple(self.config["reward"]["weights"])  # omega of R_base (metrics, SB3)
+        self.action_type = self.config["action"]["type"]  # the action mode (layout of the action space)
         self.objective_names = OBJECTIVE_NAMES
         self._frames: list[np.ndarray] = []
 

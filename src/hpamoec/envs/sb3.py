@@ -29,6 +29,8 @@ class SB3VecEnv(VecEnv):
         self.render_mode = None  # SB3's VecEnv reads it in __init__ (rendering goes through the vector env)
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
         self.env = env
+        self.action_type = env.action_type  # declared contract: the action mode; the reward is scalar
+        self.reward_dim = 1
         self.weights = np.asarray(weights if weights is not None else env.config["reward"]["weights"], dtype=np.float64)
         self._actions = None
         self._seeds: list[int] | None = None

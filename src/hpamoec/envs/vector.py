@@ -37,7 +37,9 @@ class HighwayVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.reward_space = reward_space_for(self.config)
-        self.reward_dim = 2
+        self.reward_dim = 2  # declared contract (docs/architecture.md): length of the vector reward
+        self.reward_weights = tuple(self.config["reward"]["weights"])  # omega of R_base (metrics, SB3)
+        self.action_type = self.config["action"]["type"]  # the action mode (layout of the action space)
         self.objective_names = OBJECTIVE_NAMES
         self.render_mode = render_mode
         self._seeded = seed is not None

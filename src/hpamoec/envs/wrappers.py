@@ -21,6 +21,7 @@ class ScalarizeReward(gym.Wrapper):
     def __init__(self, env: gym.Env, weights=None):
         super().__init__(env)
         self.weights = _weights(env, weights)
+        self.reward_dim = 1  # declared contract: the reward is now a scalar
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -34,6 +35,7 @@ class ScalarizeVectorReward(VectorWrapper):
     def __init__(self, env, weights=None):
         super().__init__(env)
         self.weights = _weights(env, weights)
+        self.reward_dim = 1  # declared contract: the rewards are now scalars
 
     def step(self, actions):
         obs, reward, terminated, truncated, infos = self.env.step(actions)

@@ -1,0 +1,324 @@
+"""One run loop for every learning agent, in the spirit of Stable-Baselines3's ``BaseAlgorithm``.
+
+Two pieces (docs/architecture.md, "agents"):
+
+- :class:`RunLoop` is the run-folder side of training **one** learner: the :class:`RunLogger`
+  lifecycle (config.json, progress.csv, episodes.csv, TensorBoard, checkpoints), the logging and
+  checkpoint cadences, the progress bar, episode rows, the running means of a progress row and
+  the user callback. It holds no model; it calls back into its owner for the values only the
+  owner knows (``_log_values``) and to write a checkpoint (``_save_run_checkpoint``). A batched
+  population of P agents owns P loops, one per member run folder, and feeds each its members'
+  rows, so every member's folder looks exactly like a single run's.
+- :class:`RunAgent` is the base class of the agents (HPA-MoEC, the SB3 adapter): ``learn``,
+  ``save`` and ``load`` written once. A checkpoint is the agent's own state (what
+  ``_state(full)`` declares) plus what the loop adds here: format, config, counters, the loop's
+  cadences and running means, the global RNGs and the env snapshot (``snapshot_env``: the one
+  place an env is pickled for exact resume).
+
+A subclass declares ``CHECKPOINT_FORMAT`` and ``LABEL`` and implements ``_config_view()``,
+``_train(total, callback)`` (calling ``self.loop.after_step(rows)`` after every vector step and
+stopping when it returns False), ``_log_values()``, ``_state(full)``, ``_snapshot_target()``,
+``_config_from_dict(d)`` and ``_restore(ckpt, cfg, env, restored_env, run_dir)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pickle
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+import torch
+
+
+# ---------------------------------------------------------------------------------------------
+# snapshots: the env and the global RNGs
+# ---------------------------------------------------------------------------------------------
+def snapshot_env(env: Any) -> bytes | None:
+    """The env pickled for exact resume; None when it cannot be pickled (it then resumes from a
+    fresh reset seeded with ``seed + num_timesteps``)."""
+    if env is None:
+        return None
+    try:
+        return pickle.dumps(env)
+    except Exception:
+        return None
+
+
+def restore_env(blob: bytes) -> Any:
+    return pickle.loads(blob)
+
+
+def global_rng_state() -> dict[str, Any]:
+    """torch's, CUDA's and NumPy's global generators (SB3 draws from all three)."""
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}
+
+
+def set_global_rng_state(state: Mapping[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    if state.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _next_due(due: int, step: int, every: int) -> int:
+    """The first multiple of ``every`` past ``step`` on the grid ``due + k * every``."""
+    return due + every * max(1, math.ceil((step - due + 1) / every))
+
+
+# ---------------------------------------------------------------------------------------------
+# the loop of one learner
+# ---------------------------------------------------------------------------------------------
+class RunLoop:
+    """Logging, checkpoint cadence, progress bar, episode rows and callback of one learner.
+
+    ``owner``: the agent (or a population member's view) with ``num_timesteps``, ``run_dir``,
+    ``_log_values()`` and ``_save_run_checkpoint()``. ``defer_checkpoints``: a due checkpoint
+    only raises ``checkpoint_due`` and the owner writes it at its next consistent point (SB3:
+    the start of a rollout).
+    """
+
+    def __init__(self, owner: Any, log_interval: int, checkpoint_every: int, save_step_checkpoints: bool,
+                 desc: str = "", defer_checkpoints: bool = False):
+        self.owner = owner
+        self.log_interval, self.checkpoint_every = int(log_interval), int(checkpoint_every or 0)
+        self.save_step_checkpoints, self.desc, self.defer = bool(save_step_checkpoints), desc, defer_checkpoints
+        self.next_log, self.next_ckpt = self.log_interval, self.checkpoint_every
+        self.acc: dict[str, list[float]] = {}
+        self.num_episodes = 0
+        self.last_log: dict[str, float] = {}
+        self.last_log_step = 0
+        self.last_ckpt_step = -1
+        self.checkpoint_due = False
+        self.stopped = False
+        self.callback: Callable[[Any], Any] | None = None
+        self.logger = None
+        self._bar = None
+        self._t_interval = (time.perf_counter(), 0)
+
+    # -------------------------------------------------------------- lifecycle
+    def open(self, config: Mapping[str, Any], total: int, progress_bar: bool, callback=None) -> None:
+        step = int(self.owner.num_timesteps)
+        if self.owner.run_dir is not None and self.logger is None:
+            from hpamoec.utils.runlog import RunLogger
+
+            self.logger = RunLogger(self.owner.run_dir, resume_step=step or None)
+            self.logger.write_config(dict(config))
+        if progress_bar:
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=total, initial=step, unit="step", desc=self.desc)
+        self.callback, self.stopped = callback, False
+        self._t_interval = (time.perf_counter(), step)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        if self.logger is not None:
+            self.logger.close()
+            self.logger = None
+
+    # -------------------------------------------------------------- per step
+    def accumulate(self, values: Mapping[str, float]) -> None:
+        """Values whose means over the interval go into the next progress row."""
+        for k, v in values.items():
+            self.acc.setdefault(k, []).append(float(v))
+
+    def episode(self, env_index: int, row: Mapping[str, Any]) -> None:
+        """One finished training episode: an episodes.csv row and the ``objective/...`` means."""
+        full = {"env": int(env_index), "episode": self.num_episodes, **row}
+        self.num_episodes += 1
+        if self.logger is not None:
+            self.logger.log_episode(self.owner.num_timesteps, full)
+        self.accumulate({f"objective/{k}": float(v) for k, v in full.items() if k not in ("env", "episode")})
+
+    def after_step(self, episodes: Iterable[tuple[int, Mapping[str, Any]]] = ()) -> bool:
+        """After every vector step: episode rows, bar, progress row and checkpoint when due, then the
+        user callback. Returns False when the callback asked to stop."""
+        for i, row in episodes:
+            self.episode(i, row)
+        n = int(self.owner.num_timesteps)
+        if self._bar is not None:
+            self._bar.update(n - self._bar.n)
+        if n >= self.next_log:
+            self.log()
+            self.next_log = _next_due(self.next_log, n, self.log_interval)
+        if self.checkpoint_every and n >= self.next_ckpt and self.owner.run_dir is not None:
+            self.next_ckpt = _next_due(self.next_ckpt, n, self.checkpoint_every)
+            self.checkpoint_due = True
+            if not self.defer:
+                self.owner._save_run_checkpoint()
+        if self.callback is not None and self.callback(self.owner) is False:
+            self.stopped = True
+            return False
+        return True
+
+    def log(self) -> dict[str, float]:
+        """A progress row: interval means, the owner's values, episode count and throughput."""
+        n = int(self.owner.num_timesteps)
+        now = time.perf_counter()
+        t0, n0 = self._t_interval
+        row = {k: float(np.mean(v)) for k, v in sorted(self.acc.items())}
+        row["objective/episodes"] = float(len(self.acc.get("objective/length", [])))
+        row.update(self.owner._log_values())
+        row["train/episodes_total"] = float(self.num_episodes)
+        row["train/steps_per_second"] = (n - n0) / max(now - t0, 1e-9)
+        self._t_interval = (now, n)
+        self.acc = {}
+        self.last_log, self.last_log_step = row, n
+        if self.logger is not None:
+            self.logger.log(n, row)
+        return row
+
+    def save(self, state: Mapping[str, Any], step_state: Mapping[str, Any] | None) -> None:
+        """latest.pt and (``save_step_checkpoints``) step_XXXXXXXX.pt through the run logger."""
+        assert self.logger is not None, "checkpoints are written inside learn()"
+        step = int(self.owner.num_timesteps)
+        self.logger.save_checkpoint(state, step, step_state)
+        self.last_ckpt_step, self.checkpoint_due = step, False
+
+    # -------------------------------------------------------------- persistence
+    def state_dict(self) -> dict[str, Any]:
+        return {"next_log": self.next_log, "next_ckpt": self.next_ckpt, "acc": self.acc}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.next_log, self.next_ckpt, self.acc = state["next_log"], state["next_ckpt"], state["acc"]
+
+
+# ---------------------------------------------------------------------------------------------
+# the agents' base
+# ---------------------------------------------------------------------------------------------
+class RunAgent:
+    """``learn``, ``save`` and ``load`` of every learning agent (see the module doc)."""
+
+    CHECKPOINT_FORMAT = ""
+    LABEL = ""
+    LOG_AT_END = False  # a last progress row at the final step when it fell between log intervals
+
+    config: Any
+    run_dir: Path | None
+    num_timesteps: int
+    loop: RunLoop
+
+    def _init_loop(self, defer_checkpoints: bool = False) -> None:
+        cfg = self.config
+        self.loop = RunLoop(self, cfg.log_interval, cfg.checkpoint_every, cfg.save_step_checkpoints,
+                            desc=cfg.variant, defer_checkpoints=defer_checkpoints)
+
+    @property
+    def num_episodes(self) -> int:
+        return self.loop.num_episodes
+
+    @property
+    def last_log(self) -> dict[str, float]:
+        return self.loop.last_log
+
+    # -------------------------------------------------------------- training
+    def learn(self, total_timesteps: int | None = None, callback: Callable[[Any], Any] | None = None,
+              progress_bar: bool = False):
+        """Train until ``num_timesteps`` (transitions over all roads) reaches ``total_timesteps``.
+
+        Continues from the current state, so a loaded checkpoint resumes. ``callback(agent)`` runs
+        after every vector step; returning ``False`` stops. Logs and checkpoints go to ``run_dir``.
+        """
+        if getattr(self, "env", None) is None:
+            raise ValueError(f"this agent has no env; load it with {type(self).__name__}.load(path, env=...)")
+        total = int(total_timesteps if total_timesteps is not None else self.config.total_timesteps)
+        config = {"method": self.config.variant, "agent": dataclasses.asdict(self.config), **self._config_view()}
+        self.loop.open(config, total, progress_bar, callback)
+        try:
+            self._train(total, callback)
+            if self.LOG_AT_END and self.num_timesteps > self.loop.last_log_step:
+                self.loop.log()
+            if self.run_dir is not None and self.loop.last_ckpt_step != self.num_timesteps:
+                self._save_run_checkpoint(consistent=self._consistent_at_end())
+        finally:
+            self.loop.close()
+        return self
+
+    def _consistent_at_end(self) -> bool:
+        """Whether the env may be snapshotted at the end of learn (a stop mid-rollout may not)."""
+        return True
+
+    # -------------------------------------------------------------- checkpoints
+    def _checkpoint(self, full: bool = True, consistent: bool = True) -> dict[str, Any]:
+        own = self._state(full)
+        state: dict[str, Any] = {"format": self.CHECKPOINT_FORMAT, "config": dataclasses.asdict(self.config)}
+        state["counters"] = {"num_timesteps": int(self.num_timesteps), "num_episodes": self.loop.num_episodes,
+                             **own.pop("counters", {})}
+        state.update(own)
+        if full:
+            state["loop"] = self.loop.state_dict()
+            state["rng_global"] = global_rng_state()
+            state["env_pickle"] = snapshot_env(self._snapshot_target()) if consistent else None
+        return state
+
+    def _save_run_checkpoint(self, consistent: bool = True) -> None:
+        step_state = self._checkpoint(full=False) if self.loop.save_step_checkpoints else None
+        self.loop.save(self._checkpoint(consistent=consistent), step_state)
+
+    def save(self, path: str | Path) -> Path:
+        """Write a full checkpoint (own state, RNGs, env snapshot) atomically."""
+        from hpamoec.utils.io import atomic_torch_save
+        from hpamoec.utils.runlog import checkpoint_header
+
+        state = self._checkpoint()
+        return atomic_torch_save(state, path, header=checkpoint_header(state))
+
+    @classmethod
+    def load(cls, path: str | Path, env: Any = None, device: str | None = None, run_dir: str | Path | None = None):
+        """Restore an agent. ``env=None``: use the env snapshot in the checkpoint when there is one
+        (exact resume) or build a prediction-only agent. A given env continues from a fresh reset
+        seeded with ``seed + num_timesteps``. ``run_dir`` defaults to the run folder holding
+        ``path`` (``RUN_DIR/checkpoints/*.pt``) so ``learn`` keeps logging there.
+        """
+        path = Path(path)
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        if not isinstance(ckpt, dict) or ckpt.get("format") != cls.CHECKPOINT_FORMAT:
+            fmt = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
+            raise ValueError(f"{path} is not an {cls.LABEL} checkpoint (format {fmt!r})")
+        cfg = cls._config_from_dict(ckpt["config"])
+        if device is not None:
+            cfg = dataclasses.replace(cfg, device=device)
+        restored = False
+        if env is None and ckpt.get("env_pickle") is not None:
+            env, restored = restore_env(ckpt["env_pickle"]), True
+        if run_dir is None and path.parent.name == "checkpoints":
+            run_dir = path.parent.parent
+        agent = cls._restore(ckpt, cfg, env, restored, run_dir)
+        agent.loop.num_episodes = int(ckpt["counters"]["num_episodes"])
+        if "loop" in ckpt:
+            agent.loop.load_state_dict(ckpt["loop"])
+            set_global_rng_state(ckpt["rng_global"])
+        agent.loop.last_ckpt_step = agent.loop.last_log_step = agent.num_timesteps
+        return agent
+
+    # -------------------------------------------------------------- what a subclass supplies
+    def _config_view(self) -> dict[str, Any]:
+        """Keys this agent adds to config.json besides ``method`` and ``agent``."""
+        return {}
+
+    def _train(self, total: int, callback: Any) -> None:
+        raise NotImplementedError
+
+    def _log_values(self) -> dict[str, float]:
+        return {}
+
+    def _state(self, full: bool) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _snapshot_target(self) -> Any:
+        return None
+
+    @classmethod
+    def _config_from_dict(cls, d: Mapping[str, Any]) -> Any:
+        raise NotImplementedError
+
+    @classmethod
+    def _restore(cls, ckpt: Mapping[str, Any], cfg: Any, env: Any, restored_env: bool, run_dir: Any):
+        raise NotImplementedError
