@@ -1,0 +1,85 @@
+"""The method table (agents/methods.py): one omega, checkpoint headers, agent-class contract."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from hpamoec.agents import HPAMoEC
+from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.agents.registry import checkpoint_method, load_agent
+from hpamoec.envs import HighwayVectorEnv
+from hpamoec.utils.runlog import read_checkpoint_header
+
+torch.set_num_threads(1)
+SMALL = {"hidden_sizes": (8,), "batch_size": 8, "buffer_size": 64, "learning_starts": 8, "num_critics": 2,
+         "num_candidates": 2, "device": "cpu", "log_interval": 8, "checkpoint_every": 0}
+
+
+def test_omega_follows_the_env_weights_and_back():
+    spec = method_spec("hpa-moec")
+    cfg, env = spec.resolve("cpu", {"omega": "0.3,0.7"}, {})
+    assert cfg.omega == (0.3, 0.7) and env["reward"]["weights"] == (0.3, 0.7)
+    cfg, env = spec.resolve("cpu", {}, {"reward": {"weights": [0.8, 0.2]}})
+    assert cfg.omega == (0.8, 0.2) and env["reward"]["weights"] == (0.8, 0.2)
+    cfg, env = spec.resolve("cpu", {"omega": "0.5,0.5"}, {"reward": {"weights": [0.5, 0.5]}})  # agreeing: fine
+    assert cfg.omega == env["reward"]["weights"] == (0.5, 0.5)
+    # SB3 baselines have no omega: the env's weights are their R_base
+    _, env = method_spec("sac-h").resolve("cpu", {}, {"reward": {"weights": [0.8, 0.2]}})
+    assert env["reward"]["weights"] == (0.8, 0.2)
+
+
+def test_omega_mismatch_is_refused_naming_both_keys(capsys, tmp_path):
+    with pytest.raises(ValueError, match=r"--set omega=0.5,0.5 and --env-set reward.weights=\[0.3, 0.7\] disagree"):
+        method_spec("hpa").resolve("cpu", {"omega": "0.5,0.5"}, {"reward": {"weights": [0.3, 0.7]}})
+    env = HighwayVectorEnv(1, config={"action": {"type": "hybrid"}, "reward": {"weights": (0.5, 0.5)}})
+    with pytest.raises(ValueError, match=r"agent omega \(0.4, 0.6\) differs from the env's reward.weights \(0.5, 0.5\)"):
+        HPAMoEC(env, method_spec("hpa-moec").make_config("cpu", SMALL))
+    from hpamoec.cli import main
+
+    rc = main(["train", "--algo", "hpa-moec", "--preset", "cpu", "--steps", "8", "--set", "omega=0.5,0.5",
+               "--env-set", "reward.weights=[0.3,0.7]", "--out", str(tmp_path / "r"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "omega" in err and "reward.weights" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()  # refused before anything was written
+
+
+def test_train_with_env_weights_trains_the_same_omega(tmp_path):
+    from hpamoec.experiments.train import train
+
+    agent, run = train("hpa-moec", preset="cpu", steps=16, num_envs=2, out=tmp_path / "r",
+                       overrides=SMALL, env_overrides={"reward": {"weights": [0.7, 0.3]}}, device="cpu")
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["agent"]["omega"] == [0.7, 0.3] and saved["env_config"]["reward"]["weights"] == [0.7, 0.3]
+    assert agent.env.reward_weights == (0.7, 0.3) and tuple(agent.omega.tolist()) == pytest.approx((0.7, 0.3))
+
+
+def test_checkpoint_method_reads_only_the_header(tmp_path, monkeypatch):
+    env = HighwayVectorEnv(2, config={"action": {"type": "hybrid"}}, seed=0)
+    agent = HPAMoEC(env, method_spec("hpa-mo").make_config("cpu", SMALL), run_dir=tmp_path)
+    agent.learn(16)
+    assert read_checkpoint_header(tmp_path / "checkpoints" / "latest.pt") == {
+        "format": HPAMoEC.CHECKPOINT_FORMAT, "method": "hpa-mo", "num_timesteps": 16}
+
+    def no_load(*a, **k):
+        raise AssertionError("the payload was unpickled")
+
+    monkeypatch.setattr(torch, "load", no_load)
+    assert checkpoint_method(tmp_path) == "hpa-mo"
+    assert checkpoint_method(agent.save(tmp_path / "other.pt")) == "hpa-mo"  # save() writes the header too
+    monkeypatch.undo()
+    back = load_agent(tmp_path, device="cpu")
+    obs = np.zeros((2, 42), np.float32)
+    assert np.array_equal(back.predict(obs)[0][0], agent.predict(obs)[0][0])
+
+
+def test_every_agent_class_offers_the_table_contract():
+    for name, spec in METHODS.items():
+        cls = spec.agent_class
+        assert {"paper", "cpu"} <= set(spec.presets), name
+        cfg = spec.make_config("cpu")
+        assert isinstance(cfg, spec.config_class) and cfg.variant == name
+        assert callable(cls.load)
+    with pytest.raises(ValueError, match="unknown preset 'stable' for method 'hpa-moec'"):
+        method_spec("hpa-moec").make_config("stable")
