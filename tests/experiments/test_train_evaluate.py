@@ -188,7 +188,7 @@ def test_existing_run_is_not_overwritten(tmp_path, capsys):
     assert "holds a 'rule' run" in capsys.readouterr().err
 
 
-def test_highd_scenario(tmp_path, capsys, monkeypatch):
+def test_highd_scenario(tmp_path, capsys):
     highd = tmp_path / "highd"
     assert main(["highd", "synth", str(highd), "--seconds", "20", "--warmup", "2", "--recordings", "1"]) == 0
     out = tmp_path / "rule_highd.csv"
@@ -200,12 +200,6 @@ def test_highd_scenario(tmp_path, capsys, monkeypatch):
     capsys.readouterr()
     assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--no-progress"]) == 2
     assert "needs --highd-dir" in capsys.readouterr().err
-    # without the replay module: a clear refusal
-    import hpamoec.experiments.evaluate as ev
-
-    monkeypatch.setattr(ev.importlib.util, "find_spec", lambda name: None)
-    assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--highd-dir", str(highd), "--no-progress"]) == 2
-    assert "not available yet" in capsys.readouterr().err
 
 
 def test_help_explains_every_option(capsys):

@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib
-import importlib.util
 import io
 import json
 import sys
@@ -32,6 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from hpamoec.agents.methods import env_config_for, method_spec
+from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 
 SUMMARY_KEYS = (("AR", "AR", "{:.3f}"), ("AS", "AS [m/s]", "{:.2f}"), ("NL", "NL", "{:.2f}"),
                 ("VS", "VS [rad^2]", "{:.4f}"), ("VA", "VA [m^2/s^4]", "{:.3f}"),
@@ -60,15 +59,9 @@ def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: i
 
         return make_vector_env(num_envs, config=cfg, engine=engine)
     if scenario == "highd":
-        if importlib.util.find_spec("hpamoec.data.replay") is None:
-            raise ValueError("--scenario highd: the HighD replay env (hpamoec.data.replay) is not available yet; "
-                             "use --scenario sim")
-        replay = importlib.import_module("hpamoec.data.replay")
-        factory = getattr(replay, "make_vector_env", None)
-        if factory is None:
-            raise ValueError("--scenario highd: hpamoec.data.replay has no make_vector_env(num_envs, config, ...) "
-                             "(the hook this evaluator calls)")
-        return factory(num_envs, config=cfg, **dict(highd or {}))
+        from hpamoec.data.replay import make_vector_env as make_replay_env
+
+        return make_replay_env(num_envs, config=cfg, **dict(highd or {}))
     raise ValueError(f"unknown scenario {scenario!r}; expected 'sim' or 'highd'")
 
 
@@ -244,36 +237,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "checkpoint file; omit with --algo rule")
     p.add_argument("--algo", default=None,
                    help="method name; needed only without a checkpoint (--algo rule); with one it must match")
-    p.add_argument("--episodes", type=int, default=200, help="test episodes (paper: 200; default: %(default)s)")
-    p.add_argument("--seed", type=int, default=DEFAULT_EVAL_SEED,
-                   help="episode k uses seed SEED + k (default: %(default)s, far from the training seeds)")
-    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
-                   help="traffic engine for --scenario sim: 'ours' (default) or 'highway-env' (docs/engines.md)")
-    p.add_argument("--num-envs", type=int, default=16,
-                   help="roads stepped in parallel; does not change the results (default: %(default)s)")
-    p.add_argument("--out", default=None,
-                   help="per-episode CSV path (a .json summary is written beside it); default: "
-                        "RUN_DIR/eval/<scenario>_seed<SEED>_n<EPISODES>.csv, or eval/<method>_... without a run folder")
+    add_shared(p, ["--episodes", "--seed", "--engine", "--num-envs", "--out"], {
+        "--seed": {"default": DEFAULT_EVAL_SEED,
+                   "help": "episode k uses seed SEED + k (default: %(default)s, far from the training seeds)"},
+        "--engine": {"help": "traffic engine for --scenario sim: 'ours' (default) or 'highway-env' (docs/engines.md)"},
+        "--num-envs": {"help": "roads stepped in parallel; does not change the results (default: %(default)s)"},
+        "--out": {"help": "per-episode CSV path (a .json summary is written beside it); default: "
+                          "RUN_DIR/eval/<scenario>_seed<SEED>_n<EPISODES>.csv, or eval/<method>_... without a run folder"}})
     p.add_argument("--scenario", choices=("sim", "highd"), default="sim",
-                   help="'sim': the simulated highway (default); 'highd': HighD replay (when hpamoec.data.replay exists)")
-    p.add_argument("--highd-dir", default=None,
-                   help="--scenario highd: folder of HighD-format recordings (XX_tracks.csv, XX_tracksMeta.csv, "
-                        "XX_recordingMeta.csv)")
+                   help="'sim': the simulated highway (default); 'highd': HighD-format recordings replayed "
+                        "(hpamoec.data.replay)")
+    add_shared(p, ["--highd-dir"], {"--highd-dir": {"help": "--scenario highd: " + ARGUMENTS["--highd-dir"]["help"]}})
     p.add_argument("--recordings", default=None,
                    help="--scenario highd: recording ids, e.g. 1,2 (default: every recording in --highd-dir)")
-    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an env config key by dotted path, e.g. --env-set duration=60 (repeatable); "
-                        "applied over the run's training env config")
+    add_shared(p, ["--env-set"], {"--env-set": {"help": ARGUMENTS["--env-set"]["help"] + "; applied over the run's "
+                                                        "training env config"}})
     p.add_argument("--batch-invariant", action=argparse.BooleanOptionalAction, default=True,
                    help="predict road by road so results are bit-identical for any --num-envs (default: on; "
                         "--no-batch-invariant predicts all roads at once: faster, last-bit differences across B)")
-    p.add_argument("--device", default="cpu", help="torch device for the policy (default: %(default)s)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="show a progress bar")
-    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    add_shared(p, ["--device", "--progress", "--debug"],
+               {"--device": {"default": "cpu", "help": "torch device for the policy (default: %(default)s)"}})
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.experiments.train import merge_env_overrides, parse_env_overrides
+    from hpamoec.utils.config import merge_env_overrides, parse_env_overrides
 
     env_over = parse_env_overrides(args.env_set)
     if args.episodes < 1:

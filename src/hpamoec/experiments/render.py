@@ -102,7 +102,7 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
 
     import hpamoec  # noqa: F401  (registers hpamoec/Highway-v0)
     from hpamoec.envs.render import write_video
-    from hpamoec.experiments.train import merge_env_overrides
+    from hpamoec.utils.config import merge_env_overrides
 
     if not seconds > 0:
         raise ValueError(f"--seconds must be > 0, got {seconds}")
@@ -153,7 +153,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.experiments.train import parse_env_overrides
+    from hpamoec.utils.config import parse_env_overrides
 
     res = render_episode(args.checkpoint, args.out, algo=args.algo, random=args.random, seconds=args.seconds,
                          seed=args.seed, fps=args.fps, env_overrides=parse_env_overrides(args.env_set),

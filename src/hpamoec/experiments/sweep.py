@@ -36,8 +36,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
+from hpamoec.utils.config import doc, parse_env_overrides
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
@@ -113,15 +115,19 @@ def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) 
     return out
 
 
-def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str) -> None:
-    """Resolve every method's config now, so an unknown key or bad value fails before any run starts."""
-    from hpamoec.agents.registry import make_method_config
-
+def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str,
+                       env_overrides: Mapping[str, Any] | None = None) -> None:
+    """Resolve every method's config and env config now (one omega included), so an unknown key or a
+    bad value fails before any run starts."""
     for method, over in overrides.items():
         try:
-            make_method_config(method, preset, dict(over))
+            method_spec(method).resolve(preset, dict(over), env_overrides)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{method}: {exc} (use --set METHOD:key=value for a key only some methods have)") from None
+    if env_overrides and not overrides:  # only the rule driver: still check the env keys here
+        from hpamoec.experiments.train import resolved_env_config
+
+        resolved_env_config("rule", env_overrides)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -452,58 +458,89 @@ def _import_ray():
 # ---------------------------------------------------------------------------------------------
 # the command
 # ---------------------------------------------------------------------------------------------
-def sweep(out: str | Path, methods: Sequence[str], seeds: Sequence[int], steps: int, *, preset: str = "cpu",
-          num_envs: int = 16, episodes: int = 200, scenarios: Sequence[str] = ("sim",), highd_dir: str | None = None,
-          overrides: Mapping[str, Mapping[str, str]] | None = None, env_overrides: Mapping[str, Any] | None = None,
-          backend: str = "local", workers: int | None = None, ray_address: str | None = None,
-          eval_seed: int = DEFAULT_EVAL_SEED, eval_num_envs: int = 16, checkpoint_every: int | None = None,
-          device: str = "auto", torch_threads: int | None = None, engine: str = "ours") -> Tracker:
-    """Prepare the sweep folder and execute its unfinished runs (see the module doc)."""
-    from hpamoec.agents.registry import presets_for
+@dataclass(frozen=True)
+class SweepConfig:
+    """Everything one ``hpamoec sweep`` call is given (the CLI builds it with :meth:`from_args`)."""
 
-    runs_dir = Path(out)
-    if steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {steps}")
-    if episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    if num_envs < 1:
-        raise ValueError(f"--num-envs must be >= 1, got {num_envs}")
-    scenarios = list(scenarios)
+    out: str = doc("Sweep folder RUNS_DIR.", "")
+    methods: tuple[str, ...] = doc("Methods to run, in METHODS order.", tuple(METHODS))
+    seeds: tuple[int, ...] = doc("Training seeds of every learning method (paper: six).", (0, 1, 2, 3, 4, 5))
+    steps: int = doc("Training transitions per run (paper: 200,000).", 0)
+    preset: str = doc("Agent preset of every method: paper or cpu.", "cpu")
+    num_envs: int = doc("Roads per training run, B.", 16)
+    episodes: int = doc("Test episodes per run and scenario (paper: 200).", 200)
+    scenarios: tuple[str, ...] = doc("Test scenarios: sim and/or highd.", ("sim",))
+    highd_dir: str | None = doc("Folder of HighD-format recordings (for the highd scenario).", None)
+    overrides: Mapping[str, Mapping[str, str]] = doc("Agent config overrides per learning method.", None)
+    env_overrides: Mapping[str, Any] = doc("Env config overrides (nested dict, as --env-set builds it).", None)
+    backend: str = doc("Where runs execute: 'local' processes or 'ray' tasks.", "local")
+    workers: int | None = doc("Parallel runs (None: the number of CPU cores).", None)
+    ray_address: str | None = doc("An existing Ray cluster ('auto' or HOST:PORT); None starts a local one.", None)
+    eval_seed: int = doc("Test episode k starts from seed eval_seed + k, the same for every run.", DEFAULT_EVAL_SEED)
+    eval_num_envs: int = doc("Roads stepped in parallel in evaluation (does not change results).", 16)
+    checkpoint_every: int | None = doc("Transitions between checkpoints (None: the preset's).", None)
+    device: str = doc("Torch device for training.", "auto")
+    torch_threads: int | None = doc("Threads per run (None: cores // workers).", None)
+    engine: str = doc("Traffic engine for training and the sim scenario: 'ours' or 'highway-env'.", "ours")
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> "SweepConfig":
+        methods = parse_methods(args.methods)
+        return cls(out=args.out, methods=tuple(methods), seeds=tuple(parse_seeds(args.seeds)), steps=args.steps,
+                   preset=args.preset, num_envs=args.num_envs, episodes=args.episodes,
+                   scenarios=tuple(s.strip() for s in args.scenarios.split(",") if s.strip()),
+                   highd_dir=args.highd_dir, overrides=parse_method_overrides(args.set_, methods),
+                   env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
+                   ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
+                   checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads,
+                   engine=args.engine)
+
+
+def sweep(cfg: SweepConfig) -> Tracker:
+    """Prepare the sweep folder and execute its unfinished runs (see the module doc)."""
+    runs_dir, methods, preset = Path(cfg.out), list(cfg.methods), cfg.preset
+    if not cfg.out:
+        raise ValueError("--out: no sweep folder given")
+    if cfg.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {cfg.steps}")
+    if cfg.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
+    if cfg.num_envs < 1:
+        raise ValueError(f"--num-envs must be >= 1, got {cfg.num_envs}")
+    scenarios = list(cfg.scenarios)
     for sc in scenarios:
         if sc not in SCENARIOS:
             raise ValueError(f"unknown scenario {sc!r}; expected some of {list(SCENARIOS)}")
     if not methods:
         raise ValueError("--methods: no method given")
     for m in methods:
-        if method_spec(m).learns and preset not in presets_for(m):
-            raise ValueError(f"--preset {preset!r} is not a preset of {m!r} (has {list(presets_for(m))})")
-    over = {m: dict(v) for m, v in (overrides or {}).items()}
+        spec = method_spec(m)
+        if spec.learns and preset not in spec.presets:
+            raise ValueError(f"--preset {preset!r} is not a preset of {m!r} (has {list(spec.presets)})")
+    over = {m: dict(v) for m, v in (cfg.overrides or {}).items()}
     for m in methods:
         if method_spec(m).learns:
             over.setdefault(m, {})
-    validate_overrides(over, preset)
-    if env_overrides:
-        from hpamoec.experiments.train import resolved_env_config
-
-        resolved_env_config(methods[0], env_overrides)  # an unknown env key fails here, not in every run
-    workers = max(1, int(workers or os.cpu_count() or 1))
-    threads = int(torch_threads) if torch_threads else max(1, (os.cpu_count() or 1) // workers)
-    new = {"methods": list(methods), "seeds": [int(s) for s in seeds], "steps": int(steps), "preset": preset,
-           "num_envs": int(num_envs), "episodes": int(episodes), "eval_seed": int(eval_seed),
-           "eval_num_envs": int(eval_num_envs), "scenarios": scenarios,
-           "highd_dir": str(highd_dir) if highd_dir else None, "env_overrides": dict(env_overrides or {}),
-           "overrides": over, "checkpoint_every": checkpoint_every, "device": device, "torch_threads": threads,
-           "engine": engine,
+    env_overrides = dict(cfg.env_overrides or {})
+    validate_overrides(over, preset, env_overrides)
+    workers = max(1, int(cfg.workers or os.cpu_count() or 1))
+    threads = int(cfg.torch_threads) if cfg.torch_threads else max(1, (os.cpu_count() or 1) // workers)
+    new = {"methods": methods, "seeds": [int(s) for s in cfg.seeds], "steps": int(cfg.steps), "preset": preset,
+           "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes), "eval_seed": int(cfg.eval_seed),
+           "eval_num_envs": int(cfg.eval_num_envs), "scenarios": scenarios,
+           "highd_dir": str(cfg.highd_dir) if cfg.highd_dir else None, "env_overrides": env_overrides,
+           "overrides": over, "checkpoint_every": cfg.checkpoint_every, "device": cfg.device, "torch_threads": threads,
+           "engine": cfg.engine,
            "rule_seeds": list(RULE_SEEDS), "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
     _check_highd(new)
     settings = _merge_settings(runs_dir, new)
     # this invocation runs its own methods/seeds (the folder may hold more from earlier calls)
-    wanted = runs_of({**settings, "methods": list(methods), "seeds": list(seeds)})
+    wanted = runs_of({**settings, "methods": methods, "seeds": list(cfg.seeds)})
     todo = [(m, s) for m, s in wanted if not is_finished(run_dir_of(runs_dir, m, s), m, settings)]
     skipped = len(wanted) - len(todo)
     if skipped:
         print(f"sweep {runs_dir}: {skipped} of {len(wanted)} runs already finished, skipping them", flush=True)
-    return execute(runs_dir, todo, backend=backend, workers=workers, ray_address=ray_address, threads=threads)
+    return execute(runs_dir, todo, backend=cfg.backend, workers=workers, ray_address=cfg.ray_address, threads=threads)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -519,49 +556,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--methods", default="all",
                    help="comma-separated methods (default: all): " + ", ".join(METHODS))
     p.add_argument("--seeds", default="0-5", help="seeds, e.g. 0-5 or 0,2,7 (paper: six; default: %(default)s)")
-    p.add_argument("--steps", type=int, required=True, help="training transitions per run (paper: 200000)")
-    p.add_argument("--out", required=True, help="sweep folder RUNS_DIR")
-    p.add_argument("--preset", default="cpu", help="agent preset: paper or cpu (default: %(default)s)")
-    p.add_argument("--num-envs", type=int, default=16, help="roads per training run, B (default: %(default)s)")
-    p.add_argument("--episodes", type=int, default=200, help="test episodes per run and scenario (default: %(default)s)")
+    add_shared(p, ["--steps", "--out", "--preset", "--num-envs", "--episodes"], {
+        "--steps": {"required": True, "help": "training transitions per run (paper: 200000)"},
+        "--out": {"required": True, "help": "sweep folder RUNS_DIR"},
+        "--preset": {"default": "cpu", "help": "agent preset: paper or cpu (default: %(default)s)"},
+        "--num-envs": {"help": "roads per training run, B (default: %(default)s)"},
+        "--episodes": {"help": "test episodes per run and scenario (default: %(default)s)"}})
     p.add_argument("--eval-seed", type=int, default=DEFAULT_EVAL_SEED,
                    help="test episode k starts from seed EVAL_SEED + k, the same for every run (default: %(default)s)")
     p.add_argument("--eval-num-envs", type=int, default=16, help="roads stepped in parallel in evaluation "
                    "(does not change results; default: %(default)s)")
     p.add_argument("--scenarios", default="sim", help="test scenarios: sim[,highd] (default: %(default)s)")
-    p.add_argument("--highd-dir", default=None, help="folder of HighD-format recordings (for --scenarios highd)")
+    add_shared(p, ["--highd-dir"], {"--highd-dir": {"help": "for --scenarios highd: " + ARGUMENTS["--highd-dir"]["help"]}})
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="where runs execute (default: local)")
     p.add_argument("--workers", type=int, default=None,
                    help="parallel runs (default: the number of CPU cores); with Ray and no address, the local "
                         "Ray instance's CPUs")
     p.add_argument("--ray-address", default=None, help="an existing Ray cluster ('auto' or HOST:PORT)")
-    p.add_argument("--set", dest="set_", action="append", default=[], metavar="[METHOD:]KEY=VALUE",
-                   help="agent config override for every learning method, or for one with METHOD:KEY=VALUE (repeatable)")
-    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
-                   help="env config override by dotted path, e.g. --env-set duration=60 (repeatable)")
-    p.add_argument("--checkpoint-every", type=int, default=None,
-                   help="transitions between checkpoints (default: the preset's); interrupted runs resume from the last")
-    p.add_argument("--device", default="auto", help="torch device for training (default: %(default)s)")
-    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
-                   help="traffic engine for training and the sim scenario: 'ours' (default) or 'highway-env' "
-                        "(same MDP on highway-env; slow; docs/engines.md)")
-    p.add_argument("--torch-threads", type=int, default=None,
-                   help="threads per run (default: cores // workers)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    add_shared(p, ["--set", "--env-set", "--checkpoint-every", "--device", "--engine", "--torch-threads", "--debug"], {
+        "--set": {"metavar": "[METHOD:]KEY=VALUE",
+                  "help": "agent config override for every learning method, or for one with METHOD:KEY=VALUE "
+                          "(repeatable)"},
+        "--checkpoint-every": {"help": ARGUMENTS["--checkpoint-every"]["help"] + "; interrupted runs resume from "
+                                                                                 "the last"},
+        "--device": {"help": "torch device for training (default: %(default)s)"},
+        "--engine": {"help": "traffic engine for training and the sim scenario: 'ours' (default) or 'highway-env' "
+                             "(same MDP on highway-env; slow; docs/engines.md)"},
+        "--torch-threads": {"default": None, "help": "threads per run (default: cores // workers)"}})
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.experiments.train import parse_env_overrides
-
-    methods = parse_methods(args.methods)
-    tracker = sweep(args.out, methods, parse_seeds(args.seeds), args.steps, preset=args.preset,
-                    num_envs=args.num_envs, episodes=args.episodes,
-                    scenarios=[s.strip() for s in args.scenarios.split(",") if s.strip()], highd_dir=args.highd_dir,
-                    overrides=parse_method_overrides(args.set_, methods),
-                    env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
-                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
-                    checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads,
-                    engine=args.engine)
+    tracker = sweep(SweepConfig.from_args(args))
     if tracker.failed:
         lines = [f"  {m}/seed{s}: see {log}" for m, s, log in tracker.failed]
         print(f"hpamoec sweep: {len(tracker.failed)} of {tracker.total} runs failed:\n" + "\n".join(lines)

@@ -25,61 +25,10 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
+from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides
 
-
-# ---------------------------------------------------------------------------------------------
-# --env-set parsing
-# ---------------------------------------------------------------------------------------------
-def _parse_value(text: str) -> Any:
-    """A command-line value: JSON when it parses (numbers, true/false, null, [lists], {dicts}),
-    else the plain string; Python spellings True/False/None are accepted."""
-    t = text.strip()
-    low = t.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low in ("none", "null"):
-        return None
-    try:
-        return json.loads(t)
-    except json.JSONDecodeError:
-        if "," in t and not t.startswith(("[", "{")):
-            parts = [p.strip() for p in t.split(",") if p.strip()]
-            try:
-                return [json.loads(p) for p in parts]
-            except json.JSONDecodeError:
-                return parts
-        return t
-
-
-def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
-    """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"--env-set {item!r} must look like key=value (dotted key, e.g. action.acc_max=2)")
-        key, value = item.split("=", 1)
-        parts = [p.strip() for p in key.strip().split(".")]
-        if not all(parts):
-            raise ValueError(f"--env-set {item!r}: empty part in the dotted key {key!r}")
-        node = out
-        for p in parts[:-1]:
-            nxt = node.setdefault(p, {})
-            if not isinstance(nxt, dict):
-                raise ValueError(f"--env-set {item!r}: {p!r} was already set to a value, not a section")
-            node = nxt
-        node[parts[-1]] = _parse_value(value)
-    return out
-
-
-def merge_env_overrides(base: Mapping[str, Any] | None, over: Mapping[str, Any]) -> dict[str, Any]:
-    """Deep-merge ``over`` into a copy of ``base`` (the env validates the keys)."""
-    out = json.loads(json.dumps(dict(base or {}), default=list))
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = merge_env_overrides(out[k], v)
-        else:
-            out[k] = v
-    return out
+__all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides"]
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -213,40 +162,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--algo", choices=sorted(METHODS), default=None, metavar="METHOD",
                    help="method to train (required unless --resume): " + ", ".join(sorted(METHODS)))
-    p.add_argument("--preset", default="paper",
-                   help="agent preset: 'paper' (the paper's settings) or 'cpu' (small networks for quick runs); "
-                        "HPA-MoEC also has 'stable' (default: %(default)s)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="training transitions over all roads (default: the preset's total_timesteps; paper 200,000); "
-                        "with --resume: a new, larger total")
-    p.add_argument("--num-envs", type=int, default=16, help="roads simulated in parallel, B (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the agent and the env (default: %(default)s)")
-    p.add_argument("--out", default=None, help="run folder (default: runs/METHOD-seedSEED)")
-    p.add_argument("--set", dest="set_", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an agent config field, e.g. --set learning_rate=3e-4 --set hidden_sizes=64,64 "
-                        "(repeatable; unknown keys are refused with the list of allowed ones)")
-    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an env config key by dotted path, e.g. --env-set action.acc_max=2 "
-                        "--env-set duration=60 (repeatable; values parsed as JSON when possible)")
-    p.add_argument("--checkpoint-every", type=int, default=None,
-                   help="transitions between checkpoints (default: the preset's checkpoint_every)")
+    add_shared(p, ["--preset", "--steps", "--num-envs", "--seed", "--out", "--set", "--env-set", "--checkpoint-every"],
+               {"--steps": {"help": ARGUMENTS["--steps"]["help"] + "; with --resume: a new, larger total"},
+                "--out": {"help": "run folder (default: runs/METHOD-seedSEED)"}})
     p.add_argument("--resume", action="store_true",
                    help="continue the run folder --out from its checkpoints/latest.pt (method and configs from its "
                         "config.json)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
-                   help="show a progress bar (default: on)")
-    p.add_argument("--device", default="auto", help="torch device: auto (CUDA if present), cpu, cuda[:i] "
-                   "(default: %(default)s)")
-    p.add_argument("--torch-threads", type=int, default=0, help="torch.set_num_threads (0 = torch's default)")
-    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
-                   help="traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
-                        "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    add_shared(p, ["--progress", "--device", "--torch-threads", "--engine", "--debug"])
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.utils.config import parse_overrides
-
     if args.torch_threads:
         import torch
 

@@ -88,6 +88,58 @@ def parse_overrides(items: list[str] | None) -> dict[str, str]:
     return out
 
 
+def _parse_value(text: str) -> Any:
+    """A command-line value: JSON when it parses (numbers, true/false, null, [lists], {dicts}),
+    else the plain string; Python spellings True/False/None are accepted."""
+    t = text.strip()
+    low = t.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    try:
+        return json.loads(t)
+    except json.JSONDecodeError:
+        if "," in t and not t.startswith(("[", "{")):
+            parts = [p.strip() for p in t.split(",") if p.strip()]
+            try:
+                return [json.loads(p) for p in parts]
+            except json.JSONDecodeError:
+                return parts
+        return t
+
+
+def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
+    """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--env-set {item!r} must look like key=value (dotted key, e.g. action.acc_max=2)")
+        key, value = item.split("=", 1)
+        parts = [p.strip() for p in key.strip().split(".")]
+        if not all(parts):
+            raise ValueError(f"--env-set {item!r}: empty part in the dotted key {key!r}")
+        node = out
+        for p in parts[:-1]:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ValueError(f"--env-set {item!r}: {p!r} was already set to a value, not a section")
+            node = nxt
+        node[parts[-1]] = _parse_value(value)
+    return out
+
+
+def merge_env_overrides(base: Mapping[str, Any] | None, over: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep-merge ``over`` into a copy of ``base`` (the env validates the keys)."""
+    out = json.loads(json.dumps(dict(base or {}), default=list))
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge_env_overrides(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
 def to_dict(cfg: Any) -> dict[str, Any]:
     """A JSON-friendly dict of a (possibly nested) dataclass config."""
     return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))

@@ -1,0 +1,60 @@
+"""The command-line arguments that train, evaluate and sweep share, declared once.
+
+Each shared flag is one entry of :data:`ARGUMENTS`; where a flag sets an agent config field its
+help text is that field's documentation (``hpamoec.utils.config.doc``), so the CLI and the
+configs cannot drift apart. A command picks its flags with :func:`add_shared` and changes only
+what differs for it (a default, ``required``, a sentence of help).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any, Mapping
+
+from hpamoec.agents.config import HPAMoECConfig
+from hpamoec.utils.config import field_docs
+
+_DOCS = field_docs(HPAMoECConfig)  # the shared run fields (seed, device, cadences) read the same in every config
+
+
+def _field(name: str, extra: str = "") -> str:
+    return f"{_DOCS[name].rstrip('.')}{extra}"
+
+
+# flag -> argparse keywords; "help" may hold {default}-style argparse placeholders
+ARGUMENTS: dict[str, dict[str, Any]] = {
+    "--preset": {"default": "paper", "help": "agent preset: 'paper' (the paper's settings) or 'cpu' (small networks "
+                                              "for quick runs) (default: %(default)s)"},
+    "--steps": {"type": int, "default": None, "help": _field("total_timesteps", "; default: the preset's")},
+    "--num-envs": {"type": int, "default": 16, "help": "roads simulated in parallel, B (default: %(default)s)"},
+    "--seed": {"type": int, "default": 0, "help": _field("seed", " (default: %(default)s)")},
+    "--episodes": {"type": int, "default": 200, "help": "test episodes (paper: 200; default: %(default)s)"},
+    "--out": {"default": None, "help": "output folder"},
+    "--set": {"dest": "set_", "action": "append", "default": [], "metavar": "KEY=VALUE",
+              "help": "override an agent config field, e.g. --set learning_rate=3e-4 --set hidden_sizes=64,64 "
+                      "(repeatable; unknown keys are refused with the list of allowed ones)"},
+    "--env-set": {"action": "append", "default": [], "metavar": "KEY=VALUE",
+                  "help": "override an env config key by dotted path, e.g. --env-set action.acc_max=2 "
+                          "--env-set duration=60 (repeatable; values parsed as JSON when possible; "
+                          "reward.weights and the agent's omega are one setting)"},
+    "--checkpoint-every": {"type": int, "default": None, "help": _field("checkpoint_every", "; default: the preset's")},
+    "--device": {"default": "auto", "help": _field("device", " (default: %(default)s)")},
+    "--torch-threads": {"type": int, "default": 0, "help": "torch.set_num_threads (0 = torch's default)"},
+    "--engine": {"choices": ("ours", "highway-env"), "default": "ours",
+                 "help": "traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
+                         "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)"},
+    "--highd-dir": {"default": None, "help": "folder of HighD-format recordings (XX_tracks.csv, XX_tracksMeta.csv, "
+                                             "XX_recordingMeta.csv)"},
+    "--progress": {"action": argparse.BooleanOptionalAction, "default": True, "help": "show a progress bar (default: on)"},
+    "--debug": {"action": "store_true", "help": "show tracebacks instead of one-line errors"},
+}
+
+
+def add_shared(p: argparse.ArgumentParser, flags: list[str], changes: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+    """Add the shared ``flags`` to ``p`` in that order; ``changes[flag]`` replaces some keywords."""
+    changes = dict(changes or {})
+    unknown = set(changes) - set(flags)
+    if unknown:
+        raise KeyError(f"changes for flags not added: {sorted(unknown)}")
+    for flag in flags:
+        p.add_argument(flag, **{**ARGUMENTS[flag], **dict(changes.get(flag, {}))})

@@ -1,0 +1,41 @@
+"""The shared CLI arguments (experiments/cli_args.py) and the sweep's one settings object."""
+
+import pytest
+
+from hpamoec.agents.config import HPAMoECConfig
+from hpamoec.cli import build_parser
+from hpamoec.experiments.sweep import SweepConfig, sweep
+from hpamoec.utils.config import field_docs
+
+
+def test_config_flags_carry_the_config_field_docs(capsys):
+    docs = field_docs(HPAMoECConfig)
+    for cmd in ("train", "sweep"):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args([cmd, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert docs["checkpoint_every"].rstrip(".") in text, cmd
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert docs["device"].rstrip(".") in text and "stable" not in text
+
+
+def test_sweep_settings_from_the_command_line():
+    args = build_parser().parse_args(["sweep", "--methods", "sac-h,hpa-moec,rule", "--seeds", "0-2,7", "--steps", "64",
+                                      "--out", "x", "--set", "hpa-moec:batch_size=8", "--env-set", "duration=20",
+                                      "--scenarios", "sim"])
+    cfg = SweepConfig.from_args(args)
+    assert cfg.methods == ("hpa-moec", "sac-h", "rule") and cfg.seeds == (0, 1, 2, 7)
+    assert cfg.overrides == {"hpa-moec": {"batch_size": "8"}, "sac-h": {}}
+    assert cfg.env_overrides == {"duration": 20} and cfg.scenarios == ("sim",) and cfg.preset == "cpu"
+    assert (cfg.num_envs, cfg.episodes, cfg.torch_threads, cfg.device) == (16, 200, None, "auto")
+
+
+def test_sweep_refuses_bad_settings_before_writing(tmp_path):
+    with pytest.raises(ValueError, match="--steps must be >= 1"):
+        sweep(SweepConfig(out=str(tmp_path / "s"), methods=("rule",), steps=0))
+    with pytest.raises(ValueError, match="omega.*reward.weights"):
+        sweep(SweepConfig(out=str(tmp_path / "s"), methods=("hpa-moec",), steps=8,
+                          overrides={"hpa-moec": {"omega": "0.5,0.5"}}, env_overrides={"reward": {"weights": [0.2, 0.8]}}))
+    assert not (tmp_path / "s").exists()
