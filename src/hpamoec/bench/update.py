@@ -119,6 +119,7 @@ class _SpacesOnlyEnv(gym.Env):
         self.action_space = gym.spaces.Tuple((gym.spaces.Discrete(options), gym.spaces.Tuple([box] * options)))
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (state_dim,), np.float32)
         self.reward_space = gym.spaces.Box(-np.inf, np.inf, (objectives,), np.float32)
+        self.reward_dim = objectives  # the declared reward length (docs/architecture.md)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

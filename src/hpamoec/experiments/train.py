@@ -26,7 +26,7 @@ from typing import Any, Mapping
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
-from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides
+from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides, to_dict
 
 __all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides"]
 
@@ -42,17 +42,13 @@ def _jsonable(env_config: Mapping[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(dict(env_config), default=list))
 
 
-def _to_jsonable(cfg: Any) -> dict[str, Any]:
-    return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
-
-
 # ---------------------------------------------------------------------------------------------
 # training
 # ---------------------------------------------------------------------------------------------
 def _config_dict(method: str, preset: str, agent_cfg: Any, env_cfg: dict, train: dict, overrides: dict) -> dict:
     spec = method_spec(method)
     return {"method": method, "label": spec.label, "family": spec.family, "preset": preset,
-            "agent": _to_jsonable(agent_cfg), "env_config": env_cfg, "train": train, "overrides": overrides}
+            "agent": to_dict(agent_cfg), "env_config": env_cfg, "train": train, "overrides": overrides}
 
 
 def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:

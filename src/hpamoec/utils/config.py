@@ -77,15 +77,17 @@ def replace_checked(cfg: T, overrides: Mapping[str, Any] | None = None) -> T:
     return dataclasses.replace(cfg, **changes)
 
 
+def _key_value(item: str, what: str, hint: str = "") -> tuple[str, str]:
+    """``"key=value"`` -> ``("key", "value")``; a ValueError naming ``what`` and the rule otherwise."""
+    if "=" not in item:
+        raise ValueError(f"{what} {item!r} must look like key=value{hint}")
+    key, value = item.split("=", 1)
+    return key.strip(), value.strip()
+
+
 def parse_overrides(items: list[str] | None) -> dict[str, str]:
     """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}`` (from ``--set`` on the command line)."""
-    out: dict[str, str] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"override {item!r} must look like key=value")
-        key, value = item.split("=", 1)
-        out[key.strip()] = value.strip()
-    return out
+    return dict(_key_value(item, "override") for item in items or [])
 
 
 def _parse_value(text: str) -> Any:
@@ -113,10 +115,8 @@ def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
     """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``."""
     out: dict[str, Any] = {}
     for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"--env-set {item!r} must look like key=value (dotted key, e.g. action.acc_max=2)")
-        key, value = item.split("=", 1)
-        parts = [p.strip() for p in key.strip().split(".")]
+        key, value = _key_value(item, "--env-set", " (dotted key, e.g. action.acc_max=2)")
+        parts = [p.strip() for p in key.split(".")]
         if not all(parts):
             raise ValueError(f"--env-set {item!r}: empty part in the dotted key {key!r}")
         node = out
