@@ -83,3 +83,21 @@ def test_every_agent_class_offers_the_table_contract():
         assert callable(cls.load)
     with pytest.raises(ValueError, match="unknown preset 'stable' for method 'hpa-moec'"):
         method_spec("hpa-moec").make_config("stable")
+
+
+def test_envs_declare_reward_dim_weights_and_action_type():
+    import gymnasium as gym
+
+    import hpamoec  # noqa: F401  (registers hpamoec/Highway-v0)
+    from hpamoec.agents.spaces import declared_reward_dim
+    from hpamoec.envs import HighwayEnv, ScalarizeReward, SB3VecEnv
+
+    cfg = {"action": {"type": "box-hybrid"}, "reward": {"weights": (0.3, 0.7)}}
+    venv, env = HighwayVectorEnv(2, config=cfg), HighwayEnv(config=cfg)
+    for e in (venv, env):
+        assert (e.reward_dim, e.reward_weights, e.action_type) == (2, (0.3, 0.7), "box-hybrid")
+    sb3 = SB3VecEnv(venv)
+    assert (sb3.reward_dim, sb3.action_type) == (1, "box-hybrid") and sb3.weights.tolist() == [0.3, 0.7]
+    wrapped = gym.make("hpamoec/Highway-v0", config=cfg)  # TimeLimit/OrderEnforcing wrappers
+    assert declared_reward_dim(wrapped) == 2 and declared_reward_dim(ScalarizeReward(wrapped)) == 1
+    assert declared_reward_dim(gym.make("CartPole-v1")) == 1
