@@ -34,7 +34,9 @@ def recording(tmp_path_factory):
                          length=np.full(n, 4.5), width=np.full(n, 1.8)))
     cat = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
     classes = {vid: spec[3] for vid, spec in SPECS.items()}
-    write_recording(root, 1, RoadTracks(**cat, vehicle_class=classes))
+    # x runs to 605 m (id 5, 24 s at 25 m/s): mirror direction 1 about 620 m so that its image x stays
+    # inside the section (the reader refuses boxes more than X_MIN before the image)
+    write_recording(root, 1, RoadTracks(**cat, vehicle_class=classes), x_extent=620.0)
     return root
 
 

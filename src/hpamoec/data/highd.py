@@ -88,9 +88,37 @@ DIRECTION_UPPER = 1  # upper lanes of the image, moving toward -x
 DIRECTION_LOWER = 2  # lower lanes of the image, moving toward +x
 DIRECTIONS = (DIRECTION_UPPER, DIRECTION_LOWER)
 
+# --------------------------------------------------------------------------------------------
+# Plausibility: documented physical ranges (docs/highd.md, "Plausibility" -- quantity, range, why).
+# A value outside its range is refused with HighDFormatError naming file, column, line and rule.
+# --------------------------------------------------------------------------------------------
+
+FRAME_RATE_RANGE = (5.0, 120.0)  # [Hz] HighD: 25; video frame rates of drone cameras
+SPEED_LIMIT_RANGE = (1.0, 50.0)  # [m/s] or exactly -1 (none); German motorway signs 60..130 km/h
+DURATION_MAX = 3600.0  # [s] HighD recordings ~17 min (one drone battery); 1 h bounds every allocation
+DURATION_SLACK = 1.0  # [s] frames may end this much after recordingMeta duration (its 2-decimal rounding)
+SECTION_LENGTH_MAX = 1000.0  # [m] largest image x (x + width); HighD sections ~420 m
+X_MIN = -SECTION_LENGTH_MAX  # [m] smallest box x; HighD's boxes lie in the image (x >= 0), written files may not
+LENGTH_RANGE = (1.0, 30.0)  # [m] vehicle length (tracks/tracksMeta 'width'); EU long trucks 25.25 m
+WIDTH_RANGE = (0.5, 5.0)  # [m] vehicle width ('height'); EU limit 2.55 m, wide loads ~4 m
+SPEED_MAX = 100.0  # [m/s] hypot(xVelocity, yVelocity); 360 km/h, above any car seen on a motorway
+LATERAL_SPEED_MAX = 20.0  # [m/s] |yVelocity|; lane changes ~1-3 m/s, synthetic steering spikes ~8 m/s
+REVERSE_SPEED_MAX = 1.0  # [m/s] largest xVelocity against the driving direction (standstill noise)
+ACCELERATION_MAX = 500.0  # [m/s^2] |x/yAcceleration|: a sanity bound (synthetic finite-difference spikes reach ~210)
+LANE_WIDTH_RANGE = (2.0, 6.0)  # [m] spacing of adjacent lane markings; German lanes 2.5 (works) .. 3.75
+LANES_MAX = 8  # lanes per direction (markings - 1); German motorways have at most 4-5 + shoulder
+OFF_CARRIAGEWAY_MAX = 5.0  # [m] how far a centre may lie beyond its direction's outer markings (shoulder)
+ID_MAX = 2**31 - 1  # vehicle / location ids and counts: 32-bit signed integers
+INT_MAX = 2**53  # |value| of any integer column: exactly representable as float64 and int64
+VEHICLE_CLASSES = ("Car", "Truck")  # tracksMeta 'class' (HighD has exactly these two)
+
 
 class HighDFormatError(ValueError):
-    """A HighD-format file is missing or malformed; the message names the file and column/line."""
+    """A HighD-format file is missing, malformed or implausible; the message (one line) names the
+    file and the column / line and the rule."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).split()))  # one line, whatever a cell or parser said
 
 
 def recording_paths(root: str | Path, recording_id: int | str) -> dict[str, Path]:
@@ -171,10 +199,10 @@ def read_raw(root: str | Path, recording_id: int | str) -> RawRecording:
         )
     tables = {kind: _read_table(path, kind) for kind, path in paths.items()}
     rec, meta, tracks = tables["recordingMeta"], tables["tracksMeta"], tables["tracks"]
-    upper, lower = _validate_recording_meta(rec, paths["recordingMeta"], rid)
-    _validate_tracks_meta(meta, paths["tracksMeta"], upper, lower)
-    tracks = _validate_tracks(tracks, paths["tracks"], meta, paths["tracksMeta"])
-    return RawRecording(rid, paths, rec, meta, tracks, upper, lower)
+    bounds = _validate_recording_meta(rec, paths["recordingMeta"], rid)
+    _validate_tracks_meta(meta, paths["tracksMeta"], bounds, paths["recordingMeta"])
+    tracks = _validate_tracks(tracks, paths["tracks"], meta, paths["tracksMeta"], bounds, paths["recordingMeta"])
+    return RawRecording(rid, paths, rec, meta, tracks, bounds.upper, bounds.lower)
 
 
 def _read_table(path: Path, kind: str) -> pd.DataFrame:
@@ -222,12 +250,17 @@ def _read_table(path: Path, kind: str) -> pd.DataFrame:
                 f"{path}: column {col!r}, line {i + 2}: {what} ({int(bad.sum())} bad value(s) in this column)"
             )
         if col in _INT_COLUMNS[kind]:
-            arr = values.to_numpy(dtype=float)
+            arr = values.to_numpy(dtype=float)  # also uint64 / huge ints: checked before any int cast
+            huge = ~(np.abs(arr) <= INT_MAX)  # inf, nan and beyond 2**53 (would wrap or lose digits)
+            if huge.any():
+                i = int(np.flatnonzero(huge)[0])
+                raise HighDFormatError(f"{path}: column {col!r}, line {i + 2}: {_show(df[col].iloc[i])} is not an "
+                                       f"integer of at most {INT_MAX} in magnitude (integer column)")
             frac = arr != np.round(arr)
             if frac.any():
                 i = int(np.flatnonzero(frac)[0])
                 raise HighDFormatError(f"{path}: column {col!r}, line {i + 2}: {_show(df[col].iloc[i])} is not an integer")
-            values = values.astype(np.int64)
+            values = pd.Series(arr.astype(np.int64), index=values.index)
         else:
             values = values.astype(np.float64)
         df[col] = values
@@ -242,28 +275,90 @@ def _parse_markings(text: str, path: Path, col: str) -> np.ndarray:
         raise HighDFormatError(f"{path}: column {col!r}, line 2: {text!r} is not ';'-separated numbers") from None
     if not np.all(np.isfinite(vals)) or np.any(np.diff(vals) <= 0):
         raise HighDFormatError(f"{path}: column {col!r}, line 2: markings {text!r} must be finite and strictly increasing")
+    if len(vals) > LANES_MAX + 1:
+        raise HighDFormatError(f"{path}: column {col!r}, line 2: {len(vals)} markings = {len(vals) - 1} lanes; "
+                               f"at most {LANES_MAX} lanes per direction are plausible")
+    if np.any(np.abs(vals) > SECTION_LENGTH_MAX):
+        raise HighDFormatError(f"{path}: column {col!r}, line 2: markings {text!r} must lie within "
+                               f"+-{SECTION_LENGTH_MAX:g} m (image y)")
+    widths = np.diff(vals)
+    bad = np.flatnonzero((widths < LANE_WIDTH_RANGE[0]) | (widths > LANE_WIDTH_RANGE[1]))
+    if bad.size:
+        k = int(bad[0])
+        raise HighDFormatError(
+            f"{path}: column {col!r}, line 2: the lane between markings {vals[k]:g} and {vals[k + 1]:g} is "
+            f"{widths[k]:g} m wide; lane widths must lie in [{LANE_WIDTH_RANGE[0]:g}, {LANE_WIDTH_RANGE[1]:g}] m")
     return vals
 
 
-def _validate_recording_meta(rec: pd.DataFrame, path: Path, rid: int) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class _Bounds:
+    """What recordingMeta allows the other two files: the last frame and the lane markings."""
+
+    frame_max: int  # last plausible frame: duration x frameRate (+ DURATION_SLACK)
+    upper: np.ndarray
+    lower: np.ndarray
+
+
+def _num(v: float) -> str:
+    """A threshold for a message: integers in full (2147483647, not 2.14748e+09), others as %g."""
+    return str(int(v)) if float(v).is_integer() else f"{v:g}"
+
+
+def _range_rule(lo: float | None, hi: float | None, unit: str) -> str:
+    if lo is None:
+        return f"must be <= {_num(hi)}{unit}"
+    if hi is None:
+        return f"must be >= {_num(lo)}{unit}"
+    return f"must lie in [{_num(lo)}, {_num(hi)}]{unit}"
+
+
+def _outside(a: np.ndarray, lo: float | None, hi: float | None) -> np.ndarray:
+    """Mask of values outside [lo, hi] (NaN counts as outside)."""
+    ok = np.ones(a.shape, dtype=bool)
+    if lo is not None:
+        ok &= a >= lo
+    if hi is not None:
+        ok &= a <= hi
+    return ~ok
+
+
+def _validate_recording_meta(rec: pd.DataFrame, path: Path, rid: int) -> _Bounds:
     if len(rec) != 1:
         raise HighDFormatError(f"{path}: expected exactly one data row, found {len(rec)}")
+
+    def fail(col: str, what: str) -> None:
+        raise HighDFormatError(f"{path}: column {col!r}, line 2: {_show(rec[col].iloc[0])} {what}")
+
     if int(rec["id"].iloc[0]) != rid:
-        raise HighDFormatError(f"{path}: column 'id', line 2: {int(rec['id'].iloc[0])} does not match the file's recording id {rid}")
-    if not rec["frameRate"].iloc[0] > 0:
-        raise HighDFormatError(f"{path}: column 'frameRate', line 2: {rec['frameRate'].iloc[0]} must be > 0")
+        fail("id", f"does not match the file's recording id {rid}")
+    fr = float(rec["frameRate"].iloc[0])
+    if _outside(np.array(fr), *FRAME_RATE_RANGE):
+        fail("frameRate", _range_rule(*FRAME_RATE_RANGE, " Hz") + " (HighD: 25)")
+    sl = float(rec["speedLimit"].iloc[0])
+    if sl != -1.0 and _outside(np.array(sl), *SPEED_LIMIT_RANGE):
+        fail("speedLimit", "must be -1 (no limit) or " + _range_rule(*SPEED_LIMIT_RANGE, " m/s"))
+    duration = float(rec["duration"].iloc[0])
+    if not 0.0 < duration <= DURATION_MAX:  # also NaN
+        fail("duration", f"must lie in (0, {DURATION_MAX:g}] s (HighD recordings last about 17 minutes)")
+    for col in ("locationId", "numVehicles", "numCars", "numTrucks"):
+        if _outside(np.array(rec[col].iloc[0]), 0, ID_MAX):
+            fail(col, _range_rule(0, ID_MAX, ""))
     upper = _parse_markings(rec["upperLaneMarkings"].iloc[0], path, "upperLaneMarkings")
     lower = _parse_markings(rec["lowerLaneMarkings"].iloc[0], path, "lowerLaneMarkings")
     if len(upper) >= 2 and len(lower) >= 2 and upper[-1] > lower[0]:
         raise HighDFormatError(f"{path}: upperLaneMarkings must lie above (smaller y than) lowerLaneMarkings")
-    return upper, lower
+    return _Bounds(frame_max=int(math.floor((duration + DURATION_SLACK) * fr + 1e-6)), upper=upper, lower=lower)
 
 
-def _validate_tracks_meta(meta: pd.DataFrame, path: Path, upper: np.ndarray, lower: np.ndarray) -> None:
+def _validate_tracks_meta(meta: pd.DataFrame, path: Path, bounds: _Bounds, rec_path: Path) -> None:
     def fail(mask: np.ndarray, col: str, what: str) -> None:
         i = int(np.flatnonzero(mask)[0])
         raise HighDFormatError(f"{path}: column {col!r}, line {i + 2} (id {meta['id'].iloc[i]}): {_show(meta[col].iloc[i])} {what}")
 
+    bad = _outside(meta["id"].to_numpy(), 1, ID_MAX)
+    if bad.any():
+        fail(bad, "id", "is not a vehicle id: " + _range_rule(1, ID_MAX, "") + " (0 means 'no vehicle')")
     dup = meta["id"].duplicated().to_numpy()
     if dup.any():
         fail(dup, "id", "is a duplicate id")
@@ -271,23 +366,34 @@ def _validate_tracks_meta(meta: pd.DataFrame, path: Path, upper: np.ndarray, low
     bad = ~np.isin(d, DIRECTIONS)
     if bad.any():
         fail(bad, "drivingDirection", "must be 1 (upper lanes, toward -x) or 2 (lower lanes, toward +x)")
-    for col in ("width", "height"):
-        bad = ~(meta[col].to_numpy() > 0)
+    bad = ~meta["class"].isin(VEHICLE_CLASSES).to_numpy()
+    if bad.any():
+        fail(bad, "class", f"must be one of {list(VEHICLE_CLASSES)} (HighD's classes)")
+    for col, rng in (("width", LENGTH_RANGE), ("height", WIDTH_RANGE)):
+        bad = _outside(meta[col].to_numpy(), *rng)
         if bad.any():
-            fail(bad, col, "must be > 0 (m)")
+            fail(bad, col, _range_rule(*rng, " m") + f" (the vehicle's {'length' if col == 'width' else 'width'})")
     f0, f1, n = (meta[c].to_numpy() for c in ("initialFrame", "finalFrame", "numFrames"))
     bad = f0 < 1
     if bad.any():
         fail(bad, "initialFrame", "must be >= 1 (HighD frames start at 1)")
+    bad = f1 > bounds.frame_max
+    if bad.any():
+        fail(bad, "finalFrame", f"lies after the recording's end: frames must be <= {bounds.frame_max} "
+                                f"((duration + {DURATION_SLACK:g} s) x frameRate in {rec_path.name})")
     bad = f1 - f0 + 1 != n
     if bad.any():
         fail(bad, "numFrames", "must equal finalFrame - initialFrame + 1")
-    for direction, marks, col in ((1, upper, "upperLaneMarkings"), (2, lower, "lowerLaneMarkings")):
+    bad = _outside(meta["numLaneChanges"].to_numpy(), 0, None) | (meta["numLaneChanges"].to_numpy() > n)
+    if bad.any():
+        fail(bad, "numLaneChanges", "must lie in [0, numFrames]")
+    for direction, marks, col in ((1, bounds.upper, "upperLaneMarkings"), (2, bounds.lower, "lowerLaneMarkings")):
         if np.any(d == direction) and len(marks) < 2:
             fail(d == direction, "drivingDirection", f"has vehicles but recordingMeta {col} has fewer than 2 markings")
 
 
-def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_path: Path) -> pd.DataFrame:
+def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_path: Path, bounds: _Bounds,
+                     rec_path: Path) -> pd.DataFrame:
     tracks = tracks.sort_values(["id", "frame"], kind="stable").reset_index()  # 'index' = original row
     ids = tracks["id"].to_numpy()
     frames = tracks["frame"].to_numpy()
@@ -296,13 +402,19 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
     def fail_row(i: int, col: str, what: str) -> None:
         raise HighDFormatError(f"{path}: column {col!r}, line {line[i]} (id {ids[i]}, frame {frames[i]}): {what}")
 
-    bad = np.flatnonzero(frames < 1)
-    if bad.size:
-        fail_row(int(bad[0]), "frame", f"{frames[bad[0]]} < 1 (HighD frames start at 1)")
-    for col in ("width", "height"):
-        bad = np.flatnonzero(~(tracks[col].to_numpy() > 0))
-        if bad.size:
-            fail_row(int(bad[0]), col, f"{_show(tracks[col].iloc[bad[0]])} must be > 0 (m)")
+    def check(col: str, values: np.ndarray, bad: np.ndarray, rule: str) -> None:
+        k = np.flatnonzero(bad)
+        if k.size:
+            fail_row(int(k[0]), col, f"{_show(values[k[0]])} {rule} ({k.size} such row(s))")
+
+    check("id", ids, _outside(ids, 1, ID_MAX), "is not a vehicle id: " + _range_rule(1, ID_MAX, ""))
+    check("frame", frames, frames < 1, "< 1 (HighD frames start at 1)")
+    check("frame", frames, frames > bounds.frame_max,
+          f"lies after the recording's end: frames must be <= {bounds.frame_max} "
+          f"((duration + {DURATION_SLACK:g} s) x frameRate in {rec_path.name})")
+    for col, rng in (("width", LENGTH_RANGE), ("height", WIDTH_RANGE)):
+        v = tracks[col].to_numpy()
+        check(col, v, _outside(v, *rng), _range_rule(*rng, " m") + f" (the vehicle's {'length' if col == 'width' else 'width'})")
     same = ids[1:] == ids[:-1]
     dup = np.flatnonzero(same & (frames[1:] == frames[:-1]))
     if dup.size:
@@ -325,6 +437,48 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
             f"{meta_path.name} says initialFrame {m['initialFrame'].iloc[k]}, finalFrame {m['finalFrame'].iloc[k]}, "
             f"numFrames {m['numFrames'].iloc[k]} (a vehicle's frames must be consecutive)"
         )
+    # --- physical ranges (docs/highd.md, "Plausibility") ---
+    x, y, w, h = (tracks[c].to_numpy() for c in ("x", "y", "width", "height"))
+    check("x", x, x < X_MIN, f"must be >= {X_MIN:g} m (box upper-left corner, image x)")
+    check("x", x, x + w > SECTION_LENGTH_MAX,
+          f"+ width must be <= {SECTION_LENGTH_MAX:g} m (the recorded section; HighD: ~420 m)")
+    front = x + w
+    if not front.max() > 0:
+        k = int(np.argmax(front))
+        fail_row(k, "x", f"{_show(x[k])} + width {_show(w[k])} is the largest x + width: the recorded section "
+                         "[0, max(x + width)] must have a positive length")
+    vx, vy = tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy()
+    check("xVelocity", vx, ~(np.hypot(vx, vy) <= SPEED_MAX), f"gives a speed above {SPEED_MAX:g} m/s")
+    check("yVelocity", vy, ~(np.abs(vy) <= LATERAL_SPEED_MAX), f"must lie in +-{LATERAL_SPEED_MAX:g} m/s")
+    for col in ("xAcceleration", "yAcceleration"):
+        a = tracks[col].to_numpy()
+        check(col, a, ~(np.abs(a) <= ACCELERATION_MAX), f"must lie in +-{ACCELERATION_MAX:g} m/s^2")
+    d = np.repeat(m["drivingDirection"].to_numpy(), count)  # rows are sorted by id, as uniq
+    check("xVelocity", vx, (d == DIRECTION_UPPER) & (vx > REVERSE_SPEED_MAX),
+          f"disagrees with drivingDirection 1 in {meta_path.name} (toward -x: xVelocity must be "
+          f"<= {REVERSE_SPEED_MAX:g} m/s)")
+    check("xVelocity", vx, (d == DIRECTION_LOWER) & (vx < -REVERSE_SPEED_MAX),
+          f"disagrees with drivingDirection 2 in {meta_path.name} (toward +x: xVelocity must be "
+          f">= {-REVERSE_SPEED_MAX:g} m/s)")
+    yc = y + 0.5 * h
+    mid = 0.5 * (bounds.upper[-1] + bounds.lower[0]) if len(bounds.upper) and len(bounds.lower) else None
+    for direction, marks in ((DIRECTION_UPPER, bounds.upper), (DIRECTION_LOWER, bounds.lower)):
+        sel = d == direction
+        if not sel.any():
+            continue
+        lo, hi = marks[0] - OFF_CARRIAGEWAY_MAX, marks[-1] + OFF_CARRIAGEWAY_MAX
+        if mid is not None:
+            lo, hi = (lo, min(hi, mid)) if direction == DIRECTION_UPPER else (max(lo, mid), hi)
+        check("y", y, sel & _outside(yc, lo, hi),
+              f"puts the centre (y + height/2) off the carriageway of drivingDirection {direction}: it must lie in "
+              f"[{lo:g}, {hi:g}] m (its lane markings +-{OFF_CARRIAGEWAY_MAX:g} m, on its side of the median)")
+    n_lanes_ids = len(bounds.upper) + len(bounds.lower) + 1
+    lane = tracks["laneId"].to_numpy()
+    check("laneId", lane, _outside(lane, 1, n_lanes_ids),
+          f"must lie in [1, {n_lanes_ids}] (HighD numbers the lane areas of {rec_path.name}'s markings from 1)")
+    for col in NEIGHBOUR_COLUMNS:
+        v = tracks[col].to_numpy()
+        check(col, v, _outside(v, 0, ID_MAX), "is not a vehicle id or 0 (none): " + _range_rule(0, ID_MAX, ""))
     return tracks.drop(columns="index")
 
 

@@ -14,14 +14,19 @@ without it.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from hpamoec.data.highd import DIRECTION_LOWER, DIRECTION_UPPER
+from hpamoec.data.highd import (
+    DIRECTION_LOWER,
+    DIRECTION_UPPER,
+    DURATION_MAX,
+    FRAME_RATE_RANGE,
+    SECTION_LENGTH_MAX,
+)
 from hpamoec.data.writer import RoadLayout, RoadTracks, WrittenRecording, write_recording
 from hpamoec.utils.config import doc, replace_checked
 
@@ -45,19 +50,22 @@ class SynthConfig:
     )
 
     def __post_init__(self) -> None:
-        if not (self.seconds > 0 and math.isfinite(self.seconds)):
-            raise ValueError(f"SynthConfig.seconds must be > 0, got {self.seconds!r}")
+        # the reader's plausible ranges (docs/highd.md, "Plausibility"): never write what it refuses
+        if not 0 < self.seconds <= DURATION_MAX:
+            raise ValueError(f"SynthConfig.seconds must lie in (0, {DURATION_MAX:g}] s, got {self.seconds!r}")
         if not (isinstance(self.recordings, int) and self.recordings >= 1):
             raise ValueError(f"SynthConfig.recordings must be an int >= 1, got {self.recordings!r}")
         if not (isinstance(self.first_id, int) and 0 <= self.first_id and self.first_id + self.recordings - 1 <= 99):
             raise ValueError(f"SynthConfig: recording ids {self.first_id}..{self.first_id + self.recordings - 1} "
                              "must lie in 0..99 (two digits)")
-        if not self.frame_rate > 0:
-            raise ValueError(f"SynthConfig.frame_rate must be > 0 Hz, got {self.frame_rate!r}")
+        if not FRAME_RATE_RANGE[0] <= self.frame_rate <= FRAME_RATE_RANGE[1]:
+            raise ValueError(f"SynthConfig.frame_rate must lie in [{FRAME_RATE_RANGE[0]:g}, {FRAME_RATE_RANGE[1]:g}] Hz, "
+                             f"got {self.frame_rate!r}")
         if not self.warmup >= 0:
             raise ValueError(f"SynthConfig.warmup must be >= 0 s, got {self.warmup!r}")
-        if not self.section_length > 0:
-            raise ValueError(f"SynthConfig.section_length must be > 0 m, got {self.section_length!r}")
+        if not 0 < self.section_length <= SECTION_LENGTH_MAX:
+            raise ValueError(f"SynthConfig.section_length must lie in (0, {SECTION_LENGTH_MAX:g}] m, "
+                             f"got {self.section_length!r}")
 
 
 def synthesise(out_dir: str | Path, config: SynthConfig | None = None, **overrides) -> list[WrittenRecording]:

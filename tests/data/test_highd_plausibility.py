@@ -1,0 +1,255 @@
+"""Plausibility: well-formed but physically impossible values are refused, naming file, column, line and rule.
+
+One test per example of issue 13 (item 4), then one per documented range (docs/highd.md,
+"Plausibility"), and a check that the documented table and the constants agree.
+"""
+
+from __future__ import annotations
+
+import re
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _highd_fuzz import MUTATIONS, copy_tables, outcome, read_tables, write_base, write_tables
+from _highd_hand import RECORDING_META, TRACKS_META, hand_tracks, write_hand_recording
+
+from hpamoec.data import highd as H
+from hpamoec.data.highd import HighDFormatError, load_recording, read_raw
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "highd.md"
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    return read_tables(write_base(tmp_path_factory.mktemp("plaus_base")))
+
+
+def _col(tables, kind: str, name: str) -> int:
+    return tables[kind][0].index(name)
+
+
+def _with_cell(text: str, line: int, column: str, value: str) -> str:
+    """``text`` (a CSV file, line 1 = header) with the cell of ``column`` on ``line`` set to ``value``."""
+    lines = text.splitlines(keepends=True)
+    cells = lines[line - 1].rstrip("\n").split(",")
+    cells[lines[0].strip().split(",").index(column)] = value
+    lines[line - 1] = ",".join(cells) + "\n"
+    return "".join(lines)
+
+
+def _refused(tmp_path, tables) -> str:
+    write_tables(tmp_path, tables)
+    with pytest.raises(HighDFormatError) as info:
+        load_recording(tmp_path, 1)
+    msg = str(info.value)
+    assert "\n" not in msg
+    return msg
+
+
+# --- the examples of issue 13 ---------------------------------------------------------------
+
+
+def test_every_driving_direction_swapped_is_refused(base, tmp_path):
+    t = copy_tables(base)
+    MUTATIONS["swap_directions"](t, None)
+    msg = _refused(tmp_path, t)
+    assert re.search(r"01_tracks\.csv: column 'xVelocity', line \d+ \(id 1, frame 1\): 30\.0 disagrees with "
+                     r"drivingDirection 1 in 01_tracksMeta\.csv \(toward -x: xVelocity must be <= 1 m/s\)", msg), msg
+
+
+def test_a_standing_vehicle_with_swapped_direction_is_refused_by_its_lane(tmp_path):
+    """xVelocity 0 agrees with both directions; the centre on the other carriageway does not."""
+    text = hand_tracks()
+    lines = text.splitlines(keepends=True)
+    for i in range(9, 12):  # id 3 (direction 1): stands still
+        lines[i] = lines[i].replace(",-30.00,", ",0.00,", 1)
+    meta = TRACKS_META.replace("3,5.00,2.00,1,3,3,Car,1,", "3,5.00,2.00,1,3,3,Car,2,")
+    root = write_hand_recording(tmp_path, tracks="".join(lines), tracks_meta=meta)
+    with pytest.raises(HighDFormatError, match=r"01_tracks\.csv: column 'y', line 10 \(id 3, frame 1\): 16\.125 puts "
+                                               r"the centre .* off the carriageway of drivingDirection 2: it must lie "
+                                               r"in \[20, 33\.5\] m"):
+        read_raw(root, 1)
+
+
+def test_one_row_with_a_huge_width_is_refused(base, tmp_path):
+    t = copy_tables(base)
+    t["tracks"][1][7][_col(t, "tracks", "width")] = "1e9"
+    msg = _refused(tmp_path, t)
+    assert re.search(r"01_tracks\.csv: column 'width', line 9 \(id 1, frame 8\): 1000000000\.0 must lie in "
+                     r"\[1, 30\] m \(the vehicle's length\)", msg), msg
+
+
+@pytest.mark.parametrize("shift", [10**9, 10**12])
+def test_shifted_frames_are_refused_without_allocating(base, tmp_path, shift):
+    t = copy_tables(base)
+    MUTATIONS["shift_frames"](t, 0, shift)
+    write_tables(tmp_path, t)
+    tracemalloc.start()
+    try:
+        with pytest.raises(HighDFormatError) as info:
+            load_recording(tmp_path, 1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert re.search(rf"01_tracksMeta\.csv: column 'finalFrame', line 2 \(id 1\): {shift + 30} lies after the "
+                     r"recording's end: frames must be <= 59 \(\(duration \+ 1 s\) x frameRate in "
+                     r"01_recordingMeta\.csv\)", str(info.value)), str(info.value)
+    # 59 = (duration 1.36 s (last frame 34 / 25 Hz) + 1 s) x 25 Hz
+    assert peak < 20e6  # bytes: the files' size, nothing sized by the frame numbers
+
+
+def test_frames_after_the_end_in_tracks_alone_are_refused(tmp_path):
+    text = hand_tracks()
+    lines = text.splitlines(keepends=True)
+    lines[1] = "1000000" + lines[1][1:]  # id 1's first row, frame 1 -> 1000000
+    root = write_hand_recording(tmp_path, tracks="".join(lines))
+    with pytest.raises(HighDFormatError, match=r"01_tracks\.csv: column 'frame', line 2 \(id 1, frame 1000000\): "
+                                               r"1000000 lies after the recording's end: frames must be <= 30"):
+        read_raw(root, 1)
+
+
+@pytest.mark.parametrize("kind,column,line", [("tracks", "id", 2), ("tracksMeta", "id", 2),
+                                              ("tracks", "precedingId", 5)])
+def test_an_id_of_1e19_is_refused(base, tmp_path, kind, column, line):
+    t = copy_tables(base)
+    t[kind][1][line - 2][_col(t, kind, column)] = "10000000000000000000"  # 1e19 > int64 max: used to wrap
+    msg = _refused(tmp_path, t)
+    assert re.search(rf"01_{kind}\.csv: column '{column}', line {line}: 10000000000000000000 is not an integer of "
+                     r"at most 9007199254740992 in magnitude", msg), msg
+
+
+def test_an_id_beyond_32_bits_is_refused(base, tmp_path):
+    t = copy_tables(base)
+    t["tracks"][1][0][_col(t, "tracks", "precedingId")] = str(2**40)
+    msg = _refused(tmp_path, t)
+    assert re.search(r"01_tracks\.csv: column 'precedingId', line 2 \(id 1, frame 1\): 1099511627776 is not a "
+                     r"vehicle id or 0 \(none\): must lie in \[0, 2147483647\]", msg), msg
+
+
+@pytest.mark.parametrize("kind,column", [("tracks", "laneId"), ("tracks", "frame"), ("tracksMeta", "numFrames"),
+                                         ("recordingMeta", "numVehicles")])
+@pytest.mark.parametrize("value", ["inf", "-inf"])
+def test_inf_in_an_integer_column_names_file_and_column(base, tmp_path, kind, column, value):
+    t = copy_tables(base)
+    t[kind][1][0][_col(t, kind, column)] = value
+    msg = _refused(tmp_path, t)
+    assert re.search(rf"01_{kind}\.csv: column '{column}', line 2: {value} is not an integer", msg), msg
+
+
+@pytest.mark.parametrize("value,shown", [("1e9", "1000000000.0"), ("0.5", "0.5"), ("1000", "1000.0")])
+def test_implausible_frame_rate_is_refused(tmp_path, value, shown):
+    rec = RECORDING_META.replace("\n1,25,", f"\n1,{value},", 1)
+    root = write_hand_recording(tmp_path, recording_meta=rec)
+    with pytest.raises(HighDFormatError, match=rf"01_recordingMeta\.csv: column 'frameRate', line 2: {re.escape(shown)} "
+                                               r"must lie in \[5, 120\] Hz \(HighD: 25\)"):
+        read_raw(root, 1)
+
+
+# --- the other documented ranges ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "1e9", "130"])
+def test_implausible_speed_limit_is_refused(tmp_path, value):
+    rec = RECORDING_META.replace(",33.33,", f",{value},", 1)
+    with pytest.raises(HighDFormatError, match=r"column 'speedLimit', line 2: .* must be -1 \(no limit\) or must lie in "
+                                               r"\[1, 50\] m/s"):
+        read_raw(write_hand_recording(tmp_path, recording_meta=rec), 1)
+
+
+def test_no_speed_limit_is_accepted(tmp_path):
+    rec = RECORDING_META.replace(",33.33,", ",-1,", 1)
+    assert load_recording(write_hand_recording(tmp_path, recording_meta=rec), 1).speed_limit is None
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "7200", "1e9"])
+def test_implausible_duration_is_refused(tmp_path, value):
+    rec = RECORDING_META.replace(",0.20,", f",{value},", 1)
+    with pytest.raises(HighDFormatError, match=r"column 'duration', line 2: .* must lie in \(0, 3600\] s"):
+        read_raw(write_hand_recording(tmp_path, recording_meta=rec), 1)
+
+
+@pytest.mark.parametrize("markings,rule", [
+    ("8.00;8.50;15.25;19.00", r"the lane between markings 8 and 8\.5 is 0\.5 m wide; lane widths must lie in \[2, 6\] m"),
+    ("8.00;11.50;15.25;29.00", r"is 13\.75 m wide"),
+    ("-5000;-4996;-4992", r"must lie within \+-1000 m"),
+    (";".join(str(8 + 3.5 * k) for k in range(11)), r"11 markings = 10 lanes; at most 8 lanes"),
+])
+def test_implausible_lane_markings_are_refused(tmp_path, markings, rule):
+    rec = RECORDING_META.replace("8.00;11.50;15.25;19.00", markings, 1)
+    with pytest.raises(HighDFormatError, match=r"01_recordingMeta\.csv: column 'upperLaneMarkings', line 2: .*" + rule):
+        read_raw(write_hand_recording(tmp_path, recording_meta=rec), 1)
+
+
+@pytest.mark.parametrize("kind,column,value,rule", [
+    # tracks.csv line 3 = id 1 (direction 2, x 11 m, 25 m/s) at frame 2
+    ("tracks", "x", "1e9", r"\+ width must be <= 1000 m"),
+    ("tracks", "x", "-1e9", r"must be >= -1000 m"),
+    ("tracks", "xVelocity", "150.0", r"gives a speed above 100 m/s"),
+    ("tracks", "yVelocity", "-25.0", r"must lie in \+-20 m/s"),
+    ("tracks", "xAcceleration", "1e9", r"must lie in \+-500 m/s\^2"),
+    ("tracks", "yAcceleration", "-600", r"must lie in \+-500 m/s\^2"),
+    ("tracks", "height", "0.1", r"must lie in \[0\.5, 5\] m \(the vehicle's width\)"),
+    ("tracks", "laneId", "12", r"must lie in \[1, 8\]"),
+    ("tracks", "followingId", "-3", r"is not a vehicle id or 0"),
+    ("tracks", "y", "1e6", r"off the carriageway of drivingDirection 2"),
+    # tracksMeta.csv line 2 = id 1
+    ("tracksMeta", "width", "1e9", r"must lie in \[1, 30\] m \(the vehicle's length\)"),
+    ("tracksMeta", "height", "0", r"must lie in \[0\.5, 5\] m"),
+    ("tracksMeta", "class", "Bus", r"must be one of \['Car', 'Truck'\]"),
+    ("tracksMeta", "numLaneChanges", "-1", r"must lie in \[0, numFrames\]"),
+    ("tracksMeta", "id", "0", r"is not a vehicle id"),
+])
+def test_implausible_values_are_refused(tmp_path, kind, column, value, rule):
+    if kind == "tracks":
+        files, where = {"tracks": _with_cell(hand_tracks(), 3, column, value)}, r"line 3 \(id 1, frame 2\)"
+    else:
+        files, where = {"tracks_meta": _with_cell(TRACKS_META, 2, column, value)}, r"line 2 \(id \d+\)"
+    with pytest.raises(HighDFormatError, match=rf"01_{kind}\.csv: column '{column}', {where}: .*{rule}"):
+        read_raw(write_hand_recording(tmp_path, **files), 1)
+
+
+def test_a_section_of_no_length_is_refused(base, tmp_path):
+    """Every box left of the image origin (x + width <= 0) would give x_extent <= 0."""
+    t = copy_tables(base)
+    c = _col(t, "tracks", "x")
+    for row in t["tracks"][1]:
+        row[c] = "-100"
+    msg = _refused(tmp_path, t)
+    assert re.search(r"01_tracks\.csv: column 'x', line \d+ \(id \d+, frame \d+\): -100\.0 \+ width 15\.0 is the "
+                     r"largest x \+ width: the recorded section \[0, max\(x \+ width\)\] must have a positive length",
+                     msg), msg
+
+
+def test_a_standstill_jitter_against_the_direction_is_accepted(tmp_path):
+    """xVelocity up to REVERSE_SPEED_MAX against the direction (standstill noise) is not refused."""
+    text = hand_tracks().replace(",25.00,0.50,", ",-0.90,0.50,")  # id 1, direction 2, creeping backwards
+    rec = load_recording(write_hand_recording(tmp_path, tracks=text), 1)
+    assert rec.scenes[2].vx.min() == pytest.approx(-0.9)
+    assert outcome(tmp_path / "again", read_tables(tmp_path)) == ("accepted", "")
+
+
+# --- the documented table and the constants agree -----------------------------------------------
+
+
+def _doc_table() -> dict[str, str]:
+    text = DOCS.read_text()
+    part = text[text.index("### Plausibility"):]
+    rows = re.findall(r"^\| `([A-Z_]+)` \| ([^|]+) \|", part, flags=re.M)
+    return {name: rng.strip() for name, rng in rows}
+
+
+def test_every_threshold_is_documented_with_its_value():
+    table = _doc_table()
+    consts = [n for n in dir(H) if n.isupper() and n.endswith(("_RANGE", "_MAX", "_MIN", "_SLACK", "_CLASSES"))]
+    assert set(consts) <= set(table), f"undocumented: {sorted(set(consts) - set(table))}"
+    for name in consts:
+        value = getattr(H, name)
+        numbers = [float(v) for v in np.atleast_1d(value)] if not name.endswith("_CLASSES") else None
+        doc = table[name].replace(",", "")
+        if numbers is None:
+            assert all(c in doc for c in value), (name, doc)
+        else:
+            found = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e\d+)?", doc)]
+            assert all(any(abs(n - f) <= 1e-9 * max(1.0, abs(n)) for f in found) for n in numbers), (name, doc)
