@@ -260,6 +260,16 @@ def implausible(rec, rows: int) -> str | None:
             outer = H.OFF_CARRIAGEWAY_MAX + 1e-6
             if s.y.min() < s.lane_boundaries[0] - outer or s.y.max() > s.lane_boundaries[-1] + outer:
                 return f"direction {d}: y {s.y.min()}..{s.y.max()} outside the carriageway"
+            # positions move as the velocities say (resampled: a grid step spans frameRate/frequency frames)
+            same = np.ones(s.x.size - 1, dtype=bool)
+            ends = s.offset + s.num_samples - 1  # a vehicle's last sample: no pair with the next vehicle's
+            same[ends[(ends >= 0) & (ends < same.size)]] = False
+            tol = H.MOTION_MISMATCH_MAX * (rec.frame_rate / s.frequency + 2)
+            for pos, vel in (("x", "vx"), ("y", "vy")):
+                p, v = getattr(s, pos), getattr(s, vel)
+                miss = np.abs(np.diff(p) - 0.5 * (v[1:] + v[:-1]) / s.frequency)[same[: p.size - 1]]
+                if miss.size and miss.max() > tol:
+                    return f"direction {d}: {pos} moves {miss.max()} m away from its velocity per step"
         span = (s.final_frame - s.initial_frame) / rec.frame_rate * s.frequency + 1
         if np.any(s.num_samples > span + 1e-6):
             return f"direction {d}: more samples than the track's frames span"

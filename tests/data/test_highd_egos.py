@@ -28,9 +28,11 @@ def recording(tmp_path_factory):
     for vid, (d, f0, n, _, change) in SPECS.items():
         f = np.arange(f0, f0 + n)
         t = (f - f0) / FR
-        y = np.where(t > 0.5 * t[-1], 3.75, 0.0) if change else np.zeros(n)
+        ramp = np.clip((t - 0.5 * t[-1]) / 2.0, 0.0, 1.0)  # a 2 s lane change to the right, half way
+        y = 3.75 * ramp if change else np.zeros(n)
+        vy = np.where((ramp > 0) & (ramp < 1), 3.75 / 2.0, 0.0) if change else np.zeros(n)
         rows.append(dict(frame=f, id=np.full(n, vid), direction=np.full(n, d), x=5.0 + 25.0 * t, y=y,
-                         vx=np.full(n, 25.0), vy=np.zeros(n), ax=np.zeros(n), ay=np.zeros(n),
+                         vx=np.full(n, 25.0), vy=vy, ax=np.zeros(n), ay=np.zeros(n),
                          length=np.full(n, 4.5), width=np.full(n, 1.8)))
     cat = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
     classes = {vid: spec[3] for vid, spec in SPECS.items()}

@@ -210,6 +210,18 @@ def test_implausible_values_are_refused(tmp_path, kind, column, value, rule):
         read_raw(write_hand_recording(tmp_path, **files), 1)
 
 
+@pytest.mark.parametrize("mutation", [("scale_column", -1.0), ("set_column", "195.75")])
+def test_positions_that_disagree_with_the_velocities_are_refused(base, tmp_path, mutation):
+    """Negated or frozen x (accepted before): id 1 moves 30 m/s, i.e. 1.2 m per frame; now -1.2 or 0."""
+    t = copy_tables(base)
+    name, arg = mutation
+    MUTATIONS[name](t, "tracks", _col(t, "tracks", "x"), arg)
+    msg = _refused(tmp_path, t)
+    miss = "2.4" if name == "scale_column" else "1.2"
+    assert re.search(rf"01_tracks\.csv: column 'x', line 3 \(id 1, frame 2\): .* is {miss} m away from where the "
+                     r"previous frame and xVelocity put it \(at most 1 m per frame\)", msg), msg
+
+
 def test_a_section_of_no_length_is_refused(base, tmp_path):
     """Every box left of the image origin (x + width <= 0) would give x_extent <= 0."""
     t = copy_tables(base)
@@ -224,7 +236,9 @@ def test_a_section_of_no_length_is_refused(base, tmp_path):
 
 def test_a_standstill_jitter_against_the_direction_is_accepted(tmp_path):
     """xVelocity up to REVERSE_SPEED_MAX against the direction (standstill noise) is not refused."""
-    text = hand_tracks().replace(",25.00,0.50,", ",-0.90,0.50,")  # id 1, direction 2, creeping backwards
+    text = hand_tracks()
+    for line in range(2, 6):  # id 1, direction 2: standing at x = 10 m, velocity noise -0.9 m/s
+        text = _with_cell(_with_cell(text, line, "x", "10.000"), line, "xVelocity", "-0.90")
     rec = load_recording(write_hand_recording(tmp_path, tracks=text), 1)
     assert rec.scenes[2].vx.min() == pytest.approx(-0.9)
     assert outcome(tmp_path / "again", read_tables(tmp_path)) == ("accepted", "")

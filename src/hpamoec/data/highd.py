@@ -107,6 +107,7 @@ REVERSE_SPEED_MAX = 1.0  # [m/s] largest xVelocity against the driving direction
 ACCELERATION_MAX = 500.0  # [m/s^2] |x/yAcceleration|: a sanity bound (synthetic finite-difference spikes reach ~210)
 LANE_WIDTH_RANGE = (2.0, 6.0)  # [m] spacing of adjacent lane markings; German lanes 2.5 (works) .. 3.75
 LANES_MAX = 8  # lanes per direction (markings - 1); German motorways have at most 4-5 + shoulder
+MOTION_MISMATCH_MAX = 1.0  # [m] per frame: |dx - mean xVelocity / frameRate| (and y) of consecutive frames
 OFF_CARRIAGEWAY_MAX = 5.0  # [m] how far a centre may lie beyond its direction's outer markings (shoulder)
 ID_MAX = 2**31 - 1  # vehicle / location ids and counts: 32-bit signed integers
 INT_MAX = 2**53  # |value| of any integer column: exactly representable as float64 and int64
@@ -296,6 +297,7 @@ class _Bounds:
     """What recordingMeta allows the other two files: the last frame and the lane markings."""
 
     frame_max: int  # last plausible frame: duration x frameRate (+ DURATION_SLACK)
+    frame_rate: float  # [Hz]
     upper: np.ndarray
     lower: np.ndarray
 
@@ -348,7 +350,8 @@ def _validate_recording_meta(rec: pd.DataFrame, path: Path, rid: int) -> _Bounds
     lower = _parse_markings(rec["lowerLaneMarkings"].iloc[0], path, "lowerLaneMarkings")
     if len(upper) >= 2 and len(lower) >= 2 and upper[-1] > lower[0]:
         raise HighDFormatError(f"{path}: upperLaneMarkings must lie above (smaller y than) lowerLaneMarkings")
-    return _Bounds(frame_max=int(math.floor((duration + DURATION_SLACK) * fr + 1e-6)), upper=upper, lower=lower)
+    return _Bounds(frame_max=int(math.floor((duration + DURATION_SLACK) * fr + 1e-6)), frame_rate=fr,
+                   upper=upper, lower=lower)
 
 
 def _validate_tracks_meta(meta: pd.DataFrame, path: Path, bounds: _Bounds, rec_path: Path) -> None:
@@ -479,6 +482,14 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
     for col in NEIGHBOUR_COLUMNS:
         v = tracks[col].to_numpy()
         check(col, v, _outside(v, 0, ID_MAX), "is not a vehicle id or 0 (none): " + _range_rule(0, ID_MAX, ""))
+    # positions move as the velocities say (frames of one vehicle are consecutive by now)
+    for pos, col, v in (("x", "xVelocity", vx), ("y", "yVelocity", vy)):
+        p = tracks[pos].to_numpy()
+        miss = np.zeros(len(p))
+        miss[1:] = np.where(same, np.abs(np.diff(p) - 0.5 * (v[1:] + v[:-1]) / bounds.frame_rate), 0.0)
+        check(pos, p, ~(miss <= MOTION_MISMATCH_MAX),
+              f"is {miss[int(np.argmax(~(miss <= MOTION_MISMATCH_MAX)))]:.3g} m away from where the previous frame "
+              f"and {col} put it (at most {MOTION_MISMATCH_MAX:g} m per frame)")
     return tracks.drop(columns="index")
 
 
