@@ -7,8 +7,10 @@ A HighD recording ``XX`` is three CSV files in one directory (``XX`` = two-digit
     XX_tracks.csv          one row per (vehicle, frame): bounding box, velocities, neighbours, ...
 
 :func:`read_raw` checks all three files completely (files present, every official column present,
-numbers where numbers belong, ids and frames consistent) and raises :class:`HighDFormatError`
-naming the file and the column or line before anything is built. :func:`load_recording` turns a
+numbers where numbers belong, ids and frames consistent, every value inside its documented
+plausible range -- the constants below, docs/highd.md "Plausibility") and raises
+:class:`HighDFormatError` naming the file, the column and line and the rule before anything is
+built; nothing is allocated from a number that has not been checked. :func:`load_recording` turns a
 recording into one :class:`Scene` per driving direction, in the project's road frame (see
 docs/architecture.md and docs/highd.md):
 
