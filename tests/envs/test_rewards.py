@@ -72,3 +72,10 @@ def test_ranges_and_normalisation():
     np.testing.assert_allclose(vector_reward(worst, normalize=True), [[0.0, 0.0]], atol=1e-7)
     best = {k: np.array([v]) for k, v in terms().items()}
     np.testing.assert_allclose(vector_reward(best, normalize=True), [[1.0, 1.0]], atol=1e-7)
+
+
+def test_low_speed_term_saturates_for_a_reversing_ego():
+    # v = 2.5 m/s: -(5 - 2.5) / 5 = -0.5; v = -3 m/s (the bicycle allows reversing): -1, not -1.6
+    assert terms(speed=2.5)["low_speed"] == pytest.approx(-0.5)
+    assert terms(speed=-3.0)["low_speed"] == -1.0
+    assert terms(speed=-3.0)["speed"] == 0.0

@@ -16,7 +16,7 @@ from .actions import make_action_mode
 from .config import resolve_config, ticks_per_decision
 from .metrics import EpisodeMetrics
 from .observation import OBS_DIM, observe, wrap
-from .rewards import r_base_range, reward_terms, time_to_collision, vector_reward
+from .rewards import SV_ACC_BOUND, r_base_range, reward_terms, time_to_collision, vector_reward
 
 EGO_LENGTH = 5.0  # [m] highway-env's Vehicle.LENGTH (all vehicles): centre-to-centre minus this = bumper gap
 
@@ -67,6 +67,7 @@ class HighwayMDP:
         self.last_steering = np.zeros(self.B)
         self.last_acc = np.zeros(self.B)
         self._prev_lane = np.zeros(self.B, dtype=np.int64)
+        self.offroad_step = np.zeros(self.B, dtype=bool)  # [B] the ego left the road on some tick of the last step
 
     # ------------------------------------------------------------------------------------
     @property
@@ -84,6 +85,7 @@ class HighwayMDP:
             self.last_steering[idx] = 0.0
             self.last_acc[idx] = 0.0
             self._prev_lane[idx] = self.sim.lane[idx, 0]
+            self.offroad_step[idx] = False
         return self.observe()
 
     def observe(self) -> np.ndarray:
@@ -105,6 +107,10 @@ class HighwayMDP:
         sim = self.sim
         self.action_mode.decide(parsed, sim)
         alive = ~(sim.crashed | sim.offroad)
+        # Leaving the road on ANY tick of the step counts (docs/mdp.md): the simulators' off-road
+        # flag describes the current tick only, so a trip off the road and back within one
+        # decision step would otherwise go unpenalised.
+        offroad = sim.offroad.copy()
         steer_abs = np.zeros(self.B)
         acc_abs = np.zeros(self.B)
         n = np.zeros(self.B)
@@ -124,15 +130,17 @@ class HighwayMDP:
             acc_abs += m * np.abs(acc)
             n += m
             self.last_steering, self.last_acc = steer, acc
+            offroad |= sim.offroad
             alive = alive & ~(sim.crashed | sim.offroad)
+        self.offroad_step = offroad
         n = np.maximum(n, 1.0)
         obs = self.observe()
         terms = self._reward_terms(steer_abs / n, acc_abs / n)
         reward = vector_reward(terms, normalize=False, acc_max=self.action_mode.acc_max)
         r64 = reward.astype(np.float64)
         r_base = r64[:, 0] * self.weights[0] + r64[:, 1] * self.weights[1]  # elementwise: bit-identical for any B
-        unsafe = sim.crashed | sim.offroad
-        self.metrics.add_step(r64, r_base, sim.crashed, sim.offroad)
+        unsafe = sim.crashed | offroad
+        self.metrics.add_step(r64, r_base, sim.crashed, offroad)
         if self.cfg["reward"]["normalize"]:
             reward = vector_reward(terms, normalize=True, acc_max=self.action_mode.acc_max)
         self.steps += 1
@@ -154,11 +162,18 @@ class HighwayMDP:
         closing = sim.speed[:, 0] * np.cos(sim.heading[:, 0]) - sim.speed[rows, fi] * np.cos(sim.heading[rows, fi])
         ttc = time_to_collision(gap, np.where(has_front, closing, 0.0))
         present = nb >= 0
-        sv_acc = np.abs(sim.acceleration[rows[:, None], np.where(present, nb, 0)])
+        slots = np.where(present, nb, 0)
+        # A crashed SV brakes with a = -v (highway-env's clip_actions), which is no reaction to the
+        # ego: it does not enter R_int; every other |acc_n| is capped at IDM's ACC_MAX so that
+        # the term keeps its documented bound with recorded (HighD) accelerations too.
+        crashed_sv = getattr(sim, "vehicle_crashed", None)
+        if crashed_sv is not None:
+            present = present & ~crashed_sv[rows[:, None], slots]
+        sv_acc = np.minimum(np.abs(sim.acceleration[rows[:, None], slots]), SV_ACC_BOUND)
         sv_abs_acc_sum = (present * sv_acc).sum(axis=1)
         a = self.cfg["action"]
         return reward_terms(
-            unsafe=(sim.crashed | sim.offroad),
+            unsafe=(sim.crashed | self.offroad_step),
             ttc=ttc,
             speed=sim.speed[:, 0],
             steering=steer_abs,

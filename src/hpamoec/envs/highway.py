@@ -78,7 +78,7 @@ class HighwayEnv(gym.Env):
             "speed": float(sim.speed[i, 0]),
             "lane": int(sim.lane[i, 0]),
             "crashed": bool(sim.crashed[i]),
-            "offroad": bool(sim.offroad[i]),
+            "offroad": bool(self.core.offroad_step[i]),  # on any tick of the last step
             "time": float(sim.time[i]),
             "option": int(self.core.action_mode.option[i]),
             "steering": float(self.core.last_steering[i]),

@@ -12,10 +12,10 @@ term            range            formula
 unsafe          {-10, 0}         -10 f_unsafe
 ttc             [0, 0.5]         0.5 sat_[0,1](TTC / t_max)
 speed           [0, 1]           sat_[0,1](1 - |v - v_t| / v_t)
-low_speed       [-1, 0]          -max(0, (v_p - v) / v_p)
+low_speed       [-1, 0]          -sat_[0,1]((v_p - v) / v_p)
 comfort_steer   [-0.5, 0]        -0.5 sat_[0,1](|delta| / delta_max)
 comfort_acc     [-0.5, 0]        -0.5 sat_[0,1](|acc| / acc_max)
-interaction     [-1.2, 0]        -0.1 sum_{n<=6} |acc_n^SV| / acc_max  (|acc_n^SV| <= 6 m/s^2)
+interaction     [-1.2, 0]        -0.1 sum_{n<=6} min(|acc_n^SV|, 6) / acc_max, crashed SVs left out
 ==============  ===============  ==========================================================
 
 R_safe in [-10, 0.5]; R_gen = speed + low_speed + comfort_* + interaction in [-3.2, 1].
@@ -89,7 +89,8 @@ def reward_terms(
         "ttc": 0.5 * sat(np.asarray(ttc, dtype=np.float64) / ttc_max),
         # SPEC Decision: the printed R_eff has the wrong sign; sat(1 - |v - v_t| / v_t) is meant.
         "speed": sat(1.0 - np.abs(speed - target_speed) / target_speed),
-        "low_speed": -np.maximum(0.0, (low_speed - speed) / low_speed),
+        # saturated at -1 like the authors' code (np.clip): a reversing ego (v < 0) keeps the bound
+        "low_speed": -sat((low_speed - np.asarray(speed, dtype=np.float64)) / low_speed),
         "comfort_steer": -0.5 * sat(np.abs(steering) / steering_max),
         "comfort_acc": -0.5 * sat(np.abs(acceleration) / acc_max),
         "interaction": -0.1 * np.asarray(sv_abs_acc_sum, dtype=np.float64) / acc_max,

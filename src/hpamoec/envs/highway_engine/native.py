@@ -39,7 +39,7 @@ from hpamoec.envs.config import default_config as hpamoec_default_config
 from hpamoec.envs.config import resolve_config
 from hpamoec.envs.metrics import EpisodeMetrics
 from hpamoec.envs.observation import OBS_DIM, observe
-from hpamoec.envs.rewards import objective_ranges, r_base_range, reward_terms, time_to_collision, vector_reward
+from hpamoec.envs.rewards import SV_ACC_BOUND, objective_ranges, r_base_range, reward_terms, time_to_collision, vector_reward
 
 from . import engine_config_from
 from .scene import RoadScene, neighbour_slots
@@ -309,6 +309,7 @@ class PaperHighwayEnv(HighwayEnv):
         self.metrics = EpisodeMetrics(1, r_base_range(tuple(self.weights), acc_max))
         self._lane = self.scene.ego.lane_index[2]
         self._comfort = (0.0, 0.0)
+        self._offroad_step = False
         self._terms = None
 
     def _simulate(self, action=None) -> None:
@@ -317,6 +318,7 @@ class PaperHighwayEnv(HighwayEnv):
         dt = 1 / self.config["simulation_frequency"]
         ego = self.vehicle
         alive = not (ego.crashed or not ego.on_road)
+        offroad = not ego.on_road  # on ANY tick of the step (docs/mdp.md), as HighwayMDP
         steer_abs = acc_abs = n = 0.0
         for frame in range(frames):
             if action is not None and not self.config["manual_control"] and self.steps % frames == 0:
@@ -333,12 +335,14 @@ class PaperHighwayEnv(HighwayEnv):
             self._lane = lane
             if alive:
                 steer_abs, acc_abs, n = steer_abs + abs(steer), acc_abs + abs(acc), n + 1
+            offroad = offroad or not ego.on_road
             alive = alive and not (ego.crashed or not ego.on_road)
             if frame < frames - 1:
                 self._automatic_rendering()
         self.enable_auto_render = False
         n = max(n, 1.0)
         self._comfort = (steer_abs / n, acc_abs / n)
+        self._offroad_step = offroad
         self._terms = None
 
     # --- rewards --------------------------------------------------------------------------------
@@ -360,10 +364,12 @@ class PaperHighwayEnv(HighwayEnv):
             f = vehicles[slots[0]]
             gap = f.position[0] - ego.position[0] - ego.LENGTH
             closing = ego.speed * math.cos(ego.heading) - f.speed * math.cos(f.heading)
-        sv_acc = sum(abs(float(vehicles[i].action["acceleration"])) for i in slots if i >= 0)
+        # crashed SVs (braking with a = -v) are no reaction to the ego: not in R_int (docs/mdp.md)
+        sv_acc = sum(min(abs(float(vehicles[i].action["acceleration"])), SV_ACC_BOUND)
+                     for i in slots if i >= 0 and not vehicles[i].crashed)
         a, r = cfg["action"], cfg["reward"]
         terms = reward_terms(
-            unsafe=np.array([ego.crashed or not ego.on_road]), ttc=time_to_collision(np.array([gap]), np.array([closing])),
+            unsafe=np.array([ego.crashed or self._unsafe_offroad()]), ttc=time_to_collision(np.array([gap]), np.array([closing])),
             speed=np.array([ego.speed]), steering=np.array([self._comfort[0]]), acceleration=np.array([self._comfort[1]]),
             sv_abs_acc_sum=np.array([sv_acc]), target_speed=cfg["speed_limit"], low_speed=r["low_speed"],
             ttc_max=r["ttc_max"], steering_max=a["steering_max"], acc_max=a["acc_max"])
@@ -380,8 +386,12 @@ class PaperHighwayEnv(HighwayEnv):
             return vec
         return float(self.weights @ vec.astype(np.float64))
 
+    def _unsafe_offroad(self) -> bool:
+        """The ego left the road on some tick of the last step (or is off it now)."""
+        return bool(getattr(self, "_offroad_step", False) or not self.vehicle.on_road)
+
     def _is_terminated(self) -> bool:
-        return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and not self.vehicle.on_road))
+        return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and self._unsafe_offroad()))
 
     def _is_truncated(self) -> bool:
         return bool(self.time >= self.mdp_config["duration"] - 1e-9)
@@ -391,9 +401,9 @@ class PaperHighwayEnv(HighwayEnv):
         raw = self._vector(False).astype(np.float64)
         ego = self.vehicle
         self.metrics.add_step(raw[None], np.array([self.weights @ raw]), np.array([ego.crashed]),
-                              np.array([not ego.on_road]))
+                              np.array([self._unsafe_offroad()]))
         info["vector_reward"] = self._vector(self.mdp_config["reward"]["normalize"])
-        info["offroad"] = not ego.on_road
+        info["offroad"] = self._unsafe_offroad()
         if terminated or truncated:
             info["metrics"] = {k: float(v[0]) for k, v in self.metrics.finish(np.array([0]), 1 / self.config["simulation_frequency"]).items()}
         return obs, reward, terminated, truncated, info
