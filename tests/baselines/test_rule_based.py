@@ -156,4 +156,4 @@ def test_rule_driver_beats_random_with_low_collision_rate():
     assert rule["AR"] > rand["AR"] + 0.1
     assert rule["CR_episode"] <= 100.0 / 16 + 1e-9  # at most one of 16 episodes unsafe
     assert rule["CR_step"] < 0.5
-    assert rule["AS"] > 12.0  # it drives, not parks
+    assert rule["AS"] > 8.0  # it drives, not parks (the paper's slow traffic: ~10.5 m/s over 200 s)

@@ -257,3 +257,21 @@ def test_env_render_frame_is_not_blank():
     green = (frame[..., 1] > 150) & (frame[..., 0] < 120) & (frame[..., 2] < 120)
     assert green[:, 185:215].any(), "the ego (green) is drawn where the view puts it: 80 m of 240 m from the left"
     assert HighwayEnv(config=SHORT).render() is None  # no render_mode: nothing drawn
+
+
+def test_scenario_presets_default_free_flow_and_user_keys_on_top():
+    from hpamoec.envs.core import sim_config_from
+    from hpamoec.envs.config import PRESETS
+
+    paper = sim_config_from(resolve_config(None))
+    assert resolve_config(None)["preset"] == "paper" and PRESETS["paper"] == {}
+    assert (paper.sv_target_speed_range, paper.sv_initial_speed_range, paper.lane_speed_limit,
+            paper.ego_initial_speed_range, paper.lane_change_share) == ((0.3, 0.9), (1.0, 1.0), 18.0, (10.0, 10.0), 0.25)
+    free = sim_config_from(resolve_config({"preset": "free-flow", "sim": {"vc_ratio": 0.75}}))
+    assert (free.sv_target_speed_range, free.sv_initial_speed_range, free.lane_speed_limit,
+            free.ego_initial_speed_range, free.lane_change_share) == ((0.8, 1.2), (0.8, 1.0), 30.0, (15.0, 20.0), 1.0)
+    assert free.vc_ratio == 0.75  # a user's sim key lands on top of the preset's, the rest kept
+    env = gym.make("hpamoec/Highway-v0", config={"preset": "free-flow"})
+    assert env.unwrapped.core.sim.config.lane_speed_limit == 30.0
+    with pytest.raises(ValueError, match="preset"):
+        resolve_config({"preset": "rush-hour"})

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hpamoec.sim.config import FREE_FLOW_TRAFFIC
 from hpamoec.sim import (
     KP_A,
     SimConfig,
@@ -94,9 +95,11 @@ def test_spawn_density_spacing_and_ranges():
         np.testing.assert_array_equal(sim.y[b], lanes * 4.0)
         np.testing.assert_array_equal(sim.target_lane[b], lanes)
         ts = sim.target_speed[b, 1:]
-        assert ((ts >= 0.8 * 18) & (ts <= 1.2 * 18)).all()
-        assert ((sim.speed[b, 1:] >= 0.8 * ts) & (sim.speed[b, 1:] <= ts)).all()
-        assert 15.0 <= sim.speed[b, 0] <= 20.0
+        # the paper's operating point (docs/simulator.md): desired = initial speed ~ U(0.3, 0.9) x 18,
+        # the ego at 10 m/s
+        assert ((ts >= 0.3 * 18) & (ts <= 0.9 * 18)).all()
+        np.testing.assert_array_equal(sim.speed[b, 1:], ts)
+        assert sim.speed[b, 0] == 10.0
         assert ((sim.delta[b, 1:] >= 3.5) & (sim.delta[b, 1:] <= 4.5)).all()
         # highway-env's IDMVehicle timer: (x + y) pi mod 1
         np.testing.assert_allclose(sim.timer[b, 1:], ((sim.x[b, 1:] + sim.y[b, 1:]) * np.pi) % 1.0)
@@ -178,8 +181,11 @@ def test_seed_forms():
 
 
 # --- density over an episode ----------------------------------------------------------------------
-def test_density_stays_constant_over_200_s():
-    cfg = SimConfig()
+@pytest.mark.parametrize("traffic, most, window_hi", [({}, 30, 2.2), (FREE_FLOW_TRAFFIC, 25, 1.8)])
+def test_density_stays_constant_over_200_s(traffic, most, window_hi):
+    # `most`, `window_hi`: at the paper's operating point faster SVs queue behind the slow ego
+    # (this driver never changes lanes), so more SVs can be in view at once
+    cfg = SimConfig(**traffic)
     B = 8
     sim = TrafficSim(cfg, num_roads=B, seed=2)
     expected = cfg.density * 3 * 240  # SVs expected in [-80, 160] over 3 lanes (~11.1)
@@ -192,11 +198,11 @@ def test_density_stays_constant_over_200_s():
         assert sim.active.sum() == B * cfg.max_vehicles
     counts = np.array(counts)  # [200, B]
     assert not sim.offroad.any()
-    assert abs(counts.mean() - expected) < 0.2 * expected
-    assert counts.min() >= 2 and counts.max() <= 25
+    assert abs(counts.mean() - expected) < 0.25 * expected
+    assert counts.min() >= 2 and counts.max() <= most
     # per 50 s window the mean never drifts: no running out of traffic
     for w in counts.reshape(4, 50, B).mean(axis=1).ravel():
-        assert 0.4 * expected <= w <= 1.8 * expected
+        assert 0.4 * expected <= w <= window_hi * expected
     assert sim.time == pytest.approx(np.full(B, 200.0))
 
 
@@ -229,7 +235,7 @@ def test_neighbours_across_the_wrap():
 
 def test_idm_leader_across_the_wrap():
     """An SV at x = 635 follows a leader at x = 5 (gap 10 m across x = 0): exact IDM value."""
-    sim = TrafficSim(SimConfig(enable_lane_change=False), num_roads=1, seed=0)
+    sim = TrafficSim(SimConfig(enable_lane_change=False, lane_speed_limit=30.0), num_roads=1, seed=0)
     sim.set_road(0, x=[300.0, 635.0, 5.0], y=[8.0, 0.0, 0.0], speed=[18.0, 20.0, 15.0],
                  target_speed=[18.0, 25.0, 25.0], delta=[4.0, 4.0, 4.0])
     sim.step(np.zeros(1), np.zeros(1))
@@ -362,3 +368,25 @@ def test_sv_changes_lane_to_overtake():
         sim.step(np.zeros(1), np.zeros(1))
     assert sim.lane[0, 1] == sim.target_lane[0, 1] != 1
     assert not sim.crashed[0] and sim.sv_collisions[0] == 0
+
+
+def test_lane_change_share_flags_and_only_flagged_svs_run_mobil():
+    cfg = SimConfig(sv_collision="crash")
+    assert cfg.lane_change_share == 0.25 and cfg.lane_speed_limit == 18.0
+    sim = TrafficSim(cfg, num_roads=8, seed=3)
+    flags = sim.lane_change[:, 1:]
+    share = flags.mean()  # 240 SVs: sd of the share ~0.028
+    assert 0.15 < share < 0.35, share
+    started = np.zeros(flags.shape, dtype=bool)
+    for _ in range(900):  # 60 s
+        sim.step(np.zeros(8), np.zeros(8))
+        changing = sim.target_lane[:, 1:] != sim.lane[:, 1:]
+        assert not (changing & ~flags).any()  # an SV without the flag never heads for another lane
+        started |= changing
+    assert started.sum() >= 10  # flagged SVs do change lanes
+    np.testing.assert_array_equal(sim.lane_change[:, 1:], flags)  # no respawns in crash mode: flags kept
+    for share, expected in ((1.0, True), (0.0, False)):
+        s = TrafficSim(SimConfig(lane_change_share=share), num_roads=2, seed=0)
+        assert (s.lane_change[:, 1:] == expected).all()
+    with pytest.raises(ValueError, match="lane_change_share"):
+        SimConfig(lane_change_share=1.5)

@@ -11,14 +11,25 @@ import copy
 import math
 from typing import Any, Mapping
 
+from hpamoec.sim.config import FREE_FLOW_TRAFFIC
+
 ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
 REWARD_MODES = ("vector", "scalar")
+
+# Scenario presets (docs/simulator.md, "Scenario presets"): env config fragments merged over the
+# defaults before the user's own keys. "paper" is the default operating point (the defaults
+# themselves); "free-flow" is the traffic of the first reading, kept for comparison.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "free-flow": {"sim": dict(FREE_FLOW_TRAFFIC)},
+}
 
 
 def default_config() -> dict[str, Any]:
     """The paper's scenario (SPEC §3-§6). Units in the comments."""
     return {
         # --- scenario (SPEC §3) ---
+        "preset": "paper",  # one of PRESETS: "paper" (the paper's operating point) or "free-flow"
         "lanes_count": 3,  # [-] three-lane highway
         "lane_width": 4.0,  # [m] w_r
         "vc_ratio": 0.5,  # [-] volume/capacity V/C (paper: 0.5, moderate congestion)
@@ -28,7 +39,7 @@ def default_config() -> dict[str, Any]:
         "simulation_frequency": 15,  # [Hz] physics ticks per second (Decision, SPEC §3)
         "policy_frequency": 1,  # [Hz] decisions per second (Decision, SPEC §3)
         "duration": 200.0,  # [s] episode truncation (paper: 200 s)
-        "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges)
+        "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges), merged key by key
         # --- action (SPEC §5) ---
         "action": {
             "type": "hybrid",  # one of ACTION_TYPES
@@ -70,7 +81,9 @@ def _merge(base: dict, update: Mapping, path: str) -> dict:
             raise ValueError(
                 f"unknown config key {path + key!r}; allowed keys at this level: {sorted(base)}"
             )
-        if isinstance(base[key], dict) and key != "sim":
+        if isinstance(base[key], dict) and key == "sim" and isinstance(value, Mapping):
+            out[key] = {**base[key], **copy.deepcopy(dict(value))}  # SimConfig checks the keys
+        elif isinstance(base[key], dict) and key != "sim":
             if not isinstance(value, Mapping):
                 raise ValueError(f"config key {path + key!r} must be a dict, got {type(value).__name__}")
             out[key] = _merge(base[key], value, path + key + ".")
@@ -85,8 +98,11 @@ def _check(cond: bool, key: str, expected: str, value: Any) -> None:
 
 
 def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Defaults deep-merged with ``config``, validated."""
-    cfg = _merge(default_config(), config or {}, "")
+    """Defaults, then the preset named by ``config["preset"]``, then ``config``, deep-merged; validated."""
+    config = config or {}
+    preset = config.get("preset", "paper")
+    _check(isinstance(preset, str) and preset in PRESETS, "preset", f"one of {sorted(PRESETS)}", preset)
+    cfg = _merge(_merge(default_config(), PRESETS[preset], ""), config, "")
     _check(isinstance(cfg["lanes_count"], int) and cfg["lanes_count"] >= 1, "lanes_count", "an int >= 1", cfg["lanes_count"])
     _check(cfg["lane_width"] > 0, "lane_width", "> 0 m", cfg["lane_width"])
     _check(0 < cfg["vc_ratio"] <= 1.5, "vc_ratio", "a value in (0, 1.5]", cfg["vc_ratio"])

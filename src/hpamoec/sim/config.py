@@ -12,6 +12,17 @@ from .models import VEHICLE_LENGTH
 
 SV_COLLISION_MODES = ("respawn", "crash")
 
+# The traffic of the first reading of the paper ("SV desired speeds around the limit"), kept as the
+# env's ``free-flow`` preset (docs/simulator.md): SimConfig fields over the defaults, which are the
+# paper's operating point.
+FREE_FLOW_TRAFFIC = {
+    "sv_target_speed_range": (0.8, 1.2),
+    "sv_initial_speed_range": (0.8, 1.0),
+    "lane_speed_limit": 30.0,
+    "ego_initial_speed_range": (15.0, 20.0),
+    "lane_change_share": 1.0,
+}
+
 
 def _fail(key: str, expected: str, value: Any) -> None:
     raise ValueError(f"SimConfig.{key}: expected {expected}, got {value!r}")
@@ -40,18 +51,21 @@ class SimConfig:
     )
     lane_speed_limit: float = doc(
         "The lanes' speed_limit attribute [m/s]: IDM clips desired speeds to [0, this] as highway-env "
-        "does (highway-v0 builds its lanes with 30).",
-        30.0,
+        "does (the paper's operating point, authors' code: 18; highway-v0 and the free-flow preset: 30).",
+        18.0,
     )
     # --- spawning ---
     sv_target_speed_range: tuple[float, float] = doc(
-        "SV desired (IDM target) speed ~ U(lo, hi) x speed_limit [-] (Interpretation: 'around the limit').",
-        (0.8, 1.2),
+        "SV desired (IDM target) speed ~ U(lo, hi) x speed_limit [-] (the paper's operating point, "
+        "authors' code: (0.3, 0.9); the free-flow preset: (0.8, 1.2)).",
+        (0.3, 0.9),
     )
     sv_initial_speed_range: tuple[float, float] = doc(
-        "SV initial speed ~ U(lo, hi) x its own desired speed [-].", (0.8, 1.0)
+        "SV initial speed ~ U(lo, hi) x its own desired speed [-] (authors' code: (1, 1), the desired "
+        "speed itself; free-flow preset: (0.8, 1.0)).", (1.0, 1.0)
     )
-    ego_initial_speed_range: tuple[float, float] = doc("Ego initial speed ~ U(lo, hi) [m/s].", (15.0, 20.0))
+    ego_initial_speed_range: tuple[float, float] = doc(
+        "Ego initial speed ~ U(lo, hi) [m/s] (authors' code: 10; free-flow preset: (15, 20)).", (10.0, 10.0))
     min_spacing: float = doc(
         "Minimum centre-to-centre spacing of spawned vehicles in a lane [m] (no initial overlap: >= 5).", 20.0
     )
@@ -62,6 +76,10 @@ class SimConfig:
     )
     # --- behaviour ---
     enable_lane_change: bool = doc("SVs change lanes with MOBIL (highway-env IDMVehicle default: on).", True)
+    lane_change_share: float = doc(
+        "Share of SVs that may change lanes, in [0, 1]: each new SV gets the flag with this "
+        "probability at (re)spawn and only flagged SVs run MOBIL (authors' code: 0.25; free-flow "
+        "preset: 1, every SV, as highway-env).", 0.25)
     sv_collision: str = doc(
         "What an SV-SV collision does: 'respawn' (both re-enter in free gaps outside the ego's view) "
         "or 'crash' (highway-env: both brake to a stop and stay).",
@@ -91,6 +109,9 @@ class SimConfig:
                     "view_front", "view_rear"):
             if num(key) <= 0:
                 _fail(key, "a number > 0", getattr(self, key))
+        share = num("lane_change_share")
+        if not 0.0 <= share <= 1.0:
+            _fail("lane_change_share", "a share in [0, 1]", self.lane_change_share)
         vc = num("vc_ratio")
         if not 0 < vc <= 1.5:
             _fail("vc_ratio", "a number in (0, 1.5]", vc)

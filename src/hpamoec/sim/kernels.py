@@ -46,8 +46,8 @@ NF = 11  # F_COS, F_SIN: cos/sin of the heading, cached at the start of each act
 I_LANE, I_TARGET_LANE, I_ORDER = range(3)
 NI = 3
 # bool state
-V_ACTIVE, V_CRASHED, V_RESPAWN = range(3)
-NV = 3
+V_ACTIVE, V_CRASHED, V_RESPAWN, V_LANE_CHANGE = range(4)
+NV = 4  # V_LANE_CHANGE: this SV may change lanes (MOBIL runs); drawn per SV at spawn
 # per-road floats / bools
 R_TIME, R_DISTANCE = range(2)
 NR = 2
@@ -259,7 +259,8 @@ def tick_road(f, il, vb, rf, rb, cmd_steer, cmd_acc, ego_target_lane, members, m
         if crashed[i]:
             continue  # IDMVehicle.act returns; the bicycle's clip_actions brakes it
         # (the cheap tests of change_lane_policy first: most vehicles neither change nor decide)
-        if lane_change and (il[I_LANE, i] != il[I_TARGET_LANE, i] or LANE_CHANGE_DELAY < f[F_TIMER, i]):
+        if lane_change and vb[V_LANE_CHANGE, i] and (il[I_LANE, i] != il[I_TARGET_LANE, i]
+                                                    or LANE_CHANGE_DELAY < f[F_TIMER, i]):
             _change_lane_policy(f, il, vb, i, lanes, members, members_x, counts, speed_limit, road_length)
         target = il[I_TARGET_LANE, i]
         f[F_STEER, i] = steering_control_scalar(f[F_Y, i], f[F_HEADING, i], f[F_SPEED, i], target * lane_width)

@@ -67,6 +67,16 @@ def ego_commands(ego_steering: Any, ego_acceleration: Any, num_roads: int) -> tu
     return steer, acc
 
 
+def draw_lane_change(rng: np.random.Generator, share: float) -> bool:
+    """Whether a new SV may change lanes: True with probability ``share``. Shares of 0 and 1 draw
+    nothing, so ``share = 1`` leaves the random stream (and the traffic) of the all-MOBIL roads."""
+    if share >= 1.0:
+        return True
+    if share <= 0.0:
+        return False
+    return bool(rng.random() < share)
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
@@ -124,6 +134,7 @@ class TrafficSim:
         self.target_lane = _readonly(self._I[:, K.I_TARGET_LANE])
         self.active = _readonly(self._V[:, K.V_ACTIVE])
         self.vehicle_crashed = _readonly(self._V[:, K.V_CRASHED])
+        self.lane_change = _readonly(self._V[:, K.V_LANE_CHANGE])  # [B, N] this SV may change lanes
         self.crashed = _readonly(self._RB[:, K.RB_CRASHED])
         self.offroad = _readonly(self._RB[:, K.RB_OFFROAD])
         self.time = _readonly(self._R[:, K.R_TIME])
@@ -164,7 +175,8 @@ class TrafficSim:
         self._RB[b] = False
         self.sv_collisions[b] = 0
 
-    def _set_sv(self, b: int, i: int, x: float, lane: int, target_speed: float, speed: float, delta: float) -> None:
+    def _set_sv(self, b: int, i: int, x: float, lane: int, target_speed: float, speed: float, delta: float,
+                lane_change: bool = True) -> None:
         cfg = self.config
         F = self._F[b]
         y = lane * cfg.lane_width
@@ -183,13 +195,15 @@ class TrafficSim:
         self._V[b, K.V_ACTIVE, i] = True
         self._V[b, K.V_CRASHED, i] = False
         self._V[b, K.V_RESPAWN, i] = False
+        self._V[b, K.V_LANE_CHANGE, i] = lane_change
 
-    def _draw_sv(self, rng: np.random.Generator) -> tuple[float, float, float]:
+    def _draw_sv(self, rng: np.random.Generator) -> tuple[float, float, float, bool]:
+        """Desired speed, initial speed, IDM exponent and the may-change-lanes flag of a new SV."""
         cfg = self.config
         ts = cfg.speed_limit * rng.uniform(*cfg.sv_target_speed_range)
         v = ts * rng.uniform(*cfg.sv_initial_speed_range)
         delta = rng.uniform(*cfg.delta_range)
-        return ts, v, delta
+        return ts, v, delta, draw_lane_change(rng, cfg.lane_change_share)
 
     def _spawn_road(self, b: int) -> None:
         """Random lanes and positions at the configured density, no overlaps, ego with free space.
@@ -229,8 +243,8 @@ class TrafficSim:
                 room = L - n * s
             xs = (start + np.sort(rng.uniform(0.0, room, size=n)) + steps) % L
             for x in xs:
-                ts, v, delta = self._draw_sv(rng)
-                self._set_sv(b, slot, float(x), lane, ts, v, delta)
+                ts, v, delta, lc = self._draw_sv(rng)
+                self._set_sv(b, slot, float(x), lane, ts, v, delta, lc)
                 slot += 1
 
     def _respawn(self) -> None:
@@ -272,8 +286,8 @@ class TrafficSim:
             else:  # Interpretation: no admissible gap (very dense road): the middle of the widest one
                 lane, a, c = best
                 off = 0.5 * (a + c)
-            ts, v, delta = self._draw_sv(rng)
-            self._set_sv(b, i, float((x_ego + off) % L), int(lane), ts, v, delta)
+            ts, v, delta, lc = self._draw_sv(rng)
+            self._set_sv(b, i, float((x_ego + off) % L), int(lane), ts, v, delta, lc)
             self.sv_collisions[b] += 1
         K.sort_roads(self._F, self._I, self._V, np.arange(self.num_roads))
 
@@ -323,12 +337,13 @@ class TrafficSim:
         self, road: int, x: Sequence[float], y: Sequence[float], speed: Sequence[float],
         heading: Sequence[float] | None = None, target_speed: Sequence[float] | None = None,
         target_lane: Sequence[int] | None = None, delta: Sequence[float] | None = None,
-        timer: Sequence[float] | None = None,
+        timer: Sequence[float] | None = None, lane_change: Sequence[bool] | None = None,
     ) -> None:
         """Place a scripted scene on one road (tests, replays): entry 0 is the ego, entries
         1..n-1 are SVs; the remaining slots become inactive. Defaults follow highway-env's
         constructors: heading 0, target speed = speed, target lane = closest lane, DELTA 4, timer
-        (x + y) pi mod 1. Time, distance and crash flags are cleared."""
+        (x + y) pi mod 1, every SV may change lanes (``lane_change``; still off everywhere with
+        ``enable_lane_change=False``). Time, distance and crash flags are cleared."""
         cfg = self.config
         b = int(road)
         if not 0 <= b < self.num_roads:
@@ -369,4 +384,5 @@ class TrafficSim:
         self._I[b, K.I_LANE, :n] = lane
         self._I[b, K.I_TARGET_LANE, :n] = target_lane
         self._V[b, K.V_ACTIVE, :n] = True
+        self._V[b, K.V_LANE_CHANGE, :n] = arr(lane_change, True, np.bool_)
         K.sort_roads(self._F, self._I, self._V, np.array([b], dtype=np.int64))

@@ -36,6 +36,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
 from hpamoec.sim import SimConfig, TrafficSim
+from hpamoec.sim.traffic import draw_lane_change
 
 from .config import HighwayEngineConfig
 
@@ -66,7 +67,8 @@ def _spawner(scenario: SimConfig) -> TrafficSim:
 
 def draw_scene(scenario: SimConfig, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """One scene by our simulator's spawning rules, drawn from ``rng``; ego first, SV x as offsets
-    ``dx`` from the ego in ``[-L/2, L/2)``. Keys: dx, y, heading, speed, target_speed, delta, timer."""
+    ``dx`` from the ego in ``[-L/2, L/2)``. Keys: dx, y, heading, speed, target_speed, delta, timer,
+    lane_change (the SV may change lanes: ``scenario.lane_change_share``)."""
     sim = _spawner(scenario)
     sim.rngs[0] = rng
     sim.reset(roads=[0])
@@ -75,7 +77,8 @@ def draw_scene(scenario: SimConfig, rng: np.random.Generator) -> dict[str, np.nd
     dx = (sim.x[0, on] - sim.x[0, 0] + 0.5 * L) % L - 0.5 * L
     return {"dx": dx, "y": sim.y[0, on].copy(), "heading": sim.heading[0, on].copy(),
             "speed": sim.speed[0, on].copy(), "target_speed": sim.target_speed[0, on].copy(),
-            "delta": sim.delta[0, on].copy(), "timer": sim.timer[0, on].copy()}
+            "delta": sim.delta[0, on].copy(), "timer": sim.timer[0, on].copy(),
+            "lane_change": sim.lane_change[0, on].copy()}
 
 
 def neighbour_slots(road: Road, ego: Vehicle, vehicles: Sequence[Vehicle], lanes: int, front: float, rear: float,
@@ -138,15 +141,16 @@ class RoadScene:
         """A fresh random scene (module doc), drawn from ``self.rng``."""
         s = draw_scene(self.config.scenario, self.rng)
         self.set_vehicles(self.config.ego_start + s["dx"], s["y"], s["speed"], s["heading"],
-                          s["target_speed"], None, s["delta"], s["timer"])
+                          s["target_speed"], None, s["delta"], s["timer"], s["lane_change"])
 
     def set_vehicles(self, x: Sequence[float], y: Sequence[float], speed: Sequence[float],
                      heading: Sequence[float] | None = None, target_speed: Sequence[float] | None = None,
                      target_lane: Sequence[int] | None = None, delta: Sequence[float] | None = None,
-                     timer: Sequence[float] | None = None) -> None:
+                     timer: Sequence[float] | None = None, lane_change: Sequence[bool] | None = None) -> None:
         """Place a scene: entry 0 is the ego, the others IDMVehicle SVs (open-road x [m]).
         Defaults as highway-env's constructors: heading 0, target speed = speed, target lane = the
-        closest lane, DELTA 4, timer = IDMVehicle's (x + y) pi mod 1."""
+        closest lane, DELTA 4, timer = IDMVehicle's (x + y) pi mod 1, every SV may change lanes
+        (``lane_change``, and'ed with ``scenario.enable_lane_change``)."""
         cfg = self.config
         x = np.asarray(x, dtype=np.float64).reshape(-1)
         n = x.size
@@ -176,8 +180,9 @@ class RoadScene:
         for i in range(1, n):
             lane = road.network.get_closest_lane_index(np.array([x[i], y[i]]), heading[i])
             tl = lane if target_lane is None else (NODES[0], NODES[1], int(target_lane[i]))
+            may_change = cfg.scenario.enable_lane_change and (lane_change is None or bool(lane_change[i]))
             v = IDMVehicle(road, [x[i], y[i]], heading=heading[i], speed=speed[i], target_lane_index=tl,
-                           target_speed=target_speed[i], enable_lane_change=cfg.scenario.enable_lane_change,
+                           target_speed=target_speed[i], enable_lane_change=may_change,
                            timer=None if timer is None else float(timer[i]))
             if timer is not None:
                 v.timer = float(timer[i])  # IDMVehicle's `timer or ...` would redraw a timer of exactly 0
@@ -281,6 +286,7 @@ class RoadScene:
         ts = sc.speed_limit * self.rng.uniform(*sc.sv_target_speed_range)
         speed = ts * self.rng.uniform(*sc.sv_initial_speed_range)
         v.DELTA = float(self.rng.uniform(*sc.delta_range))
+        v.enable_lane_change = sc.enable_lane_change and draw_lane_change(self.rng, sc.lane_change_share)
         v.crashed = False
         v.impact = None
         v.speed = float(speed)

@@ -161,19 +161,19 @@ class HighwayEnvTraffic:
     def set_road(self, road: int, x: Sequence[float], y: Sequence[float], speed: Sequence[float],
                  heading: Sequence[float] | None = None, target_speed: Sequence[float] | None = None,
                  target_lane: Sequence[int] | None = None, delta: Sequence[float] | None = None,
-                 timer: Sequence[float] | None = None) -> None:
+                 timer: Sequence[float] | None = None, lane_change: Sequence[bool] | None = None) -> None:
         """Place a scripted scene on one road (as :meth:`hpamoec.sim.TrafficSim.set_road`): entry 0
         is the ego, the others SVs; ``x`` are open-road positions [m] (the ego should start at
         ``config.ego_start`` or later so that the traffic window fits behind it)."""
         b = int(road)
         if not 0 <= b < self.num_roads:
             raise ValueError(f"set_road: road must lie in [0, {self.num_roads}), got {road}")
-        self.scenes[b].set_vehicles(x, y, speed, heading, target_speed, target_lane, delta, timer)
+        self.scenes[b].set_vehicles(x, y, speed, heading, target_speed, target_lane, delta, timer, lane_change)
         self._after_reset(b)
 
     def copy_from(self, sim: Any, road: int = 0, into: int | None = None) -> None:
         """Copy road ``road`` of a :class:`~hpamoec.sim.TrafficSim` (positions, speeds, headings,
-        desired speeds, target lanes, IDM exponents, MOBIL timers) into road ``into`` (default the
+        desired speeds, target lanes, IDM exponents, MOBIL timers, may-change-lanes flags) into road ``into`` (default the
         same index), laid out around ``config.ego_start``: x = ego_start + wrap(x - x_ego)."""
         into = road if into is None else into
         on = np.flatnonzero(sim.active[road])
@@ -182,4 +182,5 @@ class HighwayEnvTraffic:
         if L is not None and math.isfinite(L):
             dx = (dx + 0.5 * L) % L - 0.5 * L
         self.set_road(into, self.config.ego_start + dx, sim.y[road, on], sim.speed[road, on], sim.heading[road, on],
-                      sim.target_speed[road, on], sim.target_lane[road, on], sim.delta[road, on], sim.timer[road, on])
+                      sim.target_speed[road, on], sim.target_lane[road, on], sim.delta[road, on], sim.timer[road, on],
+                      None if getattr(sim, "lane_change", None) is None else sim.lane_change[road, on])
