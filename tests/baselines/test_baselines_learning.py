@@ -2,19 +2,21 @@
 episodes, the cpu preset) its deterministic policy beats a uniform random policy on AR over the
 same 32 seeded test episodes.
 
-Measured on this project's 2-core CI machine (seeds 0 and 1 of the agent):
+Measured on this project's 2-core CI machine (seed 0 of the agent; the default env: the paper's
+operating point, rewards normalised to [0, 1] per objective, SAC-C deciding every tick):
 
 ========  =================  ==========
 method    AR trained         AR random
 ========  =================  ==========
-dqn       0.971 / 0.968      0.822
-sac-c     0.790 / 0.831      0.439
-sac-h     0.943 / 0.972      0.832
-ppo-h     0.978 / 0.977      0.832
+dqn       0.913              0.766
+sac-c     0.928              0.838
+sac-h     0.889              0.825
+ppo-h     0.926              0.825
 ========  =================  ==========
 
 (Random SAC-C steers off the road within seconds; the short-run SAC-C still leaves the road in
-most 20 s episodes but later, hence the lower AR level: the paper's SAC-C also ends episodes early.)
+about a third of the 20 s episodes: the paper's SAC-C also ends episodes early. Deciding every
+tick, random steering averages out more than when held for 1 s, hence its higher random AR.)
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from hpamoec.experiments.methods import env_config_for
 
 torch.set_num_threads(1)
 ENV = {"duration": 20.0}
-MARGIN = {"dqn": 0.08, "sac-c": 0.2, "sac-h": 0.05, "ppo-h": 0.08}
+MARGIN = {"dqn": 0.08, "sac-c": 0.05, "sac-h": 0.04, "ppo-h": 0.06}
 
 
 class RandomPolicy:

@@ -409,3 +409,28 @@ def test_check_env_and_bad_input(synth, hand):
         tr.step(np.zeros(3), np.zeros(3))
     with pytest.raises(ValueError, match="one seed per reset road"):
         tr.reset(seed=[1, 2, 3], roads=[0])
+
+
+def test_speed_scale_plays_the_recording_in_slow_motion(hand):
+    """The paper's protocol (ReplayConfig.speed_scale = 1/3): speeds / 3, the same geometry, 3 x the time."""
+    env = make_env({"action": {"type": "hybrid"}}, highd_dir=hand, recordings="2", egos=[(2, 2, 1)],
+                   replay={"speed_scale": 1 / 3})
+    env.reset(seed=3)
+    tr = env.unwrapped.core.sim
+    assert tr.config.simulation_frequency == pytest.approx(15.0)
+    assert tr.speed[0, 0] == pytest.approx(20.0 / 3)  # the ego starts at a third of its recorded speed
+    sv = int(np.flatnonzero(tr.vehicle_id[0] == 2)[0])  # B: 20 m/s recorded, lane 1
+    x0 = tr.x[0, sv]
+    lk = (1, tuple(np.zeros(2, np.float32) for _ in range(3)))
+    _, _, term, trunc, info = env.step(lk)
+    assert tr.speed[0, sv] == pytest.approx(20.0 / 3) and tr.acceleration[0, sv] == 0.0
+    assert tr.x[0, sv] - x0 == pytest.approx(20.0 / 3, abs=1e-6)  # 1 s of simulation = 1/3 s of recording
+    steps = 1
+    while not (term or trunc):
+        _, _, term, trunc, info = env.step(lk)
+        steps += 1
+    # 12 s of recorded track last 36 s in slow motion; the ego keeps 20/3 m/s alongside
+    assert trunc and not term and steps == 36 and info["time"] == pytest.approx(36.0)
+    assert info["metrics"]["AS"] == pytest.approx(20.0 / 3, abs=1e-6)
+    with pytest.raises(ValueError, match="speed_scale"):
+        ReplayConfig(speed_scale=0.0)

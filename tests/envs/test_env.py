@@ -68,8 +68,17 @@ def test_reward_terms_in_info_and_vector_reward_consistent():
     _, r, _, _, info = env.step(env.action_space.sample())
     t = info["rewards"]
     assert set(t) == {"unsafe", "ttc", "speed", "low_speed", "comfort_steer", "comfort_acc", "interaction"}
-    assert r[0] == pytest.approx(t["unsafe"] + t["ttc"], abs=1e-5)
-    assert r[1] == pytest.approx(t["speed"] + t["low_speed"] + t["comfort_steer"] + t["comfort_acc"] + t["interaction"], abs=1e-5)
+    # default: each objective mapped onto [0, 1] by its attainable range (docs/mdp.md)
+    raw_safe = t["unsafe"] + t["ttc"]
+    raw_gen = t["speed"] + t["low_speed"] + t["comfort_steer"] + t["comfort_acc"] + t["interaction"]
+    assert r[0] == pytest.approx((raw_safe + 10.0) / 10.5, abs=1e-6)
+    assert r[1] == pytest.approx((raw_gen + 3.2) / 4.2, abs=1e-6)
+    raw = HighwayEnv(config={**SHORT, "reward": {"normalize": False}})
+    raw.reset(seed=1)
+    _, r_raw, _, _, info_raw = raw.step(env.action_space.sample())
+    t = info_raw["rewards"]
+    assert r_raw[0] == pytest.approx(t["unsafe"] + t["ttc"], abs=1e-5)
+    assert r_raw[1] == pytest.approx(t["speed"] + t["low_speed"] + t["comfort_steer"] + t["comfort_acc"] + t["interaction"], abs=1e-5)
     scalar = ScalarizeReward(HighwayEnv(config=SHORT))
     scalar.reset(seed=1)
     _, rs, _, _, info2 = scalar.step(env.action_space.sample())
@@ -275,3 +284,45 @@ def test_scenario_presets_default_free_flow_and_user_keys_on_top():
     assert env.unwrapped.core.sim.config.lane_speed_limit == 30.0
     with pytest.raises(ValueError, match="preset"):
         resolve_config({"preset": "rush-hour"})
+
+
+def test_reward_space_reports_the_bounds_and_ar_is_the_mean_normalised_r_base():
+    env = HighwayEnv(config=SHORT)
+    np.testing.assert_array_equal(env.reward_space.low, [0.0, 0.0])
+    np.testing.assert_array_equal(env.reward_space.high, [1.0, 1.0])
+    assert env.r_base_range() == (0.0, 1.0)
+    raw = HighwayEnv(config={**SHORT, "reward": {"normalize": False}})
+    np.testing.assert_allclose(raw.reward_space.low, [-10.0, -3.2], rtol=1e-6)
+    np.testing.assert_allclose(raw.reward_space.high, [0.5, 1.0])
+    assert raw.r_base_range() == pytest.approx((0.4 * -10 + 0.6 * -3.2, 0.4 * 0.5 + 0.6 * 1.0))
+    env.reset(seed=3)
+    env.action_space.seed(3)
+    rewards, done = [], False
+    while not done:
+        _, r, term, trunc, info = env.step(env.action_space.sample())
+        assert np.all((r >= 0.0) & (r <= 1.0))
+        rewards.append(r.astype(np.float64))
+        done = term or trunc
+    r_base = np.array(rewards) @ np.array([0.4, 0.6])
+    assert info["metrics"]["AR"] == pytest.approx(r_base.mean(), abs=1e-9)
+    assert info["metrics"]["return_base"] == pytest.approx(r_base.sum(), abs=1e-6)
+
+
+def test_on_road_factor_zeroes_both_objectives_off_the_road():
+    from hpamoec.envs.core import HighwayMDP
+
+    def offroad_step(reward_cfg):
+        m = HighwayMDP(1, {"action": {"type": "continuous"}, "reward": reward_cfg}, seed=0)
+        m.reset(seed=0)
+        m.sim.set_road(0, x=[100.0], y=[1.0], speed=[15.0], heading=[-0.8])  # leaves the road to the left
+        m.metrics.reset(np.array([0]))
+        return m.step(np.array([[-1.0, 0.0]]))
+
+    _, r, term, _, terms = offroad_step({"on_road_factor": True})
+    assert term[0] and terms["unsafe"][0] == -10.0
+    np.testing.assert_array_equal(r, [[0.0, 0.0]])
+    _, r, _, _, terms = offroad_step({})
+    raw_gen = sum(terms[k][0] for k in ("speed", "low_speed", "comfort_steer", "comfort_acc", "interaction"))
+    assert r[0, 1] == pytest.approx((raw_gen + 3.2) / 4.2, abs=1e-6) and r[0, 1] > 0.0
+    with pytest.raises(ValueError, match="on_road_factor"):
+        resolve_config({"reward": {"normalize": False, "on_road_factor": True}})

@@ -388,8 +388,10 @@ def test_native_actiontype_and_observationtype_in_highway_v0():
         use_hpamoec_types,
     )
 
-    cfg = {"action": {"type": "HybridParameterizedAction"}, "observation": {"type": "PaperState"},
-           "lanes_count": 3, "vehicles_count": 8, "duration": 5}
+    # path_length_bound "min": the 8.6 m shortest path finishes the change within one decision
+    # step at highway-v0's speeds (the default "max" bound needs v^2/10 m, several steps)
+    cfg = {"action": {"type": "HybridParameterizedAction", "path_length_bound": "min"},
+           "observation": {"type": "PaperState"}, "lanes_count": 3, "vehicles_count": 8, "duration": 5}
     with pytest.raises(ValueError, match="Unknown (action|observation) type"):
         gym.make("highway-v0", config=cfg)
     use_hpamoec_types()
@@ -447,8 +449,10 @@ def _scripted(traffic, cfg, actions, ticks=15):
 @pytest.mark.slow
 def test_cross_engine_same_scene_same_script_same_trajectory():
     """(a) The same scene in both engines (our TrafficSim's state copied into highway-env vehicles)
-    and the same scripted hybrid actions for 10 s: ego and SV trajectories agree to TRAJ_TOL."""
-    cfg = resolve_config({"action": {"type": "hybrid"}})
+    and the same scripted hybrid actions for 10 s: ego and SV trajectories agree to TRAJ_TOL.
+    (l_min bound "min" so that the scripted 1 s lane changes complete: the script is about the
+    engines, not the bound.)"""
+    cfg = resolve_config({"action": {"type": "hybrid", "path_length_bound": "min"}})
     sim = TrafficSim(SimConfig(), num_roads=1, seed=0)
     x0 = 100.0
     # ego in lane 1; in lane 0 an SV behind a slow leader (MOBIL: it changes lanes); SVs in lane 2

@@ -221,3 +221,16 @@ def test_help_explains_every_option(capsys):
             assert opt in text, (cmd, opt)
         if cmd == "train":
             assert "sac-h (SAC-H)" in text and "rule (Rule-based" in text
+
+
+def test_sac_c_decides_every_tick_and_a_user_key_wins():
+    from hpamoec.envs.config import resolve_config, ticks_per_decision
+    from hpamoec.experiments.methods import env_config_for
+
+    cfg = resolve_config(env_config_for("sac-c", {"preset": "free-flow"}))
+    assert cfg["action"]["decide_every_tick"] and ticks_per_decision(cfg) == 1 and cfg["preset"] == "free-flow"
+    assert ticks_per_decision(resolve_config(env_config_for("sac-c", {"action": {"decide_every_tick": False}}))) == 15
+    assert not resolve_config(env_config_for("sac-h"))["action"]["decide_every_tick"]
+    assert parse_env_overrides(["preset=free-flow"]) == {"preset": "free-flow"}
+    with pytest.raises(ValueError, match="decide_every_tick"):
+        resolve_config({"action": {"type": "hybrid", "decide_every_tick": True}})

@@ -77,10 +77,20 @@ class ReplayConfig:
         "'simulator' (highway-env's 5 x 2 m).",
         "recorded",
     )
+    speed_scale: float = doc(
+        "Slow-motion factor s in (0, 1] [-]: the recording plays back at s x real time, so every "
+        "recorded speed is x s and acceleration x s^2 while positions, gaps and lanes stay real; the "
+        "ego starts at s x its recorded speed (docs/highd.md; the paper's protocol, authors' code: 1/3). "
+        "The recordings must then be resampled at simulation_frequency / s (make_env does it).",
+        1.0,
+    )
 
     def __post_init__(self) -> None:
         if self.ego_size not in EGO_SIZES:
             raise ValueError(f"ReplayConfig.ego_size must be one of {EGO_SIZES}, got {self.ego_size!r}")
+        s = self.speed_scale
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not (0.0 < s <= 1.0):
+            raise ValueError(f"ReplayConfig.speed_scale must be a number in (0, 1], got {s!r}")
         self.selection()  # validates min_duration
 
     def selection(self) -> EgoSelection:
@@ -325,7 +335,8 @@ class ReplayTraffic:
         if len(freqs) != 1:
             raise ValueError(f"recordings are resampled to different frequencies {sorted(freqs)} Hz; load them all "
                              "at the env's simulation_frequency")
-        freq = freqs.pop()
+        # one resampled step per tick: with speed_scale s the ticks run at s x the resampling rate
+        freq = round(freqs.pop() * float(cfg.speed_scale), 9)
         # --- scenes used ---
         found = [(r.recording_id, d, r.scenes[d].lanes_count) for r in recordings for d in sorted(r.scenes)]
         scenes = [r.scenes[d] for r in recordings for d in sorted(r.scenes)
@@ -359,6 +370,8 @@ class ReplayTraffic:
                             np.concatenate([s.heading for s in scenes]),
                             np.concatenate([np.hypot(s.vx, s.vy) for s in scenes]),
                             np.concatenate([s.ax for s in scenes])]).astype(np.float64)
+        self._S[S_SPEED] *= cfg.speed_scale  # slow motion: v x s, a x s^2 (ReplayConfig.speed_scale)
+        self._S[S_AX] *= cfg.speed_scale ** 2
         # --- the ego pool ---
         self.pool: list[tuple[int, int]] = self._pool(cfg, egos)  # (scene index, vehicle index)
         self.max_vehicles = N = 1 + max(max_concurrency(s) for s in scenes)
@@ -490,7 +503,7 @@ class ReplayTraffic:
         self._ACTIVE[b] = False
         F[F_X, b, 0], F[F_Y, b, 0] = sc.x[r], sc.y[r]
         F[F_HEADING, b, 0] = sc.heading[r]
-        F[F_SPEED, b, 0] = math.hypot(sc.vx[r], sc.vy[r])
+        F[F_SPEED, b, 0] = math.hypot(sc.vx[r], sc.vy[r]) * self.replay_config.speed_scale
         F[F_TARGET_SPEED, b, 0] = self.config.speed_limit
         if self.replay_config.ego_size == "recorded":
             F[F_LENGTH, b, 0], F[F_WIDTH, b, 0] = sc.length[v], sc.width[v]
@@ -593,7 +606,7 @@ def _replay_setup(num_roads: int, config: Mapping[str, Any] | None, highd_dir, r
         rcfg = dataclasses.replace(rcfg, lane_changes_only=bool(lane_changes_only))
     if min_duration is not None:
         rcfg = dataclasses.replace(rcfg, min_duration=float(min_duration))
-    recs = load_recordings(highd_dir, recordings, float(cfg["simulation_frequency"]))
+    recs = load_recordings(highd_dir, recordings, float(cfg["simulation_frequency"]) / rcfg.speed_scale)
     traffic = ReplayTraffic(recs, num_roads, seed, rcfg, lanes_count=cfg["lanes_count"], duration=cfg["duration"],
                             decision_ticks=ticks_per_decision(cfg), speed_limit=cfg["speed_limit"], egos=egos)
     # Decision: the env's equal-width lanes use the recordings' mean width (real centres stay real).

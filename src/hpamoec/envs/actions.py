@@ -170,6 +170,7 @@ class HybridAction(_OptionMode):
         self.r0 = turning_radius(cfg)
         self.brake_max = float(a["brake_max"])
         self.l_floor = float(a["path_length_floor"])
+        self.l_bound = np.maximum if a["path_length_bound"] == "max" else np.minimum
         self.stanley = StanleyConfig(gain=a["stanley_gain"], softening=a["stanley_softening"], max_steering=self.steering_max)
         self.x0 = np.zeros(num_roads)
         self.length = np.full(num_roads, 10.0)
@@ -177,9 +178,11 @@ class HybridAction(_OptionMode):
         self.coeffs = np.zeros((num_roads, 6))
 
     def path_length_bounds(self, vx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """[l_min, l_max] of label ``con_action``; SPEC Decision: l_max = max(l_min, w_r |v_x|)."""
+        """[l_min, l_max] of label ``con_action``: l_min = max (authors' code; the paper prints min,
+        ``action.path_length_bound``) of sqrt(4 R0 w - w^2) and v_x^2 / (2 acc_max^-), floored;
+        SPEC Decision: l_max = max(l_min, w_r |v_x|). docs/control.md compares the two bounds."""
         geometric = math.sqrt(max(4.0 * self.r0 * self.w - self.w**2, 0.0))
-        l_min = np.maximum(np.minimum(geometric, vx**2 / (2.0 * self.brake_max)), self.l_floor)
+        l_min = np.maximum(self.l_bound(geometric, vx**2 / (2.0 * self.brake_max)), self.l_floor)
         return l_min, np.maximum(l_min, self.w * np.abs(vx))
 
     def reset(self, roads: np.ndarray, sim) -> None:

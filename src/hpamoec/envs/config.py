@@ -15,6 +15,7 @@ from hpamoec.sim.config import FREE_FLOW_TRAFFIC
 
 ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
 REWARD_MODES = ("vector", "scalar")
+PATH_LENGTH_BOUNDS = ("max", "min")
 
 # Scenario presets (docs/simulator.md, "Scenario presets"): env config fragments merged over the
 # defaults before the user's own keys. "paper" is the default operating point (the defaults
@@ -48,10 +49,16 @@ def default_config() -> dict[str, Any]:
             "turning_radius": None,  # [m] R0, minimum turning radius; None = bicycle at steering_max
             "brake_max": 5.0,  # [m/s^2] acc_max^- in l_min (IDM's comfortable braking, 5 m/s^2)
             "path_length_floor": 5.0,  # [m] lower floor of l (one vehicle length) so l > 0 at rest
+            # l_min = "max" (authors' code, default) or "min" (the paper's print) of the geometric
+            # bound sqrt(4 R0 w - w^2) and the braking bound v_x^2 / (2 acc_max^-) (docs/control.md)
+            "path_length_bound": "max",
             "stanley_gain": 2.0,  # [-] Stanley cross-track gain k
             "stanley_softening": 1.0,  # [m/s] Stanley speed softening k_soft
             "target_speeds": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0),  # [m/s] meta-action speed list (DQN)
             "box_threshold": 1.0 / 3.0,  # [-] box-hybrid: b < -thr -> LLC, b > thr -> RLC, else LK
+            # continuous mode only: decide every simulation tick (1 tick per step) instead of at
+            # policy_frequency, as the authors' code runs its continuous baseline (docs/mdp.md)
+            "decide_every_tick": False,
         },
         # --- observation (SPEC §4) ---
         "observation": {
@@ -63,7 +70,8 @@ def default_config() -> dict[str, Any]:
             "weights": (0.4, 0.6),  # [-] omega for (R_safe, R_gen): R_base = w . r
             "ttc_max": 5.0,  # [s] t_max in R_safe (Decision)
             "low_speed": 5.0,  # [m/s] v_p, low-speed penalty threshold
-            "normalize": False,  # map R_safe and R_gen each to [0, 1] by their attainable ranges
+            "normalize": True,  # map R_safe and R_gen each onto [0, 1] by their attainable ranges (False: raw)
+            "on_road_factor": False,  # authors' code: multiply both normalised objectives by 1[on road]
         },
         "render": {
             "width": 600,  # [px] rgb_array frame width
@@ -129,6 +137,8 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(0 < act["steering_max"] <= math.pi / 2, "action.steering_max", "in (0, pi/2] rad", act["steering_max"])
     _check(act["brake_max"] > 0, "action.brake_max", "> 0 m/s^2", act["brake_max"])
     _check(act["path_length_floor"] > 0, "action.path_length_floor", "> 0 m", act["path_length_floor"])
+    _check(act["path_length_bound"] in PATH_LENGTH_BOUNDS, "action.path_length_bound", f"one of {PATH_LENGTH_BOUNDS}",
+           act["path_length_bound"])
     _check(act["turning_radius"] is None or act["turning_radius"] > 0, "action.turning_radius", "None or > 0 m", act["turning_radius"])
     speeds = tuple(float(v) for v in act["target_speeds"])
     _check(
@@ -139,6 +149,8 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     )
     act["target_speeds"] = speeds
     _check(0 < act["box_threshold"] < 1, "action.box_threshold", "in (0, 1)", act["box_threshold"])
+    _check(isinstance(act["decide_every_tick"], bool) and (not act["decide_every_tick"] or act["type"] == "continuous"),
+           "action.decide_every_tick", "a bool, True only with action.type 'continuous'", act["decide_every_tick"])
     obs = cfg["observation"]
     _check(obs["front_range"] > 0 and obs["rear_range"] > 0, "observation.front_range/rear_range", "> 0 m", (obs["front_range"], obs["rear_range"]))
     rew = cfg["reward"]
@@ -148,6 +160,9 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(rew["ttc_max"] > 0, "reward.ttc_max", "> 0 s", rew["ttc_max"])
     _check(0 < rew["low_speed"] < cfg["speed_limit"], "reward.low_speed", f"in (0, speed_limit={cfg['speed_limit']})", rew["low_speed"])
     _check(isinstance(rew["normalize"], bool), "reward.normalize", "a bool", rew["normalize"])
+    _check(isinstance(rew["on_road_factor"], bool), "reward.on_road_factor", "a bool", rew["on_road_factor"])
+    _check(rew["normalize"] or not rew["on_road_factor"], "reward.on_road_factor",
+           "False with reward.normalize = False (the factor scales normalised rewards)", rew["on_road_factor"])
     _check(isinstance(cfg["sim"], Mapping), "sim", "a dict of SimConfig fields", cfg["sim"])
     ren = cfg["render"]
     win = tuple(float(v) for v in ren["window"])
@@ -158,6 +173,10 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
 
 
 def ticks_per_decision(cfg: Mapping[str, Any]) -> int:
+    """Simulation ticks per decision step: simulation / policy frequency, or 1 when the continuous
+    mode decides every tick (``action.decide_every_tick``)."""
+    if cfg["action"].get("decide_every_tick", False):
+        return 1
     return int(round(cfg["simulation_frequency"] / cfg["policy_frequency"]))
 
 

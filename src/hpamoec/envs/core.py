@@ -62,7 +62,9 @@ class HighwayMDP:
         self.dt = 1.0 / float(self.cfg["simulation_frequency"])
         rew = self.cfg["reward"]
         self.weights = np.asarray(rew["weights"], dtype=np.float64)
-        self.metrics = EpisodeMetrics(self.B, r_base_range(tuple(self.weights), self.action_mode.acc_max))
+        self.normalize = bool(rew["normalize"])
+        self.on_road_factor = bool(rew["on_road_factor"])
+        self.metrics = EpisodeMetrics(self.B, r_base_range(tuple(self.weights), self.action_mode.acc_max, self.normalize))
         self.steps = np.zeros(self.B, dtype=np.int64)
         self.last_steering = np.zeros(self.B)
         self.last_acc = np.zeros(self.B)
@@ -136,13 +138,13 @@ class HighwayMDP:
         n = np.maximum(n, 1.0)
         obs = self.observe()
         terms = self._reward_terms(steer_abs / n, acc_abs / n)
-        reward = vector_reward(terms, normalize=False, acc_max=self.action_mode.acc_max)
+        # the rewards every method sees (normalised by default, docs/mdp.md); R_base and AR from the same
+        reward = vector_reward(terms, normalize=self.normalize, acc_max=self.action_mode.acc_max,
+                               on_road=~offroad if self.on_road_factor else None)
         r64 = reward.astype(np.float64)
         r_base = r64[:, 0] * self.weights[0] + r64[:, 1] * self.weights[1]  # elementwise: bit-identical for any B
         unsafe = sim.crashed | offroad
         self.metrics.add_step(r64, r_base, sim.crashed, offroad)
-        if self.cfg["reward"]["normalize"]:
-            reward = vector_reward(terms, normalize=True, acc_max=self.action_mode.acc_max)
         self.steps += 1
         terminated = unsafe.copy()
         data_end = getattr(sim, "truncated", None)  # optional [B]: a traffic source's data ran out (HighD replay)

@@ -16,16 +16,14 @@ from gymnasium import spaces
 from .config import default_config
 from .core import HighwayMDP
 from .observation import OBS_DIM
-from .rewards import objective_ranges, r_base_range
+from .rewards import r_base_range, reward_ranges
 
 OBJECTIVE_NAMES = ("safe", "gen")
 
 
 def reward_space_for(cfg: dict) -> spaces.Box:
-    acc_max = cfg["action"]["acc_max"]
-    if cfg["reward"]["normalize"]:
-        return spaces.Box(0.0, 1.0, (2,), dtype=np.float32)
-    rng = objective_ranges(acc_max)
+    """The attainable bounds of [R_safe, R_gen]: [0, 1] each by default (normalised), else raw."""
+    rng = reward_ranges(cfg["action"]["acc_max"], cfg["reward"]["normalize"])
     return spaces.Box(rng[:, 0].astype(np.float32), rng[:, 1].astype(np.float32), dtype=np.float32)
 
 
@@ -94,4 +92,5 @@ class HighwayEnv(gym.Env):
         return self.core.render_road(0)
 
     def r_base_range(self) -> tuple[float, float]:
-        return r_base_range(self.config["reward"]["weights"], self.config["action"]["acc_max"])
+        return r_base_range(self.config["reward"]["weights"], self.config["action"]["acc_max"],
+                            self.config["reward"]["normalize"])

@@ -4,7 +4,7 @@ Every term is kept separately (``info["rewards"]``); the vector reward ``[R_safe
 built from them; the scalarisation ``R_base = omega . [R_safe, R_gen]`` is a wrapper
 (:mod:`hpamoec.envs.wrappers`).
 
-Bounds (used for the optional [0, 1] normalisation and for AR):
+Bounds (used for the [0, 1] normalisation, on by default, and for AR; docs/mdp.md):
 
 ==============  ===============  ==========================================================
 term            range            formula
@@ -46,9 +46,15 @@ def objective_ranges(acc_max: float) -> np.ndarray:
     return np.array([R_SAFE_RANGE, r_gen_range(acc_max)], dtype=np.float64)
 
 
-def r_base_range(weights: tuple[float, float], acc_max: float) -> tuple[float, float]:
-    """Attainable range of R_base = w . [R_safe, R_gen] (for AR in [0, 1])."""
-    rng = objective_ranges(acc_max)
+def reward_ranges(acc_max: float, normalize: bool) -> np.ndarray:
+    """[[lo, hi] of R_safe], [lo, hi] of R_gen]] of the rewards the env returns: [0, 1] each when
+    normalised, else the raw attainable ranges (:func:`objective_ranges`)."""
+    return np.array([[0.0, 1.0], [0.0, 1.0]]) if normalize else objective_ranges(acc_max)
+
+
+def r_base_range(weights: tuple[float, float], acc_max: float, normalize: bool = False) -> tuple[float, float]:
+    """Attainable range of R_base = w . [R_safe, R_gen] (for AR in [0, 1]); (0, 1) when normalised."""
+    rng = reward_ranges(acc_max, normalize)
     w = np.asarray(weights, dtype=np.float64)
     return float(w @ rng[:, 0]), float(w @ rng[:, 1])
 
@@ -97,12 +103,19 @@ def reward_terms(
     }
 
 
-def vector_reward(terms: Mapping[str, np.ndarray], normalize: bool = False, acc_max: float = 3.0) -> np.ndarray:
-    """[R_safe, R_gen] as float32 [B, 2]; with ``normalize`` each mapped to [0, 1]."""
+def vector_reward(terms: Mapping[str, np.ndarray], normalize: bool = False, acc_max: float = 3.0,
+                  on_road: np.ndarray | None = None) -> np.ndarray:
+    """[R_safe, R_gen] as float32 [B, 2]; with ``normalize`` each mapped onto [0, 1] by its
+    attainable range, (r - lo) / (hi - lo); ``on_road`` (bool [B], only with ``normalize``): the
+    authors' on-road factor, both normalised objectives multiplied by it (0 off the road)."""
     r_safe = sum(terms[k] for k in SAFE_TERMS)
     r_gen = sum(terms[k] for k in GEN_TERMS)
     r = np.stack([r_safe, r_gen], axis=-1)
     if normalize:
         rng = objective_ranges(acc_max)
         r = (r - rng[:, 0]) / (rng[:, 1] - rng[:, 0])
+        if on_road is not None:
+            r = r * np.asarray(on_road, dtype=np.float64)[..., None]
+    elif on_road is not None:
+        raise ValueError("vector_reward: the on-road factor applies to normalised rewards only")
     return r.astype(np.float32)

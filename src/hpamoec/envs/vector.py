@@ -78,4 +78,5 @@ class HighwayVectorEnv(VectorEnv):
         return self.core.render_road(0)
 
     def r_base_range(self) -> tuple[float, float]:
-        return r_base_range(self.config["reward"]["weights"], self.config["action"]["acc_max"])
+        return r_base_range(self.config["reward"]["weights"], self.config["action"]["acc_max"],
+                            self.config["reward"]["normalize"])

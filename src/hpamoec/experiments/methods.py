@@ -45,14 +45,20 @@ def method_spec(name: str) -> MethodSpec:
         raise ValueError(f"unknown method {name!r}; expected one of {sorted(METHODS)}") from None
 
 
+# Action settings a method brings under the user's config (a user's key wins): SAC-C decides at the
+# simulation frequency, as the authors' code runs its continuous baseline (docs/paper-notes.md).
+METHOD_ACTION_DEFAULTS: dict[str, dict[str, Any]] = {"sac-c": {"decide_every_tick": True}}
+
+
 def env_config_for(method: str, env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The env config a method trains and is evaluated on: the user's config with its action mode.
+    """The env config a method trains and is evaluated on: the user's config with its action mode
+    (and the method's action defaults, :data:`METHOD_ACTION_DEFAULTS`, under the user's keys).
 
     Setting a different ``action.type`` than the method's is refused (it would not be the method).
     """
     spec = method_spec(method)
     cfg = copy.deepcopy(dict(env_config or {}))
-    action = dict(cfg.get("action", {}))
+    action = {**METHOD_ACTION_DEFAULTS.get(method, {}), **dict(cfg.get("action", {}))}
     if "type" in action and action["type"] != spec.action_type:
         raise ValueError(
             f"method {method!r} drives the {spec.action_type!r} action mode; config sets action.type={action['type']!r}"

@@ -39,7 +39,7 @@ from hpamoec.envs.config import default_config as hpamoec_default_config
 from hpamoec.envs.config import resolve_config
 from hpamoec.envs.metrics import EpisodeMetrics
 from hpamoec.envs.observation import OBS_DIM, observe
-from hpamoec.envs.rewards import SV_ACC_BOUND, objective_ranges, r_base_range, reward_terms, time_to_collision, vector_reward
+from hpamoec.envs.rewards import SV_ACC_BOUND, r_base_range, reward_ranges, reward_terms, time_to_collision, vector_reward
 
 from . import engine_config_from
 from .scene import RoadScene, neighbour_slots
@@ -282,11 +282,8 @@ class PaperHighwayEnv(HighwayEnv):
             raise ValueError(f"config['reward']['mode'] = {mode!r}: expected one of {REWARD_MODES}")
         if mode == "vector":
             cfg = self._mdp()
-            if cfg["reward"]["normalize"]:
-                self.reward_space = spaces.Box(0.0, 1.0, (2,), dtype=np.float32)
-            else:
-                rng = objective_ranges(cfg["action"]["acc_max"])
-                self.reward_space = spaces.Box(rng[:, 0].astype(np.float32), rng[:, 1].astype(np.float32), dtype=np.float32)
+            rng = reward_ranges(cfg["action"]["acc_max"], cfg["reward"]["normalize"])
+            self.reward_space = spaces.Box(rng[:, 0].astype(np.float32), rng[:, 1].astype(np.float32), dtype=np.float32)
             self.reward_dim = 2
 
     def _mdp(self) -> dict:
@@ -306,7 +303,7 @@ class PaperHighwayEnv(HighwayEnv):
         self.controlled_vehicles = [self.scene.ego]
         acc_max = cfg["action"]["acc_max"]
         self.weights = np.asarray(cfg["reward"]["weights"], dtype=np.float64)
-        self.metrics = EpisodeMetrics(1, r_base_range(tuple(self.weights), acc_max))
+        self.metrics = EpisodeMetrics(1, r_base_range(tuple(self.weights), acc_max, cfg["reward"]["normalize"]))
         self._lane = self.scene.ego.lane_index[2]
         self._comfort = (0.0, 0.0)
         self._offroad_step = False
@@ -376,12 +373,16 @@ class PaperHighwayEnv(HighwayEnv):
         self._terms = {k: float(v[0]) for k, v in terms.items()}
         return dict(self._terms)
 
-    def _vector(self, normalize: bool) -> np.ndarray:
+    def _vector(self) -> np.ndarray:
+        """[R_safe, R_gen] as HighwayMDP returns them (normalised by default, docs/mdp.md)."""
         terms = {k: np.array([v]) for k, v in self._rewards(None).items()}
-        return vector_reward(terms, normalize=normalize, acc_max=self.mdp_config["action"]["acc_max"])[0]
+        r = self.mdp_config["reward"]
+        on_road = np.array([not self._unsafe_offroad()]) if r["on_road_factor"] else None
+        return vector_reward(terms, normalize=r["normalize"], acc_max=self.mdp_config["action"]["acc_max"],
+                             on_road=on_road)[0]
 
     def _reward(self, action):
-        vec = self._vector(self.mdp_config["reward"]["normalize"])
+        vec = self._vector()
         if self.config["reward"].get("mode", "scalar") == "vector":
             return vec
         return float(self.weights @ vec.astype(np.float64))
@@ -398,11 +399,12 @@ class PaperHighwayEnv(HighwayEnv):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
-        raw = self._vector(False).astype(np.float64)
+        vec = self._vector()
+        r64 = vec.astype(np.float64)
         ego = self.vehicle
-        self.metrics.add_step(raw[None], np.array([self.weights @ raw]), np.array([ego.crashed]),
+        self.metrics.add_step(r64[None], np.array([self.weights @ r64]), np.array([ego.crashed]),
                               np.array([self._unsafe_offroad()]))
-        info["vector_reward"] = self._vector(self.mdp_config["reward"]["normalize"])
+        info["vector_reward"] = vec
         info["offroad"] = self._unsafe_offroad()
         if terminated or truncated:
             info["metrics"] = {k: float(v[0]) for k, v in self.metrics.finish(np.array([0]), 1 / self.config["simulation_frequency"]).items()}
