@@ -152,7 +152,7 @@ def test_rule_driver_beats_random_with_low_collision_rate():
     rule = evaluate(RuleBasedDriver(), "rule", cfg, episodes=16, seed=100, num_envs=16)["summary"]
     space = HighwayVectorEnv(1, config={"action": {"type": "hybrid"}}).single_action_space
     rand = evaluate(RandomHybrid(space), "rule", cfg, episodes=16, seed=100, num_envs=16)["summary"]
-    # measured: rule AR 0.98, CR 0 %; random AR 0.82, CR ~80 % of episodes
+    # measured (paper operating point, normalised rewards): rule AR 0.93, CR 0 %, AS 11.2; random AR 0.76, CR 100 %
     assert rule["AR"] > rand["AR"] + 0.1
     assert rule["CR_episode"] <= 100.0 / 16 + 1e-9  # at most one of 16 episodes unsafe
     assert rule["CR_step"] < 0.5
