@@ -11,14 +11,26 @@ import copy
 import math
 from typing import Any, Mapping
 
+from hpamoec.sim.config import FREE_FLOW_TRAFFIC
+
 ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
 REWARD_MODES = ("vector", "scalar")
+PATH_LENGTH_BOUNDS = ("max", "min")
+
+# Scenario presets (docs/simulator.md, "Scenario presets"): env config fragments merged over the
+# defaults before the user's own keys. "paper" is the default operating point (the defaults
+# themselves); "free-flow" is the traffic of the first reading, kept for comparison.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "free-flow": {"sim": dict(FREE_FLOW_TRAFFIC)},
+}
 
 
 def default_config() -> dict[str, Any]:
     """The paper's scenario (SPEC §3-§6). Units in the comments."""
     return {
         # --- scenario (SPEC §3) ---
+        "preset": "paper",  # one of PRESETS: "paper" (the paper's operating point) or "free-flow"
         "lanes_count": 3,  # [-] three-lane highway
         "lane_width": 4.0,  # [m] w_r
         "vc_ratio": 0.5,  # [-] volume/capacity V/C (paper: 0.5, moderate congestion)
@@ -28,7 +40,7 @@ def default_config() -> dict[str, Any]:
         "simulation_frequency": 15,  # [Hz] physics ticks per second (Decision, SPEC §3)
         "policy_frequency": 1,  # [Hz] decisions per second (Decision, SPEC §3)
         "duration": 200.0,  # [s] episode truncation (paper: 200 s)
-        "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges)
+        "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges), merged key by key
         # --- action (SPEC §5) ---
         "action": {
             "type": "hybrid",  # one of ACTION_TYPES
@@ -37,10 +49,16 @@ def default_config() -> dict[str, Any]:
             "turning_radius": None,  # [m] R0, minimum turning radius; None = bicycle at steering_max
             "brake_max": 5.0,  # [m/s^2] acc_max^- in l_min (IDM's comfortable braking, 5 m/s^2)
             "path_length_floor": 5.0,  # [m] lower floor of l (one vehicle length) so l > 0 at rest
+            # l_min = "max" (authors' code, default) or "min" (the paper's print) of the geometric
+            # bound sqrt(4 R0 w - w^2) and the braking bound v_x^2 / (2 acc_max^-) (docs/control.md)
+            "path_length_bound": "max",
             "stanley_gain": 2.0,  # [-] Stanley cross-track gain k
             "stanley_softening": 1.0,  # [m/s] Stanley speed softening k_soft
             "target_speeds": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0),  # [m/s] meta-action speed list (DQN)
             "box_threshold": 1.0 / 3.0,  # [-] box-hybrid: b < -thr -> LLC, b > thr -> RLC, else LK
+            # continuous mode only: decide every simulation tick (1 tick per step) instead of at
+            # policy_frequency, as the authors' code runs its continuous baseline (docs/mdp.md)
+            "decide_every_tick": False,
         },
         # --- observation (SPEC §4) ---
         "observation": {
@@ -52,7 +70,8 @@ def default_config() -> dict[str, Any]:
             "weights": (0.4, 0.6),  # [-] omega for (R_safe, R_gen): R_base = w . r
             "ttc_max": 5.0,  # [s] t_max in R_safe (Decision)
             "low_speed": 5.0,  # [m/s] v_p, low-speed penalty threshold
-            "normalize": False,  # map R_safe and R_gen each to [0, 1] by their attainable ranges
+            "normalize": True,  # map R_safe and R_gen each onto [0, 1] by their attainable ranges (False: raw)
+            "on_road_factor": False,  # authors' code: multiply both normalised objectives by 1[on road]
         },
         "render": {
             "width": 600,  # [px] rgb_array frame width
@@ -70,7 +89,9 @@ def _merge(base: dict, update: Mapping, path: str) -> dict:
             raise ValueError(
                 f"unknown config key {path + key!r}; allowed keys at this level: {sorted(base)}"
             )
-        if isinstance(base[key], dict) and key != "sim":
+        if isinstance(base[key], dict) and key == "sim" and isinstance(value, Mapping):
+            out[key] = {**base[key], **copy.deepcopy(dict(value))}  # SimConfig checks the keys
+        elif isinstance(base[key], dict) and key != "sim":
             if not isinstance(value, Mapping):
                 raise ValueError(f"config key {path + key!r} must be a dict, got {type(value).__name__}")
             out[key] = _merge(base[key], value, path + key + ".")
@@ -85,8 +106,11 @@ def _check(cond: bool, key: str, expected: str, value: Any) -> None:
 
 
 def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Defaults deep-merged with ``config``, validated."""
-    cfg = _merge(default_config(), config or {}, "")
+    """Defaults, then the preset named by ``config["preset"]``, then ``config``, deep-merged; validated."""
+    config = config or {}
+    preset = config.get("preset", "paper")
+    _check(isinstance(preset, str) and preset in PRESETS, "preset", f"one of {sorted(PRESETS)}", preset)
+    cfg = _merge(_merge(default_config(), PRESETS[preset], ""), config, "")
     _check(isinstance(cfg["lanes_count"], int) and cfg["lanes_count"] >= 1, "lanes_count", "an int >= 1", cfg["lanes_count"])
     _check(cfg["lane_width"] > 0, "lane_width", "> 0 m", cfg["lane_width"])
     _check(0 < cfg["vc_ratio"] <= 1.5, "vc_ratio", "a value in (0, 1.5]", cfg["vc_ratio"])
@@ -113,6 +137,8 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(0 < act["steering_max"] <= math.pi / 2, "action.steering_max", "in (0, pi/2] rad", act["steering_max"])
     _check(act["brake_max"] > 0, "action.brake_max", "> 0 m/s^2", act["brake_max"])
     _check(act["path_length_floor"] > 0, "action.path_length_floor", "> 0 m", act["path_length_floor"])
+    _check(act["path_length_bound"] in PATH_LENGTH_BOUNDS, "action.path_length_bound", f"one of {PATH_LENGTH_BOUNDS}",
+           act["path_length_bound"])
     _check(act["turning_radius"] is None or act["turning_radius"] > 0, "action.turning_radius", "None or > 0 m", act["turning_radius"])
     speeds = tuple(float(v) for v in act["target_speeds"])
     _check(
@@ -123,6 +149,8 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     )
     act["target_speeds"] = speeds
     _check(0 < act["box_threshold"] < 1, "action.box_threshold", "in (0, 1)", act["box_threshold"])
+    _check(isinstance(act["decide_every_tick"], bool) and (not act["decide_every_tick"] or act["type"] == "continuous"),
+           "action.decide_every_tick", "a bool, True only with action.type 'continuous'", act["decide_every_tick"])
     obs = cfg["observation"]
     _check(obs["front_range"] > 0 and obs["rear_range"] > 0, "observation.front_range/rear_range", "> 0 m", (obs["front_range"], obs["rear_range"]))
     rew = cfg["reward"]
@@ -132,6 +160,9 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(rew["ttc_max"] > 0, "reward.ttc_max", "> 0 s", rew["ttc_max"])
     _check(0 < rew["low_speed"] < cfg["speed_limit"], "reward.low_speed", f"in (0, speed_limit={cfg['speed_limit']})", rew["low_speed"])
     _check(isinstance(rew["normalize"], bool), "reward.normalize", "a bool", rew["normalize"])
+    _check(isinstance(rew["on_road_factor"], bool), "reward.on_road_factor", "a bool", rew["on_road_factor"])
+    _check(rew["normalize"] or not rew["on_road_factor"], "reward.on_road_factor",
+           "False with reward.normalize = False (the factor scales normalised rewards)", rew["on_road_factor"])
     _check(isinstance(cfg["sim"], Mapping), "sim", "a dict of SimConfig fields", cfg["sim"])
     ren = cfg["render"]
     win = tuple(float(v) for v in ren["window"])
@@ -142,6 +173,10 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
 
 
 def ticks_per_decision(cfg: Mapping[str, Any]) -> int:
+    """Simulation ticks per decision step: simulation / policy frequency, or 1 when the continuous
+    mode decides every tick (``action.decide_every_tick``)."""
+    if cfg["action"].get("decide_every_tick", False):
+        return 1
     return int(round(cfg["simulation_frequency"] / cfg["policy_frequency"]))
 
 
