@@ -34,6 +34,9 @@ class MethodSpec:
     group: str  # "comparison", "ablation" or "reference" (which paper table)
     agent: str  # "module:Class" of the agent class
     learns: bool = True  # False: nothing to train (one deterministic run per sweep)
+    # Action settings the method brings under the user's env config (a user's key wins), e.g. SAC-C
+    # decides at the simulation frequency as the authors' continuous baseline does (docs/paper-notes.md).
+    action_defaults: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def agent_class(self) -> type:
@@ -72,7 +75,7 @@ class MethodSpec:
         Setting a different ``action.type`` than the method's is refused (it would not be the method).
         """
         cfg = copy.deepcopy(dict(env_config or {}))
-        action = dict(cfg.get("action", {}))
+        action = {**self.action_defaults, **dict(cfg.get("action", {}))}
         if "type" in action and action["type"] != self.action_type:
             raise ValueError(f"method {self.name!r} drives the {self.action_type!r} action mode; config sets "
                              f"action.type={action['type']!r}")
@@ -127,7 +130,8 @@ METHODS: dict[str, MethodSpec] = {
         MethodSpec("da-mo", "DA-Mo", "hpamoec", "discrete-acc", True, "ablation", _HPA),
         MethodSpec("hpa-moec-no-eu", "w/o EU-E", "hpamoec", "hybrid", True, "ablation", _HPA),
         MethodSpec("dqn", "DQN", "sb3", "meta", False, "comparison", _SB3),
-        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, "comparison", _SB3),
+        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, "comparison", _SB3,
+                   action_defaults={"decide_every_tick": True}),
         MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, "comparison", _SB3),
         MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, "comparison", _SB3),
         MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, "reference", _RULE, learns=False),
