@@ -169,3 +169,10 @@ def test_batched_forward_equals_each_member_alone():
                     h = torch.tanh(h)
             torch.testing.assert_close(q[i, j, :, o], h[:, o])
             torch.testing.assert_close(qt[i, j][opt == o], h[opt == o, o])
+
+
+def test_entropy_of_option_probabilities():
+    from hpamoec.agents.core import entropy
+
+    p = np.array([[1 / 3, 1 / 3, 1 / 3], [1.0, 0.0, 0.0], [0.5, 0.5, 0.0]])
+    np.testing.assert_allclose(entropy(p), [np.log(3.0), 0.0, np.log(2.0)], atol=1e-12)

@@ -164,6 +164,12 @@ def softmax_probs(sigma2: np.ndarray, temperature: float = 1.0) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
+def entropy(probs: np.ndarray) -> np.ndarray:
+    """Shannon entropy [nats] of each row of ``probs`` ``[..., K]`` (log K = uniform, 0 = one option)."""
+    p = np.clip(probs, 1e-300, 1.0)
+    return -(probs * np.log(p)).sum(axis=-1)
+
+
 def select_options(sigma2: np.ndarray, q_all_values: np.ndarray, varsigma: float, threshold: float,
                    rng: np.random.Generator, temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Eq. o_select per env row: sample o from the softmax of sigma^2_e if varsigma sigma^2_e(s) >

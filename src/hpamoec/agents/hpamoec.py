@@ -260,8 +260,12 @@ class HPAMoEC(RunAgent):
             sig = pe.sigma2.cpu().numpy().astype(np.float64)
             options, explored = core.select_options(sig, pe.q_all.cpu().numpy(), sched["varsigma"],
                                                     cfg.sigma_threshold, self.rng, cfg.softmax_temperature)
+            probs = core.softmax_probs(sig, cfg.softmax_temperature)
             return options, pe.params.cpu().numpy().astype(np.float64), {
-                "sigma2": pe.sigma2_mu.cpu().numpy(), "explored": explored}
+                "sigma2": pe.sigma2_mu.cpu().numpy(), "explored": explored,
+                # diagnostics of the uncertainty branch (docs/agent.md, "Exploration scale")
+                "option_entropy": core.entropy(probs[explored]),
+                "picked_most_uncertain": options[explored] == sig[explored].argmax(axis=-1)}
         with torch.no_grad():
             q = self.critic.q_all_options(s, mu)
             sig = core.epistemic_uncertainty(q, self.omega).cpu().numpy()
@@ -393,6 +397,9 @@ class HPAMoEC(RunAgent):
                               **{f"train/sigma2_e_o{o}": float(sig[:, o].mean()) for o in range(sig.shape[1])}})
         if "explored" in info:
             self.loop.accumulate({"train/explore_share": float(np.mean(info["explored"]))})
+        if "option_entropy" in info and info["option_entropy"].size:  # rows in the uncertainty branch
+            self.loop.accumulate({"train/option_entropy": float(info["option_entropy"].mean()),
+                                  "train/picked_most_uncertain": float(info["picked_most_uncertain"].mean())})
         episodes = []
         for i in np.flatnonzero(done):
             ret = self._ep_return[i]
