@@ -15,6 +15,7 @@ from hpamoec.utils.config import doc, replace_checked
 
 Exploration = Literal["uncertainty", "random"]
 Schedule = Literal["exponential", "linear"]
+AdamImpl = Literal["foreach", "fused", "single"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,10 @@ class HPAMoECConfig:
     log_interval: int = doc("Transitions between progress.csv / TensorBoard rows.", 1000)
     checkpoint_every: int = doc("Transitions between checkpoints (0 = only at the end of learn).", 10_000)
     save_step_checkpoints: bool = doc("Also keep checkpoints/step_XXXXXXXX.pt (networks only, no buffer).", True)
+    adam: AdamImpl = doc(
+        "Adam implementation: 'foreach' (multi-tensor), 'fused' or 'single' (per tensor); same maths, "
+        "speed only (docs/performance.md).", "foreach"
+    )
     check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
 
     def __post_init__(self) -> None:
@@ -107,6 +112,8 @@ class HPAMoECConfig:
             bad("exploration", "'uncertainty' or 'random'")
         if self.schedule not in ("exponential", "linear"):
             bad("schedule", "'exponential' or 'linear'")
+        if self.adam not in ("foreach", "fused", "single"):
+            bad("adam", "'foreach', 'fused' or 'single'")
         if self.activation not in ("tanh", "relu"):
             bad("activation", "'tanh' or 'relu'")
         if not 0.0 <= self.gamma <= 1.0:

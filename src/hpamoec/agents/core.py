@@ -110,13 +110,16 @@ def uncertainty_gradient(critic: MultiPassCritic, obs: torch.Tensor, params: tor
 
     Pass o sees only a_o, so the slice of option o in the returned ``[B, D]`` gradient is exactly
     d sigma^2_e(s, o, a_o) / d a_o. Also returns sigma^2_e and Q_all at ``params`` (``[B, K]``).
+    ``torch.func.grad`` (not ``torch.autograd.grad``) so a population can ``vmap`` it over members
+    (agents/population.py); it differentiates with respect to ``params`` only, under ``no_grad`` too.
     """
-    with torch.enable_grad():
-        a = params.detach().clone().requires_grad_(True)
+    def sigma_sum(a: torch.Tensor):
         q = critic.q_all_options(obs, a, detach_params=True)
         sig = epistemic_uncertainty(q, omega)  # [B, K]
-        (grad,) = torch.autograd.grad(sig.sum(), a)
-    return grad, sig.detach(), q_all(q.detach(), omega)
+        return sig.sum(), (sig.detach(), q_all(q.detach(), omega))
+
+    grad, (sig, qa) = torch.func.grad(sigma_sum, has_aux=True)(params.detach())
+    return grad, sig, qa
 
 
 def option_norms(vec: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -178,11 +181,17 @@ def select_options(sigma2: np.ndarray, q_all_values: np.ndarray, varsigma: float
     ``sigma2``, ``q_all_values``: ``[B, K]``. Returns (options [B] int64, explored [B] bool). One
     uniform draw per row is consumed either way, so the RNG stream does not depend on the branch.
     """
+    return choose_options(sigma2, q_all_values, varsigma, threshold, rng.random(sigma2.shape[0]), temperature)
+
+
+def choose_options(sigma2: np.ndarray, q_all_values: np.ndarray, varsigma: float, threshold: float,
+                   u: np.ndarray, temperature: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`select_options` given its uniform draws ``u`` (``sigma2.shape[:-1]``): any leading
+    shape, so a population ``[P, B, K]`` selects in one call from its members' own draws."""
     sigma2_s = sigma2.mean(axis=-1)
     explore = varsigma * sigma2_s > threshold
     probs = softmax_probs(sigma2, temperature)
-    u = rng.random(sigma2.shape[0])
-    sampled = np.minimum((np.cumsum(probs, axis=-1) < u[:, None]).sum(axis=-1), sigma2.shape[1] - 1)
+    sampled = np.minimum((np.cumsum(probs, axis=-1) < u[..., None]).sum(axis=-1), sigma2.shape[-1] - 1)
     greedy = q_all_values.argmax(axis=-1)
     return np.where(explore, sampled, greedy).astype(np.int64), explore
 

@@ -50,6 +50,12 @@ class UpdateStats:
     q_all_mean: float  # batch mean of Q_all(s_t, o_t, a_t)
     sigma2_mean: float  # batch mean of sigma^2_e(s_t, o_t, a_t)
 
+    @classmethod
+    def from_values(cls, diag: list[float], actor_loss: float) -> "UpdateStats":
+        """From :func:`critic_objective`'s diagnostics (as a list) and the actor loss."""
+        return cls(critic_loss=diag[0], L_ij=diag[1], L_i=diag[2], L_all=diag[3], L_conv=diag[4],
+                   actor_loss=actor_loss, q_mean=tuple(diag[7:]), q_all_mean=diag[5], sigma2_mean=diag[6])
+
     def as_dict(self, prefix: str = "train/") -> dict[str, float]:
         d = {f"{prefix}{k}": v for k, v in dataclasses.asdict(self).items() if k != "q_mean"}
         d.update({f"{prefix}q_mean_{i}": v for i, v in enumerate(self.q_mean)})
@@ -87,6 +93,55 @@ class OneEnvVector(gym.vector.VectorEnv):
         reward = np.asarray(reward, dtype=np.float64).reshape(1, -1) if self.reward_dim > 1 else np.array([float(reward)])
         return (concatenate(self.single_observation_space, [obs], empty), reward, np.array([bool(terminated)]),
                 np.array([bool(truncated)]), infos)
+
+
+def batch_tensors(b: Mapping[str, np.ndarray], device: torch.device) -> tuple[torch.Tensor, ...]:
+    """A sampled batch (ReplayBuffer fields; any leading shape) as the tensors of
+    :func:`critic_objective`: obs, option, params, reward, next_obs, not_terminal."""
+    t = {k: torch.as_tensor(v, device=device) for k, v in b.items()}
+    return t["obs"], t["option"], t["params"], t["reward"], t["next_obs"], 1.0 - t["terminated"]
+
+
+def critic_objective(critic: MultiPassCritic, critic_target: MultiPassCritic, actor_target: Actor,
+                     obs: torch.Tensor, option: torch.Tensor, params: torch.Tensor, reward: torch.Tensor,
+                     next_obs: torch.Tensor, not_term: torch.Tensor, omega: torch.Tensor, gamma: float,
+                     loss_weights: tuple[float, ...]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Algorithm 1 line 12 for one agent: the differentiated critic objective and its diagnostics
+    ``[total, L_ij, L_i, L_all, L_conv, mean Q_all, mean sigma^2_e, mean Qbar_i...]`` (a population
+    ``vmap``s this over its members, agents/population.py)."""
+    # targets y_ij, y_i, y_all under no_grad; the loss L(theta_ij) = lambda . L.
+    targets = core.compute_targets(critic_target, actor_target, next_obs, reward, not_term, omega, gamma)
+    q = critic.q_taken(obs, option, params)  # Q_ij(s_t, o_t, a_{o,t}): [N, M, B]
+    total, terms = core.critic_losses(q, targets, omega, loss_weights)
+    with torch.no_grad():
+        diag = torch.stack([total, *terms.values(), core.q_all(q, omega).mean(),
+                            core.epistemic_uncertainty(q, omega).mean(), *core.ensemble_mean(q).mean(-1)])
+    return total, diag
+
+
+def check_finite(diag: list[float], actor_loss: float | None, step: int, timesteps: int, who: str = "") -> None:
+    """FloatingPointError naming the first non-finite loss (``actor_loss`` None: critic terms only)."""
+    names = ("critic loss L_Q_ij", "L_ij", "L_i", "L_all", "L_conv")
+    pairs = list(zip(names, diag[:5])) if actor_loss is None else [("actor loss L_mu", actor_loss)]
+    for name, v in pairs:
+        if not math.isfinite(v):
+            raise FloatingPointError(f"non-finite {name} ({v}) at update step {step} (timestep {timesteps})"
+                                     f"{who}; no checkpoint written")
+
+
+def uncertainty_info(sig: np.ndarray, sig_mu: np.ndarray, options: np.ndarray, explored: np.ndarray,
+                     temperature: float) -> dict[str, np.ndarray]:
+    """The uncertainty branch's diagnostics of one agent's rows (docs/agent.md, "Exploration scale")."""
+    probs = core.softmax_probs(sig, temperature)
+    return {"sigma2": sig_mu, "explored": explored, "option_entropy": core.entropy(probs[explored]),
+            "picked_most_uncertain": options[explored] == sig[explored].argmax(axis=-1)}
+
+
+def make_adam(params: Any, lr: float, impl: str) -> torch.optim.Adam:
+    """Adam with the implementation ``impl`` (HPAMoECConfig.adam): 'foreach' (one multi-tensor
+    kernel per step), 'fused' or 'single' (torch's per-tensor loop, its CPU default before)."""
+    kwargs = {"foreach": {"foreach": True}, "fused": {"fused": True}, "single": {"foreach": False}}[impl]
+    return torch.optim.Adam(params, lr=lr, **kwargs)
 
 
 def _autoreset_is_same_step(env: gym.vector.VectorEnv) -> bool:
@@ -210,8 +265,8 @@ class HPAMoEC(RunAgent):
         self.actor = Actor(self.obs_dim, D, cfg.hidden_sizes, cfg.activation).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)  # alpha
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)  # beta
+        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr, cfg.adam)  # alpha
+        self.actor_opt = make_adam(self.actor.parameters(), cfg.actor_lr, cfg.adam)  # beta
         self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, D, self.N)
         self.num_timesteps = 0  # transitions collected (road-steps)
         self.num_updates = 0
@@ -260,12 +315,8 @@ class HPAMoEC(RunAgent):
             sig = pe.sigma2.cpu().numpy().astype(np.float64)
             options, explored = core.select_options(sig, pe.q_all.cpu().numpy(), sched["varsigma"],
                                                     cfg.sigma_threshold, self.rng, cfg.softmax_temperature)
-            probs = core.softmax_probs(sig, cfg.softmax_temperature)
-            return options, pe.params.cpu().numpy().astype(np.float64), {
-                "sigma2": pe.sigma2_mu.cpu().numpy(), "explored": explored,
-                # diagnostics of the uncertainty branch (docs/agent.md, "Exploration scale")
-                "option_entropy": core.entropy(probs[explored]),
-                "picked_most_uncertain": options[explored] == sig[explored].argmax(axis=-1)}
+            return options, pe.params.cpu().numpy().astype(np.float64), uncertainty_info(
+                sig, pe.sigma2_mu.cpu().numpy(), options, explored, cfg.softmax_temperature)
         with torch.no_grad():
             q = self.critic.q_all_options(s, mu)
             sig = core.epistemic_uncertainty(q, self.omega).cpu().numpy()
@@ -314,46 +365,31 @@ class HPAMoEC(RunAgent):
         """One gradient update: Algorithm 1, lines 11-21."""
         cfg = self.config
         b = self.buffer.sample(cfg.batch_size, self.rng)  # line 11: sample transitions from D
-        dev = self.device
-        obs = torch.as_tensor(b["obs"], device=dev)
-        option = torch.as_tensor(b["option"], device=dev)
-        params = torch.as_tensor(b["params"], device=dev)
-        reward = torch.as_tensor(b["reward"], device=dev)
-        next_obs = torch.as_tensor(b["next_obs"], device=dev)
-        not_term = 1.0 - torch.as_tensor(b["terminated"], device=dev)
+        obs, option, params, reward, next_obs, not_term = batch_tensors(b, self.device)
         step = self.num_updates + 1
 
-        # line 12: targets y_ij, y_i, y_all under no_grad; the loss L(theta_ij) = lambda . L.
-        targets = core.compute_targets(self.critic_target, self.actor_target, next_obs, reward, not_term,
-                                       self.omega, cfg.gamma)
-        q = self.critic.q_taken(obs, option, params)  # Q_ij(s_t, o_t, a_{o,t}): [N, M, B]
-        critic_total, terms = core.critic_losses(q, targets, self.omega, cfg.loss_weights)
-        with torch.no_grad():
-            diag = torch.stack([critic_total, *terms.values(), core.q_all(q, self.omega).mean(),
-                                core.epistemic_uncertainty(q, self.omega).mean(), *core.ensemble_mean(q).mean(-1)])
+        # line 12: targets and the critic objective
+        critic_total, diag = critic_objective(self.critic, self.critic_target, self.actor_target, obs, option,
+                                              params, reward, next_obs, not_term, self.omega, cfg.gamma,
+                                              cfg.loss_weights)
         diag = diag.tolist()
         if cfg.check_finite:
-            for name, v in zip(("critic loss L_Q_ij", *terms), diag[:5]):
-                if not math.isfinite(v):
-                    raise FloatingPointError(f"non-finite {name} ({v}) at update step {step} "
-                                             f"(timestep {self.num_timesteps}); no checkpoint written")
+            check_finite(diag, None, step, self.num_timesteps)
         # lines 13-14: critic step (Adam, alpha).
         self._descend(self.critic_opt, critic_total, self.critic)
 
         # line 15: actor loss L_mu at mu(s_t); lines 16-17: actor step (Adam, beta).
         a_loss = core.actor_loss(self.critic, self.actor, obs, self.omega)
         a_val = float(a_loss.item())
-        if cfg.check_finite and not math.isfinite(a_val):
-            raise FloatingPointError(f"non-finite actor loss L_mu ({a_val}) at update step {step} "
-                                     f"(timestep {self.num_timesteps}); no checkpoint written")
+        if cfg.check_finite:
+            check_finite(diag, a_val, step, self.num_timesteps)
         self._descend(self.actor_opt, a_loss, self.actor)
 
         # lines 18-21: soft-update every target network.
         soft_update(self.critic_target, self.critic, cfg.tau)
         soft_update(self.actor_target, self.actor, cfg.tau)
         self.num_updates = step
-        return UpdateStats(critic_loss=diag[0], L_ij=diag[1], L_i=diag[2], L_all=diag[3], L_conv=diag[4],
-                           actor_loss=a_val, q_mean=tuple(diag[7:]), q_all_mean=diag[5], sigma2_mean=diag[6])
+        return UpdateStats.from_values(diag, a_val)
 
     # ------------------------------------------------------------------ training (the loop: agents/runloop.py)
     def _config_view(self) -> dict[str, Any]:
@@ -361,22 +397,33 @@ class HPAMoEC(RunAgent):
                         "param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape)}}
 
     def _train(self, total: int, callback: Any) -> None:
-        if not self._schedule_total:
-            self._schedule_total = total
-        if self._obs is None:
-            self._obs, _ = self.env.reset(seed=self._env_reset_seed)
-            self._ep_return[:] = 0.0
-            self._ep_length[:] = 0
+        self._start_roads(total)
         while self.num_timesteps < total:
             episodes = self._collect()
             self._maybe_update()
             if not self.loop.after_step(episodes):
                 break
 
+    def _start_roads(self, total: int) -> None:
+        """Fix the schedule's length and reset the roads unless a snapshot continues them."""
+        if not self._schedule_total:
+            self._schedule_total = total
+        if self._obs is None:
+            self._obs, _ = self.env.reset(seed=self._env_reset_seed)
+            self._ep_return[:] = 0.0
+            self._ep_length[:] = 0
+
     def _collect(self) -> list[tuple[int, dict[str, Any]]]:
         """Algorithm 1 lines 3-10 for all B roads at once; returns the finished episodes' rows."""
+        options, params, info = self._act(self._obs, explore=True,
+                                          warmup=len(self.buffer) < self.config.learning_starts)
+        return self._step_env(options, params, info)
+
+    def _step_env(self, options: np.ndarray, params: np.ndarray,
+                  info: Mapping[str, np.ndarray]) -> list[tuple[int, dict[str, Any]]]:
+        """Algorithm 1 lines 7-10 for chosen actions: step the roads, store, log, episode rows (a
+        population calls this per member after choosing all members' actions at once)."""
         obs = self._obs
-        options, params, info = self._act(obs, explore=True, warmup=len(self.buffer) < self.config.learning_starts)
         next_obs, reward, terminated, truncated, infos = self.env.step(self._to_env_action(options, params))
         reward = np.asarray(reward, dtype=np.float64).reshape(self.num_envs, self.env_reward_dim)
         real_next = np.array(next_obs, dtype=np.float32, copy=True)

@@ -226,20 +226,30 @@ class RunAgent:
         Continues from the current state, so a loaded checkpoint resumes. ``callback(agent)`` runs
         after every vector step; returning ``False`` stops. Logs and checkpoints go to ``run_dir``.
         """
+        total = self._begin_learn(total_timesteps, callback, progress_bar)
+        try:
+            self._train(total, callback)
+            self._end_learn()
+        finally:
+            self.loop.close()
+        return self
+
+    def _begin_learn(self, total_timesteps: int | None, callback: Any, progress_bar: bool) -> int:
+        """Open this learner's loop (config.json, logger, bar); returns the target step count. A
+        population calls this, then :meth:`_end_learn` and ``loop.close()``, for each member."""
         if getattr(self, "env", None) is None:
             raise ValueError(f"this agent has no env; load it with {type(self).__name__}.load(path, env=...)")
         total = int(total_timesteps if total_timesteps is not None else self.config.total_timesteps)
         config = {"method": self.config.variant, "agent": dataclasses.asdict(self.config), **self._config_view()}
         self.loop.open(config, total, progress_bar, callback)
-        try:
-            self._train(total, callback)
-            if self.LOG_AT_END and self.num_timesteps > self.loop.last_log_step:
-                self.loop.log()
-            if self.run_dir is not None and self.loop.last_ckpt_step != self.num_timesteps:
-                self._save_run_checkpoint(consistent=self._consistent_at_end())
-        finally:
-            self.loop.close()
-        return self
+        return total
+
+    def _end_learn(self) -> None:
+        """The last progress row (``LOG_AT_END``) and the final checkpoint of ``learn``."""
+        if self.LOG_AT_END and self.num_timesteps > self.loop.last_log_step:
+            self.loop.log()
+        if self.run_dir is not None and self.loop.last_ckpt_step != self.num_timesteps:
+            self._save_run_checkpoint(consistent=self._consistent_at_end())
 
     def _consistent_at_end(self) -> bool:
         """Whether the env may be snapshotted at the end of learn (a stop mid-rollout may not)."""

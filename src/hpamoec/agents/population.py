@@ -1,0 +1,339 @@
+"""P independent HPA-MoEC agents trained in lockstep in one process (docs/performance.md,
+"Populations"), after PureJaxRL/Stoix: the members' networks are one batched set of tensors
+with a leading member axis, and every tensor step of Algorithm 1 runs once for all members.
+
+- **What a member is.** A :class:`PopulationMember` is an ordinary :class:`HPAMoEC` (its own
+  seed, omega, env of B roads, replay buffer, NumPy RNG stream, :class:`RunLoop` and run folder).
+  Its checkpoints are HPA-MoEC checkpoints, so a member's run folder looks exactly like a single
+  run's: ``HPAMoEC.load`` restores it, ``hpamoec evaluate`` and ``report`` read it unchanged.
+- **What is batched.** The population holds each network tensor once, stacked ``[P, ...]``
+  (critics ``P x (N*M)`` ensemble members, actors ``P``), the replay arrays ``[P, capacity, ...]``
+  (each member's buffer is a view of its row) and one Adam per network over the stacked tensors
+  (element-wise, so each member's moments are its own). Targets, losses, gradients, Adam, soft
+  updates, the uncertainty exploration and the greedy/random branches run through
+  ``torch.func.vmap`` of the single agent's own functions (agents/core.py,
+  :func:`critic_objective`), so there is one formula and no Python loop over members in them.
+- **What stays per member.** The RNG draws (each member consumes its own NumPy stream in the same
+  order as it would alone: that is what makes a member learn what it learns alone), the env steps
+  (P vector envs stepped one after the other, each B roads) and the bookkeeping of episode rows.
+- **Members may differ** in ``seed`` and ``omega`` (the env's ``reward.weights`` follow omega).
+  Every other setting must be equal (one-line error naming the field): they share the tensor
+  shapes, the schedules and the update cadence.
+- **Exactness.** A member's weights after n updates equal the same agent's alone to float32
+  tolerance, not bit for bit: the vmapped matmuls and reductions of a ``[P, ...]`` batch may
+  accumulate in a different order than the unbatched ones (tests/agents/test_population.py).
+  Resuming a population from its members' checkpoints is exact.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+from torch.func import functional_call, vmap
+
+from hpamoec.agents import core
+from hpamoec.agents.buffer import ReplayBuffer
+from hpamoec.agents.config import HPAMoECConfig
+from hpamoec.agents.hpamoec import (HPAMoEC, UpdateStats, batch_tensors, check_finite, critic_objective,
+                                    make_adam, uncertainty_info)
+
+NETS = ("critic", "actor", "critic_target", "actor_target")
+MAY_DIFFER = ("seed", "omega")  # settings members may differ in (docs/performance.md, "Populations")
+
+
+class PopulationMember(HPAMoEC):
+    """One member: an HPA-MoEC agent whose tensors live in its population between checkpoints.
+
+    Writing its state (``save``, the run loop's checkpoints) or predicting first copies its slice
+    of the population's tensors into its own modules, so it behaves as the agent it is alone.
+    """
+
+    population: "HPAMoECPopulation | None" = None
+    index: int = 0
+
+    def _sync(self) -> None:
+        if self.population is not None:
+            self.population._sync_member(self.index)
+
+    def _state(self, full: bool) -> dict[str, Any]:
+        self._sync()
+        return super()._state(full)
+
+    def predict(self, obs: Any, deterministic: bool = True):
+        self._sync()
+        return super().predict(obs, deterministic)
+
+
+class _Nets(nn.Module):
+    """One member's four networks: the template ``functional_call`` fills with a member's slice."""
+
+    def __init__(self, critic: nn.Module, actor: nn.Module, critic_target: nn.Module, actor_target: nn.Module):
+        super().__init__()
+        self.critic, self.actor, self.critic_target, self.actor_target = critic, actor, critic_target, actor_target
+
+    def forward(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return fn(self, *args)
+
+
+def _check_compatible(members: Sequence[HPAMoEC]) -> None:
+    first = members[0]
+    c0 = dataclasses.asdict(first.config)
+    for p, m in enumerate(members[1:], start=1):
+        for name, v in dataclasses.asdict(m.config).items():
+            if name not in MAY_DIFFER and v != c0[name]:
+                raise ValueError(f"population member {p}: config.{name} = {v!r} differs from member 0's "
+                                 f"{c0[name]!r}; members may differ only in {', '.join(MAY_DIFFER)}")
+        if (m.num_envs, m.obs_shape, m.pspace.dims, m.N) != (first.num_envs, first.obs_shape, first.pspace.dims, first.N):
+            raise ValueError(f"population member {p}: env (roads {m.num_envs}, obs {m.obs_shape}, params "
+                             f"{m.pspace.dims}) differs from member 0's (roads {first.num_envs}, obs "
+                             f"{first.obs_shape}, params {first.pspace.dims})")
+        if (m.num_timesteps, m.num_updates, len(m.buffer), m.buffer.pos) != (
+                first.num_timesteps, first.num_updates, len(first.buffer), first.buffer.pos):
+            raise ValueError(f"population member {p} is at step {m.num_timesteps} / update {m.num_updates}, "
+                             f"member 0 at {first.num_timesteps} / {first.num_updates}; members train in lockstep")
+
+
+class HPAMoECPopulation:
+    """P HPA-MoEC agents (``members``, built with :meth:`build` or restored with :meth:`load`)."""
+
+    def __init__(self, members: Sequence[PopulationMember]):
+        if not members:
+            raise ValueError("a population needs at least one member")
+        _check_compatible(members)
+        self.members = list(members)
+        self.P = len(members)
+        m0 = self.members[0]
+        self.config: HPAMoECConfig = m0.config
+        self.device = m0.device
+        # the stacked tensors: "critic.net.weights.0" -> [P, ...]; learnable ones are leaves with grad
+        self.tensors: dict[str, torch.Tensor] = {}
+        self._keys: dict[str, list[str]] = {}
+        for net in NETS:
+            mods = [getattr(m, net) for m in self.members]
+            state = [mod.state_dict() for mod in mods]
+            self._keys[net] = list(state[0])
+            learn = {k for k, _ in mods[0].named_parameters()} if net in ("critic", "actor") else set()
+            for k in self._keys[net]:
+                t = torch.stack([s[k].detach() for s in state]).to(self.device).contiguous()
+                self.tensors[f"{net}.{k}"] = t.requires_grad_(k in learn)
+        self._template = _Nets(*[copy.deepcopy(getattr(m0, net)) for net in NETS]).to("meta")
+        self._params = {net: [self.tensors[f"{net}.{k}"] for k, _ in getattr(m0, net).named_parameters()]
+                        for net in NETS}
+        cfg = self.config
+        self.critic_opt = make_adam(self._params["critic"], cfg.critic_lr, cfg.adam)
+        self.actor_opt = make_adam(self._params["actor"], cfg.actor_lr, cfg.adam)
+        for net, opt in (("critic", self.critic_opt), ("actor", self.actor_opt)):
+            self._load_opt_state(opt, [getattr(m, f"{net}_opt") for m in self.members], self._params[net])
+        self.omega = torch.stack([m.omega for m in self.members])  # [P, N]
+        # replay: [P, capacity, ...]; each member's buffer becomes a view of its row
+        self.replay = {f: np.stack([getattr(m.buffer, f) for m in self.members]) for f in ReplayBuffer.FIELDS}
+        for p, m in enumerate(self.members):
+            m.population, m.index = self, p
+            for f in ReplayBuffer.FIELDS:
+                setattr(m.buffer, f, self.replay[f][p])
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def build(cls, envs: Sequence[Any], configs: Sequence[HPAMoECConfig],
+              run_dirs: Sequence[str | Path | None] | None = None) -> "HPAMoECPopulation":
+        """New members, member p on ``envs[p]`` with ``configs[p]`` writing to ``run_dirs[p]``; each
+        is initialised exactly as ``HPAMoEC(envs[p], configs[p])`` would be."""
+        if len(envs) != len(configs) or (run_dirs is not None and len(run_dirs) != len(configs)):
+            raise ValueError(f"a population needs one env, config (and run folder) per member; got {len(envs)} "
+                             f"envs, {len(configs)} configs" + ("" if run_dirs is None else f", {len(run_dirs)} run folders"))
+        dirs = list(run_dirs) if run_dirs is not None else [None] * len(configs)
+        return cls([PopulationMember(e, c, run_dir=d) for e, c, d in zip(envs, configs, dirs)])
+
+    @classmethod
+    def load(cls, checkpoints: Sequence[str | Path], envs: Sequence[Any] | None = None,
+             device: str | None = None) -> "HPAMoECPopulation":
+        """The population of the members' checkpoints (each ``RUN_DIR/checkpoints/latest.pt``; the
+        run folders are theirs). ``envs=None``: each member's env snapshot (exact resume)."""
+        envs = list(envs) if envs is not None else [None] * len(checkpoints)
+        return cls([PopulationMember.load(c, env=e, device=device) for c, e in zip(checkpoints, envs)])
+
+    def member(self, p: int) -> PopulationMember:
+        """Member ``p`` with its modules up to date (``predict``, ``save``, ``num_updates``...)."""
+        self._sync_member(p)
+        return self.members[p]
+
+    # ------------------------------------------------------------------ state in and out
+    @staticmethod
+    def _load_opt_state(opt: torch.optim.Optimizer, member_opts: Sequence[torch.optim.Optimizer],
+                        params: list[torch.Tensor]) -> None:
+        states = [o.state_dict()["state"] for o in member_opts]
+        if not states[0]:
+            return
+        for i, param in enumerate(params):
+            st = [s[i] for s in states]
+            opt.state[param] = {"step": st[0]["step"].clone(),
+                                **{k: torch.stack([s[k] for s in st]).to(param.device) for k in ("exp_avg", "exp_avg_sq")}}
+
+    def _sync_member(self, p: int) -> None:
+        """Copy member ``p``'s slice of the stacked tensors and Adam moments into its own modules."""
+        m = self.members[p]
+        with torch.no_grad():
+            for net in NETS:
+                getattr(m, net).load_state_dict({k: self.tensors[f"{net}.{k}"][p] for k in self._keys[net]})
+        for net, opt in (("critic", self.critic_opt), ("actor", self.actor_opt)):
+            mine = getattr(m, f"{net}_opt")
+            state = {}
+            for i, param in enumerate(self._params[net]):
+                st = opt.state.get(param)
+                if st:
+                    state[i] = {"step": st["step"].clone(), "exp_avg": st["exp_avg"][p].clone(),
+                                "exp_avg_sq": st["exp_avg_sq"][p].clone()}
+            mine.load_state_dict({"state": state, "param_groups": mine.state_dict()["param_groups"]})
+
+    # ------------------------------------------------------------------ batched calls
+    def _vmap(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(nets, *member_args)`` for every member at once (args with a leading member axis)."""
+        def call(state: dict[str, torch.Tensor], *a: Any) -> Any:
+            return functional_call(self._template, state, (fn, *a))
+
+        return vmap(call)(self.tensors, *args)
+
+    def _act(self, obs: np.ndarray, explore: bool, warmup: bool = False
+             ) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
+        """Every member's :meth:`HPAMoEC._act` at once: options [P, B], parameters [P, B, D], infos."""
+        cfg, m0, P = self.config, self.members[0], self.P
+        B, K, D = obs.shape[1], m0.pspace.num_options, m0.pspace.param_dim
+        if explore and warmup:  # uniform random actions, each member from its own stream
+            draws = [(m.rng.integers(0, K, size=B), m.rng.uniform(-1.0, 1.0, size=(B, D))) for m in self.members]
+            return (np.stack([o for o, _ in draws]), np.stack([a for _, a in draws]),
+                    [{"warmup": np.ones(B, bool)} for _ in range(P)])
+        s = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(P, B, -1), device=self.device)
+        sched = m0.schedule_values()
+        with torch.no_grad():
+            mu = self._vmap(lambda n, x: n.actor(x), s)
+            if explore and cfg.exploration == "uncertainty":
+                varsigma = sched["varsigma"]
+
+                def explore_fn(n, x, a, om):
+                    pe = core.explore_parameters(n.critic, x, a, om, varsigma, cfg.num_candidates,
+                                                 cfg.normalize_gradient)
+                    return pe.params, pe.sigma2, pe.q_all, pe.sigma2_mu
+
+                params, sig2, qa, sig_mu = self._vmap(explore_fn, s, mu, self.omega)
+                sig = sig2.cpu().numpy().astype(np.float64)
+                u = np.stack([m.rng.random(B) for m in self.members])
+                options, explored = core.choose_options(sig, qa.cpu().numpy(), varsigma, cfg.sigma_threshold, u,
+                                                        cfg.softmax_temperature)
+                sig_mu = sig_mu.cpu().numpy()
+                return options, params.cpu().numpy().astype(np.float64), [
+                    uncertainty_info(sig[p], sig_mu[p], options[p], explored[p], cfg.softmax_temperature)
+                    for p in range(P)]
+            q = self._vmap(lambda n, x, a: n.critic.q_all_options(x, a), s, mu)  # [P, N, M, B, K]
+            sig = vmap(core.epistemic_uncertainty)(q, self.omega).cpu().numpy()
+            greedy = vmap(core.q_all)(q, self.omega).argmax(dim=-1).cpu().numpy()
+        params = mu.cpu().numpy().astype(np.float64)
+        if not explore:
+            return greedy, params, [{"sigma2": sig[p]} for p in range(P)]
+        # the ablations' epsilon-greedy options and Gaussian noise, each member's draws in its own order
+        draws = [(m.rng.random(B), m.rng.integers(0, K, size=B), m.rng.normal(0.0, sched["noise_std"], size=(B, D)))
+                 for m in self.members]
+        random_opt = np.stack([r for r, _, _ in draws]) < sched["epsilon"]
+        options = np.where(random_opt, np.stack([o for _, o, _ in draws]), greedy)
+        params = np.clip(params + np.stack([z for _, _, z in draws]), -1.0, 1.0)
+        return options, params, [{"sigma2": sig[p], "explored": random_opt[p]} for p in range(P)]
+
+    def _descend(self, opt: torch.optim.Optimizer, loss: torch.Tensor, params: list[torch.Tensor]) -> None:
+        """One Adam step on the sum of the members' losses (each member's gradient is its own)."""
+        opt.zero_grad(set_to_none=True)
+        loss.sum().backward()
+        max_norm = self.config.max_grad_norm
+        if max_norm > 0:  # clip_grad_norm_ per member: the norm over that member's slices
+            grads = [q.grad for q in params if q.grad is not None]
+            norm = torch.stack([g.pow(2).reshape(self.P, -1).sum(1) for g in grads]).sum(0).sqrt()
+            coef = (max_norm / (norm + 1e-6)).clamp(max=1.0)
+            for g in grads:
+                g.mul_(coef.view(-1, *([1] * (g.dim() - 1))))
+        opt.step()
+
+    def _update(self) -> list[UpdateStats]:
+        """One gradient update of every member (Algorithm 1, lines 11-21), batched."""
+        cfg, m0, P = self.config, self.members[0], self.P
+        # line 11: each member samples its own batch from its own stream (ReplayBuffer.sample's draw)
+        idx = np.stack([m.rng.integers(0, len(m0.buffer), size=cfg.batch_size) for m in self.members])
+        rows = np.arange(P)[:, None]
+        obs, option, params, reward, next_obs, not_term = batch_tensors(
+            {f: self.replay[f][rows, idx] for f in ReplayBuffer.FIELDS}, self.device)
+        step = m0.num_updates + 1
+
+        def critic_fn(n, *b):
+            return critic_objective(n.critic, n.critic_target, n.actor_target, *b, cfg.gamma, cfg.loss_weights)
+
+        total, diag = self._vmap(critic_fn, obs, option, params, reward, next_obs, not_term, self.omega)
+        diag = diag.tolist()
+        if cfg.check_finite:
+            for p in range(P):
+                check_finite(diag[p], None, step, m0.num_timesteps, f" in population member {p}")
+        self._descend(self.critic_opt, total, self._params["critic"])  # lines 13-14
+        a_loss = self._vmap(lambda n, x, om: core.actor_loss(n.critic, n.actor, x, om), obs, self.omega)  # line 15
+        a_vals = a_loss.tolist()
+        if cfg.check_finite:
+            for p in range(P):
+                check_finite(diag[p], a_vals[p], step, m0.num_timesteps, f" in population member {p}")
+        self._descend(self.actor_opt, a_loss, self._params["actor"])  # lines 16-17
+        with torch.no_grad():  # lines 18-21
+            for net in ("critic", "actor"):
+                torch._foreach_lerp_(self._params[f"{net}_target"], self._params[net], cfg.tau)
+        for m in self.members:
+            m.num_updates = step
+        return [UpdateStats.from_values(diag[p], a_vals[p]) for p in range(P)]
+
+    # ------------------------------------------------------------------ training
+    @property
+    def num_timesteps(self) -> int:
+        """Transitions collected by each member (all members are at the same step)."""
+        return self.members[0].num_timesteps
+
+    def learn(self, total_timesteps: int | None = None, callback: Callable[[Any], Any] | None = None,
+              progress_bar: bool = False) -> "HPAMoECPopulation":
+        """Train every member to ``total_timesteps`` transitions (each), as ``HPAMoEC.learn`` does
+        for one: each member's loop writes its own run folder. ``callback(member)`` runs after every
+        vector step for each member; one returning False stops all members after that step."""
+        opened: list[PopulationMember] = []
+        try:
+            totals = []
+            for p, m in enumerate(self.members):
+                totals.append(m._begin_learn(total_timesteps, callback, progress_bar and p == 0))
+                opened.append(m)
+            self._train(totals[0])
+            for m in self.members:
+                m._end_learn()
+        finally:
+            for m in opened:
+                m.loop.close()
+        return self
+
+    def _train(self, total: int) -> None:
+        cfg, m0 = self.config, self.members[0]
+        for m in self.members:
+            m._start_roads(total)
+        while m0.num_timesteps < total:
+            obs = np.stack([np.asarray(m._obs, dtype=np.float32).reshape(m.num_envs, -1) for m in self.members])
+            options, params, infos = self._act(obs, explore=True, warmup=len(m0.buffer) < cfg.learning_starts)
+            episodes = [m._step_env(options[p], params[p], infos[p]) for p, m in enumerate(self.members)]
+            self._maybe_update()
+            go = [m.loop.after_step(ep) for m, ep in zip(self.members, episodes)]
+            if not all(go):
+                break
+
+    def _maybe_update(self) -> None:
+        cfg, m0 = self.config, self.members[0]
+        if len(m0.buffer) < max(cfg.learning_starts, cfg.batch_size):
+            return
+        credit = m0._update_credit + m0.num_envs * cfg.updates_per_step  # HPAMoEC._maybe_update's cadence
+        n = int(credit)
+        for m in self.members:
+            m._update_credit = credit - n
+        for _ in range(n):
+            for m, stats in zip(self.members, self._update()):
+                m.loop.accumulate(stats.as_dict())
