@@ -270,3 +270,82 @@ def test_render_command_rule_and_checkpoint(swept, tmp_path, capsys):
     assert gif.exists() and "hpa-moec:" in capsys.readouterr().out
     assert main(["render", "--algo", "sac-h", "--out", str(gif)]) == 2
     assert "needs a checkpoint" in capsys.readouterr().err
+
+
+def _tree(run: Path) -> list[str]:
+    return sorted(str(p.relative_to(run)) for p in run.rglob("*") if p.is_file() and "tb" not in p.parts)
+
+
+def test_population_sweep_gives_the_folders_of_one_process_per_run(tmp_path, capsys):
+    """2 methods x 3 seeds: the default (each method's seeds as one population process) writes the
+    same per-seed folders as --one-process-per-run, with the same step rows and (float32 tolerance)
+    the same weights; resuming and the failure listing work per seed."""
+    import torch
+
+    args = ["--methods", "hpa-moec,hpa-mo", "--seeds", "0-2", "--steps", "48", "--workers", "2",
+            "--set", "learning_starts=16", "--set", "batch_size=16", "--set", "log_interval=16",
+            "--checkpoint-every", "32"]
+    assert _sweep(tmp_path / "pop", *args) == 0
+    assert "6 runs on local in 2 processes" in capsys.readouterr().out
+    assert _sweep(tmp_path / "one", *args, "--one-process-per-run") == 0
+    assert "6 runs on local in 6 processes" in capsys.readouterr().out
+    for method in ("hpa-moec", "hpa-mo"):
+        for seed in (0, 1, 2):
+            a, b = tmp_path / "pop" / method / f"seed{seed}", tmp_path / "one" / method / f"seed{seed}"
+            assert _tree(a) == _tree(b)
+            ca, cb = (json.loads((r / "config.json").read_text()) for r in (a, b))
+            assert ca == cb
+            assert list(pd.read_csv(a / "progress.csv")["step"]) == list(pd.read_csv(b / "progress.csv")["step"])
+            assert json.loads((a / "done.json").read_text())["num_timesteps"] == 48
+            wa, wb = (torch.load(r / "checkpoints" / "latest.pt", map_location="cpu", weights_only=False)
+                      for r in (a, b))
+            for k in wa["actor"]:
+                torch.testing.assert_close(wa["actor"][k], wb["actor"][k], rtol=1e-4, atol=1e-5)
+            assert "as one population of 3" in (a / "train.log").read_text()
+            assert len(pd.read_csv(a / "eval" / "sim.csv")) == 3
+    # one more seed per method into the same folder: only the new runs train
+    assert _sweep(tmp_path / "pop", *[x if x != "0-2" else "0-3" for x in args]) == 0
+    out = capsys.readouterr().out
+    assert "6 of 8 runs already finished" in out and "2 runs on local in 2 processes" in out
+    assert json.loads((tmp_path / "pop" / "hpa-mo" / "seed3" / "done.json").read_text())["how"] == "trained"
+
+
+def test_population_task_failure_lists_every_seed(tmp_path, capsys):
+    out = tmp_path / "runs"
+    rc = _sweep(out, "--methods", "hpa-moec", "--seeds", "0-1", "--steps", "8", "--set", "device=cuda:99")
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "2 of 2 runs failed" in err
+    for s in (0, 1):
+        log = out / "hpa-moec" / f"seed{s}" / "train.log"
+        assert f"hpa-moec/seed{s}: see {log}" in err and "Traceback" in log.read_text()
+
+
+def test_resume_population_groups_by_checkpoint_step(tmp_path):
+    """Two seeds stopped at their checkpoint at 32 resume as one population, a third with no
+    checkpoint starts fresh (its own population): all finish with one row per step."""
+    from hpamoec.experiments.train import train_population
+
+    out = tmp_path / "runs"
+    args = ["--methods", "hpa-moec", "--seeds", "0-2", "--steps", "64", "--checkpoint-every", "32",
+            "--set", "learning_starts=16", "--set", "batch_size=16", "--set", "log_interval=16"]
+    assert _sweep(out, *args, "--workers", "1", "--seeds", "9") == 0  # writes sweep.json (seed 9 only)
+
+    class Killed(Exception):
+        pass
+
+    def die(member):
+        if member.num_timesteps >= 40:
+            raise Killed
+
+    over = {"learning_starts": "16", "batch_size": "16", "log_interval": "16"}
+    with pytest.raises(Killed):
+        train_population("hpa-moec", [0, 1], [out / "hpa-moec" / "seed0", out / "hpa-moec" / "seed1"],
+                         preset="cpu", steps=64, num_envs=2, overrides=over, env_overrides={"duration": 10},
+                         checkpoint_every=32, callback=die)
+    assert _sweep(out, *args) == 0
+    for s, how in ((0, "resumed"), (1, "resumed"), (2, "trained")):
+        run = out / "hpa-moec" / f"seed{s}"
+        assert json.loads((run / "done.json").read_text())["how"] == how
+        steps = pd.read_csv(run / "progress.csv")["step"]
+        assert steps.is_unique and steps.max() == 64

@@ -92,7 +92,11 @@ class HPAMoECConfig:
     save_step_checkpoints: bool = doc("Also keep checkpoints/step_XXXXXXXX.pt (networks only, no buffer).", True)
     adam: AdamImpl = doc(
         "Adam implementation: 'foreach' (multi-tensor), 'fused' or 'single' (per tensor); same maths, "
-        "speed only (docs/performance.md).", "foreach"
+        "speed only (docs/performance.md).", "fused"
+    )
+    compile: bool = doc(
+        "torch.compile the critic objective and the actor loss of a single agent (first update compiles, "
+        "~1 min cold on CPU; docs/performance.md). A population runs them eagerly under vmap.", False
     )
     check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
 

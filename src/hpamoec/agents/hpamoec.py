@@ -268,6 +268,10 @@ class HPAMoEC(RunAgent):
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr, cfg.adam)  # alpha
         self.actor_opt = make_adam(self.actor.parameters(), cfg.actor_lr, cfg.adam)  # beta
         self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, D, self.N)
+        self._critic_objective, self._actor_loss = critic_objective, core.actor_loss
+        if cfg.compile:  # behind a flag: compiling costs more than it saves in short runs
+            self._critic_objective = torch.compile(critic_objective, dynamic=False)
+            self._actor_loss = torch.compile(core.actor_loss, dynamic=False)
         self.num_timesteps = 0  # transitions collected (road-steps)
         self.num_updates = 0
         self._update_credit = 0.0
@@ -369,7 +373,7 @@ class HPAMoEC(RunAgent):
         step = self.num_updates + 1
 
         # line 12: targets and the critic objective
-        critic_total, diag = critic_objective(self.critic, self.critic_target, self.actor_target, obs, option,
+        critic_total, diag = self._critic_objective(self.critic, self.critic_target, self.actor_target, obs, option,
                                               params, reward, next_obs, not_term, self.omega, cfg.gamma,
                                               cfg.loss_weights)
         diag = diag.tolist()
@@ -379,7 +383,7 @@ class HPAMoEC(RunAgent):
         self._descend(self.critic_opt, critic_total, self.critic)
 
         # line 15: actor loss L_mu at mu(s_t); lines 16-17: actor step (Adam, beta).
-        a_loss = core.actor_loss(self.critic, self.actor, obs, self.omega)
+        a_loss = self._actor_loss(self.critic, self.actor, obs, self.omega)
         a_val = float(a_loss.item())
         if cfg.check_finite:
             check_finite(diag, a_val, step, self.num_timesteps)

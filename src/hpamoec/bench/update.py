@@ -173,6 +173,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=10, help="timed updates per side (best is reported)")
     parser.add_argument("--warmup", type=int, default=3, help="untimed updates per side first")
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda")
+    parser.add_argument("--adam", default="fused", choices=["fused", "foreach", "single"],
+                        help="Adam implementation of ours (HPAMoECConfig.adam; default fused)")
+    parser.add_argument("--compile", action="store_true",
+                        help="torch.compile our critic objective and actor loss (compile time not timed)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -185,7 +189,8 @@ def run(args: argparse.Namespace) -> int:
     N, M, B, K, S, D = args.objectives, args.critics, args.batch, args.options, args.state_dim, args.param_dim
     omega = tuple([1.0 / N] * N)
     cfg = make_config("hpa-moec", "paper", {"num_critics": M, "omega": omega, "batch_size": B, "hidden_sizes": tuple(args.hidden),
-                                           "device": str(device), "buffer_size": 4096})
+                                           "device": str(device), "buffer_size": 4096,
+                                           "adam": args.adam, "compile": args.compile})
     agent = HPAMoEC(_SpacesOnlyEnv(S, K, D, N), cfg)
     rng = np.random.default_rng(0)
     n = 4096
@@ -213,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
     flops = update_flops(N, M, B, K, S, K * D, list(args.hidden))
     flops_ref = update_flops(N, M, B, K, S, K * D, list(args.hidden), reference=True)
     result = {
-        "device": str(device), "threads": torch.get_num_threads(),
+        "device": str(device), "threads": torch.get_num_threads(), "adam": args.adam, "compile": args.compile,
         "sizes": {"N": N, "M": M, "batch": B, "hidden": list(args.hidden), "state": S, "options": K, "param_per_option": D},
         "ours_ms": t_ours * 1e3, "reference_ms": t_ref * 1e3, "speedup": t_ref / t_ours,
         "ours_gflop": flops / 1e9, "reference_gflop": flops_ref / 1e9,

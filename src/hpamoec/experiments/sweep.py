@@ -9,11 +9,13 @@ Layout of a sweep folder (docs/experiments.md; the report and other tools rely o
       <method>/seed<S>/eval/<scenario>.csv / .json   per-episode metrics / summary of the final checkpoint
       <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars included)
 
-Each (method, seed) is one *run*, executed by :func:`run_one` in its own process
-(``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED``): train (or resume from
-``checkpoints/latest.pt``, or skip when ``done.json`` exists), then evaluate the final checkpoint
-on every scenario whose CSV is missing. A crash therefore only loses its own run, and re-running
-the same command continues where it stopped.
+Each (method, seed) is one *run*: train (or resume from ``checkpoints/latest.pt``, or skip when
+``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing.
+Runs execute in worker processes (``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD
+SEEDS``): by default the seeds of each HPA-MoEC-family method are one process that trains them as
+one population (:func:`run_group`, agents/population.py), every other run its own process
+(:func:`run_one`); ``--one-process-per-run`` gives every run its own. A crash only loses its own
+process's runs, and re-running the same command continues where it stopped.
 
 Every run is evaluated on the same test episodes (episode k starts from seed ``eval_seed + k``),
 so differences between seeds come from training only. The rule-based driver (``rule``) has no
@@ -224,11 +226,33 @@ def _eval_env_config(run_dir: Path, method: str, settings: Mapping[str, Any]) ->
     return json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
 
 
-def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
-    """Train (or resume, or skip) and evaluate one run of a sweep folder; returns what it did."""
-    from hpamoec.experiments.evaluate import evaluate, format_summary
+def _write_done(run_dir: Path, n: int, steps: int, how: str, t0: float) -> None:
     from hpamoec.utils.io import atomic_write_json
 
+    if n < steps:
+        raise RuntimeError(f"training stopped at {n} of {steps} transitions")
+    atomic_write_json(run_dir / DONE_FILE, {"num_timesteps": n, "steps": steps, "how": how,
+                                           "seconds": time.perf_counter() - t0,
+                                           "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+
+
+def _set_threads(settings: Mapping[str, Any]) -> None:
+    if settings.get("torch_threads"):
+        import torch
+
+        torch.set_num_threads(int(settings["torch_threads"]))
+
+
+def _train_kwargs(settings: Mapping[str, Any], method: str) -> dict[str, Any]:
+    """The keyword arguments of ``train``/``train_population`` a sweep gives every run of ``method``."""
+    return {"preset": settings["preset"], "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
+            "overrides": settings["overrides"].get(method, {}), "env_overrides": settings.get("env_overrides") or {},
+            "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
+            "progress": True, "engine": settings.get("engine", "ours")}
+
+
+def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
+    """Train (or resume, or skip) and evaluate one run of a sweep folder; returns what it did."""
     runs_dir = Path(runs_dir)
     settings = load_settings(runs_dir)
     spec = method_spec(method)
@@ -236,10 +260,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
     run_dir.mkdir(parents=True, exist_ok=True)
     steps = int(settings["steps"])
     did: dict[str, Any] = {"method": method, "seed": seed, "trained": "skipped", "evaluated": []}
-    if settings.get("torch_threads"):
-        import torch
-
-        torch.set_num_threads(int(settings["torch_threads"]))
+    _set_threads(settings)
 
     if spec.learns:
         from hpamoec.experiments.train import resume, train
@@ -256,22 +277,69 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
                 _fresh_start(run_dir)
                 _say(f"{method}/seed{seed}: training {steps} transitions ({settings['preset']} preset, "
                      f"B = {settings['num_envs']})")
-                agent, _ = train(method, preset=settings["preset"], steps=steps, num_envs=int(settings["num_envs"]),
-                                 seed=int(seed), out=run_dir, overrides=settings["overrides"].get(method, {}),
-                                 env_overrides=settings.get("env_overrides") or {},
-                                 checkpoint_every=settings.get("checkpoint_every"),
-                                 device=settings.get("device", "auto"), progress=True,
-                                 engine=settings.get("engine", "ours"))
+                agent, _ = train(method, seed=int(seed), out=run_dir, **_train_kwargs(settings, method))
                 did["trained"] = "trained"
             n = int(getattr(agent, "num_timesteps", 0))
-            if n < steps:
-                raise RuntimeError(f"training stopped at {n} of {steps} transitions")
-            atomic_write_json(run_dir / DONE_FILE, {"num_timesteps": n, "steps": steps, "how": did["trained"],
-                                                   "seconds": time.perf_counter() - t0,
-                                                   "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+            _write_done(run_dir, n, steps, did["trained"], t0)
             _say(f"{method}/seed{seed}: training done ({n} transitions, {time.perf_counter() - t0:.1f} s)")
+    did["evaluated"] = _evaluate_run(runs_dir, settings, method, seed)
+    return did
 
-    agent = None
+
+def run_group(runs_dir: str | Path, method: str, seeds: Sequence[int]) -> dict[str, Any]:
+    """:func:`run_one` of several seeds of one method, training them as populations
+    (agents/population.py): the seeds still to train are grouped by the step of their latest
+    checkpoint (none: a fresh start), each group trains (or resumes) as one population, then every
+    seed is evaluated. Each seed's folder is what ``run_one`` writes."""
+    from hpamoec.experiments.train import resume_population, train_population
+    from hpamoec.utils.runlog import read_checkpoint_header
+
+    runs_dir = Path(runs_dir)
+    settings = load_settings(runs_dir)
+    steps = int(settings["steps"])
+    dirs = {int(s): run_dir_of(runs_dir, method, s) for s in seeds}
+    _set_threads(settings)
+    groups: dict[int | None, list[int]] = {}
+    for s, d in dirs.items():
+        d.mkdir(parents=True, exist_ok=True)
+        if is_trained(d, steps):
+            _say(f"{method}/seed{s}: trained already ({DONE_FILE}), skipping training")
+            continue
+        ckpt = d / "checkpoints" / "latest.pt"
+        groups.setdefault(int(read_checkpoint_header(ckpt)["num_timesteps"]) if ckpt.exists() else None, []).append(s)
+    did: dict[str, Any] = {"method": method, "seeds": list(dirs), "trained": {}, "evaluated": {}}
+    for at, group in groups.items():
+        names = ", ".join(f"seed{s}" for s in group)
+        t0 = time.perf_counter()
+        if at is None:
+            for s in group:
+                _fresh_start(dirs[s])
+            _say(f"{method}/{names}: training {steps} transitions as one population of {len(group)} "
+                 f"({settings['preset']} preset, B = {settings['num_envs']} each)")
+            pop, _ = train_population(method, group, [dirs[s] for s in group], **_train_kwargs(settings, method))
+            how = "trained"
+        else:
+            _say(f"{method}/{names}: resuming from checkpoints/latest.pt (step {at}) up to {steps} transitions "
+                 f"as one population")
+            pop, _ = resume_population([dirs[s] for s in group], steps=steps, progress=True)
+            how = "resumed"
+        for s in group:
+            _write_done(dirs[s], int(pop.num_timesteps), steps, how, t0)
+            did["trained"][s] = how
+        _say(f"{method}/{names}: training done ({pop.num_timesteps} transitions each, "
+             f"{time.perf_counter() - t0:.1f} s)")
+    for s in dirs:
+        did["evaluated"][s] = _evaluate_run(runs_dir, settings, method, s)
+    return did
+
+
+def _evaluate_run(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> list[str]:
+    """Evaluate one run's final checkpoint on every scenario whose CSV is missing."""
+    from hpamoec.experiments.evaluate import evaluate, format_summary
+
+    spec = method_spec(method)
+    run_dir = run_dir_of(runs_dir, method, seed)
+    agent, done = None, []
     for scenario in settings["scenarios"]:
         out = run_dir / "eval" / f"{scenario}.csv"
         if out.exists():
@@ -294,8 +362,8 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
                        num_envs=int(settings.get("eval_num_envs", 16)), scenario=scenario, progress=True, out=out,
                        extra=extra, highd=highd, engine=settings.get("engine", "ours"))
         print(format_summary(res["summary"], f"{spec.label} on {scenario} ({res['seconds']:.1f} s)"), flush=True)
-        did["evaluated"].append(scenario)
-    return did
+        done.append(scenario)
+    return done
 
 
 def _check_highd(settings: Mapping[str, Any]) -> None:
@@ -308,42 +376,83 @@ def _check_highd(settings: Mapping[str, Any]) -> None:
 
 
 def worker_main(argv: Sequence[str]) -> int:
-    """``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED`` (stdout = the run's log)."""
-    runs_dir, method, seed = argv[0], argv[1], int(argv[2])
+    """``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED[,SEED...]`` (stdout = the
+    log): one seed runs alone (:func:`run_one`), several as populations (:func:`run_group`)."""
+    runs_dir, method, seeds = argv[0], argv[1], [int(x) for x in argv[2].split(",")]
     t0 = time.perf_counter()
     try:
-        did = run_one(runs_dir, method, seed)
+        did = run_one(runs_dir, method, seeds[0]) if len(seeds) == 1 else run_group(runs_dir, method, seeds)
     except BaseException:  # the traceback is the log's last lines; the exit code marks the failure
         traceback.print_exc()
         sys.stdout.flush()
         return 1
-    _say(f"{method}/seed{seed}: finished in {time.perf_counter() - t0:.1f} s ({did})")
+    _say(f"{method}/{','.join(f'seed{s}' for s in seeds)}: finished in {time.perf_counter() - t0:.1f} s ({did})")
     return 0
 
 
 # ---------------------------------------------------------------------------------------------
 # executing runs: local processes or Ray tasks, both through the worker command
 # ---------------------------------------------------------------------------------------------
-def worker_command(runs_dir: Path, method: str, seed: int) -> list[str]:
-    return [sys.executable, "-u", "-m", "hpamoec.experiments.sweep", "--worker", str(runs_dir), method, str(seed)]
+Task = tuple[str, tuple[int, ...]]  # (method, seeds): one worker process
 
 
-def _launch(cmd: list[str], log_path: str, threads: int) -> int:
-    """Run one worker with its output appended to its log; returns the exit code."""
+def tasks_of(todo: Sequence[tuple[str, int]], populations: bool = True) -> list[Task]:
+    """The worker processes of ``todo``: with ``populations`` the seeds of each HPA-MoEC-family method
+    form one task (one population), every other run is its own task."""
+    from hpamoec.experiments.train import trains_as_population
+
+    tasks: list[Task] = []
+    grouped: dict[str, list[int]] = {}
+    for m, s in todo:
+        if populations and method_spec(m).learns and trains_as_population(m):
+            if m not in grouped:
+                grouped[m] = []
+                tasks.append((m, ()))
+            grouped[m].append(int(s))
+        else:
+            tasks.append((m, (int(s),)))
+    return [(m, tuple(grouped[m]) if m in grouped else seeds) for m, seeds in tasks]
+
+
+def worker_command(runs_dir: Path, method: str, seeds: int | Sequence[int]) -> list[str]:
+    seeds = [seeds] if isinstance(seeds, int) else list(seeds)
+    return [sys.executable, "-u", "-m", "hpamoec.experiments.sweep", "--worker", str(runs_dir), method,
+            ",".join(str(s) for s in seeds)]
+
+
+def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int) -> int:
+    """Run one worker with its output appended to its log(s) (a population task writes every
+    member's train.log); returns the exit code."""
     env = dict(os.environ)
     if threads:
         for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
             env[k] = str(threads)
     env.setdefault("PYTHONUNBUFFERED", "1")
-    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
-    with open(log_path, "ab") as log:
-        log.write(f"\n===== {time.strftime('%Y-%m-%dT%H:%M:%S')} {' '.join(cmd)}\n".encode())
-        log.flush()
-        return subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+    paths = [log_paths] if isinstance(log_paths, str) else list(log_paths)
+    logs = []
+    try:
+        for path in paths:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            logs.append(open(path, "ab"))
+            logs[-1].write(f"\n===== {time.strftime('%Y-%m-%dT%H:%M:%S')} {' '.join(cmd)}\n".encode())
+            logs[-1].flush()
+        if len(logs) == 1:
+            return subprocess.call(cmd, stdout=logs[0], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                env=env)
+        assert proc.stdout is not None
+        for chunk in iter(lambda: proc.stdout.read1(65536), b""):
+            for log in logs:
+                log.write(chunk)
+                log.flush()
+        return proc.wait()
+    finally:
+        for log in logs:
+            log.close()
 
 
-def _ray_task(cmd: list[str], log_path: str, threads: int) -> int:
-    return _launch(cmd, log_path, threads)
+def _ray_task(cmd: list[str], log_paths: list[str], threads: int) -> int:
+    return _launch(cmd, log_paths, threads)
 
 
 @dataclass
@@ -359,21 +468,23 @@ class Tracker:
     t0: float = field(default_factory=time.perf_counter)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def start(self) -> None:
+    def finish(self, method: str, seeds: Sequence[int], rc: int, seconds: float, logs: Sequence[Path]) -> None:
+        """A task (one process: one run, or a population of runs) ended with exit code ``rc``."""
         with self.lock:
-            self.running += 1
+            self.running -= len(seeds)
+            self.durations.extend([seconds] * len(seeds))
+            for seed, log in zip(seeds, logs):
+                if rc == 0:
+                    self.done += 1
+                    status = "done"
+                else:
+                    self.failed.append((method, seed, log))
+                    status = f"FAILED (exit {rc}; log {log})"
+                print(f"{method}/seed{seed}: {status} in {_fmt_time(seconds)} | {self.line()}", flush=True)
 
-    def finish(self, method: str, seed: int, rc: int, seconds: float, log: Path) -> None:
+    def start(self, runs: int = 1) -> None:
         with self.lock:
-            self.running -= 1
-            self.durations.append(seconds)
-            if rc == 0:
-                self.done += 1
-                status = "done"
-            else:
-                self.failed.append((method, seed, log))
-                status = f"FAILED (exit {rc}; log {log})"
-            print(f"{method}/seed{seed}: {status} in {_fmt_time(seconds)} | {self.line()}", flush=True)
+            self.running += runs
 
     def line(self) -> str:
         finished = self.done + len(self.failed)
@@ -393,23 +504,31 @@ def _fmt_time(s: float) -> str:
 
 
 def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local", workers: int | None = None,
-            ray_address: str | None = None, threads: int = 0) -> Tracker:
-    """Run ``todo`` (method, seed) pairs; returns the tracker (failed runs listed)."""
+            ray_address: str | None = None, threads: int = 0, populations: bool = True) -> Tracker:
+    """Run ``todo`` (method, seed) pairs, the seeds of each HPA-MoEC-family method as one
+    population task unless ``populations`` is False; returns the tracker (failed runs listed).
+    ``workers`` bounds the processes running at once (a population task is one)."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     tracker = Tracker(total=len(todo), workers=workers)
     if not todo:
         return tracker
-    print(f"sweep {runs_dir}: {len(todo)} runs on {backend} ({workers} workers) | {tracker.line()}", flush=True)
+    tasks = tasks_of(todo, populations)
+    print(f"sweep {runs_dir}: {len(todo)} runs on {backend} in {len(tasks)} processes ({workers} workers) | "
+          f"{tracker.line()}", flush=True)
+
+    def logs_of(method: str, seeds: Sequence[int]) -> list[Path]:
+        return [run_dir_of(runs_dir, method, s) / LOG_FILE for s in seeds]
+
     if backend == "local":
-        def job(method: str, seed: int) -> None:
-            log = run_dir_of(runs_dir, method, seed) / LOG_FILE
-            tracker.start()
+        def job(method: str, seeds: tuple[int, ...]) -> None:
+            logs = logs_of(method, seeds)
+            tracker.start(len(seeds))
             t0 = time.perf_counter()
-            rc = _launch(worker_command(runs_dir, method, seed), str(log), threads)
-            tracker.finish(method, seed, rc, time.perf_counter() - t0, log)
+            rc = _launch(worker_command(runs_dir, method, seeds), [str(p) for p in logs], threads)
+            tracker.finish(method, seeds, rc, time.perf_counter() - t0, logs)
 
         with futures.ThreadPoolExecutor(max_workers=workers) as pool:
-            for f in futures.as_completed([pool.submit(job, m, s) for m, s in todo]):
+            for f in futures.as_completed([pool.submit(job, m, s) for m, s in tasks]):
                 f.result()
         return tracker
     if backend == "ray":
@@ -425,21 +544,23 @@ def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local",
         try:
             task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
             refs = {}
-            for m, s in todo:
-                log = run_dir_of(runs_dir, m, s) / LOG_FILE
-                refs[task.remote(worker_command(runs_dir, m, s), str(log), threads)] = (m, s, log, time.perf_counter())
-                tracker.start()
+            for m, seeds in tasks:
+                logs = logs_of(m, seeds)
+                refs[task.remote(worker_command(runs_dir, m, seeds), [str(p) for p in logs], threads)] = (
+                    m, seeds, logs, time.perf_counter())
+                tracker.start(len(seeds))
             pending = list(refs)
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                m, s, log, t0 = refs[ready[0]]
+                m, seeds, logs, t0 = refs[ready[0]]
                 try:
                     rc = int(ray.get(ready[0]))
                 except Exception as exc:  # the task itself died (node lost, ...)
-                    with open(log, "a") as fh:
-                        fh.write(f"\nRay task failed: {exc}\n")
+                    for log in logs:
+                        with open(log, "a") as fh:
+                            fh.write(f"\nRay task failed: {exc}\n")
                     rc = -1
-                tracker.finish(m, s, rc, time.perf_counter() - t0, log)
+                tracker.finish(m, seeds, rc, time.perf_counter() - t0, logs)
         finally:
             if started_here:
                 ray.shutdown()
@@ -482,6 +603,9 @@ class SweepConfig:
     device: str = doc("Torch device for training.", "auto")
     torch_threads: int | None = doc("Threads per run (None: cores // workers).", None)
     engine: str = doc("Traffic engine for training and the sim scenario: 'ours' or 'highway-env'.", "ours")
+    one_process_per_run: bool = doc(
+        "Train every (method, seed) in its own process; False: the seeds of each HPA-MoEC-family method train "
+        "as one population in one process (agents/population.py).", False)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "SweepConfig":
@@ -493,7 +617,7 @@ class SweepConfig:
                    env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
                    checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads,
-                   engine=args.engine)
+                   engine=args.engine, one_process_per_run=bool(getattr(args, "one_process_per_run", False)))
 
 
 def sweep(cfg: SweepConfig) -> Tracker:
@@ -540,7 +664,8 @@ def sweep(cfg: SweepConfig) -> Tracker:
     skipped = len(wanted) - len(todo)
     if skipped:
         print(f"sweep {runs_dir}: {skipped} of {len(wanted)} runs already finished, skipping them", flush=True)
-    return execute(runs_dir, todo, backend=cfg.backend, workers=workers, ray_address=cfg.ray_address, threads=threads)
+    return execute(runs_dir, todo, backend=cfg.backend, workers=workers, ray_address=cfg.ray_address, threads=threads,
+                   populations=not cfg.one_process_per_run)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -573,6 +698,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="parallel runs (default: the number of CPU cores); with Ray and no address, the local "
                         "Ray instance's CPUs")
     p.add_argument("--ray-address", default=None, help="an existing Ray cluster ('auto' or HOST:PORT)")
+    p.add_argument("--one-process-per-run", action="store_true",
+                   help="train every (method, seed) in its own process (default: the seeds of each HPA-MoEC-family "
+                        "method train as one population in one process; same run folders)")
     add_shared(p, ["--set", "--env-set", "--checkpoint-every", "--device", "--engine", "--torch-threads", "--debug"], {
         "--set": {"metavar": "[METHOD:]KEY=VALUE",
                   "help": "agent config override for every learning method, or for one with METHOD:KEY=VALUE "
@@ -599,7 +727,7 @@ def run(args: argparse.Namespace) -> int:
 if __name__ == "__main__":
     if len(sys.argv) >= 2 and sys.argv[1] == "--worker":
         if len(sys.argv) != 5:
-            print("usage: python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED", file=sys.stderr)
+            print("usage: python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD SEED[,SEED...]", file=sys.stderr)
             sys.exit(2)
         sys.exit(worker_main(sys.argv[2:]))
     from hpamoec.cli import main

@@ -22,13 +22,13 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides, to_dict
 
-__all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides"]
+__all__ = ["train", "resume", "train_population", "resume_population", "resolved_env_config", "parse_env_overrides", "merge_env_overrides"]
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -60,11 +60,11 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
     merge_json(run_dir / "config.json", {**ours, **({"env": env_view} if env_view else {})})
 
 
-def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
-          out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
-          env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
-          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours") -> tuple[Any, Path]:
-    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``."""
+def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: int, out: str | Path | None,
+             overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
+             checkpoint_every: int | None, device: str, engine: str) -> tuple[Any, Any, Any, Path, int, dict]:
+    """One new run's spec, agent config, env, run folder (config.json written), step count and
+    the train command's config view."""
     from hpamoec.envs import ENGINES, make_vector_env
 
     spec = method_spec(method)
@@ -96,33 +96,105 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     run_dir.mkdir(parents=True, exist_ok=True)
     _merge_config(run_dir, ours)
     env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
+    return spec, agent_cfg, env, run_dir, total, ours
+
+
+def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
+          out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
+          env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
+          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours") -> tuple[Any, Path]:
+    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``."""
+    spec, agent_cfg, env, run_dir, total, ours = _prepare(method, preset, steps, num_envs, seed, out, overrides,
+                                                          env_overrides, checkpoint_every, device, engine)
     agent = spec.build(env, agent_cfg, run_dir=run_dir)
     _learn(agent, total, run_dir, ours, progress, callback)
     return agent, run_dir
 
 
-def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
-           callback=None) -> tuple[Any, Path]:
-    """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
+def trains_as_population(method: str) -> bool:
+    """Whether ``method``'s seeds can train as one population (the HPA-MoEC family)."""
+    from hpamoec.agents.hpamoec import HPAMoEC
+
+    return issubclass(method_spec(method).agent_class, HPAMoEC)
+
+
+def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Path], *, preset: str = "paper",
+                     steps: int | None = None, num_envs: int = 16, overrides: Mapping[str, Any] | None = None,
+                     env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
+                     device: str = "auto", progress: bool = False, callback=None,
+                     engine: str = "ours") -> tuple[Any, list[Path]]:
+    """:func:`train` of every seed at once, as one population (agents/population.py): each seed's
+    run folder ``outs[i]`` is what ``train(method, seed=seeds[i], out=outs[i], ...)`` writes."""
+    from hpamoec.agents.population import HPAMoECPopulation
+
+    if not trains_as_population(method):
+        raise ValueError(f"method {method!r} does not train as a population (only the HPA-MoEC family does)")
+    if len(seeds) != len(outs):
+        raise ValueError(f"one run folder per seed: {len(seeds)} seeds, {len(outs)} folders")
+    prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides, env_overrides, checkpoint_every,
+                         device, engine) for s, o in zip(seeds, outs)]
+    pop = HPAMoECPopulation.build([p[2] for p in prepared], [p[1] for p in prepared], [p[3] for p in prepared])
+    pop.learn(prepared[0][4], callback=callback, progress_bar=progress)
+    for _, _, _, run_dir, _, ours in prepared:
+        _merge_config(run_dir, ours)
+    return pop, [p[3] for p in prepared]
+
+
+def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = None, device: str | None = None,
+                      progress: bool = False, callback=None) -> tuple[Any, list[Path]]:
+    """:func:`resume` of run folders of one method at the same step, as one population."""
+    from hpamoec.agents.population import HPAMoECPopulation, PopulationMember
+
+    members, views = [], []
+    for d in map(Path, run_dirs):
+        ours, ckpt = _saved_run(d)
+        member = PopulationMember.load(ckpt, env=None, device=device, run_dir=d)
+        if member.env is None:  # no env snapshot: a fresh env, seeded by the agent
+            member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
+        members.append(member)
+        views.append(ours)
+    total = int(steps if steps is not None else views[0]["train"]["steps"])
+    pop = HPAMoECPopulation(members)
+    pop.learn(total, callback=callback, progress_bar=progress)
+    for d, ours in zip(map(Path, run_dirs), views):
+        ours["train"]["steps"] = total
+        _merge_config(d, {k: ours[k] for k in ours if k != "env"})
+    return pop, [Path(d) for d in run_dirs]
+
+
+def _fresh_env(ours: Mapping[str, Any]) -> Any:
+    """A new env of a run's config.json (for a checkpoint without an env snapshot)."""
     from hpamoec.envs import make_vector_env
 
-    run_dir = Path(run_dir)
+    t = ours["train"]
+    return make_vector_env(int(t["num_envs"]), config=ours["env_config"], seed=int(t["seed"]),
+                           engine=t.get("engine", "ours"))
+
+
+def _saved_run(run_dir: Path) -> tuple[dict, Path]:
+    """A resumable run folder's config.json (as written by train) and its latest checkpoint."""
     cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
     if not cfg_path.exists() or not ckpt.exists():
         raise FileNotFoundError(f"{run_dir} is not a resumable run folder (needs config.json and "
                                 f"checkpoints/latest.pt)")
     ours = json.loads(cfg_path.read_text())
-    method = ours.get("method")
-    spec = method_spec(method)
+    method_spec(ours.get("method"))
     if "train" not in ours or "env_config" not in ours:
         raise ValueError(f"{cfg_path} was not written by `hpamoec train` (no 'train'/'env_config' keys)")
+    return ours, ckpt
+
+
+def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
+           callback=None) -> tuple[Any, Path]:
+    """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
+    run_dir = Path(run_dir)
+    ours, ckpt = _saved_run(run_dir)
+    spec = method_spec(ours["method"])
     total = int(steps if steps is not None else ours["train"]["steps"])
     agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
     if getattr(agent, "env", None) is None and spec.learns:
         # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
-        env = make_vector_env(int(ours["train"]["num_envs"]), config=ours["env_config"],
-                              seed=int(ours["train"]["seed"]), engine=ours["train"].get("engine", "ours"))
-        agent = spec.load(ckpt, env=env, device=device, run_dir=run_dir)
+        agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
     ours["train"]["steps"] = total
     _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
     return agent, run_dir

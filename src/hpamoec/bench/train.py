@@ -1,0 +1,117 @@
+"""``hpamoec bench train``: transitions per second of a whole ``learn`` loop (env, exploration,
+updates, logging) for HPA-MoEC alone (P = 1), HPA-MoEC populations (P > 1, agents/population.py)
+and Stable-Baselines3 SAC-H on the same env, preset and roads, in the same run.
+
+Each row first trains past ``learning_starts`` (untimed: the warm-up acts at random and does not
+update), then trains for ``--seconds`` of wall time and counts the transitions of every member
+(aggregate; ``per_member`` divides by P). A population stops after the vector step in which the
+time ran out, so a row can run over its budget by one step (P x B updates).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from typing import Any
+
+import torch
+
+ENV_OVERRIDES: dict[str, Any] = {}  # the method's default env (docs/mdp.md)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--presets", nargs="+", default=["cpu", "paper"], choices=["cpu", "paper"],
+                        help="agent presets to time (default: cpu paper)")
+    parser.add_argument("--populations", type=int, nargs="+", default=[1, 2, 4, 8],
+                        help="HPA-MoEC population sizes P (1 = one agent alone; default: 1 2 4 8)")
+    parser.add_argument("--num-envs", type=int, default=16, help="roads B per member (default 16)")
+    parser.add_argument("--seconds", type=float, default=10.0,
+                        help="timed wall time per row [s] after the warm-up (default 10: about 4 min in all)")
+    parser.add_argument("--no-sb3", action="store_true", help="skip the SB3 SAC-H peer rows")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
+    parser.add_argument("--device", default="cpu", help="auto | cpu | cuda (default cpu)")
+
+
+def _configs(method: str, preset: str, P: int, device: str) -> tuple[list[Any], list[dict]]:
+    from hpamoec.agents.methods import method_spec
+
+    spec = method_spec(method)
+    out = [spec.resolve(preset, {"seed": p, "device": device, "checkpoint_every": 0, "log_interval": 10**9,
+                                 "schedule_timesteps": 200_000}
+                        if method.startswith("hpa") else {"seed": p, "device": device}, ENV_OVERRIDES)
+           for p in range(P)]
+    return [a for a, _ in out], [e for _, e in out]
+
+
+def _timed(learner: Any, warm: int, seconds: float) -> tuple[int, float]:
+    """Transitions per member and wall time of ``learner.learn`` for ``seconds`` after ``warm``."""
+    learner.learn(warm)
+    n0, deadline = learner.num_timesteps, time.perf_counter() + seconds
+    t0 = time.perf_counter()
+    learner.learn(10**9, callback=lambda _: time.perf_counter() < deadline)
+    return learner.num_timesteps - n0, time.perf_counter() - t0
+
+
+def time_hpamoec(preset: str, P: int, num_envs: int, seconds: float, device: str) -> dict[str, Any]:
+    from hpamoec.agents import HPAMoEC
+    from hpamoec.agents.population import HPAMoECPopulation
+    from hpamoec.envs import make_vector_env
+
+    cfgs, env_cfgs = _configs("hpa-moec", preset, P, device)
+    envs = [make_vector_env(num_envs, config=e, seed=c.seed) for c, e in zip(cfgs, env_cfgs)]
+    learner = HPAMoEC(envs[0], cfgs[0]) if P == 1 else HPAMoECPopulation.build(envs, cfgs)
+    n, dt = _timed(learner, cfgs[0].learning_starts + num_envs, seconds)
+    return {"method": "hpa-moec", "preset": preset, "population": P, "num_envs": num_envs,
+            "transitions_per_s": P * n / dt, "per_member_per_s": n / dt, "seconds": dt}
+
+
+def time_sb3(preset: str, num_envs: int, seconds: float, device: str) -> dict[str, Any]:
+    from hpamoec.agents.methods import method_spec
+    from hpamoec.envs import make_vector_env
+
+    (cfg,), (env_cfg,) = _configs("sac-h", preset, 1, device)
+    agent = method_spec("sac-h").build(make_vector_env(num_envs, config=env_cfg, seed=0), cfg)
+    n, dt = _timed(agent, int(getattr(cfg, "learning_starts", 0)) + num_envs, seconds)
+    return {"method": "sb3-sac-h", "preset": preset, "population": 1, "num_envs": num_envs,
+            "transitions_per_s": n / dt, "per_member_per_s": n / dt, "seconds": dt}
+
+
+def machine(device: str) -> dict[str, Any]:
+    return {"machine": platform.processor() or platform.machine(), "platform": platform.platform(),
+            "cpus": os.cpu_count(), "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
+            "device": device, "load_average": [round(x, 2) for x in os.getloadavg()]}
+
+
+def run(args: argparse.Namespace) -> int:
+    from hpamoec.utils.device import resolve_device
+
+    if any(P < 1 for P in args.populations) or args.num_envs < 1 or args.seconds <= 0:
+        raise ValueError("--populations and --num-envs take integers >= 1 and --seconds a positive time")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = str(resolve_device(args.device))
+    facts = machine(device)
+    rows = []
+    for preset in args.presets:
+        for P in args.populations:
+            rows.append(time_hpamoec(preset, P, args.num_envs, args.seconds, device))
+        if not args.no_sb3:
+            rows.append(time_sb3(preset, args.num_envs, args.seconds, device))
+    facts["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    if args.json:
+        print(json.dumps({"rows": rows, **facts}))
+        return 0
+    print(f"whole learn loop, {args.num_envs} roads per member, {facts['torch_threads']} torch thread(s), device "
+          f"{device}, {facts['cpus']} CPUs, load {facts['load_average']} -> {facts['load_average_end']}")
+    print("| method | preset | P | transitions/s (all members) | per member | vs P = 1 |")
+    print("|---|---|---|---|---|---|")
+    alone = {r["preset"]: r["transitions_per_s"] for r in rows if r["method"] == "hpa-moec" and r["population"] == 1}
+    for r in rows:
+        ref = alone.get(r["preset"])
+        ratio = f"{r['transitions_per_s'] / ref:.2f}x" if ref else ""
+        print(f"| {r['method']} | {r['preset']} | {r['population']} | {r['transitions_per_s']:.0f} | "
+              f"{r['per_member_per_s']:.0f} | {ratio} |")
+    return 0
