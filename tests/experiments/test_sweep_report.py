@@ -270,3 +270,28 @@ def test_render_command_rule_and_checkpoint(swept, tmp_path, capsys):
     assert gif.exists() and "hpa-moec:" in capsys.readouterr().out
     assert main(["render", "--algo", "sac-h", "--out", str(gif)]) == 2
     assert "needs a checkpoint" in capsys.readouterr().err
+
+
+def test_exploration_figure_from_progress(tmp_path):
+    """The uncertainty-branch figure reads the logged columns and the run's sigma^2_th; a run
+    without them (e.g. a baseline) gives no figure."""
+    from hpamoec.experiments.report import figure_exploration
+
+    run = tmp_path / "hpa-moec" / "seed0"
+    run.mkdir(parents=True)
+    steps = np.arange(500, 5001, 500)
+    pd.DataFrame({"step": steps, "train/varsigma": np.geomspace(1, 0.01, len(steps)),
+                  "train/sigma2_e": np.linspace(0.01, 0.2, len(steps)),
+                  "train/explore_share": np.linspace(0.9, 0.0, len(steps)),
+                  "train/option_entropy": [0.8] * 9 + [np.nan],
+                  "train/picked_most_uncertain": [0.6] * 9 + [np.nan]}).to_csv(run / "progress.csv", index=False)
+    (run / "config.json").write_text(json.dumps({"agent": {"sigma_threshold": 0.01}}))
+    out = figure_exploration({0: run}, tmp_path / "fig.png")
+    assert out == tmp_path / "fig.png"
+    w, h = Image.open(out).size
+    assert w > 300 and h > 200
+    other = tmp_path / "sac-h" / "seed0"
+    other.mkdir(parents=True)
+    pd.DataFrame({"step": steps, "train/actor_loss": 0.0}).to_csv(other / "progress.csv", index=False)
+    assert figure_exploration({0: other}, tmp_path / "none.png") is None
+    assert not (tmp_path / "none.png").exists()

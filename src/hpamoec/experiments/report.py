@@ -26,6 +26,7 @@ mean; for CR per step the pooled rate ``100 * unsafe episodes / decision steps``
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -421,6 +422,65 @@ def figure_eu(runs, path: Path) -> Path | None:
     return path
 
 
+EXPLORATION_KEYS = ("train/explore_share", "train/option_entropy", "train/picked_most_uncertain")
+
+
+def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | None = None) -> Path | None:
+    """HPA-MoEC's uncertainty branch against training transitions (docs/agent.md, "Exploration
+    scale"): (a) varsigma sigma^2_e(s) against sigma^2_th, (b) the share of decisions taken in the
+    uncertainty branch, (c) the entropy of the option softmax while the branch is active, (d) the
+    share of those decisions that picked the most uncertain option. ``runs``: seed -> run folder."""
+    import pandas as pd
+
+    frames = []
+    for run_dir in runs.values():
+        p = Path(run_dir) / "progress.csv"
+        if p.exists():
+            df = pd.read_csv(p)
+            if all(k in df for k in ("train/sigma2_e", "train/varsigma", "train/explore_share")):
+                frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
+    if not frames:
+        return None
+    if threshold is None:
+        cfg = json.loads((Path(next(iter(runs.values()))) / "config.json").read_text()).get("agent", {})
+        threshold = cfg.get("sigma_threshold")
+    plt = _style()
+    fig, axes = plt.subplots(2, 2, figsize=(7.2, 4.6), sharex=True, constrained_layout=True)
+    color = _colors()["hpa-moec"]
+    panels = [(lambda f: f["train/varsigma"] * f["train/sigma2_e"], r"(a) $\varsigma\,\sigma_e^2(s)$ vs $\sigma^2_{e,th}$", None),
+              (lambda f: f["train/explore_share"], "(b) share in the uncertainty branch", (0.0, 1.0)),
+              (lambda f: f.get("train/option_entropy"), "(c) option entropy while active [nats]", (0.0, np.log(3) * 1.05)),
+              (lambda f: f.get("train/picked_most_uncertain"), "(d) picked the most uncertain option", (0.0, 1.05))]
+    for ax, (get, title, ylim) in zip(axes.flat, panels):
+        curves = []
+        for f in frames:
+            v = get(f)
+            if v is None:
+                continue
+            ok = v.notna().to_numpy()
+            steps = f["step"].to_numpy(float)[ok]
+            curves.append((steps, v.to_numpy(float)[ok]))
+        band = seed_band(curves)
+        if band is not None:
+            _plot_band(ax, band, color, label("hpa-moec"), *(ylim or (0.0, np.inf)))
+        ax.set_title(title, fontsize=8)
+        _steps_axis(ax)
+        if ylim:
+            ax.set_ylim(*ylim)
+    if threshold:
+        axes[0, 0].axhline(threshold, color="k", lw=0.8, ls="--", label=r"$\sigma^2_{e,th}$")
+        axes[0, 0].set_yscale("log")
+    axes[1, 0].axhline(np.log(3), color="0.5", lw=0.8, ls=":", label="uniform (log 3)")
+    axes[1, 1].axhline(1 / 3, color="0.5", lw=0.8, ls=":", label="uniform (1/3)")
+    for ax in axes.flat:
+        ax.legend(fontsize=6, frameon=False)
+    for ax in axes[0]:
+        ax.set_xlabel("")
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 # ---------------------------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------------------------
@@ -466,6 +526,8 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
                 figs.append((f"Test metrics, {scenario}, {group}",
                              figure_test_boxes(episodes, scenario, group, out / f"fig_test_{scenario}_{group}.png")))
         figs.append(("Epistemic uncertainty", figure_eu(runs, out / "fig_eu.png")))
+        if "hpa-moec" in runs:
+            figs.append(("HPA-MoEC's uncertainty branch", figure_exploration(runs["hpa-moec"], out / "fig_exploration.png")))
         md += ["## Figures", ""]
         for title, p in figs:
             if p is not None:
