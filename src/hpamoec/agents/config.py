@@ -70,13 +70,20 @@ class HPAMoECConfig:
         "Steps the decays refer to; 0 = the total_timesteps given to learn() (paper table: T = 200,000).", 0
     )
     sigma_threshold: float = doc(
-        "sigma^2_e,th of Eq. o_select: uncertainty branch while varsigma * sigma^2_e(s) exceeds it (paper: silent).",
-        1e-3,
+        "sigma^2_e,th of Eq. o_select: uncertainty branch while varsigma * sigma^2_e(s) exceeds it, in squared "
+        "units of the normalised value scale (paper: silent; authors' code 0.1; chosen 0.01 from one seed's "
+        "training-time logs, docs/agent.md 'Exploration scale').",
+        0.01,
     )
     normalize_gradient: bool = doc(
         "Normalise G per option to unit length before building A^- (SPEC Decision; False = the literal Eq. A^-).", True
     )
-    softmax_temperature: float = doc("Temperature of the softmax of Eq. epsilon (paper: 1).", 1.0)
+    softmax_temperature: float = doc(
+        "Temperature T of the softmax of Eq. epsilon over sigma^2_e(s, o, a_o), same units as sigma^2_th (paper: "
+        "'similar to the Softmax function', i.e. T = 1; authors' code: argmax; chosen 0.05, docs/agent.md "
+        "'Exploration scale').",
+        0.05,
+    )
     # --- random exploration of the ablations (HPA-Mo, HPA, DA-Mo, w/o EU-E) ---
     epsilon_start: float = doc("Epsilon-greedy option probability at the start (paper: silent).", 1.0)
     epsilon_end: float = doc("Epsilon at the end of the decay (paper: silent).", 0.05)
