@@ -76,7 +76,7 @@ class HPAMoECConfig:
         0.01,
     )
     normalize_gradient: bool = doc(
-        "Normalise G per option to unit length before building A^- (SPEC Decision; False = the literal Eq. A^-).", True
+        "Normalise G per option to unit length before building A^- (decision, docs/paper-notes.md; False = the literal Eq. A^-).", True
     )
     softmax_temperature: float = doc(
         "Temperature T of the softmax of Eq. epsilon over sigma^2_e(s, o, a_o), same units as sigma^2_th (paper: "

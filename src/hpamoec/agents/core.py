@@ -68,7 +68,7 @@ def critic_losses(q: torch.Tensor, targets: Targets, omega: torch.Tensor,
     L_ij = 0.5 * (targets.y_ij - q).pow(2).mean(dim=-1)  # [N, M]
     L_i = 0.5 * (targets.y_i - qbar).pow(2).mean(dim=-1)  # [N]
     L_all = 0.5 * (targets.y_all - q_all(q, omega)).pow(2).mean()
-    # SPEC Decision: the ensemble mean in L_conv is a stop-gradient target (pulls each critic to it).
+    # decision, docs/paper-notes.md: the ensemble mean in L_conv is a stop-gradient target (pulls each critic to it).
     L_conv = 0.5 * (q - qbar.detach().unsqueeze(1)).pow(2).mean(dim=-1)  # [N, M]
     total = l1 * L_ij.sum() + l2 * L_i.sum() + l3 * L_all + l4 * L_conv.sum()
     terms = {"L_ij": L_ij.mean(), "L_i": L_i.mean(), "L_all": L_all, "L_conv": L_conv.mean()}
@@ -76,7 +76,7 @@ def critic_losses(q: torch.Tensor, targets: Targets, omega: torch.Tensor,
 
 
 def actor_loss(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, omega: torch.Tensor) -> torch.Tensor:
-    """Eq. L_mu with mu(s_t) (the printed mu(s_{t+1}) is a typo, SPEC §7), batch mean:
+    """Eq. L_mu with mu(s_t) (the printed mu(s_{t+1}) is a typo, docs/agent.md), batch mean:
 
     -(1/M) sum_i omega_i sum_j sum_o Q_ij(s_t, o, mu(s_t)). Critic weights are detached: only
     the actor receives gradient.
@@ -129,9 +129,9 @@ def option_norms(vec: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 def explore_parameters(critic: MultiPassCritic, obs: torch.Tensor, mu: torch.Tensor, omega: torch.Tensor,
                        varsigma: float, num_candidates: int, normalize: bool = True) -> ParameterExploration:
     """Eqs. A^- and a_o_select: per option, the candidate of largest sigma^2_e among
-    sat(mu(s) + (k varsigma / K) G), k = 1..K (SPEC: every k, not a random draw).
+    sat(mu(s) + (k varsigma / K) G), k = 1..K (docs/paper-notes.md H5: every k, not a random draw).
 
-    ``normalize`` (SPEC Decision) scales G per option to unit length first; a zero gradient gives
+    ``normalize`` (decision, docs/paper-notes.md) scales G per option to unit length first; a zero gradient gives
     K copies of mu(s).
     """
     grad, sig_mu, _ = uncertainty_gradient(critic, obs, mu, omega)

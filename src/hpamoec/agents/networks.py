@@ -1,6 +1,6 @@
 """Networks of HPA-MoEC: all N x M critics as one batched MLP, and the actor.
 
-Critic input (SPEC §7 Decision, MP-DQN multi-pass, Bester et al. 2019): ``[s, a_masked]`` where
+Critic input (decision, docs/paper-notes.md H1, MP-DQN multi-pass, Bester et al. 2019): ``[s, a_masked]`` where
 ``a_masked`` holds only option o's parameters (the other options' entries are zero); the critic has
 one output head per option and head o of pass o is Q(s, o, a_o). The K passes are one batch.
 """

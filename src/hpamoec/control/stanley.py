@@ -41,7 +41,7 @@ class StanleyConfig:
         1.0,
     )
     max_steering: float = doc(
-        "Steering clip delta_max [rad]; pi/4 = the SAC-C continuous steering range (SPEC 5).",
+        "Steering clip delta_max [rad]; pi/4 = the SAC-C continuous steering range (docs/mdp.md).",
         float(np.pi / 4),
     )
     front_axle: float = doc(

@@ -1,6 +1,6 @@
 """Choosing the recorded vehicle the agent takes over (the "ego") in a HighD-format replay.
 
-SPEC §9: the agent takes over a randomly chosen recorded vehicle that is fully inside the
+docs/highd.md: the agent takes over a randomly chosen recorded vehicle that is fully inside the
 recording for the episode; every other vehicle follows its recorded trajectory. A candidate is a
 vehicle whose resampled track lasts at least ``min_duration`` seconds at the scene's frequency
 (optionally: only vehicles that change lanes, only some classes, no track cut by the start or end

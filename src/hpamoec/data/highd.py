@@ -504,7 +504,7 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
 class HighDConfig:
     """How a HighD-format recording is converted to the road frame."""
 
-    frequency: float = doc("Simulation frequency the tracks are resampled to [Hz] (SPEC §3: 15).", 15.0)
+    frequency: float = doc("Simulation frequency the tracks are resampled to [Hz] (docs/simulator.md: 15).", 15.0)
     heading_min_speed: float = doc(
         "Below this speed [m/s] the heading atan2(vy, vx) is unreliable: the vehicle's last reliable heading is held.",
         0.5,

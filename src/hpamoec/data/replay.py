@@ -1,4 +1,4 @@
-"""HighD replay: recorded traffic as a traffic source of the driving MDP (SPEC §9).
+"""HighD replay: recorded traffic as a traffic source of the driving MDP (docs/highd.md).
 
 :class:`ReplayTraffic` has the part of :class:`hpamoec.sim.TrafficSim`'s API that
 :class:`hpamoec.envs.core.HighwayMDP` runs on (docs/architecture.md, "Traffic sources"): B roads,

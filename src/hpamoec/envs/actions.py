@@ -1,4 +1,4 @@
-"""The five action modes of SPEC §5, batched over roads.
+"""The five action modes of docs/mdp.md, batched over roads.
 
 Each mode turns one decision per road into a per-tick ``(steering, acceleration)`` command for
 the ego: :meth:`ActionMode.decide` runs once per decision step (at the decision's state) and
@@ -180,7 +180,7 @@ class HybridAction(_OptionMode):
     def path_length_bounds(self, vx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[l_min, l_max] of label ``con_action``: l_min = max (authors' code; the paper prints min,
         ``action.path_length_bound``) of sqrt(4 R0 w - w^2) and v_x^2 / (2 acc_max^-), floored;
-        SPEC Decision: l_max = max(l_min, w_r |v_x|). docs/control.md compares the two bounds."""
+        decision, docs/paper-notes.md: l_max = max(l_min, w_r |v_x|). docs/control.md compares the two bounds."""
         geometric = math.sqrt(max(4.0 * self.r0 * self.w - self.w**2, 0.0))
         l_min = np.maximum(self.l_bound(geometric, vx**2 / (2.0 * self.brake_max)), self.l_floor)
         return l_min, np.maximum(l_min, self.w * np.abs(vx))

@@ -27,21 +27,21 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 def default_config() -> dict[str, Any]:
-    """The paper's scenario (SPEC §3-§6). Units in the comments."""
+    """The paper's scenario (docs/simulator.md, docs/mdp.md). Units in the comments."""
     return {
-        # --- scenario (SPEC §3) ---
+        # --- scenario (docs/simulator.md) ---
         "preset": "paper",  # one of PRESETS: "paper" (the paper's operating point) or "free-flow"
         "lanes_count": 3,  # [-] three-lane highway
         "lane_width": 4.0,  # [m] w_r
         "vc_ratio": 0.5,  # [-] volume/capacity V/C (paper: 0.5, moderate congestion)
-        "lane_capacity": 2000.0,  # [veh/h/lane] C (Decision, SPEC §3)
+        "lane_capacity": 2000.0,  # [veh/h/lane] C (decision, docs/paper-notes.md S2)
         "speed_limit": 18.0,  # [m/s] road speed limit = v_ref = ego target speed v_t
         "road_length": None,  # [m] periodic road length; None = simulator default
-        "simulation_frequency": 15,  # [Hz] physics ticks per second (Decision, SPEC §3)
-        "policy_frequency": 1,  # [Hz] decisions per second (Decision, SPEC §3)
+        "simulation_frequency": 15,  # [Hz] physics ticks per second (decision, docs/paper-notes.md S1)
+        "policy_frequency": 1,  # [Hz] decisions per second (decision, docs/paper-notes.md S1)
         "duration": 200.0,  # [s] episode truncation (paper: 200 s)
         "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges), merged key by key
-        # --- action (SPEC §5) ---
+        # --- action (docs/mdp.md) ---
         "action": {
             "type": "hybrid",  # one of ACTION_TYPES
             "acc_max": 3.0,  # [m/s^2] |acc| bound of the acceleration parameter (paper: [-3, 3])
@@ -60,12 +60,12 @@ def default_config() -> dict[str, Any]:
             # policy_frequency, as the authors' code runs its continuous baseline (docs/mdp.md)
             "decide_every_tick": False,
         },
-        # --- observation (SPEC §4) ---
+        # --- observation (docs/mdp.md) ---
         "observation": {
             "front_range": 160.0,  # [m] SVs observed with dx <= front_range
             "rear_range": 80.0,  # [m] SVs observed with dx >= -rear_range
         },
-        # --- reward (SPEC §6) ---
+        # --- reward (docs/mdp.md) ---
         "reward": {
             "weights": (0.4, 0.6),  # [-] omega for (R_safe, R_gen): R_base = w . r
             "ttc_max": 5.0,  # [s] t_max in R_safe (Decision)

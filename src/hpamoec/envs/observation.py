@@ -1,4 +1,4 @@
-"""The paper's 42-number state (label ``state``, SPEC §4), batched over roads.
+"""The paper's 42-number state (label ``state``, docs/mdp.md), batched over roads.
 
 ``[lane id, x, y, heading, vx, vy]`` of the EV in the road frame, then six SV slots
 ``[presence, dx, dy, heading, dvx, dvy]`` relative to the EV, in the order

@@ -1,7 +1,7 @@
 """Top-down frames of one road (RGB uint8) and GIF/MP4 writing, with Pillow only.
 
 The camera follows the ego along x: the frame shows ``dx = wrap(x - x_ego)`` in
-``[window[0], window[1]]`` metres (the observation window of SPEC 4 by default) and the whole road
+``[window[0], window[1]]`` metres (the observation window of docs/mdp.md by default) and the whole road
 width, centred vertically on the road. The road frame is highway-env's: y grows to the right of the
 direction of travel, which is **down** in the image (as on highway-env's screen), so a positive
 heading turns a vehicle downwards. The scale is isotropic (metres look the same both ways) unless

@@ -93,7 +93,7 @@ def reward_terms(
     return {
         "unsafe": -10.0 * np.asarray(unsafe, dtype=np.float64),
         "ttc": 0.5 * sat(np.asarray(ttc, dtype=np.float64) / ttc_max),
-        # SPEC Decision: the printed R_eff has the wrong sign; sat(1 - |v - v_t| / v_t) is meant.
+        # decision, docs/paper-notes.md: the printed R_eff has the wrong sign; sat(1 - |v - v_t| / v_t) is meant.
         "speed": sat(1.0 - np.abs(speed - target_speed) / target_speed),
         # saturated at -1 like the authors' code (np.clip): a reversing ego (v < 0) keeps the bound
         "low_speed": -sat((low_speed - np.asarray(speed, dtype=np.float64)) / low_speed),

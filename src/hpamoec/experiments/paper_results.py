@@ -2,7 +2,7 @@
 
 Every value is the paper's mean over 200 test episodes of one trained policy (the tables give no
 spread). ``CR`` is the paper's collision rate in %; its "0.04 %" scale only makes sense per decision
-step (SPEC §6 Decision), so the report puts it beside our ``CR_step``. The paper gives no
+step (decision, docs/mdp.md), so the report puts it beside our ``CR_step``. The paper gives no
 per-episode collision rate.
 
 ``PAPER_RESULTS[scenario][method] = {"AR": ..., "AS": ..., "NL": ..., "VS": ..., "VA": ..., "CR": ...}``

@@ -30,7 +30,7 @@ def _fail(key: str, expected: str, value: Any) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
-    """B periodic straight multi-lane roads with highway-env's IDM/MOBIL traffic (SPEC §2-§3)."""
+    """B periodic straight multi-lane roads with highway-env's IDM/MOBIL traffic (docs/simulator.md)."""
 
     # --- road ---
     lanes_count: int = doc("Number of lanes (paper: three-lane highway).", 3)
@@ -40,10 +40,10 @@ class SimConfig:
         "length so a vehicle is never both ahead and behind (640 m: 30 SVs at V/C 0.5).",
         640.0,
     )
-    simulation_frequency: float = doc("Physics ticks per second [Hz] (SPEC Decision: 15, as highway-v0).", 15.0)
-    # --- traffic density (SPEC §3 Decision) ---
+    simulation_frequency: float = doc("Physics ticks per second [Hz] (decision, docs/paper-notes.md: 15, as highway-v0).", 15.0)
+    # --- traffic density (decision, docs/simulator.md) ---
     vc_ratio: float = doc("Volume/capacity ratio V/C in (0, 1.5] (paper: 0.5).", 0.5)
-    lane_capacity: float = doc("Lane capacity C [veh/h/lane] (SPEC Decision: 2000).", 2000.0)
+    lane_capacity: float = doc("Lane capacity C [veh/h/lane] (decision, docs/paper-notes.md: 2000).", 2000.0)
     speed_limit: float = doc(
         "Road speed limit [m/s]: v_ref of the density k = (V/C) C / v_ref, the scale of SV desired "
         "speeds and the ego's IDM target speed (authors' code: 18).",

@@ -176,7 +176,7 @@ class HybridParameterizedAction(ActionType):
 
 
 class PaperStateObservation(ObservationType):
-    """The paper's 42-number state (SPEC §4) of the observer vehicle, as a highway-env ``ObservationType``.
+    """The paper's 42-number state (docs/mdp.md) of the observer vehicle, as a highway-env ``ObservationType``.
 
     ``neighbours``: how the six SV slots are found ("highway-env": ``Road.neighbour_vehicles``;
     "closest-lane": our simulator's rule). The progress feature x uses the distance the observer
