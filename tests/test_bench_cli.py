@@ -1,4 +1,4 @@
-"""`hpamoec bench sim|env|update` run end to end on tiny settings and report ratios (no timing asserted)."""
+"""`hpamoec bench sim|env|update|train` run end to end on tiny settings and report ratios (no timing asserted)."""
 
 from __future__ import annotations
 
@@ -40,3 +40,20 @@ def test_bench_update_json(capsys):
 def test_bench_env_refuses_bad_batch(capsys):
     assert main(["bench", "env", "--batch", "0", "--no-reference"]) == 2
     assert "--batch" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_bench_train_json_rows(capsys):
+    res = _json_out(capsys, ["bench", "train", "--json", "--presets", "cpu", "--populations", "1", "2",
+                             "--num-envs", "2", "--seconds", "0.3"])
+    rows = res["rows"]
+    assert [(r["method"], r["preset"], r["population"]) for r in rows] == [
+        ("hpa-moec", "cpu", 1), ("hpa-moec", "cpu", 2), ("sb3-sac-h", "cpu", 1)]
+    for r in rows:
+        assert r["transitions_per_s"] == pytest.approx(r["population"] * r["per_member_per_s"]) and r["seconds"] > 0
+    assert res["cpus"] >= 1 and len(res["load_average"]) == 3 and res["device"] == "cpu"
+
+
+def test_bench_train_refuses_bad_population(capsys):
+    assert main(["bench", "train", "--populations", "0"]) == 2
+    assert "--populations" in capsys.readouterr().err

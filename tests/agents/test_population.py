@@ -113,3 +113,14 @@ def test_members_may_differ_only_in_seed_and_omega():
         HPAMoECPopulation.build([e0, e1], [c0, c1])
     with pytest.raises(ValueError, match="one env, config"):
         HPAMoECPopulation.build([e0], [c0, c1])
+
+
+def test_adam_implementations_agree():
+    """config.adam changes the kernel, not the maths: 30 updates with each give the same weights."""
+    out = {}
+    for impl in ("single", "foreach", "fused"):
+        env, cfg = setup(3, (0.4, 0.6), adam=impl)
+        out[impl] = nets(HPAMoEC(env, cfg).learn(64 + 28))
+    for impl in ("foreach", "fused"):
+        for k in out["single"]:
+            torch.testing.assert_close(out[impl][k], out["single"][k], rtol=1e-4, atol=1e-5, msg=k)

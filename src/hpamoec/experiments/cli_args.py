@@ -39,7 +39,9 @@ ARGUMENTS: dict[str, dict[str, Any]] = {
                           "reward.weights and the agent's omega are one setting)"},
     "--checkpoint-every": {"type": int, "default": None, "help": _field("checkpoint_every", "; default: the preset's")},
     "--device": {"default": "auto", "help": _field("device", " (default: %(default)s)")},
-    "--torch-threads": {"type": int, "default": 0, "help": "torch.set_num_threads (0 = torch's default)"},
+    "--torch-threads": {"type": int, "default": 1,
+                        "help": "torch.set_num_threads (default 1: on shared cores 2 threads ran the update 2.5-46x "
+                                "slower, docs/performance.md; 0 = torch's default)"},
     "--engine": {"choices": ("ours", "highway-env"), "default": "ours",
                  "help": "traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
                          "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)"},
