@@ -124,3 +124,16 @@ def test_adam_implementations_agree():
     for impl in ("foreach", "fused"):
         for k in out["single"]:
             torch.testing.assert_close(out[impl][k], out["single"][k], rtol=1e-4, atol=1e-5, msg=k)
+
+
+def test_device_auto_keeps_the_stacked_state_on_the_resolved_device():
+    """The CUDA path on a CPU-only machine: device='auto' resolves (to CUDA where present) and the
+    stacked tensors, Adam moments and an update follow it."""
+    from hpamoec.utils.device import resolve_device
+
+    envs, cfgs = zip(*(setup(s, o, device="auto") for s, o in MEMBERS))
+    pop = HPAMoECPopulation.build(envs, cfgs).learn(64 + 2)  # B updates at 64 and at 66 transitions
+    dev = resolve_device("auto")
+    assert pop.members[0].num_updates == 4
+    assert all(t.device.type == dev.type for t in pop.tensors.values())
+    assert all(st["exp_avg"].device.type == dev.type for st in pop.critic_opt.state.values())

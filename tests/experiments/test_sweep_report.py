@@ -171,13 +171,14 @@ def test_failed_runs_are_listed_with_their_logs(tmp_path, capsys):
 def test_ray_backend(tmp_path, capsys):
     pytest.importorskip("ray")
     out = tmp_path / "runs"
-    rc = _sweep(out, "--methods", "hpa-moec,rule", "--seeds", "0", "--steps", "16", "--backend", "ray",
+    rc = _sweep(out, "--methods", "hpa-moec,rule", "--seeds", "0-1", "--steps", "16", "--backend", "ray",
                 "--workers", "2")
     assert rc == 0
-    assert "2 runs on ray" in capsys.readouterr().out
-    assert json.loads((out / "hpa-moec" / "seed0" / "done.json").read_text())["num_timesteps"] >= 16
-    for m in ("hpa-moec", "rule"):
-        assert len(pd.read_csv(out / m / "seed0" / "eval" / "sim.csv")) == 3
+    assert "3 runs on ray in 2 processes" in capsys.readouterr().out  # hpa-moec's two seeds: one population task
+    for s in (0, 1):
+        assert json.loads((out / "hpa-moec" / f"seed{s}" / "done.json").read_text())["num_timesteps"] >= 16
+        assert len(pd.read_csv(out / "hpa-moec" / f"seed{s}" / "eval" / "sim.csv")) == 3
+    assert len(pd.read_csv(out / "rule" / "seed0" / "eval" / "sim.csv")) == 3
 
 
 # ---------------------------------------------------------------------------------------------
