@@ -43,7 +43,7 @@ from hpamoec.data.egos import EgoSelection, ego_candidates
 from hpamoec.data.highd import Recording, Scene, list_recordings, load_recording
 from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, bicycle_step_scalar
 from hpamoec.sim.models import boxes_overlap_scalar as boxes_overlap  # real vehicle sizes
-from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
+from hpamoec.sim.source import ViewState, ego_commands, road_indices, road_seeds
 from hpamoec.utils.config import doc, replace_checked
 
 EGO_SIZES = ("recorded", "simulator")
@@ -115,12 +115,6 @@ class EgoRef(tuple):
     recording_id = property(lambda self: self[0])
     direction = property(lambda self: self[1])
     vehicle_id = property(lambda self: self[2])
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
 
 
 def max_concurrency(scene: Scene) -> int:
@@ -283,7 +277,7 @@ def _neighbours(F, LANE, ACTIVE, front, rear, out):
 # ------------------------------------------------------------------------------------------------
 # The traffic source
 # ------------------------------------------------------------------------------------------------
-class ReplayTraffic:
+class ReplayTraffic(ViewState):
     """B roads replaying HighD-format recordings; vehicle 0 of each road is the ego.
 
     Args:
@@ -379,20 +373,22 @@ class ReplayTraffic:
         self._WLO = np.zeros(B, dtype=np.int64)
         self._WHI = np.zeros(B, dtype=np.int64)
         self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)]
-        f = self._F
-        self.x, self.y, self.heading, self.speed = (_readonly(f[i]) for i in (F_X, F_Y, F_HEADING, F_SPEED))
-        self.acceleration, self.steering = _readonly(f[F_ACC]), _readonly(f[F_STEER])
-        self.length, self.width = _readonly(f[F_LENGTH]), _readonly(f[F_WIDTH])
-        self.target_speed = _readonly(f[F_TARGET_SPEED])
-        self.lane = _readonly(self._LANE)
-        self.target_lane = self.lane  # recorded vehicles announce nothing: their target is their lane
-        self.vehicle_id = _readonly(self._VID)  # HighD id of each slot (the ego's: the taken-over vehicle)
-        self.active = _readonly(self._ACTIVE)
-        self.time, self.ego_distance = _readonly(self._RF[:, RF_TIME]), _readonly(self._RF[:, RF_DIST])
-        self.crashed = _readonly(self._RB[:, RB_CRASHED])
-        self.offroad = _readonly(self._RB[:, RB_OFFROAD])
-        self.truncated = _readonly(self._RB[:, RB_TRUNCATED])
+        self._bind_views()
         self.reset(seed=None, roads=None)
+
+    def _views(self) -> dict[str, np.ndarray]:
+        """The contract's read-only state attributes (hpamoec.sim.source.ViewState)."""
+        f = self._F
+        return {
+            "x": f[F_X], "y": f[F_Y], "heading": f[F_HEADING], "speed": f[F_SPEED],
+            "acceleration": f[F_ACC], "steering": f[F_STEER], "length": f[F_LENGTH], "width": f[F_WIDTH],
+            "target_speed": f[F_TARGET_SPEED], "lane": self._LANE,
+            "target_lane": self._LANE,  # recorded vehicles announce nothing: their target is their lane
+            "vehicle_id": self._VID,  # HighD id of each slot (the ego's: the taken-over vehicle)
+            "active": self._ACTIVE, "time": self._RF[:, RF_TIME], "ego_distance": self._RF[:, RF_DIST],
+            "crashed": self._RB[:, RB_CRASHED], "offroad": self._RB[:, RB_OFFROAD],
+            "truncated": self._RB[:, RB_TRUNCATED],
+        }
 
     # --------------------------------------------------------------------------------------------
     @classmethod
@@ -507,8 +503,9 @@ class ReplayTraffic:
         self._W = np.ascontiguousarray(np.concatenate(self._windows, axis=1))
 
     # --------------------------------------------------------------------------------------------
-    def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
-        """One tick of ``config.dt``: egos by the bicycle model, SVs one recorded step further."""
+    def step(self, ego_steering: Any, ego_acceleration: Any, ego_target_lane: Any = None) -> None:
+        """One tick of ``config.dt``: egos by the bicycle model, SVs one recorded step further.
+        ``ego_target_lane`` is ignored: recorded vehicles do not react to the ego."""
         B = self.num_roads
         steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         _tick(self._F, self._LANE, self._VID, self._ACTIVE, self._OCC, self._RI, self._RF, self._RB, self._W, self._WLO,

@@ -13,67 +13,12 @@ import numpy as np
 from . import kernels as K
 from .config import SimConfig
 from .models import DELTA, LANE_CHANGE_DELAY
+from .source import ViewState, ego_commands, ego_target_lanes, road_indices, road_seeds
 
 _EGO = 0
 
 
-def road_indices(roads: Any, num_roads: int) -> np.ndarray:
-    """Road selection of every traffic source's ``reset``: None (all), int indices or a bool mask [B]."""
-    B = num_roads
-    if roads is None:
-        return np.arange(B)
-    arr = np.asarray(roads)
-    if arr.dtype == np.bool_:
-        if arr.shape != (B,):
-            raise ValueError(f"roads: a bool mask must have shape ({B},), got {arr.shape}")
-        return np.flatnonzero(arr)
-    if arr.ndim == 0:
-        arr = arr.reshape(1)
-    if arr.ndim != 1 or not (arr.size == 0 or np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"roads must be None, int indices or a bool mask of shape ({B},), got {roads!r}")
-    if arr.size and (arr.min() < 0 or arr.max() >= B):
-        raise ValueError(f"roads: indices must lie in [0, {B}), got {arr.tolist()}")
-    return arr.astype(np.int64)
-
-
-def road_seeds(seed: Any, idx: np.ndarray, num_roads: int) -> list[tuple[int, np.random.Generator]]:
-    """The new generators of a ``reset(seed=...)`` (the same rule for every traffic source).
-
-    None: none (each road's generator keeps running); an int s: road b gets child b of
-    ``SeedSequence(s)`` whichever roads are reset with it; a sequence: the k-th reset road gets
-    ``default_rng(seed[k])`` (None entries keep their generator).
-    """
-    if seed is None:
-        return []
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-        children = np.random.SeedSequence(int(seed)).spawn(num_roads)
-        return [(int(b), np.random.default_rng(children[b])) for b in idx]
-    seeds = list(seed)
-    if len(seeds) != len(idx):
-        raise ValueError(f"seed: a sequence needs one seed per reset road ({len(idx)}), got {len(seeds)}")
-    return [(int(b), np.random.default_rng(int(s))) for b, s in zip(idx, seeds) if s is not None]
-
-
-def ego_commands(ego_steering: Any, ego_acceleration: Any, num_roads: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ego commands of a ``step`` as float arrays [B]; ValueError on a wrong shape or NaN/inf."""
-    B = num_roads
-    steer = np.asarray(ego_steering, dtype=np.float64)
-    acc = np.asarray(ego_acceleration, dtype=np.float64)
-    if steer.shape != (B,) or acc.shape != (B,):
-        raise ValueError(
-            f"step: ego_steering and ego_acceleration must have shape ({B},), got {steer.shape} and {acc.shape}")
-    if not (np.isfinite(steer).all() and np.isfinite(acc).all()):
-        raise ValueError("step: ego_steering and ego_acceleration must be finite (got NaN or inf)")
-    return steer, acc
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
-
-
-class TrafficSim:
+class TrafficSim(ViewState):
     """B independent periodic roads; vehicle 0 of each road is the ego (see docs/architecture.md).
 
     ``reset(seed=None, roads=None)`` respawns roads; ``step(steering, acceleration)`` advances every
@@ -105,30 +50,33 @@ class TrafficSim:
         self._nb = np.zeros((B, 6), dtype=np.int64)
         self._collide_mode = K.COLLIDE_RESPAWN if config.sv_collision == "respawn" else K.COLLIDE_CRASH
         self.parallel = config.parallel and B >= config.parallel_min_roads
-        self._tick = K.tick_parallel if self.parallel else K.tick_serial
+        self._rebuild()
         self.sv_collisions = np.zeros(B, dtype=np.int64)  # SV-SV collisions since each road's reset
         self.rngs: list[np.random.Generator] = [
             np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)
         ]
-        # read-only views (the contract's attributes)
-        self.x = _readonly(self._F[:, K.F_X])
-        self.y = _readonly(self._F[:, K.F_Y])
-        self.heading = _readonly(self._F[:, K.F_HEADING])
-        self.speed = _readonly(self._F[:, K.F_SPEED])
-        self.target_speed = _readonly(self._F[:, K.F_TARGET_SPEED])
-        self.delta = _readonly(self._F[:, K.F_DELTA])
-        self.timer = _readonly(self._F[:, K.F_TIMER])
-        self.acceleration = _readonly(self._F[:, K.F_ACC])
-        self.steering = _readonly(self._F[:, K.F_STEER])
-        self.lane = _readonly(self._I[:, K.I_LANE])
-        self.target_lane = _readonly(self._I[:, K.I_TARGET_LANE])
-        self.active = _readonly(self._V[:, K.V_ACTIVE])
-        self.vehicle_crashed = _readonly(self._V[:, K.V_CRASHED])
-        self.crashed = _readonly(self._RB[:, K.RB_CRASHED])
-        self.offroad = _readonly(self._RB[:, K.RB_OFFROAD])
-        self.time = _readonly(self._R[:, K.R_TIME])
-        self.ego_distance = _readonly(self._R[:, K.R_DISTANCE])
+        self._bind_views()
         self.reset(seed=None, roads=None)
+
+    _derived = ("_tick",)
+    truncated = None  # the contract's optional parts (hpamoec.sim.source.TrafficSource): a periodic
+    length = None  # road never runs out of data, and every vehicle is VEHICLE_LENGTH long
+
+    def _rebuild(self) -> None:
+        self._tick = K.tick_parallel if self.parallel else K.tick_serial
+
+    def _views(self) -> dict[str, np.ndarray]:
+        """The contract's read-only state attributes (hpamoec.sim.source.ViewState)."""
+        F, I, V = self._F, self._I, self._V
+        return {
+            "x": F[:, K.F_X], "y": F[:, K.F_Y], "heading": F[:, K.F_HEADING], "speed": F[:, K.F_SPEED],
+            "target_speed": F[:, K.F_TARGET_SPEED], "delta": F[:, K.F_DELTA], "timer": F[:, K.F_TIMER],
+            "acceleration": F[:, K.F_ACC], "steering": F[:, K.F_STEER],
+            "lane": I[:, K.I_LANE], "target_lane": I[:, K.I_TARGET_LANE],
+            "active": V[:, K.V_ACTIVE], "vehicle_crashed": V[:, K.V_CRASHED],
+            "crashed": self._RB[:, K.RB_CRASHED], "offroad": self._RB[:, K.RB_OFFROAD],
+            "time": self._R[:, K.R_TIME], "ego_distance": self._R[:, K.R_DISTANCE],
+        }
 
     # ------------------------------------------------------------------------------------------
     @property
@@ -287,15 +235,9 @@ class TrafficSim:
         """
         B = self.num_roads
         steer, acc = ego_commands(ego_steering, ego_acceleration, B)
-        if ego_target_lane is None:
+        tl = ego_target_lanes(ego_target_lane, B, self.config.lanes_count)
+        if tl is None:
             tl = self._no_target
-        else:
-            tl = np.asarray(ego_target_lane)
-            if tl.shape != (B,) or not np.issubdtype(tl.dtype, np.integer):
-                raise ValueError(f"step: ego_target_lane must be an int array of shape ({B},), got {tl!r}")
-            if tl.min() < -1 or tl.max() >= self.config.lanes_count:
-                raise ValueError(f"step: ego_target_lane values must lie in [-1, {self.config.lanes_count}), got {tl}")
-            tl = tl.astype(np.int64, copy=False)
         cfg = self.config
         respawns = self._tick(
             self._F, self._I, self._V, self._R, self._RB, steer, acc, tl,

@@ -25,6 +25,19 @@ from typing import Any, Mapping
 
 from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json
 
+#: Test hook (docs/experiments.md, "Resumability"): when this environment variable holds a step S,
+#: the process SIGKILLs itself right after writing the first checkpoint at a step >= S -- a
+#: ``kill -9`` at a reproducible point, for the resume tests.
+KILL_AFTER_CHECKPOINT = "HPAMOEC_TEST_KILL_AFTER_CHECKPOINT"
+
+
+def _kill_after_checkpoint(step: int) -> None:
+    at = os.environ.get(KILL_AFTER_CHECKPOINT)
+    if at and int(step) >= int(at):
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
 
 class CsvTable:
     """An append-only CSV whose header grows with new keys; the first column is ``step``."""
@@ -121,6 +134,7 @@ class RunLogger:
             atomic_torch_save(dict(step_state), self.ckpt_dir / f"step_{int(step):08d}.pt")
         if self._tb is not None:
             self._tb.flush()
+        _kill_after_checkpoint(step)
         return latest
 
     def close(self) -> None:

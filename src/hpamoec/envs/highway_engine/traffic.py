@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from hpamoec.sim import SimConfig
-from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
+from hpamoec.sim.source import ViewState, ego_commands, road_indices, road_seeds
 
 from .config import HighwayEngineConfig
 from .scene import RoadScene
@@ -29,13 +29,7 @@ from .scene import RoadScene
 _FLOAT_ARRAYS = ("x", "y", "heading", "speed", "acceleration", "steering", "target_speed")
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
-
-
-class HighwayEnvTraffic:
+class HighwayEnvTraffic(ViewState):
     """B independent highway-env roads; vehicle 0 of each road is the ego.
 
     ``reset(seed=None, roads=None)`` respawns roads; ``step(steering, acceleration)`` advances every
@@ -73,13 +67,16 @@ class HighwayEnvTraffic:
         self._distance = np.zeros(B)
         self.sv_collisions = np.zeros(B, dtype=np.int64)  # SV-SV collisions since each road's reset
         self.recycled = np.zeros(B, dtype=np.int64)  # SVs moved across the traffic window since each reset
-        for name, arr in self._a.items():
-            setattr(self, name, _readonly(arr))
-        self.crashed = _readonly(self._crashed)
-        self.offroad = _readonly(self._offroad)
-        self.time = _readonly(self._time)
-        self.ego_distance = _readonly(self._distance)
+        self._bind_views()
         self.reset()
+
+    truncated = None  # the contract's optional parts (hpamoec.sim.source.TrafficSource): the open road
+    length = None  # outlasts the episode (see step), and every vehicle is VEHICLE_LENGTH long
+
+    def _views(self) -> dict[str, np.ndarray]:
+        """The contract's read-only state attributes (hpamoec.sim.source.ViewState)."""
+        return {**self._a, "crashed": self._crashed, "offroad": self._offroad, "time": self._time,
+                "ego_distance": self._distance}
 
     # ------------------------------------------------------------------------------------------
     @property
@@ -127,8 +124,9 @@ class HighwayEnvTraffic:
         self.recycled[b] = scene.recycled
 
     # ------------------------------------------------------------------------------------------
-    def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
-        """One tick of every road (rad, m/s^2: arrays [B], finite)."""
+    def step(self, ego_steering: Any, ego_acceleration: Any, ego_target_lane: Any = None) -> None:
+        """One tick of every road (rad, m/s^2: arrays [B], finite). ``ego_target_lane`` is ignored:
+        the ego is a plain ``Vehicle``, which shows highway-env's MOBIL no target lane."""
         B = self.num_roads
         steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         limit = self.config.open_road_length - self.config.window
