@@ -39,12 +39,13 @@ from hpamoec.sim import (
     POLITENESS,
     TIME_WANTED,
     idm_acceleration,
+    wrap_gap_array,
 )
+from hpamoec.envs.actions import LK
 from hpamoec.utils.config import doc, replace_checked
 from hpamoec.utils.io import atomic_write_json
 
 CONFIG_FORMAT = "hpamoec.agents.RuleBasedDriver/1"
-LLC, LK, RLC = 0, 1, 2
 _SQRT_AB = float(np.sqrt(-COMFORT_ACC_MAX * COMFORT_ACC_MIN))
 
 
@@ -278,10 +279,4 @@ class RuleBasedDriver:
         return cls(env, RuleConfig(**data["config"]), run_dir=run_dir)
 
 
-def wrap_gap_array(d: np.ndarray, length: float) -> np.ndarray:
-    """``hpamoec.sim.wrap_gap`` (a scalar Numba function) for arrays: differences wrapped into ``[-L/2, L/2)``."""
-    d = np.asarray(d, dtype=np.float64)
-    if not np.isfinite(length):  # an open road (HighD replay): no wrap
-        return d
-    return d - length * np.floor((d + 0.5 * length) / length)
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hpamoec.sim.models import VEHICLE_LENGTH
+
 TAU_ACC = 0.6  #: [s] speed time constant
 TAU_HEADING = 0.2  #: [s] heading time constant
 TAU_LATERAL = 0.6  #: [s] lateral time constant
@@ -29,7 +31,6 @@ KP_HEADING = 1 / TAU_HEADING  #: [1/s]
 KP_LATERAL = 1 / TAU_LATERAL  #: [1/s]
 MAX_STEERING_ANGLE = np.pi / 3  #: [rad]
 MAX_HEADING_COMMAND = np.pi / 4  #: [rad]
-VEHICLE_LENGTH = 5.0  #: [m]
 
 
 def _not_zero(x: np.ndarray, eps: float = 1e-2) -> np.ndarray:

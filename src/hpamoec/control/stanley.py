@@ -23,6 +23,7 @@ import dataclasses
 import numpy as np
 
 from hpamoec.control.path import path_point
+from hpamoec.sim.models import wrap_gap_array
 from hpamoec.utils.config import doc
 
 
@@ -61,11 +62,6 @@ class StanleyConfig:
             raise ValueError(f"StanleyConfig.front_axle must be >= 0 m; got {self.front_axle!r}")
 
 
-def _wrap(values: np.ndarray, period: float) -> np.ndarray:
-    """Into [-period/2, period/2)."""
-    return (values + 0.5 * period) % period - 0.5 * period
-
-
 def cross_track_error(
     x: np.ndarray,
     y: np.ndarray,
@@ -92,7 +88,7 @@ def cross_track_error(
     if road_length is not None:
         if not road_length > 0:
             raise ValueError(f"road_length must be > 0 m or None; got {road_length!r}")
-        s = _wrap(s, road_length)
+        s = wrap_gap_array(s, road_length)
     y_p, _, th_p = path_point(coeffs, l, y_end, s)
     return (y_p - y_f) * np.cos(th_p), th_p
 
@@ -125,5 +121,5 @@ def stanley_steering(
     heading = np.asarray(heading, dtype=np.float64)
     # Interpretation: reversing is outside Stanley's scope; v < 0 is treated as standstill.
     v = np.maximum(np.asarray(speed, dtype=np.float64), 0.0)
-    delta = _wrap(th_p - heading, 2.0 * np.pi) + np.arctan2(config.gain * e, config.softening + v)
+    delta = wrap_gap_array(th_p - heading, 2.0 * np.pi) + np.arctan2(config.gain * e, config.softening + v)
     return np.clip(delta, -config.max_steering, config.max_steering)

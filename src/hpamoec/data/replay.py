@@ -41,9 +41,12 @@ from numba import njit
 
 from hpamoec.data.egos import EgoSelection, ego_candidates
 from hpamoec.data.highd import Recording, Scene, list_recordings, load_recording
+from hpamoec.sim.kernels import ego_neighbours
 from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, bicycle_step_scalar
 from hpamoec.sim.models import boxes_overlap_scalar as boxes_overlap  # real vehicle sizes
-from hpamoec.sim.source import ViewState, ego_commands, road_indices, road_seeds
+from hpamoec.sim.source import (
+    ViewState, ego_commands, road_count, road_generators, road_indices, road_seeds,
+)
 from hpamoec.utils.config import doc, replace_checked
 
 EGO_SIZES = ("recorded", "simulator")
@@ -240,39 +243,6 @@ def _tick(F, LANE, VID, ACTIVE, OCC, RI, RF, RB, W, WLO, WHI, G_off, G_first, G_
             RB[b, RB_TRUNCATED] = True
 
 
-@njit(cache=True, error_model="numpy")
-def _neighbours(F, LANE, ACTIVE, front, rear, out):
-    """As ``hpamoec.sim.kernels.ego_neighbours`` on an open road (no wrap)."""
-    B = F.shape[1]
-    n = F.shape[2]
-    for b in range(B):
-        best = np.full(6, np.inf)
-        for s in range(6):
-            out[b, s] = -1
-        x0 = F[F_X, b, 0]
-        lane0 = LANE[b, 0]
-        for i in range(1, n):
-            if not ACTIVE[b, i]:
-                continue
-            dl = LANE[b, i] - lane0
-            if dl == 0:
-                slot = 0
-            elif dl == -1:
-                slot = 2
-            elif dl == 1:
-                slot = 4
-            else:
-                continue
-            g = F[F_X, b, i] - x0
-            if 0 <= g <= front:
-                if g < best[slot]:
-                    best[slot] = g
-                    out[b, slot] = i
-            elif -rear <= g < 0:
-                if -g < best[slot + 1]:
-                    best[slot + 1] = -g
-                    out[b, slot + 1] = i
-
 
 # ------------------------------------------------------------------------------------------------
 # The traffic source
@@ -309,8 +279,6 @@ class ReplayTraffic(ViewState):
         if not recordings or not all(isinstance(r, Recording) for r in recordings):
             raise ValueError("ReplayTraffic needs one or more hpamoec.data.highd.Recording objects "
                              "(load_recording(root, id, frequency=...))")
-        if isinstance(num_roads, bool) or not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
-            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
         if isinstance(decision_ticks, bool) or not isinstance(decision_ticks, (int, np.integer)) or decision_ticks < 1:
             raise ValueError(f"decision_ticks must be an int >= 1, got {decision_ticks!r}")
         if duration is not None and not duration > 0:
@@ -333,7 +301,7 @@ class ReplayTraffic(ViewState):
             raise ValueError(f"the recordings mix {counts} lanes per direction; pass lanes_count= to use one kind")
         L = counts[0]
         self.scenes: list[Scene] = scenes
-        self.num_roads = B = int(num_roads)
+        self.num_roads = B = road_count(num_roads)
         self.decision_ticks = int(decision_ticks)
         self.max_ticks = None if duration is None else int(math.ceil(duration * freq / decision_ticks - 1e-9)) * decision_ticks
         self.config = ReplayRoadConfig(
@@ -372,7 +340,7 @@ class ReplayTraffic(ViewState):
         self._W = np.zeros((4, 0), dtype=np.int64)
         self._WLO = np.zeros(B, dtype=np.int64)
         self._WHI = np.zeros(B, dtype=np.int64)
-        self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)]
+        self.rngs = road_generators(seed, B)
         self._bind_views()
         self.reset(seed=None, roads=None)
 
@@ -520,7 +488,7 @@ class ReplayTraffic(ViewState):
         if not (front >= 0 and rear >= 0):
             raise ValueError(f"neighbours: front and rear must be >= 0 m, got {front}, {rear}")
         out = np.empty((self.num_roads, 6), dtype=np.int64)
-        _neighbours(self._F, self._LANE, self._ACTIVE, front, rear, out)
+        ego_neighbours(self._F[F_X], self._LANE, self._ACTIVE, front, rear, math.inf, out)  # open road: no wrap
         return out
 
     # --------------------------------------------------------------------------------------------

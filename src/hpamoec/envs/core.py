@@ -5,20 +5,18 @@ are thin Gymnasium faces over this class.
 
 from __future__ import annotations
 
-import inspect
 from typing import Any, Mapping
 
 import numpy as np
 
-from hpamoec.sim import SimConfig, TrafficSim
+from hpamoec.sim import VEHICLE_LENGTH, SimConfig, TrafficSim, wrap_gap_array
+from hpamoec.sim.source import TrafficSource, missing_members, road_count
 
 from .actions import make_action_mode
 from .config import resolve_config, ticks_per_decision
 from .metrics import EpisodeMetrics
-from .observation import OBS_DIM, observe, wrap
+from .observation import OBS_DIM, observe
 from .rewards import r_base_range, reward_terms, time_to_collision, vector_reward
-
-EGO_LENGTH = 5.0  # [m] highway-env's Vehicle.LENGTH (all vehicles): centre-to-centre minus this = bumper gap
 
 
 def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
@@ -41,22 +39,22 @@ class HighwayMDP:
     """Batched MDP core. ``step`` returns arrays; the Gymnasium classes wrap them."""
 
     def __init__(self, num_roads: int, config: Mapping[str, Any] | None = None, seed: int | None = None,
-                 traffic: Any = None):
-        """``traffic``: optional prebuilt traffic source with :class:`~hpamoec.sim.TrafficSim`'s
-        API (e.g. a HighD replay or highway-env); by default our simulator is built from ``config``.
+                 traffic: TrafficSource | None = None):
+        """``traffic``: optional prebuilt :class:`~hpamoec.sim.source.TrafficSource` (e.g. a HighD
+        replay or highway-env); by default our simulator is built from ``config``.
         """
-        if not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
-            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
+        self.B = road_count(num_roads)
         self.cfg = resolve_config(config)
-        self.B = int(num_roads)
         if traffic is None:
             traffic = TrafficSim(sim_config_from(self.cfg), num_roads=self.B, seed=seed)
-        elif getattr(traffic, "num_roads", None) != self.B:
-            raise ValueError(f"traffic has {getattr(traffic, 'num_roads', None)} roads, expected num_roads={self.B}")
-        self.sim = traffic
-        # Our simulator lets SVs' MOBIL see where the ego heads (highway-env reads a
-        # ControlledVehicle's target lane); other traffic sources may not take the argument.
-        self._pass_target_lane = "ego_target_lane" in inspect.signature(traffic.step).parameters
+        else:
+            missing = missing_members(traffic)
+            if missing:
+                raise TypeError(f"traffic: a {type(traffic).__name__} is not a traffic source; it lacks {missing} "
+                                "(hpamoec.sim.source.TrafficSource, docs/architecture.md)")
+            if traffic.num_roads != self.B:
+                raise ValueError(f"traffic has {traffic.num_roads} roads, expected num_roads={self.B}")
+        self.sim: TrafficSource = traffic
         self.action_mode = make_action_mode(self.cfg, self.B)
         self.ticks = ticks_per_decision(self.cfg)
         self.dt = 1.0 / float(self.cfg["simulation_frequency"])
@@ -112,10 +110,7 @@ class HighwayMDP:
             steer, acc = self.action_mode.command(sim)
             steer = np.asarray(steer, dtype=np.float64)
             acc = np.asarray(acc, dtype=np.float64)
-            if self._pass_target_lane:
-                sim.step(steer, acc, ego_target_lane=self.action_mode.target_lane())
-            else:
-                sim.step(steer, acc)
+            sim.step(steer, acc, ego_target_lane=self.action_mode.target_lane())
             lane = sim.lane[:, 0]
             m = alive.astype(np.float64)
             self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64))
@@ -137,7 +132,7 @@ class HighwayMDP:
             reward = vector_reward(terms, normalize=True, acc_max=self.action_mode.acc_max)
         self.steps += 1
         terminated = unsafe.copy()
-        data_end = getattr(sim, "truncated", None)  # optional [B]: a traffic source's data ran out (HighD replay)
+        data_end = sim.truncated  # None, or [B]: the source's data ran out (HighD replay)
         truncated = (~terminated) & ((sim.time >= self.cfg["duration"] - 1e-9) | (False if data_end is None else data_end))
         return obs, reward, terminated, truncated, terms
 
@@ -147,9 +142,9 @@ class HighwayMDP:
         front = nb[:, 0]
         has_front = front >= 0
         fi = np.where(has_front, front, 0)
-        lengths = getattr(sim, "length", None)  # real vehicle lengths where the source has them (HighD)
-        half = EGO_LENGTH if lengths is None else 0.5 * (lengths[rows, fi] + lengths[:, 0])
-        gap = wrap(sim.x[rows, fi] - sim.x[:, 0], sim.config.road_length) - half  # bumper to bumper
+        lengths = sim.length  # None (every vehicle VEHICLE_LENGTH long), or the real lengths [B, N] (HighD)
+        half = VEHICLE_LENGTH if lengths is None else 0.5 * (lengths[rows, fi] + lengths[:, 0])
+        gap = wrap_gap_array(sim.x[rows, fi] - sim.x[:, 0], sim.config.road_length) - half  # bumper to bumper
         gap = np.where(has_front, gap, np.inf)
         closing = sim.speed[:, 0] * np.cos(sim.heading[:, 0]) - sim.speed[rows, fi] * np.cos(sim.heading[rows, fi])
         ttc = time_to_collision(gap, np.where(has_front, closing, 0.0))

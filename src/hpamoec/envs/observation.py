@@ -30,19 +30,13 @@ import math
 
 import numpy as np
 
+from hpamoec.sim.models import wrap_gap_array
+
 OBS_DIM = 42
 EGO_FEATURES = ("lane", "x", "y", "heading", "vx", "vy")
 SV_FEATURES = ("presence", "dx", "dy", "heading", "dvx", "dvy")
 SV_SLOTS = ("ahead", "behind", "left_ahead", "left_behind", "right_ahead", "right_behind")
 V_LAT = 5.0  # [m/s] lateral-speed scale
-
-
-def wrap(dx: np.ndarray, length: float | None) -> np.ndarray:
-    """Signed longitudinal gap on a periodic road, in [-L/2, L/2); unchanged on an open road
-    (``length`` None or infinite, e.g. a HighD replay)."""
-    if length is None or not np.isfinite(length):
-        return dx
-    return (dx + 0.5 * length) % length - 0.5 * length
 
 
 def observe(sim, neighbours: np.ndarray, *, lanes: int, lane_width: float, v_ref: float,
@@ -66,7 +60,7 @@ def observe(sim, neighbours: np.ndarray, *, lanes: int, lane_width: float, v_ref
     sy = sim.y[rows[:, None], idx]
     spsi = sim.heading[rows[:, None], idx]
     sv = sim.speed[rows[:, None], idx]
-    dx = wrap(sx - x[:, None], sim.config.road_length)
+    dx = wrap_gap_array(sx - x[:, None], sim.config.road_length)
     dy = sy - y[:, None]
     dvx = sv * np.cos(spsi) - vx[:, None]
     dvy = sv * np.sin(spsi) - vy[:, None]

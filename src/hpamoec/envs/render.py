@@ -18,6 +18,7 @@ from typing import Iterable, Sequence
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, wrap_gap_array
 from hpamoec.utils.io import atomic_path, atomic_write
 
 #: Colours (RGB).
@@ -30,16 +31,8 @@ OUTLINE_COLOR = (20, 20, 20)
 PATH_COLOR = (255, 170, 0)
 TEXT_COLOR = (10, 10, 10)
 
-VEHICLE_LENGTH = 5.0  # m, highway-env's Vehicle.LENGTH
-VEHICLE_WIDTH = 2.0  # m, highway-env's Vehicle.WIDTH
 DASH_LENGTH = 3.0  # m, highway-env's LineType.STRIPED stripe length
 DASH_PERIOD = 12.0  # m, dash + gap: 3 m on / 9 m off, a real-road 1:3 ratio (highway-env draws 3 m every 4.33 m)
-
-
-def _wrap(values: np.ndarray, period: float | None) -> np.ndarray:
-    if period is None:
-        return values
-    return (values + 0.5 * period) % period - 0.5 * period
 
 
 def _as_1d(name: str, value, n: int | None, dtype) -> np.ndarray:
@@ -153,12 +146,12 @@ def render_frame(
             px_path, py_path = (np.asarray(a, dtype=np.float64).ravel() for a in path_xy)
         if px_path.shape != py_path.shape or px_path.size < 2:
             raise ValueError("path_xy must be points [K, 2] or a pair (xs, ys) of equal length >= 2")
-        dx_path = _wrap(px_path[0] - x_ego, road_length) + (px_path - px_path[0])
+        dx_path = wrap_gap_array(px_path[0] - x_ego, road_length) + (px_path - px_path[0])
         u, v = to_px(dx_path, py_path)
         draw.line(list(zip(u.tolist(), v.tolist())), fill=PATH_COLOR, width=2 * line_px, joint="curve")
 
     # Vehicles: oriented rectangles.
-    dx = _wrap(x - x_ego, road_length)
+    dx = wrap_gap_array(x - x_ego, road_length)
     dx[ego_index] = 0.0
     margin = VEHICLE_LENGTH
     visible = active & (dx >= w0 - margin) & (dx <= w1 + margin)

@@ -35,6 +35,7 @@ from .models import (
     steering_control,
     steering_control_scalar,
     wrap_gap,
+    wrap_gap_array,
 )
 from .traffic import TrafficSim
 
@@ -43,7 +44,7 @@ __all__ = [
     "bicycle_step", "bicycle_step_scalar", "idm_acceleration", "idm_acceleration_scalar",
     "idm_desired_gap_scalar", "projected_speed_difference_scalar", "steering_control",
     "steering_control_scalar", "speed_control", "speed_control_scalar", "boxes_intersect",
-    "boxes_intersect_scalar", "wrap_gap",
+    "boxes_intersect_scalar", "wrap_gap", "wrap_gap_array",
     "VEHICLE_LENGTH", "VEHICLE_WIDTH", "ACC_MAX", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN",
     "DISTANCE_WANTED", "TIME_WANTED", "POLITENESS", "LANE_CHANGE_MIN_ACC_GAIN",
     "LANE_CHANGE_MAX_BRAKING_IMPOSED", "LANE_CHANGE_DELAY", "KP_A", "KP_HEADING", "KP_LATERAL",

@@ -368,22 +368,26 @@ def sort_roads(F, I, V, roads):
 
 
 @njit(cache=True, error_model="numpy")
-def ego_neighbours(F, I, V, front_range, rear_range, road_length, lanes, out):
+def ego_neighbours(x, lane, active, front_range, rear_range, road_length, out):
     """Per road: the nearest SV ahead (0 <= gap <= front) and behind (-rear <= gap < 0) of the ego
     in its lane, the lane to its left (index - 1) and to its right (index + 1), by the SVs'
-    closest lane; -1 where none. ``out``: int [B, 6]."""
-    B = F.shape[0]
-    n = F.shape[2]
+    closest lane; -1 where none; the lowest slot wins a tie. ``x, lane, active``: [B, N] (slot 0 =
+    the ego; any memory layout, so every traffic source's packed state serves); ``road_length``:
+    the period of the gaps (:func:`wrap_gap`), ``math.inf`` on an open road (gaps unwrapped: the
+    HighD replay). ``out``: int [B, 6] in the order of ``TrafficSim.neighbours``."""
+    B = x.shape[0]
+    n = x.shape[1]
+    periodic = road_length < np.inf
     for b in range(B):
         best = np.full(6, np.inf)
         for k in range(6):
             out[b, k] = -1
-        x0 = F[b, F_X, 0]
-        lane0 = I[b, I_LANE, 0]
+        x0 = x[b, 0]
+        lane0 = lane[b, 0]
         for i in range(1, n):
-            if not V[b, V_ACTIVE, i]:
+            if not active[b, i]:
                 continue
-            dl = I[b, I_LANE, i] - lane0
+            dl = lane[b, i] - lane0
             if dl == 0:
                 slot = 0
             elif dl == -1:
@@ -392,7 +396,9 @@ def ego_neighbours(F, I, V, front_range, rear_range, road_length, lanes, out):
                 slot = 4
             else:
                 continue
-            g = wrap_gap(F[b, F_X, i] - x0, road_length)
+            g = x[b, i] - x0
+            if periodic:
+                g = wrap_gap(g, road_length)
             if 0 <= g <= front_range:
                 if g < best[slot]:
                     best[slot] = g

@@ -274,3 +274,16 @@ def boxes_intersect(dx, dy, heading_a, heading_b):
 def wrap_gap(d: float, length: float) -> float:
     """A longitudinal difference wrapped into ``[-length/2, length/2)`` (periodic road)."""
     return d - length * np.floor((d + 0.5 * length) / length)
+
+
+@vectorize(["float64(float64, float64)"], cache=True)
+def _wrap_gap_ufunc(d, length):
+    return wrap_gap(d, length)
+
+
+def wrap_gap_array(d, length: float | None) -> np.ndarray:
+    """:func:`wrap_gap` for arrays (the same formula, so NumPy code and the kernels agree to the
+    bit); ``length`` None or infinite (an open road, e.g. a HighD replay): ``d`` unchanged."""
+    if length is None or not math.isfinite(length):
+        return np.asarray(d, dtype=np.float64)
+    return _wrap_gap_ufunc(d, float(length))

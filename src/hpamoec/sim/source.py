@@ -79,8 +79,20 @@ def missing_members(source: Any) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------------------
-# reset / step arguments
+# construction, reset / step arguments
 # ------------------------------------------------------------------------------------------------
+def road_count(num_roads: Any) -> int:
+    """``num_roads`` B as an int; ValueError unless it is an int >= 1."""
+    if isinstance(num_roads, bool) or not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
+        raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
+    return int(num_roads)
+
+
+def road_generators(seed: int | None, num_roads: int) -> list[np.random.Generator]:
+    """One generator per road at construction: road b gets child b of ``SeedSequence(seed)``."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(num_roads)]
+
+
 def road_indices(roads: Any, num_roads: int) -> np.ndarray:
     """Road selection of every traffic source's ``reset``: None (all), int indices or a bool mask [B]."""
     B = num_roads

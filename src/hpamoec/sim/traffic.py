@@ -13,7 +13,9 @@ import numpy as np
 from . import kernels as K
 from .config import SimConfig
 from .models import DELTA, LANE_CHANGE_DELAY
-from .source import ViewState, ego_commands, ego_target_lanes, road_indices, road_seeds
+from .source import (
+    ViewState, ego_commands, ego_target_lanes, road_count, road_generators, road_indices, road_seeds,
+)
 
 _EGO = 0
 
@@ -31,10 +33,8 @@ class TrafficSim(ViewState):
             config = SimConfig()
         if not isinstance(config, SimConfig):
             raise TypeError(f"config must be a SimConfig, got {type(config).__name__}")
-        if isinstance(num_roads, bool) or not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
-            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
         self.config = config
-        self.num_roads = B = int(num_roads)
+        self.num_roads = B = road_count(num_roads)
         self.max_vehicles = N = config.max_vehicles
         L = config.lanes_count
         self._F = np.zeros((B, K.NF, N))
@@ -52,18 +52,17 @@ class TrafficSim(ViewState):
         self.parallel = config.parallel and B >= config.parallel_min_roads
         self._rebuild()
         self.sv_collisions = np.zeros(B, dtype=np.int64)  # SV-SV collisions since each road's reset
-        self.rngs: list[np.random.Generator] = [
-            np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)
-        ]
+        self.rngs: list[np.random.Generator] = road_generators(seed, B)
         self._bind_views()
         self.reset(seed=None, roads=None)
 
-    _derived = ("_tick",)
+    _derived = ("_tick", "_nb_state")
     truncated = None  # the contract's optional parts (hpamoec.sim.source.TrafficSource): a periodic
     length = None  # road never runs out of data, and every vehicle is VEHICLE_LENGTH long
 
     def _rebuild(self) -> None:
         self._tick = K.tick_parallel if self.parallel else K.tick_serial
+        self._nb_state = (self._F[:, K.F_X], self._I[:, K.I_LANE], self._V[:, K.V_ACTIVE])  # ego_neighbours' input
 
     def _views(self) -> dict[str, np.ndarray]:
         """The contract's read-only state attributes (hpamoec.sim.source.ViewState)."""
@@ -257,7 +256,7 @@ class TrafficSim(ViewState):
         if not (front >= 0 and rear >= 0) or max(front, rear) >= self.config.road_length / 2:
             raise ValueError(f"neighbours: front and rear must lie in [0, road_length/2), got {front}, {rear}")
         out = np.empty((self.num_roads, 6), dtype=np.int64)
-        K.ego_neighbours(self._F, self._I, self._V, front, rear, self.config.road_length, self.config.lanes_count, out)
+        K.ego_neighbours(*self._nb_state, front, rear, self.config.road_length, out)
         return out
 
     # ------------------------------------------------------------------------------------------

@@ -35,7 +35,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
-from hpamoec.sim import SimConfig, TrafficSim
+from hpamoec.sim import SimConfig, TrafficSim, wrap_gap_array
 
 from .config import HighwayEngineConfig
 
@@ -71,8 +71,7 @@ def draw_scene(scenario: SimConfig, rng: np.random.Generator) -> dict[str, np.nd
     sim.rngs[0] = rng
     sim.reset(roads=[0])
     on = np.flatnonzero(sim.active[0])
-    L = scenario.road_length
-    dx = (sim.x[0, on] - sim.x[0, 0] + 0.5 * L) % L - 0.5 * L
+    dx = wrap_gap_array(sim.x[0, on] - sim.x[0, 0], scenario.road_length)
     return {"dx": dx, "y": sim.y[0, on].copy(), "heading": sim.heading[0, on].copy(),
             "speed": sim.speed[0, on].copy(), "target_speed": sim.target_speed[0, on].copy(),
             "delta": sim.delta[0, on].copy(), "timer": sim.timer[0, on].copy()}

@@ -15,13 +15,12 @@ never added or removed, see :mod:`.scene`).
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
 
-from hpamoec.sim import SimConfig
-from hpamoec.sim.source import ViewState, ego_commands, road_indices, road_seeds
+from hpamoec.sim import SimConfig, wrap_gap_array
+from hpamoec.sim.source import ViewState, ego_commands, road_count, road_generators, road_indices, road_seeds
 
 from .config import HighwayEngineConfig
 from .scene import RoadScene
@@ -47,14 +46,12 @@ class HighwayEnvTraffic(ViewState):
             config = HighwayEngineConfig(scenario=config)
         if not isinstance(config, HighwayEngineConfig):
             raise TypeError(f"config must be a HighwayEngineConfig or a SimConfig, got {type(config).__name__}")
-        if isinstance(num_roads, bool) or not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
-            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
         self.config = config
-        self.num_roads = B = int(num_roads)
+        self.num_roads = B = road_count(num_roads)
         self.max_vehicles = N = config.max_vehicles
         # One generator per road, as TrafficSim (child b of SeedSequence(seed)); it is the road's
         # highway-env `np_random` (IDMVehicle and the spawner draw from it).
-        self.rngs: list[np.random.Generator] = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)]
+        self.rngs: list[np.random.Generator] = road_generators(seed, B)
         self.scenes = [RoadScene(config, self.rngs[b]) for b in range(B)]
         self._a: dict[str, np.ndarray] = {k: np.zeros((B, N)) for k in _FLOAT_ARRAYS}
         self._a["active"] = np.zeros((B, N), dtype=bool)
@@ -176,8 +173,6 @@ class HighwayEnvTraffic(ViewState):
         into = road if into is None else into
         on = np.flatnonzero(sim.active[road])
         L = sim.config.road_length
-        dx = sim.x[road, on] - sim.x[road, 0]
-        if L is not None and math.isfinite(L):
-            dx = (dx + 0.5 * L) % L - 0.5 * L
+        dx = wrap_gap_array(sim.x[road, on] - sim.x[road, 0], L)
         self.set_road(into, self.config.ego_start + dx, sim.y[road, on], sim.speed[road, on], sim.heading[road, on],
                       sim.target_speed[road, on], sim.target_lane[road, on], sim.delta[road, on], sim.timer[road, on])
