@@ -1,6 +1,6 @@
 """HighD replay: recorded traffic as a traffic source of the driving MDP (SPEC §9).
 
-:class:`ReplayTraffic` has the part of :class:`hpamoec.sim.TrafficSim`'s API that
+:class:`ReplayTraffic` is a :class:`hpamoec.sim.source.TrafficSource`, the contract that
 :class:`hpamoec.envs.core.HighwayMDP` runs on (docs/architecture.md, "Traffic sources"): B roads,
 each replaying one episode = one (recording, driving direction, ego vehicle) of a set of
 HighD-format recordings:

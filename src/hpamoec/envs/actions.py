@@ -43,7 +43,7 @@ LLC, LK, RLC = 0, 1, 2
 
 def periodic_length(sim) -> float | None:
     """The road's period for longitudinal wraps, or None on an open road."""
-    length = getattr(sim.config, "road_length", None)
+    length = sim.config.road_length  # declared by every traffic source (hpamoec.sim.source.TrafficSource)
     return float(length) if length is not None and np.isfinite(length) else None
 META_FASTER, META_SLOWER = 3, 4
 OPTION_NAMES = ("LLC", "LK", "RLC")

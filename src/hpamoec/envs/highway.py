@@ -43,7 +43,7 @@ class HighwayEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None, traffic=None):
-        """``traffic``: optional one-road traffic source with TrafficSim's API (default: ours)."""
+        """``traffic``: optional one-road :class:`~hpamoec.sim.source.TrafficSource` (default: ours)."""
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.core = HighwayMDP(1, config, traffic=traffic)

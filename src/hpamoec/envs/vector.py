@@ -28,7 +28,7 @@ class HighwayVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, config: dict | None = None, seed: int | None = None,
                  render_mode: str | None = None, traffic=None):
-        """``traffic``: optional traffic source of ``num_envs`` roads with TrafficSim's API."""
+        """``traffic``: optional :class:`~hpamoec.sim.source.TrafficSource` of ``num_envs`` roads (default: ours)."""
         self.core = HighwayMDP(num_envs, config, seed=seed, traffic=traffic)
         self.config = self.core.cfg
         self.num_envs = self.core.B

@@ -37,10 +37,11 @@ from .models import (
     wrap_gap,
     wrap_gap_array,
 )
+from .source import TrafficSource
 from .traffic import TrafficSim
 
 __all__ = [
-    "SimConfig", "TrafficSim",
+    "SimConfig", "TrafficSim", "TrafficSource",
     "bicycle_step", "bicycle_step_scalar", "idm_acceleration", "idm_acceleration_scalar",
     "idm_desired_gap_scalar", "projected_speed_difference_scalar", "steering_control",
     "steering_control_scalar", "speed_control", "speed_control_scalar", "boxes_intersect",

@@ -1,7 +1,7 @@
 """One highway-env road carrying the scenario's traffic: spawning, density upkeep, state arrays.
 
 Shared by :class:`~hpamoec.envs.highway_engine.traffic.HighwayEnvTraffic` (B roads behind
-TrafficSim's API) and :class:`~hpamoec.envs.highway_engine.native.PaperHighwayEnv` (a
+the traffic-source contract, :class:`hpamoec.sim.source.TrafficSource`) and :class:`~hpamoec.envs.highway_engine.native.PaperHighwayEnv` (a
 highway-env ``HighwayEnv`` subclass). Everything that moves is highway-env's own code: the road is
 ``highway_env.road.road.Road`` on a straight network, the SVs are ``IDMVehicle`` and a tick is
 ``road.act(); road.step(dt)``. This module only places vehicles:
