@@ -26,8 +26,10 @@ from hpamoec.utils.runlog import KILL_AFTER_CHECKPOINT
 
 STEPS, EVERY = 480, 240
 TINY = ["--preset", "cpu", "--steps", str(STEPS), "--num-envs", "4", "--seed", "3",
-        "--set", f"checkpoint_every={EVERY}", "--set", "log_interval=40", "--set", "learning_starts=64",
-        "--set", "batch_size=32", "--no-progress"]
+        "--set", f"checkpoint_every={EVERY}", "--set", "log_interval=40", "--no-progress"]
+OFF_POLICY = ["--set", "learning_starts=64", "--set", "batch_size=32"]  # updates well before the cut
+SIZES = {"hpa-moec": OFF_POLICY, "sac-h": OFF_POLICY, "dqn": OFF_POLICY,
+         "ppo-h": ["--set", "rollout_steps=30", "--set", "batch_size=40"]}  # 4 rollouts, one across the cut
 WALL_CLOCK = {"train/steps_per_second"}  # the only column that measures time, not training
 
 
@@ -70,14 +72,18 @@ def _assert_same_run(a: Path, b: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["hpa-moec", "sac-h"])
+@pytest.mark.parametrize("method", sorted(SIZES))
 def test_train_killed_after_a_checkpoint_resumes_exactly(tmp_path, method):
+    """hpa-moec, sac-h: the env views (ViewState); dqn: the SB3 action space's generator, which
+    SB3's load re-seeds (epsilon-greedy actions); ppo-h: SB3's train/ values pending at the cut."""
     whole, killed = tmp_path / "whole", tmp_path / "killed"
-    done = _cli(["train", "--algo", method, *TINY, "--out", str(whole)])
+    args = ["train", "--algo", method, *TINY, *SIZES[method]]
+    done = _cli([*args, "--out", str(whole)])
     assert done.returncode == 0, done.stderr
-    cut = _cli(["train", "--algo", method, *TINY, "--out", str(killed)], kill_at=EVERY)
+    cut = _cli([*args, "--out", str(killed)], kill_at=EVERY)
     assert cut.returncode == -signal.SIGKILL, cut.stderr
-    assert sorted(p.name for p in (killed / "checkpoints").glob("step_*.pt")) == [f"step_{EVERY:08d}.pt"]
+    kept = [int(p.stem.split("_")[1]) for p in (killed / "checkpoints").glob("step_*.pt")]
+    assert len(kept) == 1 and EVERY <= kept[0] < STEPS  # killed right after its first checkpoint
     resumed = _cli(["train", "--resume", "--out", str(killed), "--no-progress"])
     assert resumed.returncode == 0, resumed.stderr
     _assert_same_run(whole, killed)

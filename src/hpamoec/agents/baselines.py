@@ -602,9 +602,17 @@ class SB3Agent:
         state.update({
             "replay_buffer": pickle.dumps(replay, protocol=pickle.HIGHEST_PROTOCOL) if replay is not None else None,
             "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state(),
+            # SB3's load re-seeds the action space with the run's seed; its random actions (DQN's
+            # epsilon-greedy, the warm-up of SAC) must continue where they were instead
+            "action_space_rng": self.model.action_space.np_random.bit_generator.state,
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
             "loop": {"next_log": self._next_log, "next_ckpt": self._next_ckpt, "acc": self._acc,
-                     "num_envs": self.num_envs},
+                     "num_envs": self.num_envs,
+                     # SB3 values not yet in a progress row (e.g. PPO's train/ values recorded after
+                     # the rollout's dump): the first row after a resume shows them as the run would
+                     "sb3_log": {"captured": dict(self._capture.values),
+                                 "pending": {k: float(v) for k, v in self.model.logger.name_to_value.items()
+                                             if isinstance(v, (int, float, np.number)) and not isinstance(v, bool)}}},
             "env_pickle": env_blob,
         })
         return state
@@ -662,10 +670,15 @@ class SB3Agent:
                 model.replay_buffer.device = model.device
             torch.set_rng_state(ckpt["torch_rng"])
             np.random.set_state(ckpt["numpy_rng"])
+            if ckpt.get("action_space_rng") is not None:
+                model.action_space.np_random.bit_generator.state = ckpt["action_space_rng"]
             if ckpt.get("cuda_rng") is not None and torch.cuda.is_available():
                 torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
             loop = ckpt["loop"]
             agent._next_log, agent._next_ckpt, agent._acc = loop["next_log"], loop["next_ckpt"], loop["acc"]
+            sb3_log = loop.get("sb3_log", {})
+            agent._capture.values.update(sb3_log.get("captured", {}))
+            agent.model.logger.name_to_value.update(sb3_log.get("pending", {}))
         agent._last_ckpt_step = agent.num_timesteps
         return agent
 
