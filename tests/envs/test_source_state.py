@@ -35,6 +35,13 @@ def _assert_views_follow_state(sim) -> None:
         assert any(np.shares_memory(view, a) for a in owned), f"{name} is detached from the state arrays"
 
 
+def _assert_every_view_registered(sim) -> None:
+    """A read-only array attribute outside ``_views()`` would be pickled as a detached copy."""
+    stray = [k for k, v in vars(sim).items()
+             if isinstance(v, np.ndarray) and not v.flags.writeable and k not in sim._view_names]
+    assert not stray, f"read-only views not listed in _views(): {stray}"
+
+
 def _actions(env, n: int, seed: int) -> list:
     env.action_space.seed(seed)
     return [env.action_space.sample() for _ in range(n)]
@@ -55,6 +62,7 @@ def _resume_equivalence(env, k: int, n: int, seed: int = 0) -> int:
     env.reset(seed=11)
     for a in acts[:k]:
         env.step(a)
+    _assert_every_view_registered(env.core.sim)
     copy = pickle.loads(pickle.dumps(env))
     _assert_views_follow_state(copy.core.sim)
     moved = 0
