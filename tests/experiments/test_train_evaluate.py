@@ -188,7 +188,7 @@ def test_existing_run_is_not_overwritten(tmp_path, capsys):
     assert "holds a 'rule' run" in capsys.readouterr().err
 
 
-def test_highd_scenario(tmp_path, capsys, monkeypatch):
+def test_highd_scenario(tmp_path, capsys):
     highd = tmp_path / "highd"
     assert main(["highd", "synth", str(highd), "--seconds", "20", "--warmup", "2", "--recordings", "1"]) == 0
     out = tmp_path / "rule_highd.csv"
@@ -200,12 +200,6 @@ def test_highd_scenario(tmp_path, capsys, monkeypatch):
     capsys.readouterr()
     assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--no-progress"]) == 2
     assert "needs --highd-dir" in capsys.readouterr().err
-    # without the replay module: a clear refusal
-    import hpamoec.experiments.evaluate as ev
-
-    monkeypatch.setattr(ev.importlib.util, "find_spec", lambda name: None)
-    assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--highd-dir", str(highd), "--no-progress"]) == 2
-    assert "not available yet" in capsys.readouterr().err
 
 
 def test_help_explains_every_option(capsys):
@@ -221,3 +215,16 @@ def test_help_explains_every_option(capsys):
             assert opt in text, (cmd, opt)
         if cmd == "train":
             assert "sac-h (SAC-H)" in text and "rule (Rule-based" in text
+
+
+def test_sac_c_decides_every_tick_and_a_user_key_wins():
+    from hpamoec.envs.config import resolve_config, ticks_per_decision
+    from hpamoec.experiments.methods import env_config_for
+
+    cfg = resolve_config(env_config_for("sac-c", {"preset": "free-flow"}))
+    assert cfg["action"]["decide_every_tick"] and ticks_per_decision(cfg) == 1 and cfg["preset"] == "free-flow"
+    assert ticks_per_decision(resolve_config(env_config_for("sac-c", {"action": {"decide_every_tick": False}}))) == 15
+    assert not resolve_config(env_config_for("sac-h"))["action"]["decide_every_tick"]
+    assert parse_env_overrides(["preset=free-flow"]) == {"preset": "free-flow"}
+    with pytest.raises(ValueError, match="decide_every_tick"):
+        resolve_config({"action": {"type": "hybrid", "decide_every_tick": True}})

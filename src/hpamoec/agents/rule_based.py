@@ -90,24 +90,16 @@ def make_rule_config(overrides: dict | None = None) -> RuleConfig:
     return replace_checked(RuleConfig(), dict(overrides or {}))
 
 
-def find_core(env: Any):
-    """The batched MDP core (``HighwayMDP``) under a vector env, single env, wrapper or SB3 adapter."""
-    seen = 0
-    obj = env
-    while obj is not None and seen < 16:
-        core = getattr(obj, "core", None)
-        if core is not None and hasattr(core, "sim") and hasattr(core, "action_mode"):
-            return core
-        nxt = getattr(obj, "env", None)
-        if nxt is None or nxt is obj:
-            nxt = getattr(obj, "unwrapped", None)
-            if nxt is obj:
-                nxt = None
-        obj, seen = nxt, seen + 1
-    raise TypeError(
-        f"the rule-based driver needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
-        f"to read the simulator state from; got {type(env).__name__}"
-    )
+def mdp_core(env: Any):
+    """The batched MDP core (``HighwayMDP``) an hpamoec env declares as ``core`` (a vector env,
+    a single env, or any Gymnasium wrapper of one through ``unwrapped``)."""
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    if core is None or not hasattr(core, "action_mode"):
+        raise TypeError(
+            f"the rule-based driver needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
+            f"to read the simulator state from; got {type(env).__name__}"
+        )
+    return core
 
 
 def _projected_dv(v, psi, vf, psif):
@@ -119,6 +111,17 @@ def _projected_dv(v, psi, vf, psif):
 class RuleBasedDriver:
     """IDM + MOBIL ego driver acting through the ``hybrid`` action mode of an hpamoec env."""
 
+    # the method table's contract (hpamoec.agents.methods): nothing to size, every preset is the same driver
+    PRESETS = ("paper", "cpu")
+
+    @staticmethod
+    def config_class(method: str) -> type:
+        return RuleConfig
+
+    @staticmethod
+    def make_config(method: str, preset: str = "paper", overrides: dict | None = None) -> RuleConfig:
+        return make_rule_config(overrides)
+
     def __init__(self, env: Any = None, config: RuleConfig | None = None, run_dir: str | Path | None = None):
         self.config = config if config is not None else RuleConfig()
         self.run_dir = Path(run_dir) if run_dir is not None else None
@@ -129,7 +132,7 @@ class RuleBasedDriver:
             self.set_env(env)
 
     def set_env(self, env: Any) -> None:
-        core = find_core(env)
+        core = mdp_core(env)
         if core.action_mode.name != "hybrid":
             raise ValueError(
                 f"the rule-based driver acts through the 'hybrid' action mode; the env has action.type="

@@ -20,7 +20,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from hpamoec.experiments.methods import env_config_for, method_spec
+from hpamoec.agents.methods import env_config_for, method_spec
 
 
 class RandomPolicy:
@@ -44,7 +44,7 @@ def load_policy(source: str | None, algo: str | None, random: bool, seed: int, d
     if source is None:
         if algo is None:
             raise ValueError("give a checkpoint / run folder, --algo rule, or --random")
-        if method_spec(algo).family != "rule":
+        if method_spec(algo).learns:
             raise ValueError(f"method {algo!r} needs a checkpoint or run folder to render")
         return None, "rule", {}
     from hpamoec.agents.registry import load_agent, resolve_checkpoint
@@ -102,7 +102,7 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
 
     import hpamoec  # noqa: F401  (registers hpamoec/Highway-v0)
     from hpamoec.envs.render import write_video
-    from hpamoec.experiments.train import merge_env_overrides
+    from hpamoec.utils.config import merge_env_overrides
 
     if not seconds > 0:
         raise ValueError(f"--seconds must be > 0, got {seconds}")
@@ -153,7 +153,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.experiments.train import parse_env_overrides
+    from hpamoec.utils.config import parse_env_overrides
 
     res = render_episode(args.checkpoint, args.out, algo=args.algo, random=args.random, seconds=args.seconds,
                          seed=args.seed, fps=args.fps, env_overrides=parse_env_overrides(args.env_set),

@@ -24,73 +24,22 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
-from hpamoec.experiments.methods import METHODS, env_config_for, method_spec
+from hpamoec.agents.methods import METHODS, env_config_for, method_spec
+from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides, to_dict
 
-
-# ---------------------------------------------------------------------------------------------
-# --env-set parsing
-# ---------------------------------------------------------------------------------------------
-def _parse_value(text: str) -> Any:
-    """A command-line value: JSON when it parses (numbers, true/false, null, [lists], {dicts}),
-    else the plain string; Python spellings True/False/None are accepted."""
-    t = text.strip()
-    low = t.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low in ("none", "null"):
-        return None
-    try:
-        return json.loads(t)
-    except json.JSONDecodeError:
-        if "," in t and not t.startswith(("[", "{")):
-            parts = [p.strip() for p in t.split(",") if p.strip()]
-            try:
-                return [json.loads(p) for p in parts]
-            except json.JSONDecodeError:
-                return parts
-        return t
-
-
-def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
-    """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"--env-set {item!r} must look like key=value (dotted key, e.g. action.acc_max=2)")
-        key, value = item.split("=", 1)
-        parts = [p.strip() for p in key.strip().split(".")]
-        if not all(parts):
-            raise ValueError(f"--env-set {item!r}: empty part in the dotted key {key!r}")
-        node = out
-        for p in parts[:-1]:
-            nxt = node.setdefault(p, {})
-            if not isinstance(nxt, dict):
-                raise ValueError(f"--env-set {item!r}: {p!r} was already set to a value, not a section")
-            node = nxt
-        node[parts[-1]] = _parse_value(value)
-    return out
-
-
-def merge_env_overrides(base: Mapping[str, Any] | None, over: Mapping[str, Any]) -> dict[str, Any]:
-    """Deep-merge ``over`` into a copy of ``base`` (the env validates the keys)."""
-    out = json.loads(json.dumps(dict(base or {}), default=list))
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = merge_env_overrides(out[k], v)
-        else:
-            out[k] = v
-    return out
+__all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides"]
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
     """The env config with every default filled in and validated (JSON-friendly)."""
     from hpamoec.envs.config import resolve_config
 
-    return json.loads(json.dumps(resolve_config(env_config_for(method, env_config)), default=list))
+    return _jsonable(resolve_config(env_config_for(method, env_config)))
 
 
-def _to_jsonable(cfg: Any) -> dict[str, Any]:
-    return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
+def _jsonable(env_config: Mapping[str, Any]) -> dict[str, Any]:
+    return json.loads(json.dumps(dict(env_config), default=list))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -99,7 +48,7 @@ def _to_jsonable(cfg: Any) -> dict[str, Any]:
 def _config_dict(method: str, preset: str, agent_cfg: Any, env_cfg: dict, train: dict, overrides: dict) -> dict:
     spec = method_spec(method)
     return {"method": method, "label": spec.label, "family": spec.family, "preset": preset,
-            "agent": _to_jsonable(agent_cfg), "env_config": env_cfg, "train": train, "overrides": overrides}
+            "agent": to_dict(agent_cfg), "env_config": env_cfg, "train": train, "overrides": overrides}
 
 
 def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
@@ -116,7 +65,6 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
           env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
           device: str = "auto", progress: bool = False, callback=None, engine: str = "ours") -> tuple[Any, Path]:
     """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``."""
-    from hpamoec.agents.registry import config_class, make_agent, make_method_config
     from hpamoec.envs import ENGINES, make_vector_env
 
     spec = method_spec(method)
@@ -129,7 +77,7 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
         raise ValueError(f"{run_dir} already holds a run (checkpoints/latest.pt); use --resume to continue it "
                          f"or choose another --out")
     over = dict(overrides or {})
-    fields = {f.name for f in dataclasses.fields(config_class(method))}
+    fields = {f.name for f in dataclasses.fields(spec.config_class)}
     over.setdefault("seed", seed)
     if "device" in fields:
         over.setdefault("device", device)
@@ -137,8 +85,8 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
         over["checkpoint_every"] = checkpoint_every
     if steps is not None and "total_timesteps" in fields:
         over["total_timesteps"] = steps
-    agent_cfg = make_method_config(method, preset, over)
-    env_cfg = resolved_env_config(method, env_overrides)
+    agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides)
+    env_cfg = _jsonable(env_cfg)
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
     train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
@@ -148,15 +96,14 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     run_dir.mkdir(parents=True, exist_ok=True)
     _merge_config(run_dir, ours)
     env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
-    agent = make_agent(method, env, run_dir=run_dir, config=agent_cfg)
-    _learn(agent, spec.family, total, run_dir, ours, progress, callback)
+    agent = spec.build(env, agent_cfg, run_dir=run_dir)
+    _learn(agent, total, run_dir, ours, progress, callback)
     return agent, run_dir
 
 
 def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
            callback=None) -> tuple[Any, Path]:
     """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
-    from hpamoec.agents.registry import load_agent
     from hpamoec.envs import make_vector_env
 
     run_dir = Path(run_dir)
@@ -170,27 +117,21 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     if "train" not in ours or "env_config" not in ours:
         raise ValueError(f"{cfg_path} was not written by `hpamoec train` (no 'train'/'env_config' keys)")
     total = int(steps if steps is not None else ours["train"]["steps"])
-    agent = load_agent(ckpt, env=None, device=device)
-    if getattr(agent, "env", None) is None and spec.family != "rule":
+    agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
+    if getattr(agent, "env", None) is None and spec.learns:
         # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
         env = make_vector_env(int(ours["train"]["num_envs"]), config=ours["env_config"],
                               seed=int(ours["train"]["seed"]), engine=ours["train"].get("engine", "ours"))
-        agent = load_agent(ckpt, env=env, device=device)
-    if spec.family == "rule":
-        agent.run_dir = run_dir
+        agent = spec.load(ckpt, env=env, device=device, run_dir=run_dir)
     ours["train"]["steps"] = total
-    _learn(agent, spec.family, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
+    _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
     return agent, run_dir
 
 
-def _learn(agent: Any, family: str, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool,
-           callback) -> None:
+def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool, callback) -> None:
     # The agent merges its own keys into config.json at the start of learn (RunLogger.write_config);
     # ours go back on top at the end so the train command's view is the final word.
-    if family == "rule":
-        agent.learn(total, progress_bar=False)
-    else:
-        agent.learn(total, callback=callback, progress_bar=progress)
+    agent.learn(total, callback=callback, progress_bar=progress)
     _merge_config(run_dir, ours)
 
 
@@ -217,40 +158,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--algo", choices=sorted(METHODS), default=None, metavar="METHOD",
                    help="method to train (required unless --resume): " + ", ".join(sorted(METHODS)))
-    p.add_argument("--preset", default="paper",
-                   help="agent preset: 'paper' (the paper's settings) or 'cpu' (small networks for quick runs); "
-                        "HPA-MoEC also has 'stable' (default: %(default)s)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="training transitions over all roads (default: the preset's total_timesteps; paper 200,000); "
-                        "with --resume: a new, larger total")
-    p.add_argument("--num-envs", type=int, default=16, help="roads simulated in parallel, B (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the agent and the env (default: %(default)s)")
-    p.add_argument("--out", default=None, help="run folder (default: runs/METHOD-seedSEED)")
-    p.add_argument("--set", dest="set_", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an agent config field, e.g. --set learning_rate=3e-4 --set hidden_sizes=64,64 "
-                        "(repeatable; unknown keys are refused with the list of allowed ones)")
-    p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an env config key by dotted path, e.g. --env-set action.acc_max=2 "
-                        "--env-set duration=60 (repeatable; values parsed as JSON when possible)")
-    p.add_argument("--checkpoint-every", type=int, default=None,
-                   help="transitions between checkpoints (default: the preset's checkpoint_every)")
+    add_shared(p, ["--preset", "--steps", "--num-envs", "--seed", "--out", "--set", "--env-set", "--checkpoint-every"],
+               {"--steps": {"help": ARGUMENTS["--steps"]["help"] + "; with --resume: a new, larger total"},
+                "--out": {"help": "run folder (default: runs/METHOD-seedSEED)"}})
     p.add_argument("--resume", action="store_true",
                    help="continue the run folder --out from its checkpoints/latest.pt (method and configs from its "
                         "config.json)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
-                   help="show a progress bar (default: on)")
-    p.add_argument("--device", default="auto", help="torch device: auto (CUDA if present), cpu, cuda[:i] "
-                   "(default: %(default)s)")
-    p.add_argument("--torch-threads", type=int, default=0, help="torch.set_num_threads (0 = torch's default)")
-    p.add_argument("--engine", choices=("ours", "highway-env"), default="ours",
-                   help="traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
-                        "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    add_shared(p, ["--progress", "--device", "--torch-threads", "--engine", "--debug"])
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.utils.config import parse_overrides
-
     if args.torch_threads:
         import torch
 
