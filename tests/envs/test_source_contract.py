@@ -137,7 +137,7 @@ def test_mdp_refuses_an_object_that_is_not_a_traffic_source():
             self.__dict__.update({k: getattr(sim, k) for k in ("config", "num_roads", "x", "y", "heading", "speed",
                                                                 "acceleration", "target_speed", "lane", "target_lane",
                                                                 "active", "crashed", "offroad", "time",
-                                                                "ego_distance", "length")})
+                                                                "ego_distance", "length", "vehicle_crashed")})
             self.reset, self.step, self.neighbours = sim.reset, sim.step, sim.neighbours
 
     assert missing_members(NoTruncated()) == ["truncated"]

@@ -278,6 +278,8 @@ class ReplayTraffic(ViewState):
     State attributes are read-only views, [B, N] per vehicle or [B] per road, as TrafficSim's.
     """
 
+    vehicle_crashed = None  # the contract's optional part (hpamoec.sim.source.TrafficSource): recorded SVs never crash
+
     def __init__(self, recordings: Sequence[Recording] | Recording, num_roads: int = 1, seed: int | None = None,
                  config: ReplayConfig | None = None, *, lanes_count: int | None = None, duration: float | None = None,
                  decision_ticks: int = 1, speed_limit: float = 18.0,

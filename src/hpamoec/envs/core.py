@@ -163,7 +163,7 @@ class HighwayMDP:
         # A crashed SV brakes with a = -v (highway-env's clip_actions), which is no reaction to the
         # ego: it does not enter R_int; every other |acc_n| is capped at IDM's ACC_MAX so that
         # the term keeps its documented bound with recorded (HighD) accelerations too.
-        crashed_sv = getattr(sim, "vehicle_crashed", None)
+        crashed_sv = sim.vehicle_crashed  # None (the source's SVs never crash: a replay), or [B, N]
         if crashed_sv is not None:
             present = present & ~crashed_sv[rows[:, None], slots]
         sv_acc = np.minimum(np.abs(sim.acceleration[rows[:, None], slots]), SV_ACC_BOUND)

@@ -36,6 +36,8 @@ class TrafficSource(Protocol):
       the MDP ORs it into its own truncation (``duration``).
     - ``length``: float [B, N] [m], real vehicle lengths; None = every vehicle is
       :data:`hpamoec.sim.models.VEHICLE_LENGTH` long (the bumper gaps of the reward's TTC).
+    - ``vehicle_crashed``: bool [B, N], the vehicle has crashed; None = the source's SVs never
+      crash (a replay). A crashed SV brakes with a = -v, which stays out of the reward's R_int.
 
     ``step(ego_steering, ego_acceleration, ego_target_lane=None)`` advances every road by one tick
     of ``config.dt``; ``ego_target_lane`` (int [B], -1 = none) is the lane the ego's controller
@@ -64,6 +66,7 @@ class TrafficSource(Protocol):
     ego_distance: np.ndarray
     truncated: np.ndarray | None
     length: np.ndarray | None
+    vehicle_crashed: np.ndarray | None
 
     def reset(self, seed: int | Sequence[int] | None = None, roads: Any = None) -> None: ...
 
