@@ -66,14 +66,17 @@ def test_simulator_neighbours_follow_the_rule_with_the_wrap():
     assert (seen >= 0).any(axis=(0, 1)).all()  # every one of the six slots was filled at some point
 
 
-def test_replay_neighbours_unchanged_by_the_shared_kernel(tmp_path):
+@pytest.mark.parametrize("speed_scale", [1.0, 1 / 3])  # real time and the paper's slow motion (docs/highd.md)
+def test_replay_neighbours_unchanged_by_the_shared_kernel(tmp_path, speed_scale):
     from hpamoec.data.replay import make_vector_env
     from hpamoec.data.synth import SynthConfig, simulate
     from hpamoec.data.writer import write_recording
 
     traffic = simulate(SynthConfig(seconds=30.0, warmup=10.0, recordings=1, seed=4))
     write_recording(tmp_path, 1, traffic.tracks[0], traffic.layout, speed_limit=traffic.speed_limit)
-    env = make_vector_env(3, config={"action": {"type": "hybrid"}}, highd_dir=tmp_path, recordings="1", seed=0)
+    env = make_vector_env(3, config={"action": {"type": "hybrid"}}, highd_dir=tmp_path, recordings="1", seed=0,
+                          replay={"speed_scale": speed_scale})
+    assert env.core.sim.replay_config.speed_scale == speed_scale
     env.action_space.seed(0)
     assert math.isinf(env.core.sim.config.road_length)
     seen = []
