@@ -491,6 +491,14 @@ class SB3Agent(RunAgent):
         if full:
             replay = getattr(self.model, "replay_buffer", None)
             state["replay_buffer"] = pickle.dumps(replay, protocol=pickle.HIGHEST_PROTOCOL) if replay is not None else None
+            # SB3's load re-seeds the action space with the run's seed; its random actions (DQN's
+            # epsilon-greedy, the warm-up of SAC) must continue where they were instead
+            state["action_space_rng"] = self.model.action_space.np_random.bit_generator.state
+            # SB3 values not yet in a progress row (e.g. PPO's train/ values recorded after the
+            # rollout's dump): the first row after a resume shows them as the run would
+            state["sb3_log"] = {"captured": dict(self._capture.values),
+                                "pending": {k: float(v) for k, v in self.model.logger.name_to_value.items()
+                                            if isinstance(v, (int, float, np.number)) and not isinstance(v, bool)}}
         return state
 
     def _snapshot_target(self) -> Any:
@@ -514,6 +522,11 @@ class SB3Agent(RunAgent):
         if ckpt.get("replay_buffer") is not None and hasattr(model, "replay_buffer"):
             model.replay_buffer = pickle.loads(ckpt["replay_buffer"])
             model.replay_buffer.device = model.device
+        if ckpt.get("action_space_rng") is not None:
+            model.action_space.np_random.bit_generator.state = ckpt["action_space_rng"]
+        sb3_log = ckpt.get("sb3_log", {})
+        agent._capture.values.update(sb3_log.get("captured", {}))
+        agent.model.logger.name_to_value.update(sb3_log.get("pending", {}))
         return agent
 
 

@@ -1,6 +1,6 @@
 """HighD replay: recorded traffic as a traffic source of the driving MDP (docs/highd.md).
 
-:class:`ReplayTraffic` has the part of :class:`hpamoec.sim.TrafficSim`'s API that
+:class:`ReplayTraffic` is a :class:`hpamoec.sim.source.TrafficSource`, the contract that
 :class:`hpamoec.envs.core.HighwayMDP` runs on (docs/architecture.md, "Traffic sources"): B roads,
 each replaying one episode = one (recording, driving direction, ego vehicle) of a set of
 HighD-format recordings:
@@ -41,9 +41,12 @@ from numba import njit
 
 from hpamoec.data.egos import EgoSelection, ego_candidates
 from hpamoec.data.highd import Recording, Scene, list_recordings, load_recording
+from hpamoec.sim.kernels import ego_neighbours
 from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, bicycle_step_scalar
 from hpamoec.sim.models import boxes_overlap_scalar as boxes_overlap  # real vehicle sizes
-from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
+from hpamoec.sim.source import (
+    ViewState, ego_commands, road_count, road_generators, road_indices, road_seeds,
+)
 from hpamoec.utils.config import doc, replace_checked
 
 EGO_SIZES = ("recorded", "simulator")
@@ -125,12 +128,6 @@ class EgoRef(tuple):
     recording_id = property(lambda self: self[0])
     direction = property(lambda self: self[1])
     vehicle_id = property(lambda self: self[2])
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
 
 
 def max_concurrency(scene: Scene) -> int:
@@ -256,44 +253,11 @@ def _tick(F, LANE, VID, ACTIVE, OCC, RI, RF, RB, W, WLO, WHI, G_off, G_first, G_
             RB[b, RB_TRUNCATED] = True
 
 
-@njit(cache=True, error_model="numpy")
-def _neighbours(F, LANE, ACTIVE, front, rear, out):
-    """As ``hpamoec.sim.kernels.ego_neighbours`` on an open road (no wrap)."""
-    B = F.shape[1]
-    n = F.shape[2]
-    for b in range(B):
-        best = np.full(6, np.inf)
-        for s in range(6):
-            out[b, s] = -1
-        x0 = F[F_X, b, 0]
-        lane0 = LANE[b, 0]
-        for i in range(1, n):
-            if not ACTIVE[b, i]:
-                continue
-            dl = LANE[b, i] - lane0
-            if dl == 0:
-                slot = 0
-            elif dl == -1:
-                slot = 2
-            elif dl == 1:
-                slot = 4
-            else:
-                continue
-            g = F[F_X, b, i] - x0
-            if 0 <= g <= front:
-                if g < best[slot]:
-                    best[slot] = g
-                    out[b, slot] = i
-            elif -rear <= g < 0:
-                if -g < best[slot + 1]:
-                    best[slot + 1] = -g
-                    out[b, slot + 1] = i
-
 
 # ------------------------------------------------------------------------------------------------
 # The traffic source
 # ------------------------------------------------------------------------------------------------
-class ReplayTraffic:
+class ReplayTraffic(ViewState):
     """B roads replaying HighD-format recordings; vehicle 0 of each road is the ego.
 
     Args:
@@ -314,6 +278,8 @@ class ReplayTraffic:
     State attributes are read-only views, [B, N] per vehicle or [B] per road, as TrafficSim's.
     """
 
+    vehicle_crashed = None  # the contract's optional part (hpamoec.sim.source.TrafficSource): recorded SVs never crash
+
     def __init__(self, recordings: Sequence[Recording] | Recording, num_roads: int = 1, seed: int | None = None,
                  config: ReplayConfig | None = None, *, lanes_count: int | None = None, duration: float | None = None,
                  decision_ticks: int = 1, speed_limit: float = 18.0,
@@ -325,8 +291,6 @@ class ReplayTraffic:
         if not recordings or not all(isinstance(r, Recording) for r in recordings):
             raise ValueError("ReplayTraffic needs one or more hpamoec.data.highd.Recording objects "
                              "(load_recording(root, id, frequency=...))")
-        if isinstance(num_roads, bool) or not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
-            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
         if isinstance(decision_ticks, bool) or not isinstance(decision_ticks, (int, np.integer)) or decision_ticks < 1:
             raise ValueError(f"decision_ticks must be an int >= 1, got {decision_ticks!r}")
         if duration is not None and not duration > 0:
@@ -350,7 +314,7 @@ class ReplayTraffic:
             raise ValueError(f"the recordings mix {counts} lanes per direction; pass lanes_count= to use one kind")
         L = counts[0]
         self.scenes: list[Scene] = scenes
-        self.num_roads = B = int(num_roads)
+        self.num_roads = B = road_count(num_roads)
         self.decision_ticks = int(decision_ticks)
         self.max_ticks = None if duration is None else int(math.ceil(duration * freq / decision_ticks - 1e-9)) * decision_ticks
         self.config = ReplayRoadConfig(
@@ -391,21 +355,23 @@ class ReplayTraffic:
         self._W = np.zeros((4, 0), dtype=np.int64)
         self._WLO = np.zeros(B, dtype=np.int64)
         self._WHI = np.zeros(B, dtype=np.int64)
-        self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)]
-        f = self._F
-        self.x, self.y, self.heading, self.speed = (_readonly(f[i]) for i in (F_X, F_Y, F_HEADING, F_SPEED))
-        self.acceleration, self.steering = _readonly(f[F_ACC]), _readonly(f[F_STEER])
-        self.length, self.width = _readonly(f[F_LENGTH]), _readonly(f[F_WIDTH])
-        self.target_speed = _readonly(f[F_TARGET_SPEED])
-        self.lane = _readonly(self._LANE)
-        self.target_lane = self.lane  # recorded vehicles announce nothing: their target is their lane
-        self.vehicle_id = _readonly(self._VID)  # HighD id of each slot (the ego's: the taken-over vehicle)
-        self.active = _readonly(self._ACTIVE)
-        self.time, self.ego_distance = _readonly(self._RF[:, RF_TIME]), _readonly(self._RF[:, RF_DIST])
-        self.crashed = _readonly(self._RB[:, RB_CRASHED])
-        self.offroad = _readonly(self._RB[:, RB_OFFROAD])
-        self.truncated = _readonly(self._RB[:, RB_TRUNCATED])
+        self.rngs = road_generators(seed, B)
+        self._bind_views()
         self.reset(seed=None, roads=None)
+
+    def _views(self) -> dict[str, np.ndarray]:
+        """The contract's read-only state attributes (hpamoec.sim.source.ViewState)."""
+        f = self._F
+        return {
+            "x": f[F_X], "y": f[F_Y], "heading": f[F_HEADING], "speed": f[F_SPEED],
+            "acceleration": f[F_ACC], "steering": f[F_STEER], "length": f[F_LENGTH], "width": f[F_WIDTH],
+            "target_speed": f[F_TARGET_SPEED], "lane": self._LANE,
+            "target_lane": self._LANE,  # recorded vehicles announce nothing: their target is their lane
+            "vehicle_id": self._VID,  # HighD id of each slot (the ego's: the taken-over vehicle)
+            "active": self._ACTIVE, "time": self._RF[:, RF_TIME], "ego_distance": self._RF[:, RF_DIST],
+            "crashed": self._RB[:, RB_CRASHED], "offroad": self._RB[:, RB_OFFROAD],
+            "truncated": self._RB[:, RB_TRUNCATED],
+        }
 
     # --------------------------------------------------------------------------------------------
     @classmethod
@@ -520,8 +486,9 @@ class ReplayTraffic:
         self._W = np.ascontiguousarray(np.concatenate(self._windows, axis=1))
 
     # --------------------------------------------------------------------------------------------
-    def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
-        """One tick of ``config.dt``: egos by the bicycle model, SVs one recorded step further."""
+    def step(self, ego_steering: Any, ego_acceleration: Any, ego_target_lane: Any = None) -> None:
+        """One tick of ``config.dt``: egos by the bicycle model, SVs one recorded step further.
+        ``ego_target_lane`` is ignored: recorded vehicles do not react to the ego."""
         B = self.num_roads
         steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         _tick(self._F, self._LANE, self._VID, self._ACTIVE, self._OCC, self._RI, self._RF, self._RB, self._W, self._WLO,
@@ -536,7 +503,7 @@ class ReplayTraffic:
         if not (front >= 0 and rear >= 0):
             raise ValueError(f"neighbours: front and rear must be >= 0 m, got {front}, {rear}")
         out = np.empty((self.num_roads, 6), dtype=np.int64)
-        _neighbours(self._F, self._LANE, self._ACTIVE, front, rear, out)
+        ego_neighbours(self._F[F_X], self._LANE, self._ACTIVE, front, rear, math.inf, out)  # open road: no wrap
         return out
 
     # --------------------------------------------------------------------------------------------
