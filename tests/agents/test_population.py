@@ -88,8 +88,10 @@ def test_member_folders_save_load_resume_and_predict(tmp_path):
     np.testing.assert_array_equal(o1, o2)
     for x, y in zip(a1, a2):
         np.testing.assert_array_equal(x, y)
-    # resume: the population from its members' checkpoints continues as each member alone resumes
-    # (how exact a single run's resume is belongs to the env snapshot, tests/experiments)
+    # resume: the population from its members' checkpoints continues bit for bit like an
+    # uninterrupted population, and as each member alone resumes (float32 tolerance)
+    envs2, cfgs2 = zip(*(setup(s, o, schedule_timesteps=STEPS + 48) for s, o in MEMBERS))
+    straight = HPAMoECPopulation.build(envs2, cfgs2).learn(STEPS + 48)
     copies = []
     for p, d in enumerate(dirs):
         copies.append(tmp_path / f"copy{p}.pt")
@@ -97,6 +99,11 @@ def test_member_folders_save_load_resume_and_predict(tmp_path):
     resumed = HPAMoECPopulation.load([d / "checkpoints" / "latest.pt" for d in dirs])
     assert resumed.num_timesteps == STEPS and resumed.members[0].run_dir == dirs[0]
     resumed.learn(STEPS + 48)
+    for p in range(len(MEMBERS)):
+        a, b = nets(straight.member(p)), nets(resumed.member(p))
+        for k in a:
+            torch.testing.assert_close(b[k], a[k], rtol=0, atol=0, msg=k)
+        assert resumed.members[p].rng.bit_generator.state == straight.members[p].rng.bit_generator.state
     for p, c in enumerate(copies):
         alone = HPAMoEC.load(c)
         assert alone.run_dir is None
