@@ -125,6 +125,6 @@ def test_mp4_needs_imageio_ffmpeg(tmp_path, monkeypatch):
     real = importlib.util.find_spec
     monkeypatch.setattr(render.importlib.util, "find_spec",
                         lambda name, *a: None if name == "imageio_ffmpeg" else real(name, *a))
-    with pytest.raises(RuntimeError, match="imageio-ffmpeg"):
+    with pytest.raises(ValueError, match="imageio-ffmpeg"):
         write_video([np.zeros((16, 16, 3), np.uint8)], tmp_path / "clip.mp4")
     assert not (tmp_path / "clip.mp4").exists()

@@ -59,8 +59,9 @@ def test_checkpoint_method_reads_only_the_header(tmp_path, monkeypatch):
     env = HighwayVectorEnv(2, config={"action": {"type": "hybrid"}}, seed=0)
     agent = HPAMoEC(env, method_spec("hpa-mo").make_config("cpu", SMALL), run_dir=tmp_path)
     agent.learn(16)
-    assert read_checkpoint_header(tmp_path / "checkpoints" / "latest.pt") == {
-        "format": HPAMoEC.CHECKPOINT_FORMAT, "method": "hpa-mo", "num_timesteps": 16}
+    header = read_checkpoint_header(tmp_path / "checkpoints" / "latest.pt")
+    assert header.pop("env_config") == json.loads(json.dumps(env.config, default=list))  # the env it trained on
+    assert header == {"format": HPAMoEC.CHECKPOINT_FORMAT, "method": "hpa-mo", "num_timesteps": 16}
 
     def no_load(*a, **k):
         raise AssertionError("the payload was unpickled")

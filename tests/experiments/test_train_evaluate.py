@@ -35,8 +35,9 @@ def sac_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_cli_train_writes_the_run_folder(sac_run):
-    names = sorted(p.name for p in sac_run.iterdir())
+    names = sorted(p.name for p in sac_run.iterdir() if not p.name.startswith("."))
     assert names == ["checkpoints", "config.json", "episodes.csv", "progress.csv", "tb"]
+    assert json.loads((sac_run / ".hpamoec-run").read_text())["hpamoec"] == "run folder"  # the ownership marker
     ckpts = sorted(p.name for p in (sac_run / "checkpoints").iterdir())
     assert ckpts[0] == "latest.pt" and "step_00000200.pt" in ckpts and len(ckpts) >= 3
     conf = json.loads((sac_run / "config.json").read_text())

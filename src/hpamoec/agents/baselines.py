@@ -25,7 +25,6 @@ ppo-h     PPO          box-hybrid (Box(3))  Gaussian policy (on-policy)
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import pickle
 from dataclasses import dataclass
@@ -38,7 +37,7 @@ import torch
 
 from hpamoec.agents.spaces import declared_reward_dim
 from hpamoec.agents.runloop import RunAgent
-from hpamoec.utils.config import doc, replace_checked
+from hpamoec.utils.config import check_types, config_from_mapping, doc, replace_checked
 
 CHECKPOINT_FORMAT = "hpamoec.agents.SB3Agent/1"
 
@@ -74,6 +73,7 @@ class SB3Config:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"{type(self).__name__}.{name} = {getattr(self, name)!r}: expected {expected}")
 
+        check_types(self)
         if self.variant not in SB3_ALGOS:
             bad("variant", f"one of {sorted(SB3_ALGOS)}")
         if not 0.0 <= self.gamma <= 1.0:
@@ -88,7 +88,9 @@ class SB3Config:
             if getattr(self, name) < 1:
                 bad(name, "an integer >= 1")
         if self.checkpoint_every < 0:
-            bad("checkpoint_every", "an integer >= 0")
+            bad("checkpoint_every", "an integer >= 0 (0 = only at the end of learn)")
+        if self.seed < 0:
+            bad("seed", "an integer >= 0")
 
 
 @dataclass(frozen=True)
@@ -254,12 +256,12 @@ def make_sb3_config(method: str, preset: str = "paper", overrides: dict[str, Any
 
 
 def sb3_config_from_dict(d: dict[str, Any]) -> SB3Config:
-    cls = sb3_config_class(d.get("variant", ""))
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(d) - names
-    if unknown:
-        raise ValueError(f"unknown {cls.__name__} keys {sorted(unknown)}")
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+    if not isinstance(d, Mapping):
+        raise ValueError(f"an SB3 config must be a dict, got {type(d).__name__}")
+    variant = d.get("variant", "")
+    if not isinstance(variant, str):
+        raise ValueError(f"SB3Config.variant = {variant!r}: expected one of {sorted(SB3_ALGOS)}")
+    return config_from_mapping(sb3_config_class(variant), d)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal, Mapping
 
-from hpamoec.utils.config import doc, replace_checked
+from hpamoec.utils.config import check_types, config_from_mapping, doc, replace_checked
 
 Exploration = Literal["uncertainty", "random"]
 Schedule = Literal["exponential", "linear"]
@@ -95,6 +95,7 @@ class HPAMoECConfig:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"HPAMoECConfig.{name} = {getattr(self, name)!r}: expected {expected}")
 
+        check_types(self)
         if self.num_critics < 1:
             bad("num_critics", "an integer >= 1")
         if not self.omega or any((not math.isfinite(w)) or w < 0 for w in self.omega):
@@ -119,6 +120,12 @@ class HPAMoECConfig:
         for name in ("buffer_size", "batch_size", "num_candidates", "total_timesteps", "log_interval"):
             if getattr(self, name) < 1:
                 bad(name, "an integer >= 1")
+        if self.buffer_size < self.batch_size:
+            bad("buffer_size", f"a capacity >= batch_size ({self.batch_size}); a smaller buffer never fills a batch")
+        if self.checkpoint_every < 0:
+            bad("checkpoint_every", "an integer >= 0 (0 = only at the end of learn)")
+        if self.seed < 0:
+            bad("seed", "an integer >= 0")
         if self.schedule == "exponential":
             for a, b in (("varsigma_start", "varsigma_end"), ("epsilon_start", "epsilon_end"),
                          ("noise_std_start", "noise_std_end")):
@@ -172,9 +179,6 @@ def make_config(
 
 
 def config_from_dict(d: Mapping[str, Any]) -> HPAMoECConfig:
-    """Rebuild a config from ``dataclasses.asdict`` output (lists become tuples)."""
-    names = {f.name for f in dataclasses.fields(HPAMoECConfig)}
-    unknown = set(d) - names
-    if unknown:
-        raise ValueError(f"unknown HPAMoECConfig keys {sorted(unknown)}")
-    return HPAMoECConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+    """Rebuild a config from ``dataclasses.asdict`` output (lists become tuples); ValueError for a
+    non-dict, unknown keys or bad values."""
+    return config_from_mapping(HPAMoECConfig, d)

@@ -71,3 +71,36 @@ def load_agent(path: str | Path, env: Any = None, device: str | None = None, run
     for what ``env=None`` means: exact resume from the env snapshot, else prediction only)."""
     ckpt = resolve_checkpoint(path)
     return method_spec(checkpoint_method(ckpt)).load(ckpt, env=env, device=device, run_dir=run_dir)
+
+
+def run_env_config(checkpoint: str | Path, agent: Any = None) -> tuple[dict[str, Any], str | None]:
+    """``(env_config, note)``: the env a checkpoint's agent was trained on, never the defaults.
+
+    Inside a run folder (``RUN/checkpoints/X.pt``) it is ``RUN/config.json``'s ``env_config``;
+    when that file is missing or damaged, the copy stored in the checkpoint (``agent.env_config``
+    or the checkpoint header) with a ``note`` saying so. A checkpoint file outside a run folder
+    uses its stored copy. ValueError naming the files when neither exists.
+    """
+    from hpamoec.utils.runlog import read_run_config
+
+    ckpt = Path(checkpoint)
+    stored = getattr(agent, "env_config", None)
+    if stored is None:
+        try:
+            stored = read_checkpoint_header(ckpt).get("env_config")
+        except (ValueError, OSError):
+            stored = None
+    if ckpt.parent.name == "checkpoints":
+        cfg_path = ckpt.parent.parent / "config.json"
+        try:
+            return dict(read_run_config(cfg_path, required=("env_config",))["env_config"] or {}), None
+        except (FileNotFoundError, ValueError) as exc:
+            problem = str(exc)
+        if stored is None:
+            raise ValueError(f"{problem}; {ckpt} stores no env config either, so the env this agent was trained on "
+                             f"is unknown (evaluation never falls back to the defaults): restore {cfg_path}")
+        return dict(stored), f"{problem}; using the env config stored in {ckpt}"
+    if stored is None:
+        raise ValueError(f"{ckpt} stores no env config and is not inside a run folder (RUN/checkpoints/), so the env "
+                         f"it was trained on is unknown; evaluate its run folder instead")
+    return dict(stored), None

@@ -40,7 +40,7 @@ from hpamoec.sim import (
     TIME_WANTED,
     idm_acceleration,
 )
-from hpamoec.utils.config import doc, replace_checked
+from hpamoec.utils.config import check_types, doc, replace_checked
 from hpamoec.utils.io import atomic_write_json
 
 CONFIG_FORMAT = "hpamoec.agents.RuleBasedDriver/1"
@@ -75,6 +75,7 @@ class RuleConfig:
     seed: int = doc("Unused (the driver is deterministic); kept so every method config has a seed.", 0)
 
     def __post_init__(self) -> None:
+        check_types(self)
         if not self.lane_change_time > 0:
             raise ValueError(f"RuleConfig.lane_change_time = {self.lane_change_time!r}: expected a positive time [s]")
         if self.delta <= 0:
@@ -259,7 +260,7 @@ class RuleBasedDriver:
         if self.run_dir is not None:
             from hpamoec.utils.runlog import RunLogger
 
-            logger = RunLogger(self.run_dir, tensorboard=False)
+            logger = RunLogger(self.run_dir, tensorboard=False, fresh_check=False)
             logger.write_config({"method": "rule", "agent": dataclasses.asdict(self.config)})
             logger.close()
             self.save(self.run_dir / "checkpoints" / "latest.pt")

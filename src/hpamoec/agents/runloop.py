@@ -204,6 +204,7 @@ class RunAgent:
     run_dir: Path | None
     num_timesteps: int
     loop: RunLoop
+    env_config: Mapping[str, Any] | None = None  # the env it trains on, stored in checkpoints (else env.config)
 
     def _init_loop(self, defer_checkpoints: bool = False) -> None:
         cfg = self.config
@@ -252,6 +253,11 @@ class RunAgent:
         state["counters"] = {"num_timesteps": int(self.num_timesteps), "num_episodes": self.loop.num_episodes,
                              **own.pop("counters", {})}
         state.update(own)
+        env_config = self.env_config if self.env_config is not None else getattr(getattr(self, "env", None), "config", None)
+        if isinstance(env_config, Mapping):
+            import json
+
+            state["env_config"] = json.loads(json.dumps(dict(env_config), default=list))
         if full:
             state["loop"] = self.loop.state_dict()
             state["rng_global"] = global_rng_state()
@@ -277,12 +283,17 @@ class RunAgent:
         seeded with ``seed + num_timesteps``. ``run_dir`` defaults to the run folder holding
         ``path`` (``RUN_DIR/checkpoints/*.pt``) so ``learn`` keeps logging there.
         """
+        from hpamoec.utils.runlog import read_checkpoint
+
         path = Path(path)
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = read_checkpoint(path)
         if not isinstance(ckpt, dict) or ckpt.get("format") != cls.CHECKPOINT_FORMAT:
             fmt = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
             raise ValueError(f"{path} is not an {cls.LABEL} checkpoint (format {fmt!r})")
-        cfg = cls._config_from_dict(ckpt["config"])
+        try:
+            cfg = cls._config_from_dict(ckpt["config"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: the stored agent config is not usable ({exc})") from None
         if device is not None:
             cfg = dataclasses.replace(cfg, device=device)
         restored = False
@@ -291,6 +302,7 @@ class RunAgent:
         if run_dir is None and path.parent.name == "checkpoints":
             run_dir = path.parent.parent
         agent = cls._restore(ckpt, cfg, env, restored, run_dir)
+        agent.env_config = ckpt.get("env_config")
         agent.loop.num_episodes = int(ckpt["counters"]["num_episodes"])
         if "loop" in ckpt:
             agent.loop.load_state_dict(ckpt["loop"])

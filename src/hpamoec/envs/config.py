@@ -96,8 +96,33 @@ def _merge(base: dict, update: Mapping, path: str) -> dict:
                 raise ValueError(f"config key {path + key!r} must be a dict, got {type(value).__name__}")
             out[key] = _merge(base[key], value, path + key + ".")
         else:
+            _check_type(base[key], value, path + key)
             out[key] = copy.deepcopy(value)
     return out
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_type(default: Any, value: Any, key: str) -> None:
+    """A user's value must have its default's kind (a finite number, a bool, a string, a list of
+    numbers; None defaults take None or a number), so the range checks compare like with like."""
+    shown = repr(value) if len(repr(value)) <= 80 else repr(value)[:77] + "..."
+    if isinstance(default, bool):
+        ok, expected = isinstance(value, bool), "a bool (true/false)"
+    elif isinstance(default, (int, float)):
+        ok, expected = _is_number(value), "a finite number"
+    elif isinstance(default, str):
+        ok, expected = isinstance(value, str), "a string"
+    elif isinstance(default, (tuple, list)):
+        ok, expected = isinstance(value, (tuple, list)) and all(_is_number(v) for v in value), "a list of finite numbers"
+    elif default is None:
+        ok, expected = value is None or _is_number(value), "null or a finite number"
+    else:
+        ok, expected = True, ""
+    if not ok:
+        raise ValueError(f"config key {key!r} = {shown} is invalid: expected {expected}")
 
 
 def _check(cond: bool, key: str, expected: str, value: Any) -> None:
@@ -108,6 +133,8 @@ def _check(cond: bool, key: str, expected: str, value: Any) -> None:
 def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Defaults, then the preset named by ``config["preset"]``, then ``config``, deep-merged; validated."""
     config = config or {}
+    if not isinstance(config, Mapping):
+        raise ValueError(f"the env config must be a dict of keys (JSON object), got {type(config).__name__}")
     preset = config.get("preset", "paper")
     _check(isinstance(preset, str) and preset in PRESETS, "preset", f"one of {sorted(PRESETS)}", preset)
     cfg = _merge(_merge(default_config(), PRESETS[preset], ""), config, "")

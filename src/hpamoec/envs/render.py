@@ -184,6 +184,17 @@ def render_frame(
     return np.asarray(img, dtype=np.uint8)
 
 
+def check_video_writer(path: str | os.PathLike) -> None:
+    """ValueError (one line) when ``path`` cannot be written: not .gif/.mp4, or MP4 without imageio-ffmpeg."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"video path must end in .gif or .mp4; got {path.name!r}")
+    if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise ValueError(f"writing {path} (MP4) needs the package imageio-ffmpeg (pip install imageio-ffmpeg); "
+                         f"or give a .gif path")
+
+
 def write_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float = 15.0) -> Path:
     """Write RGB uint8 frames ``[H, W, 3]`` as a GIF (Pillow) or MP4 (imageio-ffmpeg), atomically.
 
@@ -203,6 +214,7 @@ def write_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: floa
             )
     if not fps > 0:
         raise ValueError(f"fps must be > 0; got {fps!r}")
+    check_video_writer(path)
     suffix = path.suffix.lower()
     if suffix == ".gif":
         images = [Image.fromarray(f) for f in frames]
@@ -214,11 +226,6 @@ def write_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: floa
             ),
         )
     if suffix == ".mp4":
-        if importlib.util.find_spec("imageio_ffmpeg") is None:
-            raise RuntimeError(
-                "writing MP4 needs the package imageio-ffmpeg (pip install imageio-ffmpeg); "
-                "or give a .gif path"
-            )
         import imageio.v2 as imageio
 
         with atomic_path(path, suffix=".mp4") as tmp:  # imageio picks the format from the name

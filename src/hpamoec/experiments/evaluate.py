@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import sys
 import time
 from pathlib import Path
@@ -185,6 +184,17 @@ def write_csv(path: str | Path, rows: list[Mapping[str, Any]]) -> Path:
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()), mode="w")
 
 
+def check_output_file(path: str | Path, what: str = "--out") -> Path:
+    """An output CSV path: not an existing folder, and its parent not a file (one-line ValueError)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a folder; evaluate writes a CSV file there, e.g. {path / 'sim.csv'}")
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            raise ValueError(f"{what} {path}: {parent} is a file, not a folder")
+    return path
+
+
 def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = None, episodes: int = 200,
              seed: int = DEFAULT_EVAL_SEED, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
              out: str | Path | None = None, extra: Mapping[str, Any] | None = None,
@@ -209,7 +219,7 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
     if out is not None:
         from hpamoec.utils.io import atomic_write_json
 
-        out = Path(out)
+        out = check_output_file(out)
         write_csv(out, rows)
         info = {"method": method, "label": method_spec(method).label, "scenario": scenario, "episodes": episodes,
                 "seed": seed, "num_envs": B, "engine": engine, "batch_invariant": batch_invariant, "csv": out.name, "summary": summary,
@@ -261,12 +271,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hpamoec.utils.config import merge_env_overrides, parse_env_overrides
+    from hpamoec.utils.device import check_device
 
     env_over = parse_env_overrides(args.env_set)
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: expected an integer >= 0 (episode k uses seed SEED + k)")
+    check_device(args.device)
+    if args.out is not None:
+        check_output_file(args.out)
     run_dir = None
     env_config: dict[str, Any] = {}
     if args.checkpoint is None:
@@ -279,15 +295,16 @@ def run(args: argparse.Namespace) -> int:
 
         agent, method, ckpt = RuleBasedDriver(), "rule", None
     else:
-        from hpamoec.agents.registry import load_agent, resolve_checkpoint
+        from hpamoec.agents.registry import load_agent, resolve_checkpoint, run_env_config
 
         ckpt = resolve_checkpoint(args.checkpoint)
         run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else None
-        if run_dir is not None and (run_dir / "config.json").exists():
-            env_config = json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
         agent = load_agent(ckpt, env=None, device=args.device)
         method = getattr(agent.config, "variant", None)
         method_spec(method)
+        env_config, note = run_env_config(ckpt, agent)
+        if note:
+            print(f"hpamoec evaluate: note: {note}", file=sys.stderr)
         if args.algo is not None and args.algo != method:
             raise ValueError(f"--algo {args.algo!r} but the checkpoint holds method {method!r}")
     env_config = merge_env_overrides(env_config, env_over)

@@ -14,7 +14,8 @@ collision or road departure; the last frame is then held for one second.
 from __future__ import annotations
 
 import argparse
-import json
+import sys
+import math
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -47,16 +48,15 @@ def load_policy(source: str | None, algo: str | None, random: bool, seed: int, d
         if method_spec(algo).learns:
             raise ValueError(f"method {algo!r} needs a checkpoint or run folder to render")
         return None, "rule", {}
-    from hpamoec.agents.registry import load_agent, resolve_checkpoint
+    from hpamoec.agents.registry import load_agent, resolve_checkpoint, run_env_config
 
     ckpt = resolve_checkpoint(source)
-    run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else None
-    env_config: dict[str, Any] = {}
-    if run_dir is not None and (run_dir / "config.json").exists():
-        env_config = json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
     agent = load_agent(ckpt, env=None, device=device)
     method = getattr(agent.config, "variant", None)
     method_spec(method)
+    env_config, note = run_env_config(ckpt, agent)
+    if note:
+        print(f"hpamoec render: note: {note}", file=sys.stderr)
     if algo is not None and algo != method:
         raise ValueError(f"--algo {algo!r} but the checkpoint holds method {method!r}")
     return agent, method, env_config
@@ -101,11 +101,17 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
     import gymnasium as gym
 
     import hpamoec  # noqa: F401  (registers hpamoec/Highway-v0)
-    from hpamoec.envs.render import write_video
+    from hpamoec.envs.render import check_video_writer, write_video
     from hpamoec.utils.config import merge_env_overrides
 
-    if not seconds > 0:
-        raise ValueError(f"--seconds must be > 0, got {seconds}")
+    if not seconds > 0 or not math.isfinite(seconds):
+        raise ValueError(f"--seconds must be a finite number > 0, got {seconds}")
+    if fps is not None and not (fps > 0 and math.isfinite(fps)):
+        raise ValueError(f"--fps {fps:g}: expected a finite number of frames per second > 0 (omit it for real time)")
+    out = Path(out)
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a folder; give a .gif or .mp4 file path")
+    check_video_writer(out)
     policy, method, env_config = load_policy(source, algo, random, seed, device)
     env_config = merge_env_overrides(env_config, {**dict(env_overrides or {}), "duration": float(seconds)})
     if method != "random":
@@ -119,7 +125,7 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
         policy = RandomPolicy(env, seed)
     frames, info = record_episode(policy, env, seed=seed)
     tick_hz = float(env.unwrapped.config["simulation_frequency"])
-    fps = float(fps) if fps else tick_hz
+    fps = float(fps) if fps is not None else tick_hz
     if info["crashed"] or info["offroad"]:
         frames += [frames[-1]] * int(round(fps))  # hold the last frame one second
     path = write_video(frames, out, fps=fps)
@@ -154,6 +160,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hpamoec.utils.config import parse_env_overrides
+    from hpamoec.utils.device import check_device
+
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: expected an integer >= 0")
+    check_device(args.device)
 
     res = render_episode(args.checkpoint, args.out, algo=args.algo, random=args.random, seconds=args.seconds,
                          seed=args.seed, fps=args.fps, env_overrides=parse_env_overrides(args.env_set),

@@ -26,7 +26,6 @@ import argparse
 import concurrent.futures as futures
 import json
 import os
-import shutil
 import subprocess
 import sys
 import threading
@@ -211,17 +210,15 @@ def _say(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
-def _fresh_start(run_dir: Path) -> None:
-    """A run that died before its first checkpoint: drop its partial logs so train() starts clean."""
-    for name in ("progress.csv", "episodes.csv", DONE_FILE):
-        (run_dir / name).unlink(missing_ok=True)
-    shutil.rmtree(run_dir / "tb", ignore_errors=True)
-
-
-def _eval_env_config(run_dir: Path, method: str, settings: Mapping[str, Any]) -> dict[str, Any]:
+def _eval_env_config(run_dir: Path, method: str, settings: Mapping[str, Any], agent: Any = None) -> dict[str, Any]:
     if not method_spec(method).learns:
         return dict(settings.get("env_overrides") or {})
-    return json.loads((run_dir / "config.json").read_text()).get("env_config", {}) or {}
+    from hpamoec.agents.registry import run_env_config
+
+    env_config, note = run_env_config(run_dir / "checkpoints" / "latest.pt", agent)
+    if note:
+        _say(f"{method}/seed{run_dir.name[4:]}: note: {note}")
+    return env_config
 
 
 def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
@@ -252,8 +249,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
                 _say(f"{method}/seed{seed}: resuming from checkpoints/latest.pt up to {steps} transitions")
                 agent, _ = resume(run_dir, steps=steps, progress=True)
                 did["trained"] = "resumed"
-            else:
-                _fresh_start(run_dir)
+            else:  # a run that died before its first checkpoint starts clean (the sweep owns its folders)
                 _say(f"{method}/seed{seed}: training {steps} transitions ({settings['preset']} preset, "
                      f"B = {settings['num_envs']})")
                 agent, _ = train(method, preset=settings["preset"], steps=steps, num_envs=int(settings["num_envs"]),
@@ -261,7 +257,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
                                  env_overrides=settings.get("env_overrides") or {},
                                  checkpoint_every=settings.get("checkpoint_every"),
                                  device=settings.get("device", "auto"), progress=True,
-                                 engine=settings.get("engine", "ours"))
+                                 engine=settings.get("engine", "ours"), overwrite=True)
                 did["trained"] = "trained"
             n = int(getattr(agent, "num_timesteps", 0))
             if n < steps:
@@ -286,7 +282,7 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
                 from hpamoec.agents.registry import load_agent
 
                 agent = load_agent(run_dir / "checkpoints" / "latest.pt", env=None, device="cpu")
-        env_cfg = _eval_env_config(run_dir, method, settings)
+        env_cfg = _eval_env_config(run_dir, method, settings, agent)
         extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.learns else None,
                  "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
         highd = {"highd_dir": settings["highd_dir"]} if scenario == "highd" else None
@@ -400,6 +396,10 @@ def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local",
     if not todo:
         return tracker
     print(f"sweep {runs_dir}: {len(todo)} runs on {backend} ({workers} workers) | {tracker.line()}", flush=True)
+    from hpamoec.utils.runlog import mark_run_dir
+
+    for m, s in todo:  # the run folders are ours before their train.log is opened (utils/runlog.py)
+        mark_run_dir(run_dir_of(runs_dir, m, s))
     if backend == "local":
         def job(method: str, seed: int) -> None:
             log = run_dir_of(runs_dir, method, seed) / LOG_FILE

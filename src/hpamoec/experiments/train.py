@@ -28,7 +28,20 @@ from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides, to_dict
 
-__all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides"]
+__all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides",
+           "TrainingInterrupted"]
+
+
+class TrainingInterrupted(Exception):
+    """Ctrl-C during training: the step reached, the run folder and the last checkpoint's step."""
+
+    def __init__(self, step: int, run_dir: Path, checkpoint_step: int | None):
+        self.step, self.run_dir, self.checkpoint_step = int(step), Path(run_dir), checkpoint_step
+        saved = (f"the last checkpoint (step {checkpoint_step}) is intact" if checkpoint_step is not None
+                 else "no checkpoint was written yet")
+        resume = (f"resume with hpamoec train --resume --out {run_dir}" if checkpoint_step is not None
+                  else f"start again with --overwrite --out {run_dir}")
+        super().__init__(f"interrupted at step {step}; {resume} ({saved})")
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -63,19 +76,27 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
 def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
           out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
-          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours") -> tuple[Any, Path]:
-    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``."""
+          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours",
+          overwrite: bool = False) -> tuple[Any, Path]:
+    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``.
+
+    The run folder is claimed first (utils/runlog.py: marker, lock): a folder that already holds a
+    run or stale logs is refused unless ``overwrite`` clears it; Ctrl-C raises
+    :class:`TrainingInterrupted`.
+    """
     from hpamoec.envs import ENGINES, make_vector_env
+    from hpamoec.utils.device import check_device
+    from hpamoec.utils.runlog import claim_run_dir
 
     spec = method_spec(method)
     if engine not in ENGINES:
         raise ValueError(f"--engine must be one of {ENGINES}, got {engine!r}")
     if num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {num_envs}")
+    if seed < 0:
+        raise ValueError(f"--seed {seed}: expected an integer >= 0")
+    check_device(device)
     run_dir = Path(out) if out is not None else Path("runs") / f"{method}-seed{seed}"
-    if (run_dir / "checkpoints" / "latest.pt").exists():
-        raise ValueError(f"{run_dir} already holds a run (checkpoints/latest.pt); use --resume to continue it "
-                         f"or choose another --out")
     over = dict(overrides or {})
     fields = {f.name for f in dataclasses.fields(spec.config_class)}
     over.setdefault("seed", seed)
@@ -93,11 +114,12 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
                         {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
                          "env_set": dict(env_overrides or {})})
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _merge_config(run_dir, ours)
-    env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
-    agent = spec.build(env, agent_cfg, run_dir=run_dir)
-    _learn(agent, total, run_dir, ours, progress, callback)
+    with claim_run_dir(run_dir, fresh=True, overwrite=overwrite):
+        _merge_config(run_dir, ours)
+        env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
+        agent = spec.build(env, agent_cfg, run_dir=run_dir)
+        agent.env_config = env_cfg  # stored in its checkpoints (evaluation never falls back to defaults)
+        _learn(agent, total, run_dir, ours, progress, callback)
     return agent, run_dir
 
 
@@ -105,33 +127,53 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
            callback=None) -> tuple[Any, Path]:
     """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
     from hpamoec.envs import make_vector_env
+    from hpamoec.utils.runlog import claim_run_dir, read_run_config
 
     run_dir = Path(run_dir)
     cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
-    if not cfg_path.exists() or not ckpt.exists():
-        raise FileNotFoundError(f"{run_dir} is not a resumable run folder (needs config.json and "
-                                f"checkpoints/latest.pt)")
-    ours = json.loads(cfg_path.read_text())
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"--out {run_dir} is not a resumable run folder (no such folder)")
+    if not ckpt.exists():
+        raise FileNotFoundError(f"{run_dir} is not a resumable run folder (no checkpoints/latest.pt)")
+    ours = read_run_config(cfg_path, required=("method", "train.steps", "train.num_envs", "train.seed", "env_config"))
     method = ours.get("method")
+    if not isinstance(method, str):
+        raise ValueError(f"{cfg_path}: key 'method' = {method!r} is not a method name")
     spec = method_spec(method)
-    if "train" not in ours or "env_config" not in ours:
-        raise ValueError(f"{cfg_path} was not written by `hpamoec train` (no 'train'/'env_config' keys)")
-    total = int(steps if steps is not None else ours["train"]["steps"])
-    agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
-    if getattr(agent, "env", None) is None and spec.learns:
-        # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
-        env = make_vector_env(int(ours["train"]["num_envs"]), config=ours["env_config"],
-                              seed=int(ours["train"]["seed"]), engine=ours["train"].get("engine", "ours"))
-        agent = spec.load(ckpt, env=env, device=device, run_dir=run_dir)
-    ours["train"]["steps"] = total
-    _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
+    if steps is not None and steps < 1:
+        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    try:
+        total = int(steps if steps is not None else ours["train"]["steps"])
+        num_envs, seed = int(ours["train"]["num_envs"]), int(ours["train"]["seed"])
+    except (TypeError, ValueError):
+        raise ValueError(f"{cfg_path}: train.steps, train.num_envs and train.seed must be integers") from None
+    with claim_run_dir(run_dir):
+        agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
+        if getattr(agent, "env", None) is None and spec.learns:
+            # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
+            env = make_vector_env(num_envs, config=ours["env_config"], seed=seed,
+                                  engine=ours["train"].get("engine", "ours"))
+            agent = spec.load(ckpt, env=env, device=device, run_dir=run_dir)
+        agent.env_config = ours["env_config"]
+        ours["train"]["steps"] = total
+        _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
     return agent, run_dir
 
 
 def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool, callback) -> None:
     # The agent merges its own keys into config.json at the start of learn (RunLogger.write_config);
     # ours go back on top at the end so the train command's view is the final word.
-    agent.learn(total, callback=callback, progress_bar=progress)
+    try:
+        agent.learn(total, callback=callback, progress_bar=progress)
+    except KeyboardInterrupt:
+        from hpamoec.utils.runlog import read_checkpoint_header
+
+        latest = run_dir / "checkpoints" / "latest.pt"
+        try:
+            ckpt_step = int(read_checkpoint_header(latest)["num_timesteps"]) if latest.exists() else None
+        except (ValueError, OSError):
+            ckpt_step = None
+        raise TrainingInterrupted(int(getattr(agent, "num_timesteps", 0)), run_dir, ckpt_step) from None
     _merge_config(run_dir, ours)
 
 
@@ -164,10 +206,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the run folder --out from its checkpoints/latest.pt (method and configs from its "
                         "config.json)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="start over in a run folder that holds a run or the logs of one that stopped before its "
+                        "first checkpoint: clears config.json, the CSVs, tb/, checkpoints/ and eval/ first "
+                        "(never in a folder hpamoec did not create)")
     add_shared(p, ["--progress", "--device", "--torch-threads", "--engine", "--debug"])
 
 
 def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except TrainingInterrupted as exc:
+        print(f"hpamoec train: {exc}", file=sys.stderr)
+        return 130
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hpamoec.utils.device import check_device, check_threads
+
+    check_threads(args.torch_threads)
+    check_device(args.device)
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: expected an integer >= 0")
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps {args.steps}: expected an integer >= 1")
+    if args.checkpoint_every is not None and args.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every {args.checkpoint_every}: expected an integer >= 0 "
+                         f"(0 = only at the end of training)")
     if args.torch_threads:
         import torch
 
@@ -179,10 +244,14 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--resume needs --out RUN_DIR (the run folder to continue)")
         refused = [name for name, given in (("--set", args.set_), ("--env-set", args.env_set),
                                             ("--checkpoint-every", args.checkpoint_every is not None),
-                                            ("--engine", args.engine != "ours")) if given]
+                                            ("--engine", args.engine != "ours"),
+                                            ("--overwrite", args.overwrite)) if given]
         if refused:
             raise ValueError(f"--resume continues a run with its saved configs; {', '.join(refused)} cannot change them")
-        saved = json.loads((Path(args.out) / "config.json").read_text()) if (Path(args.out) / "config.json").exists() else {}
+        from hpamoec.utils.runlog import read_run_config
+
+        cfg_path = Path(args.out) / "config.json"
+        saved = read_run_config(cfg_path) if cfg_path.exists() else {}
         if args.algo is not None and saved.get("method") not in (None, args.algo):
             raise ValueError(f"--algo {args.algo!r} but {args.out} holds a {saved.get('method')!r} run")
         agent, run_dir = resume(args.out, steps=args.steps, device=None if args.device == "auto" else args.device,
@@ -194,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
                                seed=args.seed, out=args.out, overrides=parse_overrides(args.set_),
                                env_overrides=parse_env_overrides(args.env_set),
                                checkpoint_every=args.checkpoint_every, device=args.device, progress=progress,
-                               engine=args.engine)
+                               engine=args.engine, overwrite=args.overwrite)
     n = int(getattr(agent, "num_timesteps", 0))
     print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
     print(f"evaluate with: hpamoec evaluate {run_dir}")

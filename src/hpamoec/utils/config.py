@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import typing
 from typing import Any, Mapping, TypeVar
+
+import numpy as np
 
 T = TypeVar("T")
 
@@ -35,9 +38,9 @@ def _coerce(value: Any, tp: Any, name: str) -> Any:
             return False
         raise ValueError(f"config key {name!r}: expected a boolean, got {value!r}")
     if tp is int:
-        return int(value)
+        return int(value.strip())
     if tp is float:
-        return float(value)
+        return float(value.strip())
     if tp is str:
         return value
     if origin is tuple or tp is tuple:
@@ -72,16 +75,90 @@ def replace_checked(cfg: T, overrides: Mapping[str, Any] | None = None) -> T:
             )
         try:
             changes[key] = _coerce(value, hints[key], key)
-        except (TypeError, ValueError, json.JSONDecodeError) as exc:
-            raise ValueError(f"config key {key!r}: cannot read {value!r} as {hints[key]}: {exc}") from exc
+        except (TypeError, ValueError, RecursionError, OverflowError) as exc:
+            raise ValueError(f"config key {key!r}: cannot read {_short(value)} as {_type_name(hints[key])}: "
+                             f"{_short(str(exc), 120, quote=False)}") from None
     return dataclasses.replace(cfg, **changes)
+
+
+def _short(value: Any, limit: int = 80, quote: bool = True) -> str:
+    """``repr(value)`` (or ``str`` with ``quote=False``) cut to ``limit`` characters, on one line."""
+    text = repr(value) if quote else str(value)
+    text = text.replace("\n", " ")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _type_ok(value: Any, tp: Any) -> bool:
+    """Whether ``value`` is of the field type ``tp`` (int, float, bool, str, tuple[...], Optional, Literal)."""
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return True
+    if tp is bool:
+        return isinstance(value, (bool, np.bool_))
+    if tp is int:
+        return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if tp is float:
+        return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+                and math.isfinite(float(value)))
+    if tp is str:
+        return isinstance(value, str)
+    if origin is tuple or tp is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (tuple, list)):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_type_ok(v, args[0]) for v in value)
+        if args:
+            return len(args) == len(value) and all(_type_ok(v, a) for v, a in zip(value, args))
+        return True
+    if origin is typing.Union or str(origin) == "types.UnionType":
+        return any(_type_ok(value, a) if a is not type(None) else value is None for a in typing.get_args(tp))
+    if origin is typing.Literal:
+        return value in typing.get_args(tp)
+    if origin is not None and isinstance(origin, type):
+        return isinstance(value, origin)
+    return isinstance(value, tp) if isinstance(tp, type) else True
+
+
+def check_types(cfg: Any) -> None:
+    """Refuse a dataclass config whose fields do not have their declared types (ValueError naming
+    the field and the type); call it first in ``__post_init__`` so the range checks compare numbers.
+    Floats must be finite; ints are accepted where a float is declared."""
+    hints = typing.get_type_hints(type(cfg))
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if not _type_ok(value, hints[f.name]):
+            raise ValueError(f"{type(cfg).__name__}.{f.name} = {_short(value)}: expected {_type_name(hints[f.name])}"
+                             + (" (finite)" if "float" in _type_name(hints[f.name]) else ""))
+
+
+def config_from_mapping(cls: type[T], d: Any, what: str = "") -> T:
+    """``cls(**d)`` for a dict from a JSON file or a checkpoint: ValueError (naming ``what``) for a
+    non-dict, unknown keys or bad values; lists become tuples."""
+    where = f"{what}: " if what else ""
+    if not isinstance(d, Mapping):
+        raise ValueError(f"{where}{cls.__name__} must be a JSON object / dict, got {type(d).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(str(k) for k in set(d) - names)
+    if unknown:
+        raise ValueError(f"{where}unknown {cls.__name__} keys {unknown}")
+    try:
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}{_short(str(exc), 300, quote=False)}") from None
 
 
 def _key_value(item: str, what: str, hint: str = "") -> tuple[str, str]:
     """``"key=value"`` -> ``("key", "value")``; a ValueError naming ``what`` and the rule otherwise."""
     if "=" not in item:
-        raise ValueError(f"{what} {item!r} must look like key=value{hint}")
+        raise ValueError(f"{what} {_short(item)} must look like key=value{hint}")
     key, value = item.split("=", 1)
+    if not key.strip():
+        raise ValueError(f"{what} {_short(item)}: empty key (expected key=value{hint})")
     return key.strip(), value.strip()
 
 
@@ -101,12 +178,14 @@ def _parse_value(text: str) -> Any:
         return None
     try:
         return json.loads(t)
+    except RecursionError:
+        raise ValueError(f"value {_short(t)} is nested too deeply") from None
     except json.JSONDecodeError:
         if "," in t and not t.startswith(("[", "{")):
             parts = [p.strip() for p in t.split(",") if p.strip()]
             try:
                 return [json.loads(p) for p in parts]
-            except json.JSONDecodeError:
+            except (json.JSONDecodeError, RecursionError):
                 return parts
         return t
 
@@ -117,6 +196,10 @@ def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
     for item in items or []:
         key, value = _key_value(item, "--env-set", " (dotted key, e.g. action.acc_max=2)")
         parts = [p.strip() for p in key.split(".")]
+        try:
+            parsed = _parse_value(value)
+        except ValueError as exc:
+            raise ValueError(f"--env-set {key}: {exc}") from None
         if not all(parts):
             raise ValueError(f"--env-set {item!r}: empty part in the dotted key {key!r}")
         node = out
@@ -125,7 +208,9 @@ def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
             if not isinstance(nxt, dict):
                 raise ValueError(f"--env-set {item!r}: {p!r} was already set to a value, not a section")
             node = nxt
-        node[parts[-1]] = _parse_value(value)
+        if isinstance(node.get(parts[-1]), dict):
+            raise ValueError(f"--env-set {_short(item)}: {key!r} is a section set by another --env-set; give its keys")
+        node[parts[-1]] = parsed
     return out
 
 

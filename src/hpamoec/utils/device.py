@@ -1,6 +1,38 @@
-"""Torch device selection: ``"auto"`` picks CUDA when present."""
+"""Torch device selection: ``"auto"`` picks CUDA when present; bad names are one-line errors."""
 
 from __future__ import annotations
+
+import re
+
+_DEVICE = re.compile(r"^(auto|cpu|mps|cuda(:\d+)?)$")
+
+
+def check_device(device: str, what: str = "--device") -> str:
+    """``device`` if it names a usable torch device: auto, cpu, cuda, cuda:N (needs CUDA and that
+    many GPUs) or mps (needs Apple's MPS); ValueError naming ``what`` and the rule otherwise."""
+    if not isinstance(device, str) or not _DEVICE.match(device.strip()):
+        raise ValueError(f"{what} {device!r}: expected auto, cpu, cuda, cuda:N or mps")
+    device = device.strip()
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"{what} {device}: CUDA is not available on this machine (torch "
+                             f"{torch.__version__}); use --device cpu or auto")
+        index = int(device.split(":")[1]) if ":" in device else 0
+        if index >= torch.cuda.device_count():
+            raise ValueError(f"{what} {device}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    if device == "mps":
+        import torch
+
+        if not (getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()):
+            raise ValueError(f"{what} mps: Apple's MPS is not available on this machine; use --device cpu or auto")
+    return device
+
+
+def check_threads(n: int | None, what: str = "--torch-threads") -> None:
+    if n is not None and int(n) < 0:
+        raise ValueError(f"{what} {n}: expected an integer >= 0 (0 = torch's default)")
 
 
 def resolve_device(device: str = "auto"):
@@ -8,4 +40,4 @@ def resolve_device(device: str = "auto"):
 
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(device)
+    return torch.device(check_device(device))

@@ -12,18 +12,165 @@ RUN_DIR/
 CSV files keep one header; when a new key appears the file is rewritten (atomically) with the
 widened header, so columns never shift. On resume from step S, rows with ``step > S`` (written
 after the checkpoint by the interrupted run) are dropped, and TensorBoard purges events after S.
+
+Ownership (docs/experiments.md, "Run folders are owned"): :func:`claim_run_dir` is how every
+writer takes a run folder, and :class:`RunLogger` takes it on creation and gives it back on
+``close``. A claim
+
+- refuses a path that is a file, and a non-empty folder without the marker file ``.hpamoec-run``
+  (someone else's folder; an older run folder holding a readable ``checkpoints/latest.pt`` is
+  adopted and marked);
+- holds an exclusive lock on ``.hpamoec.lock`` (filelock) until released, so a second process
+  writing the same folder fails at once; claims within one process nest;
+- for a fresh start (no checkpoint to resume from), refuses a folder that holds a checkpoint or
+  the logs of a run that died before its first checkpoint, unless ``overwrite`` clears them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import json
 import math
 import os
+import shutil
+import threading
+import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json, read_torch_header
+
+
+RUN_MARKER = ".hpamoec-run"  # JSON {"hpamoec": "run folder", "created": ...}: this folder is ours
+LOCK_FILE = ".hpamoec.lock"  # held (filelock) by the one process writing the folder
+# what a run writes (cleared by --overwrite); other files (the sweep's train.log, the user's notes) stay
+RUN_OUTPUTS = ("config.json", "progress.csv", "episodes.csv", "tb", "checkpoints", "done.json", "eval")
+STALE_LOGS = ("progress.csv", "episodes.csv", "tb")
+_BOOKKEEPING = {RUN_MARKER, LOCK_FILE}
+_HELD: dict[str, list[Any]] = {}  # resolved run folder -> [FileLock, claims in this process]
+_HELD_LOCK = threading.Lock()
+
+
+def is_marked(run_dir: str | os.PathLike) -> bool:
+    return (Path(run_dir) / RUN_MARKER).is_file()
+
+
+def _adoptable(run_dir: Path) -> bool:
+    """A folder written before markers existed: it holds a checkpoint with an hpamoec header."""
+    latest = run_dir / "checkpoints" / "latest.pt"
+    if not latest.is_file():
+        return False
+    try:
+        return bool(read_checkpoint_header(latest).get("format"))
+    except (ValueError, OSError):
+        return False
+
+
+def mark_run_dir(run_dir: str | os.PathLike) -> Path:
+    """Create ``run_dir`` (or check it) and write its marker; ValueError for a file or a foreign
+    non-empty folder (one line naming the folder and the rule)."""
+    run_dir = Path(run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise ValueError(f"--out {run_dir} is a file, not a folder; give a run folder path")
+    if run_dir.is_dir() and not is_marked(run_dir):
+        others = sorted(p.name for p in run_dir.iterdir() if p.name not in _BOOKKEEPING)
+        if others and not _adoptable(run_dir):
+            shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
+            raise ValueError(f"{run_dir} is not an hpamoec run folder (no {RUN_MARKER} marker) and is not empty "
+                             f"({shown}); refusing to write into it: choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if not is_marked(run_dir):
+        from hpamoec.utils.io import atomic_write_json
+
+        atomic_write_json(run_dir / RUN_MARKER, {"hpamoec": "run folder", "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    return run_dir
+
+
+def clear_run_outputs(run_dir: str | os.PathLike) -> list[str]:
+    """Remove what a run wrote (:data:`RUN_OUTPUTS`); returns the names removed."""
+    run_dir, gone = Path(run_dir), []
+    for name in RUN_OUTPUTS:
+        p = run_dir / name
+        if p.is_dir():
+            shutil.rmtree(p)
+            gone.append(name)
+        elif p.exists():
+            p.unlink()
+            gone.append(name)
+    return gone
+
+
+def _acquire(run_dir: Path) -> None:
+    from filelock import FileLock, Timeout
+
+    key = str(run_dir.resolve())
+    with _HELD_LOCK:
+        held = _HELD.get(key)
+        if held is not None:
+            held[1] += 1
+            return
+        lock = FileLock(str(run_dir / LOCK_FILE), timeout=0)
+        try:
+            lock.acquire()
+        except Timeout:
+            raise ValueError(f"{run_dir} is in use by another hpamoec process (it holds {run_dir / LOCK_FILE}); "
+                             f"wait for it to finish or choose another --out") from None
+        _HELD[key] = [lock, 1]
+
+
+def release_run_dir(run_dir: str | os.PathLike) -> None:
+    key = str(Path(run_dir).resolve())
+    with _HELD_LOCK:
+        held = _HELD.get(key)
+        if held is None:
+            return
+        held[1] -= 1
+        if held[1] <= 0:
+            held[0].release()
+            del _HELD[key]
+
+
+def holds_run_dir(run_dir: str | os.PathLike) -> bool:
+    """Whether this process holds a claim on ``run_dir``."""
+    return str(Path(run_dir).resolve()) in _HELD
+
+
+def acquire_run_dir(run_dir: str | os.PathLike, fresh: bool = False, overwrite: bool = False) -> Path:
+    """Claim ``run_dir`` (see the module doc); pair with :func:`release_run_dir`.
+
+    ``fresh``: the caller starts a new run (step 0) here, so a checkpoint or stale logs are refused
+    unless ``overwrite`` clears them.
+    """
+    run_dir = mark_run_dir(run_dir)
+    _acquire(run_dir)
+    try:
+        if fresh:
+            found = [n for n in ("checkpoints/latest.pt", *STALE_LOGS) if (run_dir / n).exists()]
+            if overwrite:
+                clear_run_outputs(run_dir)
+            elif "checkpoints/latest.pt" in found:
+                raise ValueError(f"{run_dir} already holds a run (checkpoints/latest.pt); continue it with "
+                                 f"`hpamoec train --resume --out {run_dir}`, or start over with --overwrite")
+            elif found:
+                raise ValueError(f"{run_dir} holds logs of a run that stopped before its first checkpoint "
+                                 f"({', '.join(found)}); start over with --overwrite (clears them) or choose "
+                                 f"another --out")
+    except BaseException:
+        release_run_dir(run_dir)
+        raise
+    return run_dir
+
+
+@contextlib.contextmanager
+def claim_run_dir(run_dir: str | os.PathLike, fresh: bool = False, overwrite: bool = False) -> Iterator[Path]:
+    """``with claim_run_dir(path, fresh=...)``: :func:`acquire_run_dir` ... :func:`release_run_dir`."""
+    run_dir = acquire_run_dir(run_dir, fresh=fresh, overwrite=overwrite)
+    try:
+        yield run_dir
+    finally:
+        release_run_dir(run_dir)
 
 
 class CsvTable:
@@ -83,20 +230,29 @@ def _fmt(v: Any) -> Any:
 class RunLogger:
     """Writes config.json, progress.csv, episodes.csv, TensorBoard events and checkpoints.
 
-    ``resume_step``: continue an existing run folder from that step (see module doc).
+    ``resume_step``: continue an existing run folder from that step (see module doc); None starts
+    a fresh run, refused in a folder with a checkpoint or stale logs unless ``overwrite``
+    (``fresh_check=False``: a writer that replaces its checkpoint whole, e.g. the rule driver).
+    The logger claims the folder (lock and marker) until :meth:`close`.
     """
 
-    def __init__(self, run_dir: str | os.PathLike, resume_step: int | None = None, tensorboard: bool = True):
-        self.run_dir = Path(run_dir)
-        self.ckpt_dir = self.run_dir / "checkpoints"
-        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
-        self.progress = CsvTable(self.run_dir / "progress.csv", resume_step)
-        self.episodes = CsvTable(self.run_dir / "episodes.csv", resume_step)
-        self._tb = None
-        if tensorboard:
-            from torch.utils.tensorboard import SummaryWriter
+    def __init__(self, run_dir: str | os.PathLike, resume_step: int | None = None, tensorboard: bool = True,
+                 overwrite: bool = False, fresh_check: bool = True):
+        self.run_dir = acquire_run_dir(run_dir, fresh=resume_step is None and fresh_check, overwrite=overwrite)
+        self._claimed = True
+        try:
+            self.ckpt_dir = self.run_dir / "checkpoints"
+            self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+            self.progress = CsvTable(self.run_dir / "progress.csv", resume_step)
+            self.episodes = CsvTable(self.run_dir / "episodes.csv", resume_step)
+            self._tb = None
+            if tensorboard:
+                from torch.utils.tensorboard import SummaryWriter
 
-            self._tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=resume_step)
+                self._tb = SummaryWriter(str(self.run_dir / "tb"), purge_step=resume_step)
+        except BaseException:
+            self.close()
+            raise
 
     def write_config(self, config: Mapping[str, Any]) -> None:
         """Merge ``config``'s top-level keys into config.json (keys written by others, e.g. the
@@ -125,26 +281,33 @@ class RunLogger:
         return latest
 
     def close(self) -> None:
-        if self._tb is not None:
+        if getattr(self, "_tb", None) is not None:
             self._tb.close()
             self._tb = None
+        if self._claimed:
+            self._claimed = False
+            release_run_dir(self.run_dir)
 
 
 def checkpoint_header(state: Mapping[str, Any]) -> dict[str, Any]:
-    """The small header stored inside a checkpoint: its format, method and step."""
+    """The small header stored inside a checkpoint: its format, method, step and (when the
+    checkpoint stores it) the env config the agent was trained on."""
     config = state.get("config") or {}
-    return {"format": str(state.get("format", "")), "method": config.get("variant"),
-            "num_timesteps": int((state.get("counters") or {}).get("num_timesteps", 0))}
+    header = {"format": str(state.get("format", "")), "method": config.get("variant"),
+              "num_timesteps": int((state.get("counters") or {}).get("num_timesteps", 0))}
+    if state.get("env_config") is not None:
+        header["env_config"] = state["env_config"]
+    return header
 
 
 def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
     """``{"format", "method", "num_timesteps"}`` of a checkpoint, without loading its payload
     (a JSON checkpoint, e.g. the rule driver's, is read whole: it is only a config)."""
-    import json
-
     path = Path(path)
     with open(path, "rb") as fh:
         head = fh.read(1)
+    if not head:
+        raise ValueError(f"{path} is not an hpamoec checkpoint: the file is empty")
     if head == b"{":
         try:
             return checkpoint_header(json.loads(path.read_text()))
@@ -158,7 +321,52 @@ def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
     try:
         data = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as exc:
-        raise ValueError(f"{path} is not an hpamoec checkpoint: {exc}") from None
+        detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise ValueError(f"{path} is not a readable hpamoec checkpoint (damaged or truncated: {detail})") from None
     if not isinstance(data, dict) or "format" not in data:
         raise ValueError(f"{path} is not an hpamoec checkpoint")
     return checkpoint_header(data)
+
+
+def read_checkpoint(path: str | os.PathLike) -> Any:
+    """``torch.load`` of a checkpoint; a truncated, empty or foreign file is a one-line ValueError
+    naming it."""
+    import torch
+
+    path = Path(path)
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except FileNotFoundError:
+        raise
+    except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError, ... for damaged files
+        detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise ValueError(f"{path} is not a readable checkpoint (damaged or truncated: {detail}); use another "
+                         f"checkpoint, e.g. one of {path.parent}/step_*.pt") from None
+
+
+def read_run_config(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A run's config.json as a dict: one-line ValueError naming the file for invalid JSON, a
+    non-object, or a missing ``required`` dotted key (e.g. ``"train.steps"``); FileNotFoundError
+    when it is missing."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file (a run folder's config.json)")
+    try:
+        data = json.loads(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path} is not valid JSON: not UTF-8 text ({exc.reason})") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path} is not valid JSON (damaged or truncated?): {exc.msg} at line {exc.lineno} "
+                         f"column {exc.colno}") from None
+    except RecursionError:
+        raise ValueError(f"{path} is not usable JSON: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a JSON object (keys method, agent, env_config, train, ...), "
+                         f"got a JSON {type(data).__name__}")
+    for key in required:
+        node: Any = data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                raise ValueError(f"{path} has no key {key!r} (not written by `hpamoec train`, or edited)")
+            node = node[part]
+    return data
