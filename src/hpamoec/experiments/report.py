@@ -95,6 +95,60 @@ def discover_runs(runs_dir: str | Path) -> dict[str, dict[int, Path]]:
     return out
 
 
+EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_METRICS if m != "CR_step"))
+
+
+def read_table(path: Path, columns: Sequence[str] = ("step",)):
+    """A CSV the report reads, as a DataFrame; a damaged file (empty, truncated, unparsable, missing
+    ``columns``) is a one-line ValueError naming it (the report never drops a file silently)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"{path} is empty (no CSV header); delete it and re-run the sweep to redo it") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        detail = " ".join(str(exc).split())[:160]
+        raise ValueError(f"{path} is not a readable CSV ({detail}); delete it and re-run the sweep to redo it") from None
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise ValueError(f"{path} lacks the column(s) {missing}; delete it and re-run the sweep to redo it")
+    return df
+
+
+def _expected_episodes(csv: Path) -> int | None:
+    """The episode count an evaluation CSV must hold: from its JSON summary beside it, else the
+    sweep's settings (``RUNS_DIR/sweep.json``)."""
+    import json
+
+    for meta in (csv.with_suffix(".json"), csv.parents[3] / "sweep.json" if len(csv.parents) > 3 else None):
+        if meta is None or not meta.is_file():
+            continue
+        try:
+            n = json.loads(meta.read_text()).get("episodes")
+        except (ValueError, AttributeError):
+            raise ValueError(f"{meta} is not a readable JSON object (damaged?); it gives the episode count of "
+                             f"{csv}") from None
+        if isinstance(n, int):
+            return n
+    return None
+
+
+def read_eval_csv(csv: Path):
+    """One run's evaluation CSV, checked whole: every metric column, episodes 0..n-1 once each,
+    n as recorded (a truncated file is refused, not averaged)."""
+    df = read_table(csv, EVAL_COLUMNS)
+    n = _expected_episodes(csv)
+    episodes = sorted(int(e) for e in df["episode"]) if df["episode"].notna().all() else None
+    if episodes is None or episodes != list(range(len(df))) or (n is not None and len(df) != n):
+        want = f"{n} episodes" if n is not None else "episodes 0..n-1 once each"
+        raise ValueError(f"{csv} holds {len(df)} rows, expected {want} (truncated or damaged); delete it and "
+                         f"re-run the sweep to redo the evaluation")
+    if df[list(EVAL_COLUMNS)].isna().any().any():
+        raise ValueError(f"{csv} has empty metric cells (damaged); delete it and re-run the sweep to redo it")
+    return df
+
+
 def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
     """All per-episode test rows: a DataFrame with ``scenario, method, run_seed`` and the CSV columns."""
     import pandas as pd
@@ -103,7 +157,7 @@ def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
     for method, seeds in runs.items():
         for seed, run_dir in seeds.items():
             for csv in sorted((run_dir / "eval").glob("*.csv")) if (run_dir / "eval").is_dir() else []:
-                df = pd.read_csv(csv)
+                df = read_eval_csv(csv)
                 df = df.drop(columns=["method"], errors="ignore").rename(columns={"seed": "episode_seed"})
                 df.insert(0, "run_seed", seed)
                 df.insert(0, "method", method)
@@ -284,7 +338,7 @@ def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
         path = run_dir / "episodes.csv"
         if not path.exists():
             continue
-        df = pd.read_csv(path).sort_values("step", kind="stable")
+        df = read_table(path).sort_values("step", kind="stable")
         if df.empty:
             continue
         ret = df["return_base"] if "return_base" in df else df["return_total"]
@@ -389,7 +443,7 @@ def figure_eu(runs, path: Path) -> Path | None:
         for run_dir in runs[m].values():
             p = run_dir / "progress.csv"
             if p.exists():
-                df = pd.read_csv(p)
+                df = read_table(p)
                 if "train/sigma2_e" in df:
                     frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
         if frames:
@@ -430,6 +484,8 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
 
     runs_dir = Path(runs_dir)
     out = Path(out) if out is not None else runs_dir / "report"
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file; the report writes a folder of tables and figures")
     runs = discover_runs(runs_dir)
     if not runs:
         raise FileNotFoundError(f"{runs_dir} holds no <method>/seed<S> run folders (methods: {', '.join(METHODS)})")

@@ -164,23 +164,34 @@ def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool
     return all((run_dir / "eval" / f"{sc}.csv").exists() for sc in settings["scenarios"])
 
 
-def _merge_settings(runs_dir: Path, new: dict[str, Any]) -> dict[str, Any]:
+def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = False) -> dict[str, Any]:
     """Write sweep.json; an existing one must agree on the identity keys (methods, seeds, scenarios
-    are merged, so a sweep can be extended)."""
+    are merged, so a sweep can be extended).
+
+    ``retry_failed``: other settings are accepted when every run they change is unfinished (failed
+    or interrupted); those runs' outputs are cleared so they start over with the new settings.
+    Finished runs keep their settings check.
+    """
     from hpamoec.utils.io import atomic_write_json
 
     path = runs_dir / SWEEP_FILE
     if path.exists():
-        old = json.loads(path.read_text())
+        old = load_settings(runs_dir)
         same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
         diff = [(k, old.get(k), new.get(k)) for k in IDENTITY_KEYS if not same(old.get(k), new.get(k))]
         old_over = old.get("overrides", {})
-        diff += [(f"--set for {m}", old_over[m], v) for m, v in new["overrides"].items()
-                 if m in old_over and not same(old_over[m], v)]
+        changed = set(old.get("methods", [])) | set(new["methods"]) if diff else set()
+        per_method = [(m, old_over[m], v) for m, v in new["overrides"].items()
+                      if m in old_over and not same(old_over[m], v)]
+        changed |= {m for m, _, _ in per_method}
+        diff += [(f"--set for {m}", a, b) for m, a, b in per_method]
         if diff:
             detail = "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
-            raise ValueError(f"{runs_dir} holds a sweep with other settings ({detail}); use another --out, "
-                             f"or repeat the original settings to resume it")
+            if not retry_failed:
+                raise ValueError(f"{runs_dir} holds a sweep with other settings ({detail}); use another --out, "
+                                 f"repeat the original settings to resume it, or add --retry-failed to redo its "
+                                 f"unfinished runs with the new settings")
+            _reset_unfinished(runs_dir, old, changed, detail)
         merged = dict(new)
         merged["methods"] = [m for m in METHODS if m in set(old.get("methods", [])) | set(new["methods"])]
         merged["seeds"] = sorted(set(old.get("seeds", [])) | set(new["seeds"]))
@@ -196,11 +207,34 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
+def _reset_unfinished(runs_dir: Path, old: Mapping[str, Any], methods: set[str], detail: str) -> None:
+    """--retry-failed: refuse when a run the new settings change has finished; else clear the
+    outputs of those runs (each claimed, so a run still in progress elsewhere is refused)."""
+    from hpamoec.utils.runlog import claim_run_dir, clear_run_outputs
+
+    runs = [(m, s) for m, s in runs_of(old) if m in methods]
+    finished = [f"{m}/seed{s}" for m, s in runs if is_finished(run_dir_of(runs_dir, m, s), m, old)]
+    if finished:
+        shown = ", ".join(finished[:6]) + (", ..." if len(finished) > 6 else "")
+        raise ValueError(f"--retry-failed: {runs_dir} has runs finished under its settings that the new ones would "
+                         f"change ({shown}; {detail}); finished runs keep their settings: use another --out")
+    for m, s in runs:
+        run_dir = run_dir_of(runs_dir, m, s)
+        if run_dir.is_dir():
+            with claim_run_dir(run_dir):
+                gone = clear_run_outputs(run_dir)
+            if gone:
+                print(f"sweep {runs_dir}: --retry-failed: {m}/seed{s} starts over with the new settings "
+                      f"(cleared {', '.join(gone)})", flush=True)
+
+
 def load_settings(runs_dir: str | Path) -> dict[str, Any]:
+    from hpamoec.utils.runlog import read_run_config
+
     path = Path(runs_dir) / SWEEP_FILE
     if not path.exists():
         raise FileNotFoundError(f"{runs_dir} has no {SWEEP_FILE} (not a sweep folder made by `hpamoec sweep`)")
-    return json.loads(path.read_text())
+    return read_run_config(path, required=("methods", "seeds", "steps", "scenarios"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -226,11 +260,20 @@ def run_one(runs_dir: str | Path, method: str, seed: int) -> dict[str, Any]:
     from hpamoec.experiments.evaluate import evaluate, format_summary
     from hpamoec.utils.io import atomic_write_json
 
+    from hpamoec.utils.runlog import claim_run_dir
+
     runs_dir = Path(runs_dir)
     settings = load_settings(runs_dir)
+    with claim_run_dir(run_dir_of(runs_dir, method, seed)):  # one writer per run folder (utils/runlog.py)
+        return _run_one(runs_dir, settings, method, seed)
+
+
+def _run_one(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> dict[str, Any]:
+    from hpamoec.experiments.evaluate import evaluate, format_summary
+    from hpamoec.utils.io import atomic_write_json
+
     spec = method_spec(method)
     run_dir = run_dir_of(runs_dir, method, seed)
-    run_dir.mkdir(parents=True, exist_ok=True)
     steps = int(settings["steps"])
     did: dict[str, Any] = {"method": method, "seed": seed, "trained": "skipped", "evaluated": []}
     if settings.get("torch_threads"):
@@ -482,6 +525,8 @@ class SweepConfig:
     device: str = doc("Torch device for training.", "auto")
     torch_threads: int | None = doc("Threads per run (None: cores // workers).", None)
     engine: str = doc("Traffic engine for training and the sim scenario: 'ours' or 'highway-env'.", "ours")
+    retry_failed: bool = doc("Accept other settings when every run they change is unfinished; those runs start over.",
+                             False)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "SweepConfig":
@@ -493,7 +538,7 @@ class SweepConfig:
                    env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
                    checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads,
-                   engine=args.engine)
+                   engine=args.engine, retry_failed=args.retry_failed)
 
 
 def sweep(cfg: SweepConfig) -> Tracker:
@@ -507,6 +552,25 @@ def sweep(cfg: SweepConfig) -> Tracker:
         raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {cfg.num_envs}")
+    if cfg.eval_num_envs < 1:
+        raise ValueError(f"--eval-num-envs must be >= 1, got {cfg.eval_num_envs}")
+    if cfg.workers is not None and cfg.workers < 1:
+        raise ValueError(f"--workers must be >= 1 (omit it for one per CPU core), got {cfg.workers}")
+    if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every must be >= 0 (0 = only at the end of training), got {cfg.checkpoint_every}")
+    if cfg.eval_seed < 0:
+        raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
+    from hpamoec.utils.device import check_device, check_threads
+
+    check_threads(cfg.torch_threads)
+    check_device(cfg.device)
+    if runs_dir.exists() and not runs_dir.is_dir():
+        raise ValueError(f"--out {runs_dir} is a file, not a sweep folder")
+    foreign = sorted(p.name for p in runs_dir.iterdir() if p.name not in METHODS and not p.name.startswith(".")) \
+        if runs_dir.is_dir() and not (runs_dir / SWEEP_FILE).exists() else []
+    if foreign:
+        raise ValueError(f"--out {runs_dir} is not a sweep folder (no {SWEEP_FILE}) and holds other files "
+                         f"({', '.join(foreign[:5])}); choose another --out")
     scenarios = list(cfg.scenarios)
     for sc in scenarios:
         if sc not in SCENARIOS:
@@ -533,7 +597,7 @@ def sweep(cfg: SweepConfig) -> Tracker:
            "engine": cfg.engine,
            "rule_seeds": list(RULE_SEEDS), "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
     _check_highd(new)
-    settings = _merge_settings(runs_dir, new)
+    settings = _merge_settings(runs_dir, new, retry_failed=cfg.retry_failed)
     # this invocation runs its own methods/seeds (the folder may hold more from earlier calls)
     wanted = runs_of({**settings, "methods": methods, "seeds": list(cfg.seeds)})
     todo = [(m, s) for m, s in wanted if not is_finished(run_dir_of(runs_dir, m, s), m, settings)]
@@ -573,6 +637,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="parallel runs (default: the number of CPU cores); with Ray and no address, the local "
                         "Ray instance's CPUs")
     p.add_argument("--ray-address", default=None, help="an existing Ray cluster ('auto' or HOST:PORT)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="accept settings that differ from the folder's sweep.json when every run they change is "
+                        "unfinished (failed or interrupted): those runs start over with the new settings; finished "
+                        "runs keep their settings check")
     add_shared(p, ["--set", "--env-set", "--checkpoint-every", "--device", "--engine", "--torch-threads", "--debug"], {
         "--set": {"metavar": "[METHOD:]KEY=VALUE",
                   "help": "agent config override for every learning method, or for one with METHOD:KEY=VALUE "
@@ -590,7 +658,8 @@ def run(args: argparse.Namespace) -> int:
     if tracker.failed:
         lines = [f"  {m}/seed{s}: see {log}" for m, s, log in tracker.failed]
         print(f"hpamoec sweep: {len(tracker.failed)} of {tracker.total} runs failed:\n" + "\n".join(lines)
-              + "\nfix the cause and re-run the same command to resume", file=sys.stderr)
+              + "\nfix the cause and re-run the same command to resume (add --retry-failed when the fix changes "
+                "--set / --env-set or other settings)", file=sys.stderr)
         return 1
     print(f"sweep {args.out}: all runs finished; make the report with: hpamoec report {args.out}")
     return 0
