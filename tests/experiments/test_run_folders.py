@@ -22,6 +22,7 @@ import pandas as pd
 import pytest
 import torch
 
+from _cli import one_line_error
 from hpamoec.cli import main
 
 TINY_SET = ["--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer_size=64", "--set",
@@ -29,15 +30,6 @@ TINY_SET = ["--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer
 TRAIN = ["train", "--algo", "hpa-moec", "--preset", "cpu", "--num-envs", "2", "--env-set", "duration=5",
          "--device", "cpu", "--no-progress", *TINY_SET]
 SRC = str(Path(__file__).resolve().parents[2] / "src")
-
-
-def one_line_error(capsys, *needles: str) -> str:
-    """The stderr of a failed command: one line, no traceback, holding every needle."""
-    err = capsys.readouterr().err.strip()
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 def _env():

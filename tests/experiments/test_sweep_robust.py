@@ -1,0 +1,117 @@
+"""Issue 13 items 5 and 7 for `hpamoec sweep` and `hpamoec report`: nonsense counts refused,
+damaged evaluation files named (the report refuses them rather than averaging what is left), and
+a failed run re-run in place with changed settings (`--retry-failed`) while finished runs keep
+their settings check. Tiny settings (16 transitions, B = 2, 5 s episodes, 2 test episodes).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from _cli import one_line_error
+from hpamoec.cli import main
+
+TINY = ["--num-envs", "2", "--episodes", "2", "--env-set", "duration=5", "--eval-num-envs", "2",
+        "--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer_size=64", "--set", "learning_starts=8",
+        "--set", "num_critics=2", "--set", "num_candidates=2", "--device", "cpu", "--workers", "1"]
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["--workers", "-2"], ["--workers must be >= 1", "-2"]),
+    (["--eval-num-envs", "0"], ["--eval-num-envs must be >= 1", "got 0"]),
+    (["--checkpoint-every", "-1"], ["--checkpoint-every must be >= 0"]),
+    (["--torch-threads", "-1"], ["--torch-threads -1"]),
+    (["--device", "nope"], ["--device 'nope'"]),
+])
+def test_sweep_refuses_nonsense_counts(tmp_path, capsys, argv, needles):
+    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(tmp_path / "s"), *argv]) == 2
+    one_line_error(capsys, *needles)
+    assert not (tmp_path / "s").exists()
+
+
+def test_sweep_refuses_a_foreign_folder(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(mine)]) == 2
+    one_line_error(capsys, str(mine), "not a sweep folder", "notes.txt")
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
+@pytest.fixture(scope="module")
+def rule_sweep(tmp_path_factory) -> Path:
+    """The rule driver's one run, evaluated on 2 episodes through the CLI."""
+    out = tmp_path_factory.mktemp("sweeps") / "s"
+    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(out), "--episodes", "2",
+                 "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1"]) == 0
+    return out
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("truncated", "holds 1 rows, expected 2 episodes"),
+    ("empty", "is empty"),
+    ("header only", "holds 0 rows, expected 2 episodes"),
+    ("no metric", "lacks the column(s) ['AR']"),
+    ("binary", "not a readable CSV"),
+    ("empty cell", "empty metric cells"),
+])
+def test_report_refuses_a_damaged_eval_csv_naming_it(rule_sweep, tmp_path, capsys, damage, needle):
+    import shutil
+
+    sweep = tmp_path / "s"
+    shutil.copytree(rule_sweep, sweep)
+    csv = sweep / "rule" / "seed0" / "eval" / "sim.csv"
+    assert main(["report", str(sweep), "--no-figures"]) == 0  # intact: fine
+    capsys.readouterr()
+    lines = csv.read_text().splitlines()
+    text = {"truncated": "\n".join(lines[:2]) + "\n", "empty": "", "header only": lines[0] + "\n",
+            "no metric": pd.read_csv(csv).drop(columns=["AR"]).to_csv(index=False),
+            "empty cell": pd.read_csv(csv).assign(AS=[1.0, None]).to_csv(index=False)}.get(damage)
+    if damage == "binary":
+        csv.write_bytes(b"\xff\xfe\x00\x81" * 64)
+    else:
+        csv.write_text(text)
+    assert main(["report", str(sweep), "--no-figures"]) == 2
+    one_line_error(capsys, str(csv), needle)
+
+
+def test_retry_failed_reruns_a_failed_run_with_changed_settings(tmp_path, capsys):
+    """A run that fails in its worker (a SimConfig value only the simulator checks) is fixed by a
+    corrected --env-set: refused as 'other settings' without --retry-failed, re-run from scratch
+    with it; once finished, its settings are checked again even with --retry-failed."""
+    out = tmp_path / "s"
+    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *TINY]
+    assert main([*base, "--env-set", "sim.lane_change_share=2"]) == 1  # the worker fails: share must be in [0, 1]
+    err = capsys.readouterr().err
+    assert "1 of 1 runs failed" in err and "--retry-failed" in err
+    run = out / "hpa-moec" / "seed0"
+    assert "lane_change_share" in (run / "train.log").read_text() and not (run / "done.json").exists()
+    assert main([*base, "--env-set", "sim.lane_change_share=0.5"]) == 2
+    one_line_error(capsys, "holds a sweep with other settings", "env_overrides", "--retry-failed")
+    assert main([*base, "--env-set", "sim.lane_change_share=0.5", "--retry-failed"]) == 0
+    assert "hpa-moec/seed0 starts over with the new settings" in capsys.readouterr().out
+    assert json.loads((run / "done.json").read_text())["how"] == "trained"
+    assert json.loads((out / "sweep.json").read_text())["env_overrides"]["sim"]["lane_change_share"] == 0.5
+    assert json.loads((run / "config.json").read_text())["env_config"]["sim"]["lane_change_share"] == 0.5
+    assert (run / "eval" / "sim.csv").exists()
+    # finished: another change is refused, --retry-failed or not
+    for extra in ([], ["--retry-failed"]):
+        assert main([*base, "--env-set", "sim.lane_change_share=0.25", *extra]) == 2
+        one_line_error(capsys, "other settings" if not extra else "finished under its settings", "env_overrides")
+    assert main([*base, "--env-set", "sim.lane_change_share=0.5"]) == 0  # the same settings: skipped
+    assert "1 of 1 runs already finished" in capsys.readouterr().out
+
+
+def test_retry_failed_with_a_changed_set_of_one_method(tmp_path, capsys):
+    """Per-method --set: only that method's runs count; the method's run restarts."""
+    out = tmp_path / "s"
+    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *TINY]
+    assert main([*base, "--set", "log_interval=8", "--env-set", "sim.lane_change_share=2"]) == 1
+    capsys.readouterr()
+    assert main([*base, "--set", "log_interval=4", "--env-set", "sim.lane_change_share=1", "--retry-failed"]) == 0
+    prog = pd.read_csv(out / "hpa-moec" / "seed0" / "progress.csv")
+    assert list(prog["step"]) == [4, 8, 12, 16]  # the new log interval, from step 0
