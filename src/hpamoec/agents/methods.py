@@ -96,6 +96,10 @@ class MethodSpec:
         over, env_over = dict(overrides or {}), copy.deepcopy(dict(env_overrides or {}))
         has_omega = "omega" in {f.name for f in dataclasses.fields(self.config_class)}
         weights = (env_over.get("reward") or {}).get("weights") if isinstance(env_over.get("reward"), dict) else None
+        if weights is not None and not (isinstance(weights, (list, tuple)) and all(
+                isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) for w in weights)):
+            raise ValueError(f"config key 'reward.weights' = {weights!r} is invalid: expected a list of finite "
+                             f"non-negative weights summing to 1, e.g. [0.4, 0.6]")
         if has_omega and "omega" in over:
             omega = self.make_config(preset, {"omega": over["omega"]}).omega
             if weights is not None and not _same_weights(omega, weights):
