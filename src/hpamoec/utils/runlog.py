@@ -7,6 +7,8 @@ RUN_DIR/
   episodes.csv       one row per finished training episode
   tb/                TensorBoard events (same keys as progress.csv)
   checkpoints/       latest.pt (atomic) and step_XXXXXXXX.pt
+  .hpamoec-run       marker: this is an hpamoec run folder
+  .hpamoec.lock      the lock its one writer holds
 ```
 
 CSV files keep one header; when a new key appears the file is rewritten (atomically) with the
