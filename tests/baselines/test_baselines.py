@@ -124,8 +124,8 @@ def test_train_save_load_predict(tmp_path, method):
     n = agent.num_timesteps
     assert n >= 320 and (method == "ppo-h" or n == 320)
     # run folder layout and contents
-    assert sorted(p.name for p in tmp_path.iterdir()) >= ["checkpoints", "config.json", "episodes.csv",
-                                                          "progress.csv", "tb"]
+    assert {p.name for p in tmp_path.iterdir()} >= {"checkpoints", "config.json", "episodes.csv", "progress.csv", "tb",
+                                                    ".hpamoec-run"}  # the folder is marked as a run folder
     ckpts = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
     assert "latest.pt" in ckpts and f"step_{n:08d}.pt" in ckpts
     conf = json.loads((tmp_path / "config.json").read_text())
