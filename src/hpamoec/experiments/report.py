@@ -120,8 +120,6 @@ def read_table(path: Path, columns: Sequence[str] = ("step",)):
 def _expected_episodes(csv: Path) -> int | None:
     """The episode count an evaluation CSV must hold: from its JSON summary beside it, else the
     sweep's settings (``RUNS_DIR/sweep.json``)."""
-    import json
-
     for meta in (csv.with_suffix(".json"), csv.parents[3] / "sweep.json" if len(csv.parents) > 3 else None):
         if meta is None or not meta.is_file():
             continue
@@ -332,8 +330,6 @@ def seed_band(curves: Sequence[tuple[np.ndarray, np.ndarray]], points: int = 200
 
 
 def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
-    import pandas as pd
-
     out = {"reward": [], "cr": []}
     for run_dir in runs.values():
         path = run_dir / "episodes.csv"
@@ -433,8 +429,6 @@ def figure_test_boxes(episodes, scenario: str, group: str, path: Path) -> Path |
 
 def figure_eu(runs, path: Path) -> Path | None:
     """Epistemic uncertainty sigma^2_e during training: average and per lane decision."""
-    import pandas as pd
-
     colors = _colors()
     data: dict[str, list] = {}
     for m in ("hpa-moec", "hpa-moec-no-eu"):
@@ -484,20 +478,20 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
     scale"): (a) varsigma sigma^2_e(s) against sigma^2_th, (b) the share of decisions taken in the
     uncertainty branch, (c) the entropy of the option softmax while the branch is active, (d) the
     share of those decisions that picked the most uncertain option. ``runs``: seed -> run folder."""
-    import pandas as pd
-
     frames = []
     for run_dir in runs.values():
         p = Path(run_dir) / "progress.csv"
         if p.exists():
-            df = pd.read_csv(p)
+            df = read_table(p)
             if all(k in df for k in ("train/sigma2_e", "train/varsigma", "train/explore_share")):
                 frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
     if not frames:
         return None
     if threshold is None:
-        cfg = json.loads((Path(next(iter(runs.values()))) / "config.json").read_text()).get("agent", {})
-        threshold = cfg.get("sigma_threshold")
+        from hpamoec.utils.runlog import read_run_config
+
+        cfg = read_run_config(Path(next(iter(runs.values()))) / "config.json").get("agent", {})
+        threshold = cfg.get("sigma_threshold") if isinstance(cfg, dict) else None
     plt = _style()
     fig, axes = plt.subplots(2, 2, figsize=(7.2, 4.6), sharex=True, constrained_layout=True)
     color = _colors()["hpa-moec"]
