@@ -44,6 +44,19 @@ from typing import Any, Iterator, Mapping
 
 from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json, read_torch_header
 
+#: Test hook (docs/experiments.md, "Resumability"): when this environment variable holds a step S,
+#: the process SIGKILLs itself right after writing the first checkpoint at a step >= S -- a
+#: ``kill -9`` at a reproducible point, for the resume tests.
+KILL_AFTER_CHECKPOINT = "HPAMOEC_TEST_KILL_AFTER_CHECKPOINT"
+
+
+def _kill_after_checkpoint(step: int) -> None:
+    at = os.environ.get(KILL_AFTER_CHECKPOINT)
+    if at and int(step) >= int(at):
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
 
 RUN_MARKER = ".hpamoec-run"  # JSON {"hpamoec": "run folder", "created": ...}: this folder is ours
 LOCK_FILE = ".hpamoec.lock"  # held (filelock) by the one process writing the folder
@@ -280,6 +293,7 @@ class RunLogger:
                               header=checkpoint_header(step_state))
         if self._tb is not None:
             self._tb.flush()
+        _kill_after_checkpoint(step)
         return latest
 
     def close(self) -> None:

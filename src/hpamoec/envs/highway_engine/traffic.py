@@ -15,13 +15,12 @@ never added or removed, see :mod:`.scene`).
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
 
-from hpamoec.sim import SimConfig
-from hpamoec.sim.traffic import ego_commands, road_indices, road_seeds
+from hpamoec.sim import SimConfig, wrap_gap_array
+from hpamoec.sim.source import ViewState, ego_commands, road_count, road_generators, road_indices, road_seeds
 
 from .config import HighwayEngineConfig
 from .scene import RoadScene
@@ -29,13 +28,7 @@ from .scene import RoadScene
 _FLOAT_ARRAYS = ("x", "y", "heading", "speed", "acceleration", "steering", "target_speed")
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
-
-
-class HighwayEnvTraffic:
+class HighwayEnvTraffic(ViewState):
     """B independent highway-env roads; vehicle 0 of each road is the ego.
 
     ``reset(seed=None, roads=None)`` respawns roads; ``step(steering, acceleration)`` advances every
@@ -53,14 +46,12 @@ class HighwayEnvTraffic:
             config = HighwayEngineConfig(scenario=config)
         if not isinstance(config, HighwayEngineConfig):
             raise TypeError(f"config must be a HighwayEngineConfig or a SimConfig, got {type(config).__name__}")
-        if isinstance(num_roads, bool) or not isinstance(num_roads, (int, np.integer)) or num_roads < 1:
-            raise ValueError(f"num_roads must be an int >= 1, got {num_roads!r}")
         self.config = config
-        self.num_roads = B = int(num_roads)
+        self.num_roads = B = road_count(num_roads)
         self.max_vehicles = N = config.max_vehicles
         # One generator per road, as TrafficSim (child b of SeedSequence(seed)); it is the road's
         # highway-env `np_random` (IDMVehicle and the spawner draw from it).
-        self.rngs: list[np.random.Generator] = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(B)]
+        self.rngs: list[np.random.Generator] = road_generators(seed, B)
         self.scenes = [RoadScene(config, self.rngs[b]) for b in range(B)]
         self._a: dict[str, np.ndarray] = {k: np.zeros((B, N)) for k in _FLOAT_ARRAYS}
         self._a["active"] = np.zeros((B, N), dtype=bool)
@@ -73,13 +64,16 @@ class HighwayEnvTraffic:
         self._distance = np.zeros(B)
         self.sv_collisions = np.zeros(B, dtype=np.int64)  # SV-SV collisions since each road's reset
         self.recycled = np.zeros(B, dtype=np.int64)  # SVs moved across the traffic window since each reset
-        for name, arr in self._a.items():
-            setattr(self, name, _readonly(arr))
-        self.crashed = _readonly(self._crashed)
-        self.offroad = _readonly(self._offroad)
-        self.time = _readonly(self._time)
-        self.ego_distance = _readonly(self._distance)
+        self._bind_views()
         self.reset()
+
+    truncated = None  # the contract's optional parts (hpamoec.sim.source.TrafficSource): the open road
+    length = None  # outlasts the episode (see step), and every vehicle is VEHICLE_LENGTH long
+
+    def _views(self) -> dict[str, np.ndarray]:
+        """The contract's read-only state attributes (hpamoec.sim.source.ViewState)."""
+        return {**self._a, "crashed": self._crashed, "offroad": self._offroad, "time": self._time,
+                "ego_distance": self._distance}
 
     # ------------------------------------------------------------------------------------------
     @property
@@ -127,8 +121,9 @@ class HighwayEnvTraffic:
         self.recycled[b] = scene.recycled
 
     # ------------------------------------------------------------------------------------------
-    def step(self, ego_steering: Any, ego_acceleration: Any) -> None:
-        """One tick of every road (rad, m/s^2: arrays [B], finite)."""
+    def step(self, ego_steering: Any, ego_acceleration: Any, ego_target_lane: Any = None) -> None:
+        """One tick of every road (rad, m/s^2: arrays [B], finite). ``ego_target_lane`` is ignored:
+        the ego is a plain ``Vehicle``, which shows highway-env's MOBIL no target lane."""
         B = self.num_roads
         steer, acc = ego_commands(ego_steering, ego_acceleration, B)
         limit = self.config.open_road_length - self.config.window
@@ -178,9 +173,7 @@ class HighwayEnvTraffic:
         into = road if into is None else into
         on = np.flatnonzero(sim.active[road])
         L = sim.config.road_length
-        dx = sim.x[road, on] - sim.x[road, 0]
-        if L is not None and math.isfinite(L):
-            dx = (dx + 0.5 * L) % L - 0.5 * L
+        dx = wrap_gap_array(sim.x[road, on] - sim.x[road, 0], L)
         self.set_road(into, self.config.ego_start + dx, sim.y[road, on], sim.speed[road, on], sim.heading[road, on],
                       sim.target_speed[road, on], sim.target_lane[road, on], sim.delta[road, on], sim.timer[road, on],
                       None if getattr(sim, "lane_change", None) is None else sim.lane_change[road, on])
