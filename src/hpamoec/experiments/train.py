@@ -17,31 +17,46 @@ The agents add their own view (``env``: spaces and road count; ``sb3``: versions
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides, to_dict
 
-__all__ = ["train", "resume", "resolved_env_config", "parse_env_overrides", "merge_env_overrides",
-           "TrainingInterrupted"]
+__all__ = ["train", "resume", "train_population", "resume_population", "resolved_env_config",
+           "parse_env_overrides", "merge_env_overrides", "TrainingInterrupted"]
 
 
 class TrainingInterrupted(Exception):
-    """Ctrl-C during training: the step reached, the run folder and the last checkpoint's step."""
+    """Ctrl-C during training: the step reached, the run folder and the last checkpoint's step.
 
-    def __init__(self, step: int, run_dir: Path, checkpoint_step: int | None):
+    A population (:func:`train_population`) raises one for all its members: ``run_dir`` and
+    ``checkpoint_step`` are member 0's, ``members`` lists ``(run_dir, checkpoint_step)`` of each.
+    """
+
+    def __init__(self, step: int, run_dir: Path, checkpoint_step: int | None,
+                 members: Sequence[tuple[Path, int | None]] = ()):
         self.step, self.run_dir, self.checkpoint_step = int(step), Path(run_dir), checkpoint_step
-        saved = (f"the last checkpoint (step {checkpoint_step}) is intact" if checkpoint_step is not None
-                 else "no checkpoint was written yet")
-        resume = (f"resume with hpamoec train --resume --out {run_dir}" if checkpoint_step is not None
-                  else f"start again with --overwrite --out {run_dir}")
-        super().__init__(f"interrupted at step {step}; {resume} ({saved})")
+        self.members = [(Path(d), c) for d, c in members] or [(self.run_dir, checkpoint_step)]
+        if len(self.members) == 1:
+            super().__init__(f"interrupted at step {step}; {_what_next(self.run_dir, checkpoint_step)}")
+        else:
+            super().__init__(f"interrupted at step {step} (a population of {len(self.members)} runs); "
+                             + "; ".join(_what_next(d, c) for d, c in self.members))
+
+
+def _what_next(run_dir: Path, checkpoint_step: int | None) -> str:
+    saved = (f"the last checkpoint (step {checkpoint_step}) is intact" if checkpoint_step is not None
+             else "no checkpoint was written yet")
+    resume = (f"resume with hpamoec train --resume --out {run_dir}" if checkpoint_step is not None
+              else f"start again with --overwrite --out {run_dir}")
+    return f"{resume} ({saved})"
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -73,20 +88,13 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
     merge_json(run_dir / "config.json", {**ours, **({"env": env_view} if env_view else {})})
 
 
-def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
-          out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
-          env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
-          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours",
-          overwrite: bool = False) -> tuple[Any, Path]:
-    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``.
-
-    The run folder is claimed first (utils/runlog.py: marker, lock): a folder that already holds a
-    run or stale logs is refused unless ``overwrite`` clears it; Ctrl-C raises
-    :class:`TrainingInterrupted`.
-    """
-    from hpamoec.envs import ENGINES, make_vector_env
+def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: int, out: str | Path | None,
+             overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
+             checkpoint_every: int | None, device: str, engine: str) -> tuple[Any, Any, dict, Path, int, dict]:
+    """One new run's spec, agent config, env config, run folder, step count and the train
+    command's config view (checked; nothing is written yet)."""
+    from hpamoec.envs import ENGINES
     from hpamoec.utils.device import check_device
-    from hpamoec.utils.runlog import claim_run_dir
 
     spec = method_spec(method)
     if engine not in ENGINES:
@@ -114,22 +122,136 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
                         {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
                          "env_set": dict(env_overrides or {})})
+    return spec, agent_cfg, env_cfg, run_dir, total, ours
+
+
+def _start(run_dir: Path, ours: Mapping[str, Any]) -> Any:
+    """In a claimed run folder: write config.json and make the run's env."""
+    from hpamoec.envs import make_vector_env
+
+    _merge_config(run_dir, ours)
+    t = ours["train"]
+    return make_vector_env(t["num_envs"], config=ours["env_config"], seed=t["seed"], engine=t["engine"])
+
+
+def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
+          out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
+          env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
+          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours",
+          overwrite: bool = False) -> tuple[Any, Path]:
+    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``.
+
+    The run folder is claimed first (utils/runlog.py: marker, lock): a folder that already holds a
+    run or stale logs is refused unless ``overwrite`` clears it; Ctrl-C raises
+    :class:`TrainingInterrupted`.
+    """
+    from hpamoec.utils.runlog import claim_run_dir
+
+    spec, agent_cfg, env_cfg, run_dir, total, ours = _prepare(method, preset, steps, num_envs, seed, out, overrides,
+                                                              env_overrides, checkpoint_every, device, engine)
     with claim_run_dir(run_dir, fresh=True, overwrite=overwrite):
-        _merge_config(run_dir, ours)
-        env = make_vector_env(num_envs, config=env_cfg, seed=seed, engine=engine)
+        env = _start(run_dir, ours)
         agent = spec.build(env, agent_cfg, run_dir=run_dir)
         agent.env_config = env_cfg  # stored in its checkpoints (evaluation never falls back to defaults)
         _learn(agent, total, run_dir, ours, progress, callback)
     return agent, run_dir
 
 
-def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
-           callback=None) -> tuple[Any, Path]:
-    """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
-    from hpamoec.envs import make_vector_env
-    from hpamoec.utils.runlog import claim_run_dir, read_run_config
+def trains_as_population(method: str) -> bool:
+    """Whether ``method``'s seeds can train as one population (the HPA-MoEC family)."""
+    from hpamoec.agents.hpamoec import HPAMoEC
 
-    run_dir = Path(run_dir)
+    return issubclass(method_spec(method).agent_class, HPAMoEC)
+
+
+def _claim_all(stack: contextlib.ExitStack, run_dirs: Sequence[Path], fresh: bool = False,
+               overwrite: bool = False) -> None:
+    """Claim every member's run folder for the whole population run (utils/runlog.py); one folder
+    given twice is refused (two members would write one folder)."""
+    from hpamoec.utils.runlog import claim_run_dir
+
+    seen: dict[Path, Path] = {}
+    for d in run_dirs:
+        key = Path(d).resolve()
+        if key in seen:
+            raise ValueError(f"run folder {d} is given for two population members; one run folder per seed")
+        seen[key] = d
+    for d in run_dirs:
+        stack.enter_context(claim_run_dir(d, fresh=fresh, overwrite=overwrite))
+
+
+def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Path], *, preset: str = "paper",
+                     steps: int | None = None, num_envs: int = 16, overrides: Mapping[str, Any] | None = None,
+                     env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
+                     device: str = "auto", progress: bool = False, callback=None,
+                     engine: str = "ours", overwrite: bool = False) -> tuple[Any, list[Path]]:
+    """:func:`train` of every seed at once, as one population (agents/population.py): each seed's
+    run folder ``outs[i]`` is what ``train(method, seed=seeds[i], out=outs[i], ...)`` writes.
+
+    Every member's folder is claimed (as :func:`train` claims one) before any is written, and held
+    until the population stops; ``overwrite`` as in :func:`train`, for each. Ctrl-C raises one
+    :class:`TrainingInterrupted` naming every member's folder."""
+    from hpamoec.agents.population import HPAMoECPopulation
+
+    if not trains_as_population(method):
+        raise ValueError(f"method {method!r} does not train as a population (only the HPA-MoEC family does)")
+    if len(seeds) != len(outs):
+        raise ValueError(f"one run folder per seed: {len(seeds)} seeds, {len(outs)} folders")
+    prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides, env_overrides, checkpoint_every,
+                         device, engine) for s, o in zip(seeds, outs)]
+    dirs = [p[3] for p in prepared]
+    with contextlib.ExitStack() as stack:
+        _claim_all(stack, dirs, fresh=True, overwrite=overwrite)
+        envs = [_start(p[3], p[5]) for p in prepared]
+        pop = HPAMoECPopulation.build(envs, [p[1] for p in prepared], dirs)
+        for m, p in zip(pop.members, prepared):
+            m.env_config = p[2]  # stored in its checkpoints (evaluation never falls back to defaults)
+        _learn_population(pop, prepared[0][4], [(p[3], p[5]) for p in prepared], progress, callback)
+    return pop, dirs
+
+
+def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = None, device: str | None = None,
+                      progress: bool = False, callback=None) -> tuple[Any, list[Path]]:
+    """:func:`resume` of run folders of one method at the same step, as one population (every
+    folder claimed until the population stops)."""
+    from hpamoec.agents.population import HPAMoECPopulation, PopulationMember
+
+    if steps is not None and steps < 1:
+        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    dirs = [Path(d) for d in run_dirs]
+    saved = [_saved_run(d) for d in dirs]
+    with contextlib.ExitStack() as stack:
+        _claim_all(stack, dirs)
+        members = []
+        for d, (ours, ckpt) in zip(dirs, saved):
+            member = PopulationMember.load(ckpt, env=None, device=device, run_dir=d)
+            if member.env is None:  # no env snapshot: a fresh env, seeded by the agent
+                member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
+            member.env_config = ours["env_config"]
+            members.append(member)
+        total = int(steps if steps is not None else saved[0][0]["train"]["steps"])
+        views = []
+        for d, (ours, _) in zip(dirs, saved):
+            ours["train"]["steps"] = total
+            views.append((d, {k: ours[k] for k in ours if k != "env"}))
+        pop = HPAMoECPopulation(members)
+        _learn_population(pop, total, views, progress, callback)
+    return pop, dirs
+
+
+def _fresh_env(ours: Mapping[str, Any]) -> Any:
+    """A new env of a run's config.json (for a checkpoint without an env snapshot)."""
+    from hpamoec.envs import make_vector_env
+
+    t = ours["train"]
+    return make_vector_env(t["num_envs"], config=ours["env_config"], seed=t["seed"], engine=t.get("engine", "ours"))
+
+
+def _saved_run(run_dir: Path) -> tuple[dict, Path]:
+    """A resumable run folder's config.json (as written by train, checked; train.steps, num_envs
+    and seed made ints) and its latest checkpoint; one-line errors naming the file."""
+    from hpamoec.utils.runlog import read_run_config
+
     cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
     if not run_dir.is_dir():
         raise FileNotFoundError(f"--out {run_dir} is not a resumable run folder (no such folder)")
@@ -139,21 +261,31 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     method = ours.get("method")
     if not isinstance(method, str):
         raise ValueError(f"{cfg_path}: key 'method' = {method!r} is not a method name")
-    spec = method_spec(method)
-    if steps is not None and steps < 1:
-        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    method_spec(method)
     try:
-        total = int(steps if steps is not None else ours["train"]["steps"])
-        num_envs, seed = int(ours["train"]["num_envs"]), int(ours["train"]["seed"])
+        for key in ("steps", "num_envs", "seed"):
+            ours["train"][key] = int(ours["train"][key])
     except (TypeError, ValueError):
         raise ValueError(f"{cfg_path}: train.steps, train.num_envs and train.seed must be integers") from None
+    return ours, ckpt
+
+
+def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None = None, progress: bool = False,
+           callback=None) -> tuple[Any, Path]:
+    """Continue the run in ``run_dir`` from its latest checkpoint up to its (or the new) step count."""
+    from hpamoec.utils.runlog import claim_run_dir
+
+    run_dir = Path(run_dir)
+    ours, ckpt = _saved_run(run_dir)
+    spec = method_spec(ours["method"])
+    if steps is not None and steps < 1:
+        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    total = int(steps if steps is not None else ours["train"]["steps"])
     with claim_run_dir(run_dir):
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
         if getattr(agent, "env", None) is None and spec.learns:
             # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
-            env = make_vector_env(num_envs, config=ours["env_config"], seed=seed,
-                                  engine=ours["train"].get("engine", "ours"))
-            agent = spec.load(ckpt, env=env, device=device, run_dir=run_dir)
+            agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
         agent.env_config = ours["env_config"]
         ours["train"]["steps"] = total
         _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
@@ -166,15 +298,31 @@ def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progr
     try:
         agent.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:
-        from hpamoec.utils.runlog import read_checkpoint_header
-
-        latest = run_dir / "checkpoints" / "latest.pt"
-        try:
-            ckpt_step = int(read_checkpoint_header(latest)["num_timesteps"]) if latest.exists() else None
-        except (ValueError, OSError):
-            ckpt_step = None
-        raise TrainingInterrupted(int(getattr(agent, "num_timesteps", 0)), run_dir, ckpt_step) from None
+        raise TrainingInterrupted(int(getattr(agent, "num_timesteps", 0)), run_dir, _checkpoint_step(run_dir)) from None
     _merge_config(run_dir, ours)
+
+
+def _learn_population(pop: Any, total: int, views: Sequence[tuple[Path, Mapping[str, Any]]], progress: bool,
+                      callback) -> None:
+    """:func:`_learn` of a population: ``views`` holds each member's (run folder, train view)."""
+    try:
+        pop.learn(total, callback=callback, progress_bar=progress)
+    except KeyboardInterrupt:
+        members = [(d, _checkpoint_step(d)) for d, _ in views]
+        raise TrainingInterrupted(int(pop.num_timesteps), members[0][0], members[0][1], members) from None
+    for run_dir, ours in views:
+        _merge_config(run_dir, ours)
+
+
+def _checkpoint_step(run_dir: Path) -> int | None:
+    """The step of ``run_dir``'s checkpoints/latest.pt (None: none, or unreadable)."""
+    from hpamoec.utils.runlog import read_checkpoint_header
+
+    latest = run_dir / "checkpoints" / "latest.pt"
+    try:
+        return int(read_checkpoint_header(latest)["num_timesteps"]) if latest.exists() else None
+    except (ValueError, OSError):
+        return None
 
 
 # ---------------------------------------------------------------------------------------------
