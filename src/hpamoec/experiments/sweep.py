@@ -40,7 +40,7 @@ from typing import Any, Mapping, Sequence
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
-from hpamoec.utils.config import doc, parse_env_overrides
+from hpamoec.utils.config import doc, parse_env_overrides, require_at_least
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
@@ -678,14 +678,9 @@ def sweep(cfg: SweepConfig) -> Tracker:
     runs_dir, methods, preset = Path(cfg.out), list(cfg.methods), cfg.preset
     if not cfg.out:
         raise ValueError("--out: no sweep folder given")
-    if cfg.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {cfg.steps}")
-    if cfg.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
-    if cfg.num_envs < 1:
-        raise ValueError(f"--num-envs must be >= 1, got {cfg.num_envs}")
-    if cfg.eval_num_envs < 1:
-        raise ValueError(f"--eval-num-envs must be >= 1, got {cfg.eval_num_envs}")
+    for flag, value in (("--steps", cfg.steps), ("--episodes", cfg.episodes), ("--num-envs", cfg.num_envs),
+                        ("--eval-num-envs", cfg.eval_num_envs)):
+        require_at_least(flag, value)
     if cfg.workers is not None and cfg.workers < 1:
         raise ValueError(f"--workers must be >= 1 (omit it for one per CPU core), got {cfg.workers}")
     if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:

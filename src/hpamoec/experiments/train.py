@@ -27,7 +27,8 @@ from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
-from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, parse_overrides, to_dict
+from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
+                                  to_dict)
 
 __all__ = ["train", "resume", "train_population", "resume_population", "resolved_env_config",
            "parse_env_overrides", "merge_env_overrides", "TrainingInterrupted"]
@@ -99,8 +100,7 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
     spec = method_spec(method)
     if engine not in ENGINES:
         raise ValueError(f"--engine must be one of {ENGINES}, got {engine!r}")
-    if num_envs < 1:
-        raise ValueError(f"--num-envs must be >= 1, got {num_envs}")
+    require_at_least("--num-envs", num_envs)
     if seed < 0:
         raise ValueError(f"--seed {seed}: expected an integer >= 0")
     check_device(device)

@@ -152,6 +152,12 @@ def config_from_mapping(cls: type[T], d: Any, what: str = "") -> T:
         raise ValueError(f"{where}{_short(str(exc), 300, quote=False)}") from None
 
 
+def require_at_least(flag: str, value: Any, minimum: int = 1) -> None:
+    """The one-line refusal of a count or size below its minimum, naming the flag or key."""
+    if value < minimum:
+        raise ValueError(f"{flag} must be >= {minimum}, got {value}")
+
+
 def _key_value(item: str, what: str, hint: str = "") -> tuple[str, str]:
     """``"key=value"`` -> ``("key", "value")``; a ValueError naming ``what`` and the rule otherwise."""
     if "=" not in item:
