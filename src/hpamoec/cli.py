@@ -15,6 +15,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("hpamoec.experiments.train", "train one method (HPA-MoEC, an ablation or a baseline)"),
     "evaluate": ("hpamoec.experiments.evaluate", "evaluate a checkpoint (or the rule-based driver) on N seeded episodes"),
     "sweep": ("hpamoec.experiments.sweep", "train and evaluate methods x seeds, locally or on Ray"),
+    "front": ("hpamoec.experiments.front", "the Pareto front over omega: HPA-MoEC vs scalarised baselines, "
+                                           "hypervolume, expected utility"),
     "report": ("hpamoec.experiments.report", "tables and figures from a sweep's runs"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
     "bench": ("hpamoec.bench", "benchmarks: sim, env, update"),

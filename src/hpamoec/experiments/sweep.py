@@ -257,13 +257,14 @@ def _eval_env_config(run_dir: Path, method: str, settings: Mapping[str, Any], ag
     return env_config
 
 
-def _write_done(run_dir: Path, n: int, steps: int, how: str, t0: float) -> None:
+def _write_done(run_dir: Path, n: int, steps: int, how: str, t0: float, members: int = 1) -> None:
+    """done.json; ``members``: the population's size (its members share the wall time ``seconds``)."""
     from hpamoec.utils.io import atomic_write_json
 
     if n < steps:
         raise RuntimeError(f"training stopped at {n} of {steps} transitions")
     atomic_write_json(run_dir / DONE_FILE, {"num_timesteps": n, "steps": steps, "how": how,
-                                           "seconds": time.perf_counter() - t0,
+                                           "seconds": time.perf_counter() - t0, "members": int(members),
                                            "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
 
 
@@ -370,7 +371,7 @@ def _run_group(runs_dir: Path, settings: Mapping[str, Any], method: str, seeds: 
             pop, _ = resume_population([dirs[s] for s in group], steps=steps, progress=True)
             how = "resumed"
         for s in group:
-            _write_done(dirs[s], int(pop.num_timesteps), steps, how, t0)
+            _write_done(dirs[s], int(pop.num_timesteps), steps, how, t0, members=len(group))
             did["trained"][s] = how
         _say(f"{method}/{names}: training done ({pop.num_timesteps} transitions each, "
              f"{time.perf_counter() - t0:.1f} s)")

@@ -184,9 +184,14 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
                      steps: int | None = None, num_envs: int = 16, overrides: Mapping[str, Any] | None = None,
                      env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
                      device: str = "auto", progress: bool = False, callback=None,
-                     engine: str = "ours", overwrite: bool = False) -> tuple[Any, list[Path]]:
+                     engine: str = "ours", overwrite: bool = False,
+                     member_env_overrides: Sequence[Mapping[str, Any]] | None = None) -> tuple[Any, list[Path]]:
     """:func:`train` of every seed at once, as one population (agents/population.py): each seed's
     run folder ``outs[i]`` is what ``train(method, seed=seeds[i], out=outs[i], ...)`` writes.
+
+    ``member_env_overrides[i]`` (optional) is merged over ``env_overrides`` for member i alone, e.g.
+    ``{"reward": {"weights": [w, 1 - w]}}`` for members that differ in omega (``hpamoec front``);
+    a seed may then appear more than once (one folder per member still).
 
     Every member's folder is claimed (as :func:`train` claims one) before any is written, and held
     until the population stops; ``overwrite`` as in :func:`train`, for each. Ctrl-C raises one
@@ -197,8 +202,12 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
         raise ValueError(f"method {method!r} does not train as a population (only the HPA-MoEC family does)")
     if len(seeds) != len(outs):
         raise ValueError(f"one run folder per seed: {len(seeds)} seeds, {len(outs)} folders")
-    prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides, env_overrides, checkpoint_every,
-                         device, engine) for s, o in zip(seeds, outs)]
+    each = list(member_env_overrides) if member_env_overrides is not None else [{}] * len(seeds)
+    if len(each) != len(seeds):
+        raise ValueError(f"one member env override per seed: {len(seeds)} seeds, {len(each)} overrides")
+    prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides,
+                         merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine)
+                for s, o, e in zip(seeds, outs, each)]
     dirs = [p[3] for p in prepared]
     with contextlib.ExitStack() as stack:
         _claim_all(stack, dirs, fresh=True, overwrite=overwrite)

@@ -1,0 +1,676 @@
+"""``hpamoec front``: the safety-efficiency trade-off as a Pareto front over omega (issue 17;
+docs/results.md, "Beyond the paper: the Pareto front over omega"; docs/experiments.md, "front").
+
+For a grid of weights ``omega = (w, 1 - w)`` on ``(R_safe, R_gen)`` and a set of seeds, every
+method trains one run per (omega, seed) and is evaluated on the same N seeded test episodes:
+
+- the HPA-MoEC family (HPA-MoEC, and HPA, which scalarises R_base with omega before learning)
+  trains **one population per seed** whose members differ in omega (agents/population.py,
+  ``train_population(member_env_overrides=...)``);
+- the other methods (SB3 SAC-H by default) train one process-local run per (omega, seed) on the
+  same R_base: the env's ``reward.weights`` is their scalarisation. ``MethodSpec.resolve`` keeps
+  an agent's omega and the env's ``reward.weights`` one setting, so the front sets only
+  ``reward.weights`` and ``--set omega`` / ``--env-set reward.weights`` are refused here.
+
+Layout of a front folder::
+
+    OUT/
+      front.json                               the settings (methods, seeds, omegas, steps, preset, ...)
+      <method>/w<omega_safe>/seed<S>/          an ordinary run folder (``hpamoec evaluate`` works on it)
+      <method>/w<omega_safe>/seed<S>/done.json written once training reached the step count
+      <method>/w<omega_safe>/seed<S>/eval/sim.csv / .json   the N test episodes / their summary
+      report/points.csv, nondominated.csv, indicators.csv, front.png, front.md, report.json
+
+Re-running the same command resumes: finished runs are skipped, interrupted ones continue from
+``checkpoints/latest.pt`` (a population's members grouped by their checkpoint's step), missing
+evaluations are run. Runs execute one after another in this process; to use more cores, start
+several ``hpamoec front`` calls on disjoint ``--methods`` / ``--seeds`` into the same OUT (each
+run folder is claimed by one writer, utils/runlog.py) and finish with ``hpamoec front --report``.
+
+The report: per (method, omega, seed) the mean per-episode returns R_safe and R_gen and the
+paper's metrics (CR per step and per episode, AS, VA); per method and seed the non-dominated
+set, the hypervolume (pymoo's HV indicator) above a stated reference point and the expected
+utility over uniformly distributed weights; mean and bootstrap CI over seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.experiments.cli_args import add_shared
+from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
+from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
+
+FRONT_FILE = "front.json"
+REPORT_DIR = "report"
+DEFAULT_METHODS = ("hpa-moec", "hpa", "sac-h")
+PAPER_OMEGA_SAFE = 0.4  # the paper's omega = (0.4, 0.6) (docs/paper-notes.md)
+# 7 values from (0.1, 0.9) to (0.9, 0.1), rounded to 4 decimals (the folder names), plus the paper's
+DEFAULT_OMEGAS = tuple(sorted({*(round(float(w), 4) for w in np.linspace(0.1, 0.9, 7)), PAPER_OMEGA_SAFE}))
+DEFAULT_REF_POINT = (0.0, 0.0)  # (R_safe, R_gen) returns; the worst attainable with normalised rewards
+EU_WEIGHTS = 101  # omega_safe ~ U[0, 1], on a grid of 101 points (0, 0.01, ..., 1)
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+CI_LEVEL = 0.95
+# settings that define the runs' contents: a re-run into the same folder must agree on them
+IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "overrides",
+                 "checkpoint_every", "engine")
+
+
+# ---------------------------------------------------------------------------------------------
+# the grid
+# ---------------------------------------------------------------------------------------------
+def parse_omegas(text: str | None) -> list[float]:
+    """``"0.1,0.4,0.9"`` (omega_safe values; omega_gen = 1 - omega_safe) -> sorted, rounded to 4
+    decimals; None or ``""``: :data:`DEFAULT_OMEGAS`."""
+    if text is None or not str(text).strip():
+        return list(DEFAULT_OMEGAS)
+    out: list[float] = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            w = float(part)
+        except ValueError:
+            raise ValueError(f"--omegas {text!r}: {part!r} is not a number (give omega_safe values in [0, 1], "
+                             f"e.g. 0.1,0.4,0.9)") from None
+        if not (math.isfinite(w) and 0.0 <= w <= 1.0):
+            raise ValueError(f"--omegas {text!r}: {part} is outside [0, 1] (omega_safe; omega_gen = 1 - omega_safe)")
+        out.append(round(w, 4))
+    if not out:
+        raise ValueError(f"--omegas {text!r}: no value given")
+    if len(set(out)) != len(out):
+        raise ValueError(f"--omegas {text!r}: a value is given twice (values are rounded to 4 decimals)")
+    return sorted(out)
+
+
+def omega_name(w: float) -> str:
+    """The folder of omega_safe ``w``: ``w0.4000``."""
+    return f"w{float(w):.4f}"
+
+
+def weights_of(w: float) -> list[float]:
+    """``[omega_safe, omega_gen]`` for omega_safe ``w`` (sums to 1)."""
+    return [float(w), round(1.0 - float(w), 10)]
+
+
+def run_dir_of(out: str | Path, method: str, w: float, seed: int) -> Path:
+    return Path(out) / method / omega_name(w) / f"seed{int(seed)}"
+
+
+def runs_of(settings: Mapping[str, Any]) -> list[tuple[str, float, int]]:
+    return [(m, float(w), int(s)) for m in settings["methods"] for w in settings["omegas"] for s in settings["seeds"]]
+
+
+# ---------------------------------------------------------------------------------------------
+# settings
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FrontConfig:
+    """Everything one ``hpamoec front`` call is given (the CLI builds it with :meth:`from_args`)."""
+
+    out: str = doc("Front folder OUT.", "")
+    methods: tuple[str, ...] = doc("Learning methods, in METHODS order (HPA-MoEC family: one population per seed).",
+                                   DEFAULT_METHODS)
+    seeds: tuple[int, ...] = doc("Training seeds (issue 17: at least 3).", (0, 1, 2))
+    omegas: tuple[float, ...] = doc("omega_safe values of the grid; omega = (w, 1 - w) on (R_safe, R_gen).",
+                                    DEFAULT_OMEGAS)
+    steps: int = doc("Training transitions per run, i.e. per population member (issue 17: >= 50,000).", 0)
+    preset: str = doc("Agent preset of every method: paper or cpu.", "cpu")
+    num_envs: int = doc("Roads per run (per member), B.", 16)
+    episodes: int = doc("Test episodes per run, the same seeded ones for all (paper: 200).", 200)
+    eval_seed: int = doc("Test episode k starts from seed eval_seed + k.", DEFAULT_EVAL_SEED)
+    eval_num_envs: int = doc("Roads stepped in parallel in evaluation (does not change results).", 16)
+    overrides: Mapping[str, str] = doc("Agent config overrides for every method (--set; omega refused).", None)
+    env_overrides: Mapping[str, Any] = doc("Env config overrides (--env-set; reward.weights refused).", None)
+    checkpoint_every: int | None = doc("Transitions between checkpoints (None: the preset's).", None)
+    device: str = doc("Torch device for training.", "auto")
+    engine: str = doc("Traffic engine: 'ours' or 'highway-env'.", "ours")
+    ref_point: tuple[float, float] | None = doc(
+        "Hypervolume reference point (R_safe, R_gen) in return units; None: (0, 0), the worst attainable "
+        "returns with normalised rewards (required with reward.normalize = false).", None)
+    progress: bool = doc("Progress bars (on a terminal).", False)
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> "FrontConfig":
+        from hpamoec.experiments.sweep import parse_methods, parse_seeds
+
+        methods = parse_methods(args.methods)
+        return cls(out=args.out, methods=tuple(methods), seeds=tuple(parse_seeds(args.seeds)),
+                   omegas=tuple(parse_omegas(args.omegas)), steps=args.steps or 0, preset=args.preset,
+                   num_envs=args.num_envs, episodes=args.episodes, eval_seed=args.eval_seed,
+                   eval_num_envs=args.eval_num_envs, overrides=parse_overrides(args.set_),
+                   env_overrides=parse_env_overrides(args.env_set), checkpoint_every=args.checkpoint_every,
+                   device=args.device, engine=args.engine, ref_point=parse_ref_point(args.ref_point),
+                   progress=bool(args.progress) and sys.stderr.isatty())
+
+
+def parse_ref_point(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in str(text).split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 2 or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"--ref-point {text!r}: expected two finite numbers R_SAFE,R_GEN, e.g. 0,0")
+    return vals  # type: ignore[return-value]
+
+
+def _normalised(env_overrides: Mapping[str, Any]) -> bool:
+    reward = env_overrides.get("reward")
+    return not (isinstance(reward, dict) and reward.get("normalize") is False)
+
+
+def _check(cfg: FrontConfig) -> None:
+    if not cfg.out:
+        raise ValueError("--out: no front folder given")
+    if cfg.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {cfg.steps}")
+    for name, v in (("--episodes", cfg.episodes), ("--num-envs", cfg.num_envs), ("--eval-num-envs", cfg.eval_num_envs)):
+        if v < 1:
+            raise ValueError(f"{name} must be >= 1, got {v}")
+    if cfg.eval_seed < 0:
+        raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
+    if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every must be >= 0 (0 = only at the end of training), got {cfg.checkpoint_every}")
+    if not cfg.methods:
+        raise ValueError("--methods: no method given")
+    if not cfg.omegas:
+        raise ValueError("--omegas: no value given")
+    for m in cfg.methods:
+        spec = method_spec(m)
+        if not spec.learns:
+            raise ValueError(f"--methods: {m!r} does not learn, so it has no omega (the front trains methods on R_base "
+                             f"or [R_safe, R_gen] weighted by omega)")
+        if cfg.preset not in spec.presets:
+            raise ValueError(f"--preset {cfg.preset!r} is not a preset of {m!r} (has {list(spec.presets)})")
+    if "omega" in dict(cfg.overrides or {}):
+        raise ValueError("--set omega: the front sets omega from --omegas; leave it out")
+    env = dict(cfg.env_overrides or {})
+    if isinstance(env.get("reward"), dict) and "weights" in env["reward"]:
+        raise ValueError("--env-set reward.weights: the front sets the weights from --omegas; leave it out")
+    if cfg.ref_point is None and not _normalised(env):
+        raise ValueError("--env-set reward.normalize=false: the returns are then unbounded below, so give "
+                         "--ref-point R_SAFE,R_GEN (the hypervolume's reference point)")
+    # resolve every method once with the first omega: unknown keys and bad values fail before any run starts
+    for m in cfg.methods:
+        try:
+            method_spec(m).resolve(cfg.preset, dict(cfg.overrides or {}),
+                                   merge_env_overrides(env, {"reward": {"weights": weights_of(cfg.omegas[0])}}))
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{m}: {exc}") from None
+
+
+def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
+    """Write front.json; an existing one must agree on the identity keys (methods, seeds and
+    omegas are merged, so a front can be extended)."""
+    from hpamoec.utils.io import atomic_write_json
+
+    path = out / FRONT_FILE
+    if path.exists():
+        old = load_settings(out)
+        same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
+        diff = [(k, old.get(k), new.get(k)) for k in IDENTITY_KEYS if not same(old.get(k), new.get(k))]
+        if diff:
+            detail = "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
+            raise ValueError(f"{path} holds a front with other settings ({detail}); use another --out or repeat "
+                             f"the original settings to resume it")
+        merged = dict(new)
+        merged["methods"] = [m for m in METHODS if m in set(old["methods"]) | set(new["methods"])]
+        merged["seeds"] = sorted(set(old["seeds"]) | set(new["seeds"]))
+        merged["omegas"] = sorted(set(old["omegas"]) | set(new["omegas"]))
+        merged["created"] = old.get("created", new["created"])
+    else:
+        if out.is_dir():
+            foreign = sorted(p.name for p in out.iterdir() if p.name not in METHODS and not p.name.startswith(".")
+                             and p.name != REPORT_DIR)
+            if foreign:
+                raise ValueError(f"--out {out} is not a front folder (no {FRONT_FILE}) and holds other files "
+                                 f"({', '.join(foreign[:5])}); choose another --out")
+        merged = new
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, merged)
+    return merged
+
+
+def load_settings(out: str | Path) -> dict[str, Any]:
+    from hpamoec.utils.runlog import read_run_config
+
+    path = Path(out) / FRONT_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"{out} has no {FRONT_FILE} (not a front folder made by `hpamoec front`)")
+    return read_run_config(path, required=("methods", "seeds", "omegas", "steps", "episodes", "eval_seed"))
+
+
+# ---------------------------------------------------------------------------------------------
+# training and evaluation
+# ---------------------------------------------------------------------------------------------
+def _say(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] front: {msg}", flush=True)
+
+
+def _train_kwargs(settings: Mapping[str, Any], progress: bool) -> dict[str, Any]:
+    """What ``train``/``train_population`` get for a fresh run: a run with no checkpoint starts
+    clean (``overwrite``: the front owns its run folders, as a sweep does)."""
+    return {"preset": settings["preset"], "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
+            "overrides": dict(settings.get("overrides") or {}), "env_overrides": settings.get("env_overrides") or {},
+            "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
+            "progress": progress, "engine": settings.get("engine", "ours"), "overwrite": True}
+
+
+def _checkpoint_step(run_dir: Path) -> int | None:
+    from hpamoec.utils.runlog import read_checkpoint_header
+
+    ckpt = run_dir / "checkpoints" / "latest.pt"
+    return int(read_checkpoint_header(ckpt)["num_timesteps"]) if ckpt.exists() else None
+
+
+def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Sequence[float], seeds: Sequence[int],
+                 progress: bool = False) -> dict[str, str]:
+    """Train (or resume, or skip) every (omega, seed) run of ``method``; returns ``{run: how}``."""
+    from hpamoec.experiments.sweep import _write_done, is_trained
+    from hpamoec.experiments.train import resume, resume_population, train, train_population, trains_as_population
+
+    steps = int(settings["steps"])
+    kw = _train_kwargs(settings, progress)
+    did: dict[str, str] = {}
+    if trains_as_population(method):  # one population per seed, members over omega
+        for seed in seeds:
+            dirs = {w: run_dir_of(out, method, w, seed) for w in omegas}
+            groups: dict[int | None, list[float]] = {}
+            for w, d in dirs.items():
+                if is_trained(d, steps):
+                    did[f"{method}/{omega_name(w)}/seed{seed}"] = "skipped"
+                else:
+                    groups.setdefault(_checkpoint_step(d), []).append(w)
+            for at, ws in groups.items():
+                names = ", ".join(omega_name(w) for w in ws)
+                t0 = time.perf_counter()
+                if at is None:
+                    _say(f"{method}/seed{seed}: training {steps} transitions as one population over {len(ws)} omegas "
+                         f"({names})")
+                    pop, _ = train_population(method, [seed] * len(ws), [dirs[w] for w in ws],
+                                              member_env_overrides=[{"reward": {"weights": weights_of(w)}} for w in ws],
+                                              **kw)
+                    how = "trained"
+                else:
+                    _say(f"{method}/seed{seed}: resuming {names} from step {at} as one population")
+                    pop, _ = resume_population([dirs[w] for w in ws], steps=steps, progress=progress)
+                    how = "resumed"
+                for w in ws:
+                    _write_done(dirs[w], int(pop.num_timesteps), steps, how, t0, members=len(ws))
+                    did[f"{method}/{omega_name(w)}/seed{seed}"] = how
+                _say(f"{method}/seed{seed}: {len(ws)} members done in {time.perf_counter() - t0:.1f} s")
+        return did
+    for w in omegas:  # one run per (omega, seed)
+        for seed in seeds:
+            d, key = run_dir_of(out, method, w, seed), f"{method}/{omega_name(w)}/seed{seed}"
+            if is_trained(d, steps):
+                did[key] = "skipped"
+                continue
+            t0 = time.perf_counter()
+            if _checkpoint_step(d) is not None:
+                _say(f"{key}: resuming from checkpoints/latest.pt")
+                agent, _ = resume(d, steps=steps, progress=progress)
+                did[key] = "resumed"
+            else:
+                _say(f"{key}: training {steps} transitions")
+                env_over = merge_env_overrides(kw["env_overrides"], {"reward": {"weights": weights_of(w)}})
+                agent, _ = train(method, seed=int(seed), out=d, **{**kw, "env_overrides": env_over})
+                did[key] = "trained"
+            _write_done(d, int(agent.num_timesteps), steps, did[key], t0)
+            _say(f"{key}: done in {time.perf_counter() - t0:.1f} s")
+    return did
+
+
+def evaluate_run(out: Path, settings: Mapping[str, Any], method: str, w: float, seed: int) -> bool:
+    """Evaluate one run's final checkpoint on the front's test episodes unless ``eval/sim.json``
+    already holds exactly those; returns whether it evaluated."""
+    from hpamoec.agents.registry import load_agent, run_env_config
+    from hpamoec.experiments.evaluate import evaluate
+    from hpamoec.utils.io import read_json
+    from hpamoec.utils.runlog import claim_run_dir
+
+    d = run_dir_of(out, method, w, seed)
+    csv = d / "eval" / "sim.csv"
+    info = read_json(csv.with_suffix(".json"), None) if csv.exists() else None
+    if isinstance(info, dict) and info.get("episodes") == int(settings["episodes"]) \
+            and info.get("seed") == int(settings["eval_seed"]) and info.get("num_timesteps", 0) >= int(settings["steps"]):
+        return False
+    ckpt = d / "checkpoints" / "latest.pt"
+    with claim_run_dir(d):
+        agent = load_agent(ckpt, env=None, device="cpu")
+        env_cfg, note = run_env_config(ckpt, agent)
+        if note:
+            _say(f"{method}/{omega_name(w)}/seed{seed}: note: {note}")
+        res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
+                       num_envs=int(settings.get("eval_num_envs", 16)), out=csv, engine=settings.get("engine", "ours"),
+                       extra={"checkpoint": str(ckpt), "num_timesteps": int(getattr(agent, "num_timesteps", 0)),
+                              "run_seed": int(seed), "omega": weights_of(w)})
+    s = res["summary"]
+    _say(f"{method}/{omega_name(w)}/seed{seed}: R_safe {s['return_safe']:.2f}, R_gen {s['return_gen']:.2f}, "
+         f"CR {s['CR_step']:.3f} %/step, AS {s['AS']:.2f} m/s ({res['seconds']:.1f} s)")
+    return True
+
+
+# ---------------------------------------------------------------------------------------------
+# indicators
+# ---------------------------------------------------------------------------------------------
+def _pymoo(module: str, name: str) -> Any:
+    try:
+        return getattr(__import__(module, fromlist=[name]), name)
+    except ImportError:
+        raise ValueError("the front's indicators need pymoo: pip install 'hpamoec[front]' (or pip install pymoo)") from None
+
+
+def hypervolume(points: np.ndarray, ref_point: Sequence[float]) -> float:
+    """The area dominated by ``points`` ([n, 2] of (R_safe, R_gen), both maximised) above
+    ``ref_point``, by pymoo's HV indicator (which minimises: both are negated). Points that do not
+    dominate the reference point strictly add nothing."""
+    HV = _pymoo("pymoo.indicators.hv", "HV")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    ref = np.asarray(ref_point, dtype=np.float64)
+    pts = pts[np.all(pts > ref, axis=1)]
+    if len(pts) == 0:
+        return 0.0
+    return float(HV(ref_point=-ref)(-pts))
+
+
+def non_dominated(points: np.ndarray) -> np.ndarray:
+    """Indices of the non-dominated points (both objectives maximised; pymoo's non-dominated
+    filter); equal points are all kept."""
+    find_non_dominated = _pymoo("pymoo.util.nds.non_dominated_sorting", "find_non_dominated")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return np.sort(np.asarray(find_non_dominated(-pts), dtype=np.int64))
+
+
+def expected_utility(points: np.ndarray, weights: int = EU_WEIGHTS) -> float:
+    """EU = mean over omega_safe ~ U[0, 1] (a grid of ``weights`` points) of the best linear utility
+    ``max_p w R_safe_p + (1 - w) R_gen_p`` of the points (morl-baselines' expected utility)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    w = np.linspace(0.0, 1.0, int(weights))
+    return float((w[:, None] * pts[None, :, 0] + (1.0 - w[:, None]) * pts[None, :, 1]).max(axis=1).mean())
+
+
+def bootstrap_ci(values: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES, level: float = CI_LEVEL,
+                 seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """Percentile bootstrap CI of the mean over seeds (resampling seeds with replacement); one
+    seed gives the point itself."""
+    v = np.asarray(values, dtype=np.float64)
+    if len(v) < 2:
+        return float(v[0]), float(v[0])
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, len(v), size=(int(resamples), len(v)))].mean(axis=1)
+    a = (1.0 - level) / 2.0
+    return float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
+
+
+# ---------------------------------------------------------------------------------------------
+# the report
+# ---------------------------------------------------------------------------------------------
+POINT_COLUMNS = ("method", "label", "omega_safe", "omega_gen", "seed", "R_safe", "R_gen", "R_base", "CR_step",
+                 "CR_episode", "AS", "VA", "AR", "episodes", "num_timesteps", "train_seconds", "population")
+
+
+def collect_points(out: str | Path, settings: Mapping[str, Any]):
+    """One row per evaluated (method, omega, seed): :data:`POINT_COLUMNS` (returns are means per
+    episode; CR_step pooled per decision step, %); and the runs without an evaluation."""
+    import pandas as pd
+
+    from hpamoec.utils.io import read_json
+
+    rows, missing = [], []
+    for m, w, s in runs_of(settings):
+        d = run_dir_of(out, m, w, s)
+        info = read_json(d / "eval" / "sim.json", None)
+        if not isinstance(info, dict) or info.get("episodes") != int(settings["episodes"]) \
+                or info.get("seed") != int(settings["eval_seed"]):
+            missing.append(f"{m}/{omega_name(w)}/seed{s}")
+            continue
+        sm, done = info["summary"], read_json(d / "done.json", {}) or {}
+        rows.append({"method": m, "label": method_spec(m).label, "omega_safe": w, "omega_gen": weights_of(w)[1],
+                     "seed": s, "R_safe": sm["return_safe"], "R_gen": sm["return_gen"], "R_base": sm["return_base"],
+                     "CR_step": sm["CR_step"], "CR_episode": sm["CR_episode"], "AS": sm["AS"], "VA": sm["VA"],
+                     "AR": sm["AR"], "episodes": int(sm["episodes"]), "num_timesteps": int(info.get("num_timesteps", 0)),
+                     "train_seconds": float(done.get("seconds", math.nan)), "population": int(done.get("members", 1))})
+    return pd.DataFrame(rows, columns=list(POINT_COLUMNS)), missing
+
+
+def indicators(points, ref_point: Sequence[float]):
+    """Per method: hypervolume and expected utility of each seed's points (over omega), their mean
+    and bootstrap CI over seeds, and the same of the seed-mean points; and the non-dominated sets
+    (per seed and of the seed-mean points, ``seed = "mean"``)."""
+    import pandas as pd
+
+    ind_rows, nd_rows = [], []
+    for m, g in points.groupby("method", sort=False):
+        per_seed: dict[str, list[float]] = {"hypervolume": [], "expected_utility": []}
+        sets = [(int(s), gs) for s, gs in g.groupby("seed")]
+        mean = g.groupby("omega_safe", as_index=False)[["R_safe", "R_gen"]].mean()
+        for s, gs in sets:
+            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
+            per_seed["hypervolume"].append(hypervolume(pts, ref_point))
+            per_seed["expected_utility"].append(expected_utility(pts))
+        for tag, gs in [*((str(s), gs) for s, gs in sets), ("mean", mean)]:
+            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
+            for i in non_dominated(pts):
+                r = gs.iloc[int(i)]
+                nd_rows.append({"method": m, "seed": tag, "omega_safe": float(r["omega_safe"]),
+                                "R_safe": float(r["R_safe"]), "R_gen": float(r["R_gen"])})
+        mean_pts = mean[["R_safe", "R_gen"]].to_numpy(float)
+        of_mean = {"hypervolume": hypervolume(mean_pts, ref_point), "expected_utility": expected_utility(mean_pts)}
+        for key, vals in per_seed.items():
+            lo, hi = bootstrap_ci(vals)
+            ind_rows.append({"method": m, "indicator": key, "mean": float(np.mean(vals)), "ci_lo": lo, "ci_hi": hi,
+                             "seeds": len(vals), "of_seed_mean_front": of_mean[key],
+                             "per_seed": " ".join(f"{v:.6g}" for v in vals)})
+    return pd.DataFrame(ind_rows), pd.DataFrame(nd_rows, columns=["method", "seed", "omega_safe", "R_safe", "R_gen"])
+
+
+def figure_front(points, path: Path) -> Path:
+    """Two panels: (R_safe, R_gen) and (CR per step, AS); per method the seeds' points (small) and
+    the seed-mean front over omega (line; the paper's omega starred)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for i, (m, g) in enumerate(points.groupby("method", sort=False)):
+        c = colors[i % len(colors)]
+        mean = g.groupby("omega_safe", as_index=False)[["R_safe", "R_gen", "CR_step", "AS"]].mean()
+        for ax, (x, y) in zip(axes, (("R_safe", "R_gen"), ("CR_step", "AS"))):
+            ax.scatter(g[x], g[y], s=12, color=c, alpha=0.35, linewidths=0)
+            ax.plot(mean[x], mean[y], "-o", color=c, ms=4, lw=1.2, label=f"{method_spec(m).label} (seed mean)")
+            paper = mean[np.isclose(mean["omega_safe"], PAPER_OMEGA_SAFE)]
+            if len(paper):
+                ax.scatter(paper[x], paper[y], marker="*", s=140, color=c, edgecolors="k", linewidths=0.6, zorder=5)
+            for _, r in mean.iterrows():
+                ax.annotate(f"{r['omega_safe']:.2f}", (r[x], r[y]), fontsize=6, color=c, xytext=(3, 3),
+                            textcoords="offset points")
+    axes[0].set(xlabel="mean episode return R_safe", ylabel="mean episode return R_gen",
+                title="front over omega_safe (labels); * = paper's (0.4, 0.6)")
+    axes[1].set(xlabel="CR per decision step [%] (lower is safer)", ylabel="AS [m/s]", title="the paper's metrics")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def _budget(points) -> list[dict[str, Any]]:
+    """Training wall time per method (a population's members share one wall time: counted once)."""
+    out = []
+    for m, g in points.groupby("method", sort=False):
+        if (g["population"] > 1).any():
+            wall = g.groupby("seed")["train_seconds"].max().sum()
+        else:
+            wall = g["train_seconds"].sum()
+        transitions = int(g["num_timesteps"].sum())
+        out.append({"method": m, "runs": len(g), "transitions": transitions, "wall_s": float(wall),
+                    "transitions_per_s": transitions / wall if wall > 0 else math.nan})
+    return out
+
+
+def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figures: bool = True) -> dict[str, Any]:
+    """Write OUT/report/ from the evaluated runs: points.csv, nondominated.csv, indicators.csv,
+    front.png, front.md, report.json; returns their paths and the tables."""
+    from hpamoec.utils.io import atomic_write_json, atomic_write_text
+
+    out = Path(out)
+    settings = load_settings(out)
+    ref = tuple(float(v) for v in (ref_point if ref_point is not None else settings.get("ref_point")
+                                   or DEFAULT_REF_POINT))
+    points, missing = collect_points(out, settings)
+    if points.empty:
+        raise ValueError(f"{out}: no run has an evaluation on the front's test episodes yet (eval/sim.json); "
+                         f"train first: hpamoec front --out {out} --steps N ...")
+    rep = out / REPORT_DIR
+    rep.mkdir(parents=True, exist_ok=True)
+    ind, nd = indicators(points, ref)
+    files = {"points": rep / "points.csv", "nondominated": rep / "nondominated.csv",
+             "indicators": rep / "indicators.csv", "markdown": rep / "front.md", "json": rep / "report.json"}
+    atomic_write_text(files["points"], points.to_csv(index=False))
+    atomic_write_text(files["nondominated"], nd.to_csv(index=False))
+    atomic_write_text(files["indicators"], ind.to_csv(index=False))
+    if figures:
+        files["figure"] = figure_front(points, rep / "front.png")
+    budget = _budget(points)
+    below = int((~np.all(points[["R_safe", "R_gen"]].to_numpy(float) > np.asarray(ref), axis=1)).sum())
+    lines = [f"# Pareto front over omega: {out}", "",
+             f"{int(settings['steps'])} transitions per run ({settings['preset']} preset, B = {settings['num_envs']}), "
+             f"seeds {settings['seeds']}, omega_safe {settings['omegas']}; {int(settings['episodes'])} test episodes "
+             f"(seeds {settings['eval_seed']}..{int(settings['eval_seed']) + int(settings['episodes']) - 1}).", "",
+             f"Hypervolume: pymoo's HV indicator of each seed's (R_safe, R_gen) points (mean episode returns) above the "
+             f"reference point {ref}; expected utility: mean over omega_safe ~ U[0, 1] ({EU_WEIGHTS}-point grid) of "
+             f"max over the points of w R_safe + (1 - w) R_gen. Mean over seeds and {int(CI_LEVEL * 100)} % "
+             f"percentile-bootstrap CI ({BOOTSTRAP_RESAMPLES} resamples of the seeds).", "",
+             "| method | indicator | mean | CI | seeds | of the seed-mean front |", "|---|---|---|---|---|---|"]
+    for _, r in ind.iterrows():
+        lines.append(f"| {method_spec(r['method']).label} | {r['indicator']} | {r['mean']:.4g} | "
+                     f"[{r['ci_lo']:.4g}, {r['ci_hi']:.4g}] | {r['seeds']} | {r['of_seed_mean_front']:.4g} |")
+    lines += ["", "| method | omega_safe | R_safe | R_gen | CR step [%] | CR episode [%] | AS [m/s] | VA | seeds |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for (m, w), g in points.groupby(["method", "omega_safe"], sort=False):
+        lines.append(f"| {method_spec(m).label} | {w:.4f} | {g['R_safe'].mean():.3f} | {g['R_gen'].mean():.3f} | "
+                     f"{g['CR_step'].mean():.3f} | {g['CR_episode'].mean():.2f} | {g['AS'].mean():.2f} | "
+                     f"{g['VA'].mean():.3f} | {len(g)} |")
+    lines += ["", "Training wall time (population members share one): "
+              + "; ".join(f"{b['method']} {b['transitions']} transitions in {b['wall_s']:.0f} s "
+                          f"({b['transitions_per_s']:.0f}/s)" for b in budget)]
+    if below:
+        lines += ["", f"Note: {below} point(s) do not dominate the reference point and add no hypervolume."]
+    if missing:
+        lines += ["", f"Not evaluated yet ({len(missing)}): " + ", ".join(missing[:10]) + (" ..." if len(missing) > 10 else "")]
+    atomic_write_text(files["markdown"], "\n".join(lines) + "\n")
+    atomic_write_json(files["json"], {"ref_point": list(ref), "eu_weights": EU_WEIGHTS, "eu_distribution":
+                                      "omega_safe ~ U[0, 1], omega_gen = 1 - omega_safe",
+                                      "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "level": CI_LEVEL,
+                                                    "seed": BOOTSTRAP_SEED},
+                                      "budget": budget, "missing": missing, "points_below_ref": below,
+                                      "files": {k: str(v.name) for k, v in files.items()}})
+    return {"files": files, "points": points, "indicators": ind, "nondominated": nd, "missing": missing}
+
+
+# ---------------------------------------------------------------------------------------------
+# the command
+# ---------------------------------------------------------------------------------------------
+def front(cfg: FrontConfig) -> dict[str, Any]:
+    """Prepare the front folder, train and evaluate its unfinished runs, write the report."""
+    _check(cfg)
+    out = Path(cfg.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a front folder")
+    from hpamoec.utils.device import check_device
+
+    check_device(cfg.device)
+    new = {"methods": list(cfg.methods), "seeds": [int(s) for s in cfg.seeds], "omegas": [float(w) for w in cfg.omegas],
+           "steps": int(cfg.steps), "preset": cfg.preset, "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes),
+           "eval_seed": int(cfg.eval_seed), "eval_num_envs": int(cfg.eval_num_envs),
+           "overrides": {k: str(v) for k, v in dict(cfg.overrides or {}).items()},
+           "env_overrides": dict(cfg.env_overrides or {}), "checkpoint_every": cfg.checkpoint_every,
+           "device": cfg.device, "engine": cfg.engine,
+           "ref_point": list(cfg.ref_point) if cfg.ref_point is not None else list(DEFAULT_REF_POINT),
+           "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    settings = _merge_settings(out, new)
+    t0 = time.perf_counter()
+    trained = {}
+    for m in cfg.methods:  # this call's methods, seeds and omegas (the folder may hold more)
+        trained.update(train_method(out, settings, m, cfg.omegas, cfg.seeds, cfg.progress))
+    evaluated = sum(evaluate_run(out, settings, m, w, s) for m in cfg.methods for w in cfg.omegas for s in cfg.seeds)
+    _say(f"{sum(v != 'skipped' for v in trained.values())} runs trained, {evaluated} evaluated "
+         f"({time.perf_counter() - t0:.1f} s)")
+    return {"trained": trained, "evaluated": evaluated, "report": make_report(out, cfg.ref_point)}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (
+        "examples:\n"
+        "  hpamoec front --steps 50000 --seeds 0-2 --out runs/front50k          # issue 17's budget\n"
+        "  hpamoec front --steps 300 --seeds 0 --omegas 0.2,0.8 --episodes 4 --env-set duration=10 --out /tmp/f\n"
+        "  hpamoec front --report --out runs/front50k                           # the report only\n"
+        "Re-running the same command resumes (finished runs skipped, interrupted ones continue from\n"
+        "checkpoints/latest.pt). See docs/results.md, 'Beyond the paper: the Pareto front over omega'."
+    )
+    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
+                   help="comma-separated learning methods (default: %(default)s); HPA-MoEC-family methods train "
+                        "one population per seed over the omegas")
+    p.add_argument("--seeds", default="0-2", help="seeds, e.g. 0-2 or 0,2,7 (default: %(default)s)")
+    p.add_argument("--omegas", default=None,
+                   help="omega_safe values, omega = (w, 1 - w) on (R_safe, R_gen) (default: 7 values from 0.1 to 0.9 "
+                        "plus the paper's 0.4: " + ",".join(f"{w:g}" for w in DEFAULT_OMEGAS) + ")")
+    add_shared(p, ["--steps", "--out", "--preset", "--num-envs", "--episodes"], {
+        "--steps": {"help": "training transitions per run / population member (issue 17: >= 50000); required "
+                            "unless --report"},
+        "--out": {"required": True, "help": "front folder OUT"},
+        "--preset": {"default": "cpu", "help": "agent preset: paper or cpu (default: %(default)s)"},
+        "--episodes": {"help": "test episodes per run, the same seeded ones for all (default: %(default)s)"}})
+    p.add_argument("--eval-seed", type=int, default=DEFAULT_EVAL_SEED,
+                   help="test episode k starts from seed EVAL_SEED + k (default: %(default)s)")
+    p.add_argument("--eval-num-envs", type=int, default=16,
+                   help="roads stepped in parallel in evaluation (does not change results; default: %(default)s)")
+    p.add_argument("--ref-point", default=None, metavar="R_SAFE,R_GEN",
+                   help="hypervolume reference point in return units (default: 0,0, the worst attainable returns "
+                        "with normalised rewards; required with --env-set reward.normalize=false; negative values as --ref-point=-5,-5)")
+    p.add_argument("--report", action="store_true",
+                   help="only write OUT/report/ from the runs evaluated so far (no training)")
+    add_shared(p, ["--set", "--env-set", "--checkpoint-every", "--device", "--engine", "--torch-threads",
+                   "--progress", "--debug"], {
+        "--set": {"help": "agent config override for every method (repeatable; omega is set by --omegas)"},
+        "--env-set": {"help": "env config override (repeatable; reward.weights is set by --omegas)"}})
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.torch_threads:
+        import torch
+
+        torch.set_num_threads(args.torch_threads)
+    if args.report:
+        res = make_report(args.out, parse_ref_point(args.ref_point))
+    else:
+        if not args.steps:
+            raise ValueError("--steps is required (training transitions per run), unless --report")
+        res = front(FrontConfig.from_args(args))["report"]
+    files = res["files"]
+    print(f"front {args.out}: wrote {', '.join(str(files[k]) for k in files)}")
+    for _, r in res["indicators"].iterrows():
+        print(f"  {method_spec(r['method']).label:<10s} {r['indicator']:<17s} {r['mean']:.4g} "
+              f"[{r['ci_lo']:.4g}, {r['ci_hi']:.4g}] over {r['seeds']} seed(s)")
+    if res["missing"]:
+        print(f"  {len(res['missing'])} runs not evaluated yet", file=sys.stderr)
+    return 0

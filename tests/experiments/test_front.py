@@ -1,0 +1,186 @@
+"""`hpamoec front` (issue 17): the Pareto front over omega, end to end on a tiny budget, and its
+indicators against hand computations.
+
+Tiny settings (200 transitions, B = 4, 10 s episodes, 3 test episodes, 2 omegas, 2 seeds): the
+end-to-end test checks the plumbing and arithmetic, not learning.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from hpamoec.cli import main
+from hpamoec.experiments import front as fr
+
+OMEGAS = (0.2, 0.8)
+SEEDS = (0, 1)
+METHODS = ("hpa-moec", "hpa", "sac-h")
+ARGS = ["--methods", ",".join(METHODS), "--seeds", "0-1", "--omegas", "0.8,0.2", "--steps", "200",
+        "--num-envs", "4", "--episodes", "3", "--eval-num-envs", "3", "--env-set", "duration=10",
+        "--set", "learning_starts=64", "--set", "batch_size=32", "--set", "log_interval=50",
+        "--checkpoint-every", "100", "--no-progress"]
+
+
+def hv_2d(points, ref) -> float:
+    """The 2-D hypervolume by hand (both objectives maximised): sweep the points by the first
+    objective, descending, adding each one's strip above the best second objective so far."""
+    hv, best = 0.0, ref[1]
+    for x, y in sorted(((float(a), float(b)) for a, b in points), key=lambda p: -p[0]):
+        if x > ref[0] and y > best:
+            hv += (x - ref[0]) * (y - best)
+            best = y
+    return hv
+
+
+def eu_by_hand(points) -> float:
+    return float(np.mean([max(w * a + (1 - w) * b for a, b in points) for w in np.linspace(0, 1, 101)]))
+
+
+@pytest.fixture(scope="module")
+def fronted(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("front") / "f"
+    assert main(["front", "--out", str(out), *ARGS]) == 0
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the indicators
+# ---------------------------------------------------------------------------------------------
+def test_hypervolume_is_pymoos_and_matches_the_2d_formula():
+    pts = np.array([[3.0, 1.0], [2.0, 2.0], [1.0, 3.0]])
+    # 3 * 1 + 2 * (2 - 1) + 1 * (3 - 2) = 6
+    assert fr.hypervolume(pts, (0.0, 0.0)) == pytest.approx(6.0) == pytest.approx(hv_2d(pts, (0.0, 0.0)))
+    # another reference point, a dominated point and one that does not dominate the reference
+    more = np.vstack([pts, [[1.5, 1.5], [4.0, 0.2]]])
+    for ref in ((0.5, 0.5), (1.0, 0.0), (-1.0, -2.0)):
+        assert fr.hypervolume(more, ref) == pytest.approx(hv_2d(more, ref))
+    assert fr.hypervolume(pts, (5.0, 5.0)) == 0.0
+    assert list(fr.non_dominated(more)) == [0, 1, 2, 4]  # (1.5, 1.5) is dominated by (2, 2)
+
+
+def test_expected_utility_and_bootstrap():
+    pts = np.array([[3.0, 1.0], [2.0, 2.0], [1.0, 3.0]])
+    assert fr.expected_utility(pts) == pytest.approx(eu_by_hand(pts))
+    # one point: EU is the mean over uniform w of w a + (1 - w) b = (a + b) / 2
+    assert fr.expected_utility(np.array([[4.0, 2.0]])) == pytest.approx(3.0)
+    assert fr.bootstrap_ci([2.5]) == (2.5, 2.5)
+    lo, hi = fr.bootstrap_ci([1.0, 2.0, 3.0, 10.0])
+    assert 1.0 <= lo < np.mean([1, 2, 3, 10]) < hi <= 10.0
+    assert fr.bootstrap_ci([1.0, 2.0, 3.0, 10.0]) == (lo, hi)  # seeded
+
+
+def test_omega_grid_and_refusals(tmp_path):
+    assert fr.DEFAULT_OMEGAS == (0.1, 0.2333, 0.3667, 0.4, 0.5, 0.6333, 0.7667, 0.9)
+    assert fr.parse_omegas("0.9, 0.1,0.4") == [0.1, 0.4, 0.9]
+    assert fr.weights_of(0.2333) == [0.2333, 0.7667] and fr.omega_name(0.4) == "w0.4000"
+    for bad, msg in (("0.1,1.2", "outside"), ("a", "not a number"), ("0.4,0.40001", "twice"), (",", "no value")):
+        with pytest.raises(ValueError, match=msg):
+            fr.parse_omegas(bad)
+    base = ["front", "--out", str(tmp_path / "x"), "--steps", "10"]
+    for extra, msg in ((["--set", "omega=0.5,0.5"], "--set omega"),
+                       (["--env-set", "reward.weights=[0.5,0.5]"], "reward.weights"),
+                       (["--env-set", "reward.normalize=false"], "--ref-point"),
+                       (["--methods", "rule"], "does not learn"),
+                       (["--set", "nope=1"], "nope"),
+                       (["--ref-point", "0"], "--ref-point")):
+        assert main([*base, *extra]) == 2, extra
+    assert not (tmp_path / "x").exists()  # refused before anything was written
+    with pytest.raises(FileNotFoundError, match="front.json"):
+        fr.make_report(tmp_path)
+
+
+# ---------------------------------------------------------------------------------------------
+# end to end
+# ---------------------------------------------------------------------------------------------
+def test_front_folders_points_and_report(fronted):
+    out = fronted
+    settings = json.loads((out / "front.json").read_text())
+    assert settings["omegas"] == list(OMEGAS) and settings["seeds"] == list(SEEDS) and settings["ref_point"] == [0, 0]
+    points = pd.read_csv(out / "report" / "points.csv")
+    assert len(points) == len(METHODS) * len(OMEGAS) * len(SEEDS)
+    for m in METHODS:
+        for w in OMEGAS:
+            for s in SEEDS:
+                run = out / m / fr.omega_name(w) / f"seed{s}"
+                cfg = json.loads((run / "config.json").read_text())
+                assert cfg["method"] == m and cfg["env_config"]["reward"]["weights"] == pytest.approx([w, 1 - w])
+                if m != "sac-h":  # the agent's omega is the env's weights (one setting)
+                    assert cfg["agent"]["omega"] == pytest.approx([w, 1 - w])
+                done = json.loads((run / "done.json").read_text())
+                assert done["num_timesteps"] >= 200 and done["members"] == (1 if m == "sac-h" else len(OMEGAS))
+                eps = pd.read_csv(run / "eval" / "sim.csv")
+                assert list(eps["seed"]) == [fr.DEFAULT_EVAL_SEED + k for k in range(3)]  # the same test episodes
+                row = points[(points.method == m) & np.isclose(points.omega_safe, w) & (points.seed == s)]
+                assert len(row) == 1
+                row = row.iloc[0]
+                assert row["R_safe"] == pytest.approx(eps["return_safe"].mean())
+                assert row["R_gen"] == pytest.approx(eps["return_gen"].mean())
+                assert row["AS"] == pytest.approx(eps["AS"].mean()) and row["VA"] == pytest.approx(eps["VA"].mean())
+                unsafe = np.maximum(eps["collision"], eps["offroad"]).sum()
+                assert row["CR_step"] == pytest.approx(100 * unsafe / eps["steps"].sum())
+                assert row["CR_episode"] == pytest.approx(eps["CR_episode"].mean())
+    # every run's training episodes are scored with its own omega (the population's members, too)
+    for m in METHODS:
+        for w in OMEGAS:
+            ep = pd.read_csv(out / m / fr.omega_name(w) / "seed0" / "episodes.csv")
+            assert len(ep) > 3
+            np.testing.assert_allclose(ep["return_total"], w * ep["return_0"] + (1 - w) * ep["return_1"], rtol=1e-5,
+                                       atol=1e-5)
+
+    ind = pd.read_csv(out / "report" / "indicators.csv")
+    nd = pd.read_csv(out / "report" / "nondominated.csv", dtype={"seed": str})
+    for m in METHODS:
+        g = points[points.method == m]
+        hv = [hv_2d(gs[["R_safe", "R_gen"]].to_numpy(), (0.0, 0.0)) for _, gs in g.groupby("seed")]
+        eu = [eu_by_hand(gs[["R_safe", "R_gen"]].to_numpy()) for _, gs in g.groupby("seed")]
+        for key, vals in (("hypervolume", hv), ("expected_utility", eu)):
+            r = ind[(ind.method == m) & (ind.indicator == key)].iloc[0]
+            assert r["mean"] == pytest.approx(np.mean(vals)) and r["seeds"] == 2
+            assert [float(v) for v in r["per_seed"].split()] == pytest.approx(vals, rel=1e-5)
+            assert min(vals) - 1e-9 <= r["ci_lo"] <= r["mean"] <= r["ci_hi"] <= max(vals) + 1e-9
+        for s in ("0", "1", "mean"):
+            pts = (g[g.seed == int(s)] if s != "mean" else g.groupby("omega_safe")[["R_safe", "R_gen"]].mean())
+            pts = pts[["R_safe", "R_gen"]].to_numpy()
+            want = {tuple(np.round(p, 9)) for p in pts if not any((q >= p).all() and (q > p).any() for q in pts)}
+            got = nd[(nd.method == m) & (nd.seed == s)][["R_safe", "R_gen"]].to_numpy()
+            assert {tuple(np.round(p, 9)) for p in got} == want
+    md = (out / "report" / "front.md").read_text()
+    assert "reference point (0.0, 0.0)" in md and "U[0, 1]" in md and "| HPA-MoEC | hypervolume |" in md
+    img = Image.open(out / "report" / "front.png")
+    assert img.size[0] > 800 and img.size[1] > 300
+
+
+def test_front_resumes_skips_and_reports_again(fronted, capsys):
+    out = fronted
+    runs = [out / m / fr.omega_name(w) / f"seed{s}" for m in METHODS for w in OMEGAS for s in SEEDS]
+    stamps = {r: (r / "done.json").stat().st_mtime_ns for r in runs}
+    # an interrupted population member and SB3 run (a checkpoint, no done.json), a lost evaluation
+    redo = [out / "hpa-moec" / "w0.2000" / "seed1", out / "sac-h" / "w0.8000" / "seed0"]
+    for r in redo:
+        (r / "done.json").unlink()
+    (out / "hpa" / "w0.8000" / "seed0" / "eval" / "sim.json").unlink()
+    capsys.readouterr()
+    assert main(["front", "--out", str(out), *ARGS]) == 0
+    text = capsys.readouterr().out
+    assert "hpa-moec/seed1: resuming w0.2000 from step 200 as one population" in text
+    assert "sac-h/w0.8000/seed0: resuming" in text
+    assert "2 runs trained, 1 evaluated" in text
+    for r in runs:
+        assert (r / "done.json").exists()
+        if r not in redo:
+            assert (r / "done.json").stat().st_mtime_ns == stamps[r]
+    # a different budget into the same folder is refused; the report alone needs no --steps
+    assert main(["front", "--out", str(out), *[a if a != "200" else "300" for a in ARGS]]) == 2
+    assert "other settings" in capsys.readouterr().err
+    assert main(["front", "--report", "--out", str(out), "--ref-point=-1,-1"]) == 0
+    assert json.loads((out / "report" / "report.json").read_text())["ref_point"] == [-1.0, -1.0]
+    # a member's folder is an ordinary run folder: hpamoec evaluate works on it
+    assert main(["evaluate", str(redo[0]), "--episodes", "1", "--out", str(out / "one.csv"), "--no-progress"]) == 0
+    assert math.isfinite(pd.read_csv(out / "one.csv")["return_safe"].iloc[0])
