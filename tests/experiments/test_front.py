@@ -94,6 +94,10 @@ def test_omega_grid_and_refusals(tmp_path):
     assert not (tmp_path / "x").exists()  # refused before anything was written
     with pytest.raises(FileNotFoundError, match="front.json"):
         fr.make_report(tmp_path)
+    from hpamoec.experiments.train import train_population
+
+    with pytest.raises(ValueError, match="one member env override per seed"):
+        train_population("hpa-moec", [0], [tmp_path / "a"], preset="cpu", member_env_overrides=[{}, {}])
 
 
 # ---------------------------------------------------------------------------------------------
