@@ -270,18 +270,12 @@ def _train_kwargs(settings: Mapping[str, Any], progress: bool) -> dict[str, Any]
             "progress": progress, "engine": settings.get("engine", "ours"), "overwrite": True}
 
 
-def _checkpoint_step(run_dir: Path) -> int | None:
-    from hpamoec.utils.runlog import read_checkpoint_header
-
-    ckpt = run_dir / "checkpoints" / "latest.pt"
-    return int(read_checkpoint_header(ckpt)["num_timesteps"]) if ckpt.exists() else None
-
-
 def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Sequence[float], seeds: Sequence[int],
                  progress: bool = False) -> dict[str, str]:
     """Train (or resume, or skip) every (omega, seed) run of ``method``; returns ``{run: how}``."""
     from hpamoec.experiments.sweep import _write_done, is_trained
     from hpamoec.experiments.train import resume, resume_population, train, train_population, trains_as_population
+    from hpamoec.utils.runlog import latest_checkpoint_step
 
     steps = int(settings["steps"])
     kw = _train_kwargs(settings, progress)
@@ -294,7 +288,7 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                 if is_trained(d, steps):
                     did[f"{method}/{omega_name(w)}/seed{seed}"] = "skipped"
                 else:
-                    groups.setdefault(_checkpoint_step(d), []).append(w)
+                    groups.setdefault(latest_checkpoint_step(d), []).append(w)
             for at, ws in groups.items():
                 names = ", ".join(omega_name(w) for w in ws)
                 t0 = time.perf_counter()
@@ -321,7 +315,7 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                 did[key] = "skipped"
                 continue
             t0 = time.perf_counter()
-            if _checkpoint_step(d) is not None:
+            if latest_checkpoint_step(d) is not None:
                 _say(f"{key}: resuming from checkpoints/latest.pt")
                 agent, _ = resume(d, steps=steps, progress=progress)
                 did[key] = "resumed"

@@ -344,7 +344,7 @@ def run_group(runs_dir: str | Path, method: str, seeds: Sequence[int]) -> dict[s
 
 def _run_group(runs_dir: Path, settings: Mapping[str, Any], method: str, seeds: Sequence[int]) -> dict[str, Any]:
     from hpamoec.experiments.train import resume_population, train_population
-    from hpamoec.utils.runlog import read_checkpoint_header
+    from hpamoec.utils.runlog import latest_checkpoint_step
 
     steps = int(settings["steps"])
     dirs = {int(s): run_dir_of(runs_dir, method, s) for s in seeds}
@@ -354,8 +354,7 @@ def _run_group(runs_dir: Path, settings: Mapping[str, Any], method: str, seeds: 
         if is_trained(d, steps):
             _say(f"{method}/seed{s}: trained already ({DONE_FILE}), skipping training")
             continue
-        ckpt = d / "checkpoints" / "latest.pt"
-        groups.setdefault(int(read_checkpoint_header(ckpt)["num_timesteps"]) if ckpt.exists() else None, []).append(s)
+        groups.setdefault(latest_checkpoint_step(d), []).append(s)
     did: dict[str, Any] = {"method": method, "seeds": list(dirs), "trained": {}, "evaluated": {}}
     for at, group in groups.items():
         names = ", ".join(f"seed{s}" for s in group)

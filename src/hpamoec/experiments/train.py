@@ -325,11 +325,10 @@ def _learn_population(pop: Any, total: int, views: Sequence[tuple[Path, Mapping[
 
 def _checkpoint_step(run_dir: Path) -> int | None:
     """The step of ``run_dir``'s checkpoints/latest.pt (None: none, or unreadable)."""
-    from hpamoec.utils.runlog import read_checkpoint_header
+    from hpamoec.utils.runlog import latest_checkpoint_step
 
-    latest = run_dir / "checkpoints" / "latest.pt"
     try:
-        return int(read_checkpoint_header(latest)["num_timesteps"]) if latest.exists() else None
+        return latest_checkpoint_step(run_dir)
     except (ValueError, OSError):
         return None
 

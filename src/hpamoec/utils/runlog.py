@@ -316,6 +316,13 @@ def checkpoint_header(state: Mapping[str, Any]) -> dict[str, Any]:
     return header
 
 
+def latest_checkpoint_step(run_dir: str | os.PathLike) -> int | None:
+    """The step of ``run_dir``'s checkpoints/latest.pt, None when there is none; a damaged one
+    raises ValueError naming the file (a resume must not mistake it for a fresh start)."""
+    latest = Path(run_dir) / "checkpoints" / "latest.pt"
+    return int(read_checkpoint_header(latest)["num_timesteps"]) if latest.exists() else None
+
+
 def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
     """``{"format", "method", "num_timesteps"}`` of a checkpoint, without loading its payload
     (a JSON checkpoint, e.g. the rule driver's, is read whole: it is only a config)."""
