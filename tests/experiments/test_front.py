@@ -65,15 +65,11 @@ def test_hypervolume_is_pymoos_and_matches_the_2d_formula():
     assert list(fr.non_dominated(more)) == [0, 1, 2, 4]  # (1.5, 1.5) is dominated by (2, 2)
 
 
-def test_expected_utility_and_bootstrap():
+def test_expected_utility():
     pts = np.array([[3.0, 1.0], [2.0, 2.0], [1.0, 3.0]])
     assert fr.expected_utility(pts) == pytest.approx(eu_by_hand(pts))
     # one point: EU is the mean over uniform w of w a + (1 - w) b = (a + b) / 2
     assert fr.expected_utility(np.array([[4.0, 2.0]])) == pytest.approx(3.0)
-    assert fr.bootstrap_ci([2.5]) == (2.5, 2.5)
-    lo, hi = fr.bootstrap_ci([1.0, 2.0, 3.0, 10.0])
-    assert 1.0 <= lo < np.mean([1, 2, 3, 10]) < hi <= 10.0
-    assert fr.bootstrap_ci([1.0, 2.0, 3.0, 10.0]) == (lo, hi)  # seeded
 
 
 def test_omega_grid_and_refusals(tmp_path):

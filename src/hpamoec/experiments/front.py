@@ -49,6 +49,7 @@ import numpy as np
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.cli_args import add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
+from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
 
 FRONT_FILE = "front.json"
@@ -59,9 +60,6 @@ PAPER_OMEGA_SAFE = 0.4  # the paper's omega = (0.4, 0.6) (docs/paper-notes.md)
 DEFAULT_OMEGAS = tuple(sorted({*(round(float(w), 4) for w in np.linspace(0.1, 0.9, 7)), PAPER_OMEGA_SAFE}))
 DEFAULT_REF_POINT = (0.0, 0.0)  # (R_safe, R_gen) returns; the worst attainable with normalised rewards
 EU_WEIGHTS = 101  # omega_safe ~ U[0, 1], on a grid of 101 points (0, 0.01, ..., 1)
-BOOTSTRAP_RESAMPLES = 10_000
-BOOTSTRAP_SEED = 0
-CI_LEVEL = 0.95
 # settings that define the runs' contents: a re-run into the same folder must agree on them
 IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "overrides",
                  "checkpoint_every", "engine")
@@ -398,19 +396,6 @@ def expected_utility(points: np.ndarray, weights: int = EU_WEIGHTS) -> float:
     return float((w[:, None] * pts[None, :, 0] + (1.0 - w[:, None]) * pts[None, :, 1]).max(axis=1).mean())
 
 
-def bootstrap_ci(values: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES, level: float = CI_LEVEL,
-                 seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
-    """Percentile bootstrap CI of the mean over seeds (resampling seeds with replacement); one
-    seed gives the point itself."""
-    v = np.asarray(values, dtype=np.float64)
-    if len(v) < 2:
-        return float(v[0]), float(v[0])
-    rng = np.random.default_rng(seed)
-    means = v[rng.integers(0, len(v), size=(int(resamples), len(v)))].mean(axis=1)
-    a = (1.0 - level) / 2.0
-    return float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
-
-
 # ---------------------------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------------------------
@@ -466,7 +451,7 @@ def indicators(points, ref_point: Sequence[float]):
         mean_pts = mean[["R_safe", "R_gen"]].to_numpy(float)
         of_mean = {"hypervolume": hypervolume(mean_pts, ref_point), "expected_utility": expected_utility(mean_pts)}
         for key, vals in per_seed.items():
-            lo, hi = bootstrap_ci(vals)
+            _, lo, hi = mean_ci(vals)
             ind_rows.append({"method": m, "indicator": key, "mean": float(np.mean(vals)), "ci_lo": lo, "ci_hi": hi,
                              "seeds": len(vals), "of_seed_mean_front": of_mean[key],
                              "per_seed": " ".join(f"{v:.6g}" for v in vals)})
@@ -552,7 +537,7 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
              f"Hypervolume: pymoo's HV indicator of each seed's (R_safe, R_gen) points (mean episode returns) above the "
              f"reference point {ref}; expected utility: mean over omega_safe ~ U[0, 1] ({EU_WEIGHTS}-point grid) of "
              f"max over the points of w R_safe + (1 - w) R_gen. Mean over seeds and {int(CI_LEVEL * 100)} % "
-             f"percentile-bootstrap CI ({BOOTSTRAP_RESAMPLES} resamples of the seeds).", "",
+             f"percentile-bootstrap CI ({RESAMPLES} resamples of the seeds; experiments/stats.py).", "",
              "| method | indicator | mean | CI | seeds | of the seed-mean front |", "|---|---|---|---|---|---|"]
     for _, r in ind.iterrows():
         lines.append(f"| {method_spec(r['method']).label} | {r['indicator']} | {r['mean']:.4g} | "
@@ -573,7 +558,7 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
     atomic_write_text(files["markdown"], "\n".join(lines) + "\n")
     atomic_write_json(files["json"], {"ref_point": list(ref), "eu_weights": EU_WEIGHTS, "eu_distribution":
                                       "omega_safe ~ U[0, 1], omega_gen = 1 - omega_safe",
-                                      "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "level": CI_LEVEL,
+                                      "bootstrap": {"resamples": RESAMPLES, "level": CI_LEVEL,
                                                     "seed": BOOTSTRAP_SEED},
                                       "budget": budget, "missing": missing, "points_below_ref": below,
                                       "files": {k: str(v.name) for k, v in files.items()}})

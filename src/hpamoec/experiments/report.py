@@ -167,13 +167,15 @@ def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
     return pd.concat(frames, ignore_index=True)
 
 
-def per_seed_metrics(episodes) -> Any:
-    """One row per (scenario, method, run_seed): each table metric over that seed's episodes."""
+def per_seed_metrics(episodes, keys: Sequence[str] = ("scenario", "method", "run_seed")) -> Any:
+    """One row per ``keys`` group (default: scenario, method, run_seed): each table metric over
+    that group's episodes."""
     import pandas as pd
 
     rows = []
-    for (scenario, method, seed), g in episodes.groupby(["scenario", "method", "run_seed"], sort=False):
-        row: dict[str, Any] = {"scenario": scenario, "method": method, "run_seed": int(seed), "episodes": len(g)}
+    for group, g in episodes.groupby(list(keys), sort=False):
+        row: dict[str, Any] = {**dict(zip(keys, group)), "episodes": len(g)}
+        row["run_seed"] = int(row["run_seed"])
         for key in TABLE_METRICS:
             if key == "CR_step":  # pooled: unsafe episodes per decision step (metrics.aggregate)
                 unsafe = np.maximum(g["collision"].to_numpy(float), g["offroad"].to_numpy(float))
@@ -234,7 +236,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     head = ["Method", *[c[1] for c in TABLE_COLUMNS], "seeds"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":---:"] * (len(head) - 1)) + "|"]
     for r in rows:
-        name = short_label(r["method"]).replace("$\\mathcal{E}$", "E")
+        name = _plain_label(r["method"])
         if r["kind"] == PAPER_LABEL:
             name = f"*↳ {name} ({PAPER_LABEL})*"
         cells = [_cell(*r["stats"].get(k, (math.nan, math.nan)), _fmt_of(r, k, fmt), tex=False)
@@ -530,6 +532,228 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
 
 
 # ---------------------------------------------------------------------------------------------
+# statistics: intervals over seeds and the paper's claims (experiments/stats.py)
+# ---------------------------------------------------------------------------------------------
+CI_METRICS = ("AR", "AS", "NL", "VS", "VA", "CR_episode")
+
+
+def interval_table(per_seed) -> Any:
+    """Long table ``scenario, method, metric, mean, ci_lo, ci_hi, iqm, seeds, per_seed``: the mean
+    over seeds with its 95 % percentile-bootstrap CI and (4+ seeds) the IQM (experiments/stats.py)."""
+    import pandas as pd
+
+    from hpamoec.experiments.stats import iqm, mean_ci
+
+    rows = []
+    for (scenario, method), g in per_seed.groupby(["scenario", "method"], sort=False):
+        g = g.sort_values("run_seed")
+        for key in TABLE_METRICS:
+            v = g[key].to_numpy(float)
+            mean, lo, hi = mean_ci(v)
+            rows.append({"scenario": scenario, "method": method, "metric": key, "mean": mean, "ci_lo": lo,
+                         "ci_hi": hi, "iqm": iqm(v), "seeds": len(v),
+                         "per_seed": " ".join(f"{x:.6g}" for x in v)})
+    return pd.DataFrame(rows, columns=["scenario", "method", "metric", "mean", "ci_lo", "ci_hi", "iqm", "seeds",
+                                       "per_seed"])
+
+
+def interval_markdown(intervals, scenario: str) -> str:
+    """Methods x :data:`CI_METRICS`, cells ``mean [lo, hi]`` (learning methods with 2+ seeds)."""
+    fmts = {k: f for k, _, _, f in TABLE_COLUMNS}
+    heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
+    df = intervals[intervals["scenario"] == scenario]
+    methods = [m for m in METHODS if (df["method"] == m).any() and method_spec(m).learns]
+    lines = ["| Method | " + " | ".join(heads[k] for k in CI_METRICS) + " | seeds |",
+             "|---|" + ":---:|" * len(CI_METRICS) + ":---:|"]
+    for m in methods:
+        cells, n = [], 0
+        for k in CI_METRICS:
+            r = df[(df["method"] == m) & (df["metric"] == k)].iloc[0]
+            n = int(r["seeds"])
+            f = fmts[k]
+            ci = f" [{f.format(r['ci_lo'])}, {f.format(r['ci_hi'])}]" if math.isfinite(r["ci_lo"]) else ""
+            cells.append(f.format(r["mean"]) + ci)
+        lines.append(f"| {_plain_label(m)} | " + " | ".join(cells) + f" | {n} |")
+    return "\n".join(lines)
+
+
+def training_returns(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dict[int, float]]:
+    """``{method: {seed: mean total reward of its training episodes}}`` (``return_base``; the area
+    under the training curve of fig. "train", per episode)."""
+    out: dict[str, dict[int, float]] = {}
+    for method, seeds in runs.items():
+        if not method_spec(method).learns:
+            continue
+        for seed, run_dir in seeds.items():
+            path = run_dir / "episodes.csv"
+            if not path.exists():
+                continue
+            df = read_table(path)
+            col = "return_base" if "return_base" in df else "return_total"
+            if len(df) and col in df:
+                out.setdefault(method, {})[int(seed)] = float(df[col].mean())
+    return out
+
+
+def claims_for(per_seed, train_ret: Mapping[str, Mapping[int, float]], scenario: str):
+    """The paper's claims (experiments/stats.py CLAIMS) on one scenario's per-seed values."""
+    from hpamoec.experiments.stats import evaluate_claims
+
+    values: dict[tuple[str, str], dict[int, float]] = {}
+    for _, r in per_seed[per_seed["scenario"] == scenario].iterrows():
+        for key in TABLE_METRICS:
+            values.setdefault((r["method"], key), {})[int(r["run_seed"])] = float(r[key])
+    for method, by_seed in train_ret.items():
+        values[(method, "train_return")] = dict(by_seed)
+    return evaluate_claims(values)
+
+
+def _plain_label(method: str) -> str:
+    """:func:`short_label` without TeX (for Markdown)."""
+    return short_label(method).replace("$\\mathcal{E}$", "E")
+
+
+def _num(x: float, metric: str) -> str:
+    fmt = {k: f for k, _, _, f in TABLE_COLUMNS}.get(metric, "{:.3f}")
+    return fmt.format(x) if math.isfinite(x) else "–"
+
+
+def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence[Mapping[str, Any]]) -> str:
+    """One row per claim (verdict, then each comparison's paired difference, CI and p-value)."""
+    lines = ["| claim | metric | verdict | paired differences: method − other, mean [95 % CI] (p, paired t) |",
+             "|---|---|---|---|"]
+    for c in claim_rows:
+        parts = []
+        for r in (r for r in comp_rows if r["claim"] == c["claim"]):
+            p = f"p = {r['p_paired_t']:.2g}" if math.isfinite(r["p_paired_t"]) else "p –"
+            mark = {"supports": "✓", "contradicts": "✗", "inconclusive": "?"}[r["verdict"]]
+            parts.append(f"{mark} vs {_plain_label(r['other'])}: "
+                         f"{_num(r['delta'], r['metric'])} [{_num(r['ci_lo'], r['metric'])}, "
+                         f"{_num(r['ci_hi'], r['metric'])}] ({p})")
+        lines.append(f"| {c['text']} | {c['metric']} | **{c['verdict']}** | {'; '.join(parts) or '–'} |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# test metrics against the training budget (hpamoec sweep --eval-at)
+# ---------------------------------------------------------------------------------------------
+BUDGET_DIR = "steps"  # RUN/eval/steps/sim_XXXXXXXX.csv: a step checkpoint evaluated on the sim scenario
+BUDGET_METRICS = (("AR", "AR"), ("AS", "AS [m/s]"), ("CR_episode", "CR per episode [%]"), ("VA", "VA [m²/s⁴]"))
+
+
+def load_budget_episodes(runs_dir: Path, runs: Mapping[str, Mapping[int, Path]]):
+    """Test episodes per (method, seed, budget): every ``eval/steps/sim_XXXXXXXX.csv`` (budget
+    XXXXXXXX), and for the final budget (sweep.json ``steps``) the first ``eval_at_episodes``
+    episodes of ``eval/sim.csv`` (the same seeded episodes; evaluation is batch-invariant,
+    docs/experiments.md). The rule driver's rows (budget NaN) are its first N ``sim`` episodes.
+    Empty when the sweep has no ``eval_at``."""
+    import pandas as pd
+
+    meta = Path(runs_dir) / "sweep.json"
+    settings = json.loads(meta.read_text()) if meta.is_file() else {}
+    if not settings.get("eval_at"):
+        return pd.DataFrame()
+    n = int(settings.get("eval_at_episodes") or settings.get("episodes"))
+    final = int(settings["steps"])
+    frames = []
+    for method, seeds in runs.items():
+        for seed, run_dir in seeds.items():
+            parts: list[tuple[float, Any]] = []
+            if method_spec(method).learns:
+                folder = run_dir / "eval" / BUDGET_DIR
+                for csv in sorted(folder.glob("sim_*.csv")) if folder.is_dir() else []:
+                    if csv.stem[4:].isdigit():
+                        parts.append((float(int(csv.stem[4:])), read_eval_csv(csv)))
+            if (run_dir / "eval" / "sim.csv").exists() and (parts or not method_spec(method).learns):
+                df = read_eval_csv(run_dir / "eval" / "sim.csv")
+                parts.append((float(final) if method_spec(method).learns else math.nan,
+                              df[df["episode"] < n]))
+            for budget, df in parts:
+                df = df.drop(columns=["method"], errors="ignore").rename(columns={"seed": "episode_seed"})
+                df.insert(0, "budget", budget)
+                df.insert(0, "run_seed", seed)
+                df.insert(0, "method", method)
+                frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def budget_table(budget_episodes) -> Any:
+    """Long table ``method, budget, metric, mean, ci_lo, ci_hi, seeds, episodes`` of the budget episodes."""
+    import pandas as pd
+
+    from hpamoec.experiments.stats import mean_ci
+
+    per_seed = per_seed_metrics(budget_episodes.fillna({"budget": -1.0}), keys=("method", "budget", "run_seed"))
+    rows = []
+    for (method, budget), g in per_seed.groupby(["method", "budget"], sort=False):
+        for key in TABLE_METRICS:
+            mean, lo, hi = mean_ci(g[key].to_numpy(float))
+            rows.append({"method": method, "budget": int(budget) if budget >= 0 else None, "metric": key,
+                         "mean": mean, "ci_lo": lo, "ci_hi": hi, "seeds": len(g), "episodes": int(g["episodes"].iloc[0])})
+    df = pd.DataFrame(rows)
+    df["_order"] = df["method"].map({m: i for i, m in enumerate(METHODS)})
+    return df.sort_values(["_order", "budget"], kind="stable").drop(columns="_order").reset_index(drop=True)
+
+
+def budget_markdown(btab, metrics: Sequence[str] = ("AR", "CR_episode")) -> str:
+    """Methods x budgets, one block of columns per metric: ``mean [lo, hi]``."""
+    learned = btab[btab["budget"].notna()]
+    budgets = sorted({int(b) for b in learned["budget"]})
+    head = [f"{k} @ {b // 1000}k" for k in metrics for b in budgets]
+    lines = ["| Method | " + " | ".join(head) + " | seeds |", "|---|" + ":---:|" * len(head) + ":---:|"]
+    for m in [m for m in METHODS if (btab["method"] == m).any()]:
+        sel = btab[btab["method"] == m]
+        cells = []
+        for k in metrics:
+            for b in budgets:
+                r = sel[(sel["metric"] == k) & (sel["budget"] == b)] if method_spec(m).learns else \
+                    sel[sel["metric"] == k]
+                if r.empty:
+                    cells.append("–")
+                    continue
+                r = r.iloc[0]
+                ci = f" [{_num(r['ci_lo'], k)}, {_num(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
+                cells.append(_num(r["mean"], k) + ci)
+        lines.append(f"| {_plain_label(m)} | " + " | ".join(cells)
+                     + f" | {int(sel['seeds'].max())} |")
+    return "\n".join(lines)
+
+
+def figure_budget(btab, group: str, path: Path) -> Path | None:
+    """Test metrics (sim) against training transitions: mean over seeds and its 95 % bootstrap CI;
+    the rule driver as a dashed line."""
+    colors = _colors()
+    members = [m for m in GROUPS[group][1] if (btab["method"] == m).any()]
+    learned = [m for m in members if method_spec(m).learns]
+    if not learned:
+        return None
+    plt = _style()
+    fig, axes = plt.subplots(1, len(BUDGET_METRICS), figsize=(9.6, 2.9), constrained_layout=True)
+    for ax, (key, ylabel), letter in zip(axes, BUDGET_METRICS, "abcd"):
+        for m in members:
+            sel = btab[(btab["method"] == m) & (btab["metric"] == key)]
+            if not method_spec(m).learns:
+                ax.axhline(float(sel["mean"].iloc[0]), color=colors[m], lw=1.0, ls="--", label=label(m))
+                continue
+            x = sel["budget"].to_numpy(float)
+            ax.plot(x, sel["mean"], color=colors[m], marker="o", ms=3, lw=1.3,
+                    label=f"{label(m)} ({int(sel['seeds'].max())} seeds)")
+            if np.isfinite(sel["ci_lo"].to_numpy(float)).all():
+                ax.fill_between(x, sel["ci_lo"], sel["ci_hi"], color=colors[m], alpha=0.15, lw=0)
+        ax.set_xscale("log")
+        ax.set_title(f"({letter}) {ylabel}")
+        _steps_axis(ax)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6), frameon=False)
+    n = int(btab["episodes"].max())
+    fig.suptitle(f"Test with rule-based SVs against the training budget: {GROUPS[group][0].lower()} "
+                 f"({n} test episodes per point; mean and 95 % bootstrap CI over seeds)", fontsize=9)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------------------------
 def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bool = True) -> dict[str, Any]:
@@ -567,8 +791,39 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
             files.append(atomic_write_text(out / f"table_{scenario}_{group}.md", f"**{caption}**\n\n{mtab}\n"))
             files.append(atomic_write_text(out / f"table_{scenario}_{group}.tex", latex_table(rows, caption, tex_label)))
             md += [f"## {caption}", "", mtab, ""]
+    btab = None
+    if per_seed is not None:
+        intervals = interval_table(per_seed)
+        files.append(atomic_write_text(out / "intervals.csv", intervals.to_csv(index=False)))
+        train_ret = training_returns(runs)
+        comparisons = []
+        for scenario in scenarios:
+            comp, claims = claims_for(per_seed, train_ret, scenario)
+            comparisons += [{"scenario": scenario, **r} for r in comp]
+            text = (f"**Intervals: {SCENARIO_TITLES.get(scenario, scenario)}** (mean over seeds [95 % percentile-"
+                    f"bootstrap CI]; experiments/stats.py)\n\n{interval_markdown(intervals, scenario)}\n\n"
+                    f"**The paper's claims: {SCENARIO_TITLES.get(scenario, scenario)}** (paired by seed; ✓ the CI "
+                    f"lies on the claimed side of 0, ✗ on the other, ? it contains 0; train_return is the "
+                    f"training curve's mean, the same in every scenario)\n\n{claims_markdown(comp, claims)}\n")
+            files.append(atomic_write_text(out / f"claims_{scenario}.md", text))
+            md += [f"## Intervals and claims: {SCENARIO_TITLES.get(scenario, scenario)}", "", text]
+        if comparisons:
+            import pandas as pd
+
+            files.append(atomic_write_text(out / "claims.csv", pd.DataFrame(comparisons).to_csv(index=False)))
+        budget_episodes = load_budget_episodes(runs_dir, runs)
+        if len(budget_episodes):
+            btab = budget_table(budget_episodes)
+            files.append(atomic_write_text(out / "budget.csv", btab.to_csv(index=False)))
+            text = (f"**Test with rule-based SVs against the training budget** ({int(btab['episodes'].max())} "
+                    f"test episodes per point, mean over seeds [95 % bootstrap CI])\n\n{budget_markdown(btab)}\n")
+            files.append(atomic_write_text(out / "table_budget.md", text))
+            md += ["## Test metrics against the training budget", "", text]
     if figures:
         figs: list[tuple[str, Path | None]] = []
+        if btab is not None:
+            for group in GROUPS:
+                figs.append((f"Budget, {group}", figure_budget(btab, group, out / f"fig_budget_{group}.png")))
         for group in GROUPS:
             figs.append((f"Training, {group}", figure_training(runs, group, out / f"fig_train_{group}.png")))
         for scenario in scenarios:
