@@ -7,10 +7,13 @@ Layout of a sweep folder (docs/experiments.md; the report and other tools rely o
       <method>/seed<S>/                a run folder of ``hpamoec.experiments.train.train(..., out=this)``
       <method>/seed<S>/done.json       written atomically once training reached the sweep's step count
       <method>/seed<S>/eval/<scenario>.csv / .json   per-episode metrics / summary of the final checkpoint
+      <method>/seed<S>/eval/steps/sim_<M>.csv / .json  the same for the step checkpoint of --eval-at milestone M
       <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars included)
 
 Each (method, seed) is one *run*: train (or resume from ``checkpoints/latest.pt``, or skip when
-``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing.
+``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing,
+and (``--eval-at``) the step checkpoint of every training-budget milestone on ``sim``
+(:func:`evaluate_milestones`).
 Runs execute in worker processes (``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD
 SEEDS``): by default the seeds of each HPA-MoEC-family method are one process that trains them as
 one population (:func:`run_group`, agents/population.py), every other run its own process
@@ -48,6 +51,8 @@ LOG_FILE = "train.log"
 SCENARIOS = ("sim", "highd")
 
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
+EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given (issue 16: 100)
+STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
 
 # settings that define the runs' contents: a re-run into the same folder must agree on them
 IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every", "engine")
@@ -79,6 +84,35 @@ def parse_seeds(text: str) -> list[int]:
     if any(s < 0 for s in seeds):
         raise ValueError(f"--seeds {text!r}: seeds must be >= 0")
     return sorted(set(seeds))
+
+
+def parse_eval_at(text: str | None) -> tuple[int, ...] | None:
+    """``--eval-at 20000,50000`` -> (20000, 50000); ``none`` -> () (no milestones); None -> None
+    (the sweep folder's). The rules (>= 1, <= --steps, sorted, unique) are :func:`check_eval_at`'s."""
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return ()
+    try:
+        values = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise ValueError(f"--eval-at {text!r}: expected training budgets as integers, e.g. 20000,50000,100000 "
+                         f"(or 'none')") from None
+    if not values:
+        raise ValueError(f"--eval-at {text!r}: no budget given (e.g. 20000,50000,100000, or 'none')")
+    return values
+
+
+def check_eval_at(eval_at: Sequence[int], steps: int) -> None:
+    """--eval-at budgets: integers in [1, --steps], sorted and unique (one-line ValueError naming the flag)."""
+    shown = ",".join(str(v) for v in eval_at)
+    for v in eval_at:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"--eval-at {shown}: {v!r} is not an integer number of transitions")
+        if not 1 <= v <= int(steps):
+            raise ValueError(f"--eval-at {shown}: {v} is outside [1, --steps {steps}] (training transitions)")
+    if list(eval_at) != sorted(set(eval_at)):
+        raise ValueError(f"--eval-at {shown}: the budgets must be sorted and unique")
 
 
 def parse_methods(text: str | None) -> list[str]:
@@ -147,22 +181,61 @@ def runs_of(settings: Mapping[str, Any]) -> list[tuple[str, int]]:
     return out
 
 
-def is_trained(run_dir: Path, steps: int) -> bool:
-    """``done.json`` exists and records at least ``steps`` transitions."""
+def trained_steps(run_dir: Path) -> int | None:
+    """The transitions ``done.json`` records (the run's final ``num_timesteps``); None without a readable one."""
     path = Path(run_dir) / DONE_FILE
     if not path.exists():
+        return None
+    try:
+        return int(json.loads(path.read_text()).get("num_timesteps", -1))
+    except (json.JSONDecodeError, ValueError, TypeError, AttributeError):
+        return None
+
+
+def is_trained(run_dir: Path, steps: int) -> bool:
+    """``done.json`` exists and records at least ``steps`` transitions."""
+    n = trained_steps(run_dir)
+    return n is not None and n >= int(steps)
+
+
+def milestone_csv(run_dir: Path, milestone: int) -> Path:
+    """``RUN/eval/steps/sim_{milestone:08d}.csv``: the sim evaluation of --eval-at budget ``milestone``."""
+    return Path(run_dir) / STEP_EVAL_DIR / f"sim_{int(milestone):08d}.csv"
+
+
+def milestones_to_evaluate(settings: Mapping[str, Any], final_steps: int) -> list[int]:
+    """The --eval-at budgets below the run's final ``num_timesteps``: each gets its own evaluation
+    of a step checkpoint. A budget equal to it has none: its results are the first
+    ``eval_at_episodes`` episodes of ``eval/sim.csv`` (same seeded episodes; docs/experiments.md)."""
+    return [int(m) for m in settings.get("eval_at") or () if int(m) < int(final_steps)]
+
+
+def eval_at_episodes(settings: Mapping[str, Any]) -> int:
+    return int(settings.get("eval_at_episodes") or EVAL_AT_EPISODES)
+
+
+def _milestone_current(csv_path: Path, episodes: int) -> bool:
+    """The milestone's CSV exists and its JSON records ``episodes`` test episodes (another count,
+    from an earlier --eval-at-episodes, is evaluated again)."""
+    if not csv_path.exists():
         return False
     try:
-        return int(json.loads(path.read_text()).get("num_timesteps", -1)) >= int(steps)
-    except (json.JSONDecodeError, ValueError, TypeError):
+        return int(json.loads(csv_path.with_suffix(".json").read_text())["episodes"]) == int(episodes)
+    except (OSError, json.JSONDecodeError, KeyError, ValueError, TypeError):
         return False
 
 
 def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool:
-    """Trained (or the rule driver) and every scenario's evaluation CSV present."""
+    """Trained (or the rule driver), every scenario's evaluation CSV present and, for a learning
+    method, every --eval-at milestone below its final step count evaluated."""
     run_dir = Path(run_dir)
-    if method_spec(method).learns and not is_trained(run_dir, settings["steps"]):
-        return False
+    if method_spec(method).learns:
+        if not is_trained(run_dir, settings["steps"]):
+            return False
+        n = eval_at_episodes(settings)
+        if not all(_milestone_current(milestone_csv(run_dir, m), n)
+                   for m in milestones_to_evaluate(settings, trained_steps(run_dir) or 0)):
+            return False
     return all((run_dir / "eval" / f"{sc}.csv").exists() for sc in settings["scenarios"])
 
 
@@ -173,10 +246,18 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
     ``retry_failed``: other settings are accepted when every run they change is unfinished (failed
     or interrupted); those runs' outputs are cleared so they start over with the new settings.
     Finished runs keep their settings check.
+
+    ``eval_at`` and ``eval_at_episodes`` are evaluation-only settings, not identity keys (like
+    ``eval_num_envs``): a milestone evaluates a step checkpoint the run already keeps, so adding,
+    changing or removing milestones never retrains a run. A value given (not None) replaces the
+    folder's, an omitted one (None) keeps it, so re-running to add seeds or methods keeps the
+    milestones; the runs then lack only the new milestones' files (and, after another
+    ``eval_at_episodes``, milestone files of the other episode count are evaluated again).
     """
     from hpamoec.utils.io import atomic_write_json
 
     path = runs_dir / SWEEP_FILE
+    reset: tuple[dict[str, Any], set[str], str] | None = None
     if path.exists():
         old = load_settings(runs_dir)
         same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
@@ -193,7 +274,7 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
                 raise ValueError(f"{runs_dir} holds a sweep with other settings ({detail}); use another --out, "
                                  f"repeat the original settings to resume it, or add --retry-failed to redo its "
                                  f"unfinished runs with the new settings")
-            _reset_unfinished(runs_dir, old, changed, detail)
+            reset = (old, changed, detail)
         merged = dict(new)
         merged["methods"] = [m for m in METHODS if m in set(old.get("methods", [])) | set(new["methods"])]
         merged["seeds"] = sorted(set(old.get("seeds", [])) | set(new["seeds"]))
@@ -203,10 +284,41 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
         if old.get("highd_dir") and not new.get("highd_dir"):
             merged["highd_dir"] = old["highd_dir"]
     else:
-        merged = new
+        merged, old = dict(new), {}
+    for key, default in (("eval_at", []), ("eval_at_episodes", EVAL_AT_EPISODES)):
+        if merged.get(key) is None:
+            merged[key] = old.get(key) if old.get(key) is not None else default
+    merged["eval_at"] = [int(m) for m in merged["eval_at"]]
+    _check_eval_at(merged)  # before --retry-failed clears anything
+    if reset is not None:
+        _reset_unfinished(runs_dir, *reset)
     runs_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_json(path, merged)
     return merged
+
+
+def _check_eval_at(settings: Mapping[str, Any]) -> None:
+    """A sweep with --eval-at milestones: --eval-at-episodes fits in --episodes, and every learning
+    method keeps step checkpoints along training (checkpoint_every > 0, save_step_checkpoints)."""
+    if not settings["eval_at"]:
+        return
+    n, episodes = int(settings["eval_at_episodes"]), int(settings["episodes"])
+    if n > episodes:
+        raise ValueError(f"--eval-at-episodes {n} must be <= --episodes {episodes} (its episodes are the first ones "
+                         f"of the final evaluation; the default is {EVAL_AT_EPISODES})")
+    for m in settings["methods"]:
+        spec = method_spec(m)
+        if not spec.learns:
+            continue
+        over = dict(settings["overrides"].get(m, {}))
+        if settings.get("checkpoint_every") is not None:
+            over["checkpoint_every"] = settings["checkpoint_every"]
+        cfg, _ = spec.resolve(settings["preset"], over, settings.get("env_overrides"))
+        if int(getattr(cfg, "checkpoint_every", 0)) <= 0 or not getattr(cfg, "save_step_checkpoints", False):
+            raise ValueError(f"--eval-at needs step checkpoints along training, but {m} keeps none "
+                             f"(checkpoint_every = {getattr(cfg, 'checkpoint_every', 0)}, save_step_checkpoints = "
+                             f"{getattr(cfg, 'save_step_checkpoints', False)}): give --checkpoint-every N > 0 (at most "
+                             f"the milestones' spacing) and keep save_step_checkpoints=true, or drop --eval-at")
 
 
 def _reset_unfinished(runs_dir: Path, old: Mapping[str, Any], methods: set[str], detail: str) -> None:
@@ -380,6 +492,75 @@ def _run_group(runs_dir: Path, settings: Mapping[str, Any], method: str, seeds: 
 
 
 def _evaluate_run(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> list[str]:
+    """Evaluate one run's final checkpoint on every scenario whose CSV is missing, then its
+    --eval-at milestones (the final agent, with its replay buffer, is released before those)."""
+    return _evaluate_final(runs_dir, settings, method, seed) + evaluate_milestones(runs_dir, settings, method, seed)
+
+
+def step_checkpoints(run_dir: Path) -> dict[int, Path]:
+    """``{step: path}`` of a run's ``checkpoints/step_XXXXXXXX.pt`` (networks only), by step."""
+    import re
+
+    found = {}
+    for path in (Path(run_dir) / "checkpoints").glob("step_*.pt"):
+        match = re.fullmatch(r"step_(\d+)\.pt", path.name)
+        if match:
+            found[int(match.group(1))] = path
+    return dict(sorted(found.items()))
+
+
+def checkpoint_for_milestone(run_dir: Path, milestone: int) -> tuple[int, Path]:
+    """The step checkpoint of --eval-at budget ``milestone``: the one with the smallest step >= it."""
+    kept = step_checkpoints(run_dir)
+    later = [step for step in kept if step >= int(milestone)]
+    if not later:
+        shown = ", ".join(str(k) for k in kept) or "none"
+        raise ValueError(f"{run_dir}: no step checkpoint at or after --eval-at milestone {milestone} in checkpoints/ "
+                         f"(steps kept: {shown}); the milestone needs checkpoints/step_*.pt along training: train with "
+                         f"--checkpoint-every N > 0 (at most the milestones' spacing) and save_step_checkpoints=true "
+                         f"into a new --out, or leave {milestone} out of --eval-at")
+    return later[0], kept[later[0]]
+
+
+def evaluate_milestones(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> list[str]:
+    """--eval-at: evaluate the step checkpoint of every milestone m below the run's final step count
+    (:func:`checkpoint_for_milestone`) on ``sim`` with the final evaluation's env config, engine,
+    eval seed and roads, ``eval_at_episodes`` episodes, into ``eval/steps/sim_{m:08d}.csv`` / ``.json``
+    (``num_timesteps``: the checkpoint's step; ``milestone``: m). Milestone files of the current
+    episode count are skipped. Step checkpoints hold networks only: no replay buffer is loaded."""
+    from hpamoec.agents.registry import load_agent
+    from hpamoec.experiments.evaluate import evaluate, format_summary
+
+    spec = method_spec(method)
+    if not spec.learns or not settings.get("eval_at"):
+        return []
+    run_dir = run_dir_of(runs_dir, method, seed)
+    final = trained_steps(run_dir)
+    if final is None:
+        raise RuntimeError(f"{run_dir}: no readable {DONE_FILE}; milestones are evaluated after training")
+    episodes, env_cfg, done = eval_at_episodes(settings), None, []
+    for m in milestones_to_evaluate(settings, final):
+        out = milestone_csv(run_dir, m)
+        if _milestone_current(out, episodes):
+            _say(f"{method}/seed{seed}: {out.relative_to(run_dir)} exists, skipping")
+            continue
+        step, ckpt = checkpoint_for_milestone(run_dir, m)
+        agent = load_agent(ckpt, env=None, device="cpu")
+        if env_cfg is None:
+            env_cfg = _eval_env_config(run_dir, method, settings, agent)
+        extra = {"checkpoint": str(ckpt), "num_timesteps": int(getattr(agent, "num_timesteps", step)),
+                 "milestone": int(m), "run_seed": int(seed)}
+        res = evaluate(agent, method, env_cfg, episodes=episodes, seed=int(settings["eval_seed"]),
+                       num_envs=int(settings.get("eval_num_envs", 16)), scenario="sim", progress=True, out=out,
+                       extra=extra, engine=settings.get("engine", "ours"))
+        del agent
+        print(format_summary(res["summary"], f"{spec.label} on sim at milestone {m} (checkpoint step {step}, "
+                                             f"{res['seconds']:.1f} s)"), flush=True)
+        done.append(f"sim@{m}")
+    return done
+
+
+def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> list[str]:
     """Evaluate one run's final checkpoint on every scenario whose CSV is missing."""
     from hpamoec.experiments.evaluate import evaluate, format_summary
 
@@ -650,6 +831,12 @@ class SweepConfig:
     eval_seed: int = doc("Test episode k starts from seed eval_seed + k, the same for every run.", DEFAULT_EVAL_SEED)
     eval_num_envs: int = doc("Roads stepped in parallel in evaluation (does not change results).", 16)
     checkpoint_every: int | None = doc("Transitions between checkpoints (None: the preset's).", None)
+    eval_at: tuple[int, ...] | None = doc(
+        "Training budgets (transitions) at which each learning run's step checkpoint is evaluated on sim, besides "
+        "the final evaluation; () none; None: the sweep folder's (sweep.json), none for a new sweep.", None)
+    eval_at_episodes: int | None = doc(
+        "Test episodes per eval_at evaluation: the first of the final evaluation's (seeds eval_seed + k); "
+        "None: the sweep folder's, else 100.", None)
     device: str = doc("Torch device for training.", "auto")
     torch_threads: int | None = doc("Threads per run (None: cores // workers).", None)
     engine: str = doc("Traffic engine for training and the sim scenario: 'ours' or 'highway-env'.", "ours")
@@ -668,7 +855,9 @@ class SweepConfig:
                    highd_dir=args.highd_dir, overrides=parse_method_overrides(args.set_, methods),
                    env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
-                   checkpoint_every=args.checkpoint_every, device=args.device, torch_threads=args.torch_threads,
+                   checkpoint_every=args.checkpoint_every, eval_at=parse_eval_at(getattr(args, "eval_at", None)),
+                   eval_at_episodes=getattr(args, "eval_at_episodes", None), device=args.device,
+                   torch_threads=args.torch_threads,
                    engine=args.engine, retry_failed=args.retry_failed,
                    one_process_per_run=bool(getattr(args, "one_process_per_run", False)))
 
@@ -687,6 +876,10 @@ def sweep(cfg: SweepConfig) -> Tracker:
         raise ValueError(f"--checkpoint-every must be >= 0 (0 = only at the end of training), got {cfg.checkpoint_every}")
     if cfg.eval_seed < 0:
         raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
+    if cfg.eval_at is not None:
+        check_eval_at(cfg.eval_at, cfg.steps)
+    if cfg.eval_at_episodes is not None and not 1 <= cfg.eval_at_episodes <= cfg.episodes:
+        raise ValueError(f"--eval-at-episodes must be >= 1 and <= --episodes {cfg.episodes}, got {cfg.eval_at_episodes}")
     from hpamoec.utils.device import check_device, check_threads
 
     check_threads(cfg.torch_threads)
@@ -721,6 +914,8 @@ def sweep(cfg: SweepConfig) -> Tracker:
            "eval_num_envs": int(cfg.eval_num_envs), "scenarios": scenarios,
            "highd_dir": str(cfg.highd_dir) if cfg.highd_dir else None, "env_overrides": env_overrides,
            "overrides": over, "checkpoint_every": cfg.checkpoint_every, "device": cfg.device, "torch_threads": threads,
+           "eval_at": None if cfg.eval_at is None else [int(m) for m in cfg.eval_at],
+           "eval_at_episodes": None if cfg.eval_at_episodes is None else int(cfg.eval_at_episodes),
            "engine": cfg.engine,
            "rule_seeds": list(RULE_SEEDS), "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
     _check_highd(new)
@@ -742,6 +937,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "  hpamoec sweep --methods hpa-moec,sac-h,rule --seeds 0-5 --steps 200000 --preset paper --out runs/paper\n"
         "  hpamoec sweep --methods dqn,ppo-h --seeds 0-1 --steps 2000 --env-set duration=20 --out runs/quick\n"
         "  hpamoec sweep ... --backend ray --ray-address auto      # on a Ray cluster (shared RUNS_DIR)\n"
+        "  hpamoec sweep --methods hpa-moec,sac-h --seeds 0-2 --steps 200000 --checkpoint-every 10000 \\\n"
+        "      --eval-at 20000,50000,100000,200000 --eval-at-episodes 100 --out runs/budget\n"
+        "      # also test each run's step checkpoint at 20k, 50k, 100k transitions: eval/steps/sim_<M>.csv\n"
         "Re-running the same command resumes: finished runs are skipped, interrupted ones resume from\n"
         "their last checkpoint, missing evaluations are run. See docs/experiments.md."
     )
@@ -759,6 +957,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-num-envs", type=int, default=16, help="roads stepped in parallel in evaluation "
                    "(does not change results; default: %(default)s)")
     p.add_argument("--scenarios", default="sim", help="test scenarios: sim[,highd] (default: %(default)s)")
+    p.add_argument("--eval-at", default=None, metavar="M1,M2,...",
+                   help="training budgets (transitions, sorted, <= --steps) at which each learning run's step "
+                        "checkpoint (the first at or after M) is also evaluated on sim, into "
+                        "RUN/eval/steps/sim_<M>.csv / .json; a budget equal to the run's final step count uses the "
+                        "first --eval-at-episodes episodes of eval/sim.csv; 'none' drops them (default: the sweep "
+                        "folder's, none for a new sweep)")
+    p.add_argument("--eval-at-episodes", type=int, default=None, metavar="N",
+                   help=f"test episodes per --eval-at evaluation, <= --episodes: the final evaluation's first N "
+                        f"(default: the sweep folder's, else {EVAL_AT_EPISODES})")
     add_shared(p, ["--highd-dir"], {"--highd-dir": {"help": "for --scenarios highd: " + ARGUMENTS["--highd-dir"]["help"]}})
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="where runs execute (default: local)")
     p.add_argument("--workers", type=int, default=None,
