@@ -653,8 +653,9 @@ def load_budget_episodes(runs_dir: Path, runs: Mapping[str, Mapping[int, Path]])
     settings = json.loads(meta.read_text()) if meta.is_file() else {}
     if not settings.get("eval_at"):
         return pd.DataFrame()
-    n = int(settings.get("eval_at_episodes") or settings.get("episodes"))
-    final = int(settings["steps"])
+    from hpamoec.experiments.sweep import eval_at_episodes
+
+    n, final = eval_at_episodes(settings), int(settings["steps"])
     frames = []
     for method, seeds in runs.items():
         for seed, run_dir in seeds.items():
@@ -664,7 +665,8 @@ def load_budget_episodes(runs_dir: Path, runs: Mapping[str, Mapping[int, Path]])
                 for csv in sorted(folder.glob("sim_*.csv")) if folder.is_dir() else []:
                     if csv.stem[4:].isdigit():
                         parts.append((float(int(csv.stem[4:])), read_eval_csv(csv)))
-            if (run_dir / "eval" / "sim.csv").exists() and (parts or not method_spec(method).learns):
+            has_final = any(b == final for b, _ in parts)  # steps not a multiple of B: the sweep wrote it
+            if (run_dir / "eval" / "sim.csv").exists() and not has_final and (parts or not method_spec(method).learns):
                 df = read_eval_csv(run_dir / "eval" / "sim.csv")
                 parts.append((float(final) if method_spec(method).learns else math.nan,
                               df[df["episode"] < n]))
@@ -699,7 +701,7 @@ def budget_markdown(btab, metrics: Sequence[str] = ("AR", "CR_episode")) -> str:
     """Methods x budgets, one block of columns per metric: ``mean [lo, hi]``."""
     learned = btab[btab["budget"].notna()]
     budgets = sorted({int(b) for b in learned["budget"]})
-    head = [f"{k} @ {b // 1000}k" for k in metrics for b in budgets]
+    head = [f"{k} @ {b / 1000:g}k" if b >= 1000 else f"{k} @ {b}" for k in metrics for b in budgets]
     lines = ["| Method | " + " | ".join(head) + " | seeds |", "|---|" + ":---:|" * len(head) + ":---:|"]
     for m in [m for m in METHODS if (btab["method"] == m).any()]:
         sel = btab[btab["method"] == m]
