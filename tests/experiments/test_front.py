@@ -184,3 +184,20 @@ def test_front_resumes_skips_and_reports_again(fronted, capsys):
     # a member's folder is an ordinary run folder: hpamoec evaluate works on it
     assert main(["evaluate", str(redo[0]), "--episodes", "1", "--out", str(out / "one.csv"), "--no-progress"]) == 0
     assert math.isfinite(pd.read_csv(out / "one.csv")["return_safe"].iloc[0])
+
+
+def test_compare_methods_pairs_the_seeds():
+    import pandas as pd
+    from scipy.stats import t as student_t
+
+    pts = pd.DataFrame({"method": ["a", "a", "b", "b"], "seed": [0, 1, 0, 1], "R_safe": [2.0, 4.0, 1.0, 2.0],
+                        "R_gen": [3.0, 1.0, 1.0, 1.0]})
+    comp = fr.compare_methods(pts, (0.0, 0.0))
+    hv = comp[comp["indicator"] == "hypervolume"].iloc[0]
+    assert (hv["method"], hv["other"], hv["seeds"]) == ("a", "b", 2)
+    # one point per seed: HV = R_safe * R_gen above (0, 0): a 6, 4; b 1, 2 -> differences 5, 2
+    half = student_t.ppf(0.975, 1) * np.std([5.0, 2.0], ddof=1) / np.sqrt(2)
+    assert hv["delta"] == pytest.approx(3.5)
+    assert (hv["ci_lo"], hv["ci_hi"]) == (pytest.approx(3.5 - half), pytest.approx(3.5 + half))
+    eu = comp[comp["indicator"] == "expected_utility"].iloc[0]  # one point: EU = (R_safe + R_gen) / 2
+    assert eu["delta"] == pytest.approx(np.mean([2.5 - 1.0, 2.5 - 1.5]))

@@ -49,7 +49,7 @@ import numpy as np
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.cli_args import add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
-from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci
+from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
 
 FRONT_FILE = "front.json"
@@ -505,6 +505,31 @@ def _budget(points) -> list[dict[str, Any]]:
     return out
 
 
+def compare_methods(points, ref_point: Sequence[float]):
+    """Paired-by-seed differences of each indicator between every two methods (in the points'
+    order): ``indicator, method, other, delta, ci_lo, ci_hi, p_paired_t, seeds`` with the Student-t
+    95 % CI and paired t-test of experiments/stats.py (seed s of every method trains on the same
+    roads and is tested on the same episodes)."""
+    import pandas as pd
+
+    per: dict[str, dict[str, dict[int, float]]] = {"hypervolume": {}, "expected_utility": {}}
+    for m, g in points.groupby("method", sort=False):
+        for s, gs in g.groupby("seed"):
+            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
+            per["hypervolume"].setdefault(m, {})[int(s)] = hypervolume(pts, ref_point)
+            per["expected_utility"].setdefault(m, {})[int(s)] = expected_utility(pts)
+    rows = []
+    for key, by_method in per.items():
+        methods = list(by_method)
+        for i, a in enumerate(methods):
+            for b in methods[i + 1:]:
+                r = paired_difference(by_method[a], by_method[b])
+                rows.append({"indicator": key, "method": a, "other": b, "delta": r["delta"], "ci_lo": r["lo"],
+                             "ci_hi": r["hi"], "p_paired_t": r["p"], "seeds": len(r["seeds"])})
+    return pd.DataFrame(rows, columns=["indicator", "method", "other", "delta", "ci_lo", "ci_hi", "p_paired_t",
+                                       "seeds"])
+
+
 def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figures: bool = True) -> dict[str, Any]:
     """Write OUT/report/ from the evaluated runs: points.csv, nondominated.csv, indicators.csv,
     front.png, front.md, report.json; returns their paths and the tables."""
@@ -521,8 +546,11 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
     rep = out / REPORT_DIR
     rep.mkdir(parents=True, exist_ok=True)
     ind, nd = indicators(points, ref)
+    comp = compare_methods(points, ref)
     files = {"points": rep / "points.csv", "nondominated": rep / "nondominated.csv",
-             "indicators": rep / "indicators.csv", "markdown": rep / "front.md", "json": rep / "report.json"}
+             "indicators": rep / "indicators.csv", "comparisons": rep / "comparisons.csv",
+             "markdown": rep / "front.md", "json": rep / "report.json"}
+    atomic_write_text(files["comparisons"], comp.to_csv(index=False))
     atomic_write_text(files["points"], points.to_csv(index=False))
     atomic_write_text(files["nondominated"], nd.to_csv(index=False))
     atomic_write_text(files["indicators"], ind.to_csv(index=False))
@@ -542,6 +570,14 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
     for _, r in ind.iterrows():
         lines.append(f"| {method_spec(r['method']).label} | {r['indicator']} | {r['mean']:.4g} | "
                      f"[{r['ci_lo']:.4g}, {r['ci_hi']:.4g}] | {r['seeds']} | {r['of_seed_mean_front']:.4g} |")
+    if len(comp):
+        lines += ["", "Paired by seed (method − other; Student-t 95 % CI and paired t-test, experiments/stats.py):", "",
+                  "| indicator | method − other | mean difference | 95 % CI | p | seeds |", "|---|---|---|---|---|---|"]
+        for _, r in comp.iterrows():
+            ci = f"[{r['ci_lo']:.4g}, {r['ci_hi']:.4g}]" if math.isfinite(r["ci_lo"]) else "–"
+            p = f"{r['p_paired_t']:.2g}" if math.isfinite(r["p_paired_t"]) else "–"
+            lines.append(f"| {r['indicator']} | {method_spec(r['method']).label} − {method_spec(r['other']).label} | "
+                         f"{r['delta']:.4g} | {ci} | {p} | {r['seeds']} |")
     lines += ["", "| method | omega_safe | R_safe | R_gen | CR step [%] | CR episode [%] | AS [m/s] | VA | seeds |",
               "|---|---|---|---|---|---|---|---|---|"]
     for (m, w), g in points.groupby(["method", "omega_safe"], sort=False):
@@ -562,7 +598,8 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
                                                     "seed": BOOTSTRAP_SEED},
                                       "budget": budget, "missing": missing, "points_below_ref": below,
                                       "files": {k: str(v.name) for k, v in files.items()}})
-    return {"files": files, "points": points, "indicators": ind, "nondominated": nd, "missing": missing}
+    return {"files": files, "points": points, "indicators": ind, "nondominated": nd, "comparisons": comp,
+            "missing": missing}
 
 
 # ---------------------------------------------------------------------------------------------
