@@ -201,6 +201,20 @@ def test_highd_scenario(tmp_path, capsys):
     capsys.readouterr()
     assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--no-progress"]) == 2
     assert "needs --highd-dir" in capsys.readouterr().err
+    # the paper's slow-motion protocol: every recorded speed x 1/3, so the rule driver's episodes change
+    slow = tmp_path / "rule_highd_slow.csv"
+    assert main(["evaluate", "--algo", "rule", "--scenario", "highd", "--highd-dir", str(highd), "--episodes", "3",
+                 "--num-envs", "2", "--speed-scale", "0.3333", "--out", str(slow), "--no-progress"]) == 0
+    summary = json.loads(slow.with_suffix(".json").read_text())
+    assert "0.3333" in summary["highd"]["replay"]
+    assert [r["AS"] for r in read_csv(slow)] != [r["AS"] for r in rows]
+    capsys.readouterr()
+    for bad in (["--speed-scale", "1.5", "--scenario", "highd", "--highd-dir", str(highd)],
+                ["--speed-scale", "0.5"]):
+        assert main(["evaluate", "--algo", "rule", "--episodes", "1", "--no-progress", *bad]) == 2
+    err = capsys.readouterr().err
+    assert "--speed-scale 1.5: ReplayConfig.speed_scale must be a number in (0, 1]" in err
+    assert "--speed-scale only applies to --scenario highd" in err
 
 
 def test_help_explains_every_option(capsys):

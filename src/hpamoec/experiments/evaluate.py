@@ -260,6 +260,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_shared(p, ["--highd-dir"], {"--highd-dir": {"help": "--scenario highd: " + ARGUMENTS["--highd-dir"]["help"]}})
     p.add_argument("--recordings", default=None,
                    help="--scenario highd: recording ids, e.g. 1,2 (default: every recording in --highd-dir)")
+    p.add_argument("--speed-scale", type=float, default=None,
+                   help="--scenario highd: slow-motion factor s in (0, 1] of the replay (ReplayConfig.speed_scale; "
+                        "the paper's protocol for real HighD traffic: 1/3 = 0.3333; default 1, real time; "
+                        "docs/highd.md)")
     add_shared(p, ["--env-set"], {"--env-set": {"help": ARGUMENTS["--env-set"]["help"] + "; applied over the run's "
                                                         "training env config"}})
     p.add_argument("--batch-invariant", action=argparse.BooleanOptionalAction, default=True,
@@ -311,6 +315,15 @@ def run(args: argparse.Namespace) -> int:
         highd["highd_dir"] = args.highd_dir
     if args.recordings is not None:
         highd["recordings"] = args.recordings
+    if args.speed_scale is not None:
+        if args.scenario != "highd":
+            raise ValueError("--speed-scale only applies to --scenario highd (the replay's slow motion)")
+        from hpamoec.data.replay import ReplayConfig
+
+        try:
+            highd["replay"] = ReplayConfig(speed_scale=args.speed_scale)
+        except ValueError as exc:
+            raise ValueError(f"--speed-scale {args.speed_scale}: {exc}") from None
     if args.scenario == "highd" and "highd_dir" not in highd:
         raise ValueError("--scenario highd needs --highd-dir DIR (a folder of HighD-format recordings)")
     if args.out is not None:
