@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "front": ("hpamoec.experiments.front", "the Pareto front over omega: HPA-MoEC vs scalarised baselines, "
                                            "hypervolume, expected utility"),
     "report": ("hpamoec.experiments.report", "tables and figures from a sweep's runs"),
+    "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
     "bench": ("hpamoec.bench", "benchmarks: sim, env, update"),
     "highd": ("hpamoec.data.cli", "HighD-format tools (synthesise recordings from the simulator)"),

@@ -1,0 +1,52 @@
+"""`hpamoec export`: a sweep's small files, and the report they regenerate."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from hpamoec.cli import main
+from hpamoec.experiments.export import export
+from hpamoec.experiments.report import make_report
+
+TINY = ["--num-envs", "2", "--episodes", "3", "--env-set", "duration=10", "--eval-num-envs", "3", "--workers", "1"]
+
+
+def test_export_holds_what_the_report_needs_and_no_checkpoints(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    assert main(["sweep", "--out", str(runs), *TINY, "--methods", "hpa,rule", "--seeds", "0-1", "--steps", "32",
+                 "--set", "learning_starts=16", "--checkpoint-every", "16"]) == 0
+    (runs / "hpa" / "seed2").mkdir()  # an unfinished run: left out
+    (runs / "hpa" / "seed2" / "config.json").write_text("{}")
+    dest = tmp_path / "results" / "tiny"
+    res = export(runs, dest, digits=6)
+    assert sorted(res["runs"]) == ["hpa/seed0", "hpa/seed1", "rule/seed0"]
+    assert res["skipped"] == ["hpa/seed2"]
+    files = {p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file()}
+    assert "sweep.json" in files and "hpa/seed0/eval/sim.csv" in files and "hpa/seed0/episodes.csv" in files
+    assert not any(f.endswith(".pt") or "/tb/" in f or f.endswith(".log") for f in files)
+    a = make_report(runs, tmp_path / "rep_a", figures=False)["summary"]
+    b = make_report(dest, tmp_path / "rep_b", figures=False)["summary"]
+    assert len(a) == len(b) > 0
+    # 6 significant digits per value: means agree to ~1e-6, spreads over seeds (differences) to ~1e-4
+    pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True), rtol=1e-4)
+    capsys.readouterr()
+    assert main(["export", str(runs), str(tmp_path / "again"), "--digits", "0"]) == 2
+    assert "--digits must be in [1, 17]" in capsys.readouterr().err
+    assert main(["export", str(tmp_path / "nope"), str(tmp_path / "x")]) == 2
+    assert "not a sweep folder" in capsys.readouterr().err
+
+
+def test_export_rounds_csv_floats(tmp_path):
+    runs = tmp_path / "runs"
+    (runs / "hpa" / "seed0").mkdir(parents=True)
+    (runs / "sweep.json").write_text('{"steps": 1}')
+    (runs / "hpa" / "seed0" / "done.json").write_text('{"num_timesteps": 1}')
+    (runs / "hpa" / "seed0" / "episodes.csv").write_text("step,return_base\n16,1.23456789012345\n")
+    export(runs, tmp_path / "out", digits=4)
+    assert (tmp_path / "out" / "hpa" / "seed0" / "episodes.csv").read_text() == "step,return_base\n16,1.235\n"
+    assert (tmp_path / "out" / "hpa" / "seed0" / "done.json").read_text() == '{"num_timesteps": 1}'
+    with pytest.raises(ValueError, match="sweep folder itself"):
+        export(runs, runs)
