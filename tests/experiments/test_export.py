@@ -41,8 +41,9 @@ def test_export_holds_what_the_report_needs_and_no_checkpoints(tmp_path, capsys)
 
 def test_export_rounds_csv_floats(tmp_path):
     runs = tmp_path / "runs"
-    (runs / "hpa" / "seed0").mkdir(parents=True)
-    (runs / "sweep.json").write_text('{"steps": 1}')
+    (runs / "hpa" / "seed0" / "eval").mkdir(parents=True)
+    (runs / "sweep.json").write_text('{"methods": ["hpa"], "seeds": [0], "steps": 1, "scenarios": ["sim"]}')
+    (runs / "hpa" / "seed0" / "eval" / "sim.csv").write_text("episode,AR\n0,0.5\n")  # finished: evaluated
     (runs / "hpa" / "seed0" / "done.json").write_text('{"num_timesteps": 1}')
     (runs / "hpa" / "seed0" / "episodes.csv").write_text("step,return_base\n16,1.23456789012345\n")
     export(runs, tmp_path / "out", digits=4)

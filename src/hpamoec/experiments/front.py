@@ -427,21 +427,34 @@ def collect_points(out: str | Path, settings: Mapping[str, Any]):
     return pd.DataFrame(rows, columns=list(POINT_COLUMNS)), missing
 
 
-def indicators(points, ref_point: Sequence[float]):
+INDICATORS = ("hypervolume", "expected_utility")
+
+
+def seed_indicators(points, ref_point: Sequence[float]) -> dict[str, dict[str, dict[int, float]]]:
+    """``{indicator: {method: {seed: value}}}``: hypervolume and expected utility of each seed's
+    points (over omega), methods in the points' order, seeds ascending."""
+    out: dict[str, dict[str, dict[int, float]]] = {k: {} for k in INDICATORS}
+    for m, g in points.groupby("method", sort=False):
+        for s, gs in g.groupby("seed"):
+            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
+            out["hypervolume"].setdefault(m, {})[int(s)] = hypervolume(pts, ref_point)
+            out["expected_utility"].setdefault(m, {})[int(s)] = expected_utility(pts)
+    return out
+
+
+def indicators(points, ref_point: Sequence[float],
+               per_seed: Mapping[str, Mapping[str, Mapping[int, float]]] | None = None):
     """Per method: hypervolume and expected utility of each seed's points (over omega), their mean
     and bootstrap CI over seeds, and the same of the seed-mean points; and the non-dominated sets
-    (per seed and of the seed-mean points, ``seed = "mean"``)."""
+    (per seed and of the seed-mean points, ``seed = "mean"``). ``per_seed``: :func:`seed_indicators`
+    of the same points, when the caller has it."""
     import pandas as pd
 
+    per_seed = per_seed if per_seed is not None else seed_indicators(points, ref_point)
     ind_rows, nd_rows = [], []
     for m, g in points.groupby("method", sort=False):
-        per_seed: dict[str, list[float]] = {"hypervolume": [], "expected_utility": []}
         sets = [(int(s), gs) for s, gs in g.groupby("seed")]
         mean = g.groupby("omega_safe", as_index=False)[["R_safe", "R_gen"]].mean()
-        for s, gs in sets:
-            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
-            per_seed["hypervolume"].append(hypervolume(pts, ref_point))
-            per_seed["expected_utility"].append(expected_utility(pts))
         for tag, gs in [*((str(s), gs) for s, gs in sets), ("mean", mean)]:
             pts = gs[["R_safe", "R_gen"]].to_numpy(float)
             for i in non_dominated(pts):
@@ -450,7 +463,8 @@ def indicators(points, ref_point: Sequence[float]):
                                 "R_safe": float(r["R_safe"]), "R_gen": float(r["R_gen"])})
         mean_pts = mean[["R_safe", "R_gen"]].to_numpy(float)
         of_mean = {"hypervolume": hypervolume(mean_pts, ref_point), "expected_utility": expected_utility(mean_pts)}
-        for key, vals in per_seed.items():
+        for key in INDICATORS:
+            vals = list(per_seed[key][m].values())
             _, lo, hi = mean_ci(vals)
             ind_rows.append({"method": m, "indicator": key, "mean": float(np.mean(vals)), "ci_lo": lo, "ci_hi": hi,
                              "seeds": len(vals), "of_seed_mean_front": of_mean[key],
@@ -505,19 +519,15 @@ def _budget(points) -> list[dict[str, Any]]:
     return out
 
 
-def compare_methods(points, ref_point: Sequence[float]):
+def compare_methods(points, ref_point: Sequence[float],
+                    per_seed: Mapping[str, Mapping[str, Mapping[int, float]]] | None = None):
     """Paired-by-seed differences of each indicator between every two methods (in the points'
     order): ``indicator, method, other, delta, ci_lo, ci_hi, p_paired_t, seeds`` with the Student-t
     95 % CI and paired t-test of experiments/stats.py (seed s of every method trains on the same
-    roads and is tested on the same episodes)."""
+    roads and is tested on the same episodes). ``per_seed``: as in :func:`indicators`."""
     import pandas as pd
 
-    per: dict[str, dict[str, dict[int, float]]] = {"hypervolume": {}, "expected_utility": {}}
-    for m, g in points.groupby("method", sort=False):
-        for s, gs in g.groupby("seed"):
-            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
-            per["hypervolume"].setdefault(m, {})[int(s)] = hypervolume(pts, ref_point)
-            per["expected_utility"].setdefault(m, {})[int(s)] = expected_utility(pts)
+    per = per_seed if per_seed is not None else seed_indicators(points, ref_point)
     rows = []
     for key, by_method in per.items():
         methods = list(by_method)
@@ -545,8 +555,9 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
                          f"train first: hpamoec front --out {out} --steps N ...")
     rep = out / REPORT_DIR
     rep.mkdir(parents=True, exist_ok=True)
-    ind, nd = indicators(points, ref)
-    comp = compare_methods(points, ref)
+    per_seed = seed_indicators(points, ref)
+    ind, nd = indicators(points, ref, per_seed)
+    comp = compare_methods(points, ref, per_seed)
     files = {"points": rep / "points.csv", "nondominated": rep / "nondominated.csv",
              "indicators": rep / "indicators.csv", "comparisons": rep / "comparisons.csv",
              "markdown": rep / "front.md", "json": rep / "report.json"}

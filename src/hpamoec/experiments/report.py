@@ -148,6 +148,15 @@ def read_eval_csv(csv: Path):
     return df
 
 
+def _tagged(df, **front):
+    """An evaluation CSV's rows with ``front`` columns first (in order), its ``method`` column
+    dropped and ``seed`` (the episode's) renamed ``episode_seed``."""
+    df = df.drop(columns=["method"], errors="ignore").rename(columns={"seed": "episode_seed"})
+    for i, (key, value) in enumerate(front.items()):
+        df.insert(i, key, value)
+    return df
+
+
 def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
     """All per-episode test rows: a DataFrame with ``scenario, method, run_seed`` and the CSV columns."""
     import pandas as pd
@@ -156,12 +165,7 @@ def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
     for method, seeds in runs.items():
         for seed, run_dir in seeds.items():
             for csv in sorted((run_dir / "eval").glob("*.csv")) if (run_dir / "eval").is_dir() else []:
-                df = read_eval_csv(csv)
-                df = df.drop(columns=["method"], errors="ignore").rename(columns={"seed": "episode_seed"})
-                df.insert(0, "run_seed", seed)
-                df.insert(0, "method", method)
-                df.insert(0, "scenario", csv.stem)
-                frames.append(df)
+                frames.append(_tagged(read_eval_csv(csv), scenario=csv.stem, method=method, run_seed=seed))
     if not frames:
         return pd.DataFrame(columns=["scenario", "method", "run_seed", *TABLE_METRICS])
     return pd.concat(frames, ignore_index=True)
@@ -559,7 +563,6 @@ def interval_table(per_seed) -> Any:
 
 def interval_markdown(intervals, scenario: str) -> str:
     """Methods x :data:`CI_METRICS`, cells ``mean [lo, hi]`` (learning methods with 2+ seeds)."""
-    fmts = {k: f for k, _, _, f in TABLE_COLUMNS}
     heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
     df = intervals[intervals["scenario"] == scenario]
     methods = [m for m in METHODS if (df["method"] == m).any() and method_spec(m).learns]
@@ -570,9 +573,8 @@ def interval_markdown(intervals, scenario: str) -> str:
         for k in CI_METRICS:
             r = df[(df["method"] == m) & (df["metric"] == k)].iloc[0]
             n = int(r["seeds"])
-            f = fmts[k]
-            ci = f" [{f.format(r['ci_lo'])}, {f.format(r['ci_hi'])}]" if math.isfinite(r["ci_lo"]) else ""
-            cells.append(f.format(r["mean"]) + ci)
+            ci = f" [{_num(r['ci_lo'], k)}, {_num(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
+            cells.append(_num(r["mean"], k) + ci)
         lines.append(f"| {_plain_label(m)} | " + " | ".join(cells) + f" | {n} |")
     return "\n".join(lines)
 
@@ -614,6 +616,7 @@ def _plain_label(method: str) -> str:
 
 
 def _num(x: float, metric: str) -> str:
+    """``x`` in ``metric``'s table format ("{:.3f}" for others, e.g. train_return); NaN as "–"."""
     fmt = {k: f for k, _, _, f in TABLE_COLUMNS}.get(metric, "{:.3f}")
     return fmt.format(x) if math.isfinite(x) else "–"
 
@@ -637,7 +640,6 @@ def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence
 # ---------------------------------------------------------------------------------------------
 # test metrics against the training budget (hpamoec sweep --eval-at)
 # ---------------------------------------------------------------------------------------------
-BUDGET_DIR = "steps"  # RUN/eval/steps/sim_XXXXXXXX.csv: a step checkpoint evaluated on the sim scenario
 BUDGET_METRICS = (("AR", "AR"), ("AS", "AS [m/s]"), ("CR_episode", "CR per episode [%]"), ("VA", "VA [m²/s⁴]"))
 
 
@@ -649,19 +651,18 @@ def load_budget_episodes(runs_dir: Path, runs: Mapping[str, Mapping[int, Path]])
     Empty when the sweep has no ``eval_at``."""
     import pandas as pd
 
-    meta = Path(runs_dir) / "sweep.json"
-    settings = json.loads(meta.read_text()) if meta.is_file() else {}
+    from hpamoec.experiments.sweep import SWEEP_FILE, STEP_EVAL_DIR, eval_at_episodes, load_settings
+
+    settings = load_settings(runs_dir) if (Path(runs_dir) / SWEEP_FILE).is_file() else {}
     if not settings.get("eval_at"):
         return pd.DataFrame()
-    from hpamoec.experiments.sweep import eval_at_episodes
-
     n, final = eval_at_episodes(settings), int(settings["steps"])
     frames = []
     for method, seeds in runs.items():
         for seed, run_dir in seeds.items():
             parts: list[tuple[float, Any]] = []
             if method_spec(method).learns:
-                folder = run_dir / "eval" / BUDGET_DIR
+                folder = run_dir / STEP_EVAL_DIR
                 for csv in sorted(folder.glob("sim_*.csv")) if folder.is_dir() else []:
                     if csv.stem[4:].isdigit():
                         parts.append((float(int(csv.stem[4:])), read_eval_csv(csv)))
@@ -670,12 +671,7 @@ def load_budget_episodes(runs_dir: Path, runs: Mapping[str, Mapping[int, Path]])
                 df = read_eval_csv(run_dir / "eval" / "sim.csv")
                 parts.append((float(final) if method_spec(method).learns else math.nan,
                               df[df["episode"] < n]))
-            for budget, df in parts:
-                df = df.drop(columns=["method"], errors="ignore").rename(columns={"seed": "episode_seed"})
-                df.insert(0, "budget", budget)
-                df.insert(0, "run_seed", seed)
-                df.insert(0, "method", method)
-                frames.append(df)
+            frames += [_tagged(df, method=method, run_seed=seed, budget=budget) for budget, df in parts]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 

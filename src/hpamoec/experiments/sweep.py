@@ -314,10 +314,10 @@ def _check_eval_at(settings: Mapping[str, Any]) -> None:
         if settings.get("checkpoint_every") is not None:
             over["checkpoint_every"] = settings["checkpoint_every"]
         cfg, _ = spec.resolve(settings["preset"], over, settings.get("env_overrides"))
-        if int(getattr(cfg, "checkpoint_every", 0)) <= 0 or not getattr(cfg, "save_step_checkpoints", False):
+        if int(cfg.checkpoint_every) <= 0 or not cfg.save_step_checkpoints:
             raise ValueError(f"--eval-at needs step checkpoints along training, but {m} keeps none "
-                             f"(checkpoint_every = {getattr(cfg, 'checkpoint_every', 0)}, save_step_checkpoints = "
-                             f"{getattr(cfg, 'save_step_checkpoints', False)}): give --checkpoint-every N > 0 (at most "
+                             f"(checkpoint_every = {cfg.checkpoint_every}, save_step_checkpoints = "
+                             f"{cfg.save_step_checkpoints}): give --checkpoint-every N > 0 (at most "
                              f"the milestones' spacing) and keep save_step_checkpoints=true, or drop --eval-at")
 
 
