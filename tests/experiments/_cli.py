@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+# a sweep's tiny settings (B = 2, 5 s episodes, 2 test episodes, tiny networks and buffer, one worker):
+# the tests check the plumbing, not learning
+TINY_SWEEP = ["--num-envs", "2", "--episodes", "2", "--env-set", "duration=5", "--eval-num-envs", "2",
+              "--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer_size=64",
+              "--set", "learning_starts=8", "--set", "num_critics=2", "--set", "num_candidates=2",
+              "--device", "cpu", "--workers", "1"]
+
 
 def one_line_error(capsys, *needles: str) -> str:
     """The stderr of a failed command: one line, no traceback, holding every needle."""

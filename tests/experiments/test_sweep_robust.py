@@ -12,12 +12,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from _cli import TINY_SWEEP as TINY
 from _cli import one_line_error
 from hpamoec.cli import main
-
-TINY = ["--num-envs", "2", "--episodes", "2", "--env-set", "duration=5", "--eval-num-envs", "2",
-        "--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer_size=64", "--set", "learning_starts=8",
-        "--set", "num_critics=2", "--set", "num_candidates=2", "--device", "cpu", "--workers", "1"]
 
 
 @pytest.mark.parametrize("argv, needles", [

@@ -18,7 +18,9 @@ Runs execute in worker processes (``python -m hpamoec.experiments.sweep --worker
 SEEDS``): by default the seeds of each HPA-MoEC-family method are one process that trains them as
 one population (:func:`run_group`, agents/population.py), every other run its own process
 (:func:`run_one`); ``--one-process-per-run`` gives every run its own. A crash only loses its own
-process's runs, and re-running the same command continues where it stopped.
+process's runs, and re-running the same command continues where it stopped. Stopping a local
+sweep (SIGTERM to its process, or Ctrl-C) ends its workers too (:func:`execute`), so none is left
+holding its run folders.
 
 Every run is evaluated on the same test episodes (episode k starts from seed ``eval_seed + k``),
 so differences between seeds come from training only. The rule-based driver (``rule``) has no
@@ -29,8 +31,10 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as futures
+import contextlib
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -38,7 +42,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
@@ -647,9 +651,71 @@ def worker_command(runs_dir: Path, method: str, seeds: int | Sequence[int]) -> l
             ",".join(str(s) for s in seeds)]
 
 
-def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int) -> int:
+STOP_GRACE_S = 10.0  # seconds a stopped sweep's workers get between SIGTERM and SIGKILL
+
+
+class WorkersStopped(RuntimeError):
+    """A worker was not started: the sweep is stopping."""
+
+
+def terminate_processes(procs: Sequence[subprocess.Popen], grace: float = STOP_GRACE_S) -> list[subprocess.Popen]:
+    """SIGTERM every process of ``procs`` still running, give them ``grace`` seconds (together) to
+    exit, SIGKILL the ones left and reap them all; returns the ones that needed SIGKILL."""
+    live = [p for p in procs if p.poll() is None]
+    for p in live:
+        p.terminate()  # a process that exited meanwhile is skipped by Popen
+    deadline = time.monotonic() + float(grace)
+    killed = []
+    for p in live:
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            killed.append(p)
+    for p in killed:
+        p.wait()
+    return killed
+
+
+class WorkerProcesses:
+    """The live worker processes of a local sweep, so that a stopped sweep can end them
+    (:meth:`stop`); once stopping, no new worker starts (:meth:`popen` raises WorkersStopped)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._live: set[subprocess.Popen] = set()
+        self.stopping = False
+
+    def popen(self, cmd: list[str], **kwargs: Any) -> subprocess.Popen:
+        with self._lock:  # a stop either sees this process or prevents it
+            if self.stopping:
+                raise WorkersStopped(f"not started (the sweep is stopping): {' '.join(cmd)}")
+            proc = subprocess.Popen(cmd, **kwargs)
+            self._live.add(proc)
+        return proc
+
+    def forget(self, proc: subprocess.Popen) -> None:
+        with self._lock:
+            self._live.discard(proc)
+
+    def live(self) -> list[subprocess.Popen]:
+        with self._lock:
+            return [p for p in self._live if p.poll() is None]
+
+    def stop(self, grace: float = STOP_GRACE_S) -> list[subprocess.Popen]:
+        """Start no more workers; terminate the live ones (:func:`terminate_processes`); returns them."""
+        with self._lock:
+            self.stopping = True
+            live = list(self._live)
+        terminate_processes(live, grace)
+        return live
+
+
+def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int, procs: WorkerProcesses | None = None) -> int:
     """Run one worker with its output appended to its log(s) (a population task writes every
-    member's train.log); returns the exit code."""
+    member's train.log); returns the exit code. The process is tracked in ``procs`` while it runs,
+    so a stopped sweep can terminate it; a worker ended that way gets a last line in its log(s)."""
+    procs = procs if procs is not None else WorkerProcesses()
     env = dict(os.environ)
     if threads:
         for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
@@ -663,16 +729,29 @@ def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int) -> int
             logs.append(open(path, "ab"))
             logs[-1].write(f"\n===== {time.strftime('%Y-%m-%dT%H:%M:%S')} {' '.join(cmd)}\n".encode())
             logs[-1].flush()
-        if len(logs) == 1:
-            return subprocess.call(cmd, stdout=logs[0], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=env)
-        assert proc.stdout is not None
-        for chunk in iter(lambda: proc.stdout.read1(65536), b""):
+        single = len(logs) == 1
+        proc = procs.popen(cmd, stdout=logs[0] if single else subprocess.PIPE, stderr=subprocess.STDOUT,
+                           stdin=subprocess.DEVNULL, env=env)
+        try:
+            if not single:
+                assert proc.stdout is not None
+                with proc.stdout:
+                    for chunk in iter(lambda: proc.stdout.read1(65536), b""):
+                        for log in logs:
+                            log.write(chunk)
+                            log.flush()
+            rc = proc.wait()
+        except BaseException:  # as subprocess.call does: never leave the worker behind
+            proc.kill()
+            proc.wait()
+            raise
+        finally:
+            procs.forget(proc)
+        if procs.stopping and rc != 0:
             for log in logs:
-                log.write(chunk)
-                log.flush()
-        return proc.wait()
+                log.write(f"\n===== {time.strftime('%Y-%m-%dT%H:%M:%S')} stopped by the sweep (exit {rc}); "
+                          f"re-running the sweep resumes from the last checkpoint\n".encode())
+        return rc
     finally:
         for log in logs:
             log.close()
@@ -690,6 +769,7 @@ class Tracker:
     workers: int
     done: int = 0
     failed: list[tuple[str, int, Path]] = field(default_factory=list)
+    interrupted: list[tuple[str, int]] = field(default_factory=list)  # runs whose worker a stop ended
     running: int = 0
     durations: list[float] = field(default_factory=list)
     t0: float = field(default_factory=time.perf_counter)
@@ -713,6 +793,12 @@ class Tracker:
         with self.lock:
             self.running += runs
 
+    def interrupt(self, method: str, seeds: Sequence[int]) -> None:
+        """A task's worker was ended by a stop of the sweep (its runs resume on a re-run)."""
+        with self.lock:
+            self.running -= len(seeds)
+            self.interrupted.extend((method, int(s)) for s in seeds)
+
     def line(self) -> str:
         finished = self.done + len(self.failed)
         pending = self.total - finished - self.running
@@ -730,11 +816,63 @@ def _fmt_time(s: float) -> str:
     return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else (f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s")
 
 
+class SweepStopped(KeyboardInterrupt):
+    """The sweep was stopped by signal ``signum`` (SIGINT or SIGTERM) and ended its workers;
+    ``interrupted``: the runs whose workers were ended, ``not_started``: the number never started.
+    ``exit_code``: 128 + signum (130 for SIGINT, 143 for SIGTERM)."""
+
+    def __init__(self, signum: int, interrupted: Sequence[tuple[str, int]] = (), not_started: int = 0):
+        super().__init__(signum)
+        self.signum, self.interrupted, self.not_started = int(signum), list(interrupted), int(not_started)
+        self.exit_code = 128 + self.signum
+
+    def __str__(self) -> str:
+        name = signal.Signals(self.signum).name
+        runs = ", ".join(f"{m}/seed{s}" for m, s in self.interrupted) or "none"
+        later = f" ({self.not_started} more not started)" if self.not_started else ""
+        return (f"hpamoec sweep: stopped by {name}; interrupted runs: {runs}{later}; re-run the same command to "
+                f"resume them from their last checkpoints")
+
+
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[None]:
+    """While inside: SIGINT and SIGTERM raise :class:`SweepStopped` in the main thread, once (later
+    ones are ignored while the sweep stops its workers); the previous handlers come back on exit.
+    Outside the main thread (where signal.signal raises) nothing is installed; a signal whose
+    handler is SIG_IGN stays ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired: list[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        if not fired:
+            fired.append(signum)
+            raise SweepStopped(signum)
+
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        old = signal.getsignal(signum)
+        if old is not signal.SIG_IGN:
+            previous[signum] = old
+            signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old if old is not None else signal.SIG_DFL)
+
+
 def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local", workers: int | None = None,
             ray_address: str | None = None, threads: int = 0, populations: bool = True) -> Tracker:
     """Run ``todo`` (method, seed) pairs, the seeds of each HPA-MoEC-family method as one
     population task unless ``populations`` is False; returns the tracker (failed runs listed).
-    ``workers`` bounds the processes running at once (a population task is one)."""
+    ``workers`` bounds the processes running at once (a population task is one).
+
+    Local backend: SIGTERM or SIGINT (Ctrl-C) to this process, called from the main thread, stops
+    the sweep: no worker starts any more, the live ones are terminated (SIGTERM, SIGKILL after
+    STOP_GRACE_S) and reaped, then :class:`SweepStopped` names the interrupted runs (a re-run
+    resumes them from their last checkpoints; docs/experiments.md, "Resumability")."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     tracker = Tracker(total=len(todo), workers=workers)
     if not todo:
@@ -751,16 +889,39 @@ def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local",
         return [run_dir_of(runs_dir, method, s) / LOG_FILE for s in seeds]
 
     if backend == "local":
+        procs = WorkerProcesses()
+
         def job(method: str, seeds: tuple[int, ...]) -> None:
+            if procs.stopping:
+                return
             logs = logs_of(method, seeds)
             tracker.start(len(seeds))
             t0 = time.perf_counter()
-            rc = _launch(worker_command(runs_dir, method, seeds), [str(p) for p in logs], threads)
-            tracker.finish(method, seeds, rc, time.perf_counter() - t0, logs)
+            try:
+                rc = _launch(worker_command(runs_dir, method, seeds), [str(p) for p in logs], threads, procs)
+            except WorkersStopped:
+                tracker.start(-len(seeds))
+                return
+            if procs.stopping and rc != 0:
+                tracker.interrupt(method, seeds)
+            else:
+                tracker.finish(method, seeds, rc, time.perf_counter() - t0, logs)
 
-        with futures.ThreadPoolExecutor(max_workers=workers) as pool:
-            for f in futures.as_completed([pool.submit(job, m, s) for m, s in tasks]):
-                f.result()
+        with _stop_on_signals():
+            pool = futures.ThreadPoolExecutor(max_workers=workers)
+            try:
+                fs = [pool.submit(job, m, s) for m, s in tasks]
+                futures.wait(fs)  # every task runs, even after one raised
+                pool.shutdown(wait=True)
+                for f in fs:
+                    f.result()  # a job's own error (not a worker's failure: that is in the tracker)
+            except KeyboardInterrupt as exc:
+                procs.stop(STOP_GRACE_S)
+                pool.shutdown(wait=True, cancel_futures=True)
+                signum = exc.signum if isinstance(exc, SweepStopped) else int(signal.SIGINT)
+                with tracker.lock:
+                    left = tracker.total - tracker.done - len(tracker.failed) - len(tracker.interrupted)
+                raise SweepStopped(signum, tracker.interrupted, left) from None
         return tracker
     if backend == "ray":
         ray = _import_ray()
@@ -992,7 +1153,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    tracker = sweep(SweepConfig.from_args(args))
+    try:
+        tracker = sweep(SweepConfig.from_args(args))
+    except SweepStopped as stopped:  # SIGTERM / Ctrl-C: the workers are ended; one line, 128 + signal
+        print(stopped, file=sys.stderr, flush=True)
+        return stopped.exit_code
     if tracker.failed:
         lines = [f"  {m}/seed{s}: see {log}" for m, s, log in tracker.failed]
         print(f"hpamoec sweep: {len(tracker.failed)} of {tracker.total} runs failed:\n" + "\n".join(lines)
