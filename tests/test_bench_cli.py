@@ -47,11 +47,24 @@ def test_bench_train_json_rows(capsys):
     res = _json_out(capsys, ["bench", "train", "--json", "--presets", "cpu", "--populations", "1", "2",
                              "--num-envs", "2", "--seconds", "0.3"])
     rows = res["rows"]
-    assert [(r["method"], r["preset"], r["population"]) for r in rows] == [
-        ("hpa-moec", "cpu", 1), ("hpa-moec", "cpu", 2), ("sb3-sac-h", "cpu", 1)]
+    assert [(r["method"], r["preset"], r["population"], r["processes"]) for r in rows] == [
+        ("hpa-moec", "cpu", 1, 1), ("hpa-moec", "cpu", 2, 1), ("hpa-moec", "cpu", 1, 2), ("sb3-sac-h", "cpu", 1, 1)]
     for r in rows:
-        assert r["transitions_per_s"] == pytest.approx(r["population"] * r["per_member_per_s"]) and r["seconds"] > 0
+        members = r["population"] * r["processes"]
+        assert r["transitions_per_s"] == pytest.approx(members * r["per_member_per_s"]) and r["seconds"] > 0
     assert res["cpus"] >= 1 and len(res["load_average"]) == 3 and res["device"] == "cpu"
+
+
+@pytest.mark.slow
+def test_bench_train_table_compares_population_with_processes(capsys):
+    assert main(["bench", "train", "--presets", "cpu", "--populations", "2", "--num-envs", "2", "--seconds", "0.3",
+                 "--no-sb3"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| hpa-moec")]
+    pop, procs = ([c.strip() for c in ln.strip("|").split("|")] for ln in lines)
+    assert pop[2:4] == ["2", "1"] and procs[2:4] == ["1", "2"]
+    # the population against its peer of 2 processes (the table's rates are rounded to whole transitions/s)
+    assert pop[7].endswith("x") and float(pop[7][:-1]) == pytest.approx(float(pop[4]) / float(procs[4]), rel=0.05)
+    assert procs[7] == ""  # a processes row is the reference, not compared with itself
 
 
 def test_bench_train_refuses_bad_population(capsys):

@@ -6,12 +6,19 @@ Each row first trains past ``learning_starts`` (untimed: the warm-up acts at ran
 update), then trains for ``--seconds`` of wall time and counts the transitions of every member
 (aggregate; ``per_member`` divides by P). A population stops after the vector step in which the
 time ran out, so a row can run over its budget by one step (P x B updates).
+
+For every P > 1 the peer of a population is also timed (unless ``--no-processes``): P separate
+processes, each training one agent alone (seed p) with ``--threads`` threads on the same cores,
+started together after their warm-ups (a barrier) and timed for the same ``--seconds``; the row's
+``processes`` is P and its rate the sum of theirs. ``vs P processes`` compares a population with
+that row: the population's advantage per member over running its members as separate jobs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
 import platform
 import time
@@ -31,6 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=10.0,
                         help="timed wall time per row [s] after the warm-up (default 10: about 4 min in all)")
     parser.add_argument("--no-sb3", action="store_true", help="skip the SB3 SAC-H peer rows")
+    parser.add_argument("--no-processes", action="store_true",
+                        help="skip the rows of P separate single-agent processes (the peer of each population P > 1)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
     parser.add_argument("--device", default="cpu", help="auto | cpu | cuda (default cpu)")
 
@@ -46,9 +55,12 @@ def _configs(method: str, preset: str, P: int, device: str) -> tuple[list[Any], 
     return [a for a, _ in out], [e for _, e in out]
 
 
-def _timed(learner: Any, warm: int, seconds: float) -> tuple[int, float]:
-    """Transitions per member and wall time of ``learner.learn`` for ``seconds`` after ``warm``."""
+def _timed(learner: Any, warm: int, seconds: float, ready: Any = None) -> tuple[int, float]:
+    """Transitions per member and wall time of ``learner.learn`` for ``seconds`` after ``warm``
+    (``ready()``, when given, is called between the two: the separate processes' barrier)."""
     learner.learn(warm)
+    if ready is not None:
+        ready()
     n0, deadline = learner.num_timesteps, time.perf_counter() + seconds
     t0 = time.perf_counter()
     learner.learn(10**9, callback=lambda _: time.perf_counter() < deadline)
@@ -64,8 +76,52 @@ def time_hpamoec(preset: str, P: int, num_envs: int, seconds: float, device: str
     envs = [make_vector_env(num_envs, config=e, seed=c.seed) for c, e in zip(cfgs, env_cfgs)]
     learner = HPAMoEC(envs[0], cfgs[0]) if P == 1 else HPAMoECPopulation.build(envs, cfgs)
     n, dt = _timed(learner, cfgs[0].learning_starts + num_envs, seconds)
-    return {"method": "hpa-moec", "preset": preset, "population": P, "num_envs": num_envs,
+    return {"method": "hpa-moec", "preset": preset, "population": P, "processes": 1, "num_envs": num_envs,
             "transitions_per_s": P * n / dt, "per_member_per_s": n / dt, "seconds": dt}
+
+
+def _one_process(preset: str, seed: int, num_envs: int, seconds: float, device: str, threads: int,
+                 barrier: Any, results: Any) -> None:
+    """One of :func:`time_processes`' processes: HPA-MoEC alone with seed ``seed``."""
+    from hpamoec.agents import HPAMoEC
+    from hpamoec.envs import make_vector_env
+
+    if threads:
+        torch.set_num_threads(threads)
+    cfgs, env_cfgs = _configs("hpa-moec", preset, seed + 1, device)
+    agent = HPAMoEC(make_vector_env(num_envs, config=env_cfgs[seed], seed=cfgs[seed].seed), cfgs[seed])
+    try:
+        n, dt = _timed(agent, cfgs[seed].learning_starts + num_envs, seconds, ready=barrier.wait)
+    except BaseException as exc:  # the parent reports it; the others are not left at the barrier
+        barrier.abort()
+        results.put((seed, None, f"{type(exc).__name__}: {exc}"))
+        raise
+    results.put((seed, n, dt))
+
+
+def time_processes(preset: str, P: int, num_envs: int, seconds: float, device: str, threads: int) -> dict[str, Any]:
+    """P separate processes, each training HPA-MoEC alone (seeds 0..P-1, ``threads`` torch threads),
+    timed together for ``seconds`` after their warm-ups; the rate is the sum of theirs."""
+    ctx = mp.get_context("spawn")  # fresh interpreters, as separate jobs are (no forked torch state)
+    barrier, results = ctx.Barrier(P), ctx.Queue()
+    procs = [ctx.Process(target=_one_process, args=(preset, p, num_envs, seconds, device, threads, barrier, results))
+             for p in range(P)]
+    for proc in procs:
+        proc.start()
+    try:
+        got = [results.get(timeout=600 + 10 * seconds) for _ in procs]
+    finally:
+        for proc in procs:
+            proc.join(timeout=30)
+            if proc.is_alive():
+                proc.terminate()
+    failed = [f"process {seed}: {dt}" for seed, n, dt in got if n is None]
+    if failed:
+        raise RuntimeError(f"bench train --processes at P = {P}: " + "; ".join(failed))
+    rates = [n / dt for _, n, dt in got]
+    return {"method": "hpa-moec", "preset": preset, "population": 1, "processes": P, "num_envs": num_envs,
+            "transitions_per_s": sum(rates), "per_member_per_s": sum(rates) / P,
+            "seconds": max(dt for _, _, dt in got)}
 
 
 def time_sb3(preset: str, num_envs: int, seconds: float, device: str) -> dict[str, Any]:
@@ -75,7 +131,7 @@ def time_sb3(preset: str, num_envs: int, seconds: float, device: str) -> dict[st
     (cfg,), (env_cfg,) = _configs("sac-h", preset, 1, device)
     agent = method_spec("sac-h").build(make_vector_env(num_envs, config=env_cfg, seed=0), cfg)
     n, dt = _timed(agent, int(getattr(cfg, "learning_starts", 0)) + num_envs, seconds)
-    return {"method": "sb3-sac-h", "preset": preset, "population": 1, "num_envs": num_envs,
+    return {"method": "sb3-sac-h", "preset": preset, "population": 1, "processes": 1, "num_envs": num_envs,
             "transitions_per_s": n / dt, "per_member_per_s": n / dt, "seconds": dt}
 
 
@@ -98,6 +154,9 @@ def run(args: argparse.Namespace) -> int:
     for preset in args.presets:
         for P in args.populations:
             rows.append(time_hpamoec(preset, P, args.num_envs, args.seconds, device))
+        if not args.no_processes:
+            for P in (P for P in args.populations if P > 1):
+                rows.append(time_processes(preset, P, args.num_envs, args.seconds, device, args.threads))
         if not args.no_sb3:
             rows.append(time_sb3(preset, args.num_envs, args.seconds, device))
     facts["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
@@ -106,12 +165,15 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"whole learn loop, {args.num_envs} roads per member, {facts['torch_threads']} torch thread(s), device "
           f"{device}, {facts['cpus']} CPUs, load {facts['load_average']} -> {facts['load_average_end']}")
-    print("| method | preset | P | transitions/s (all members) | per member | vs P = 1 |")
-    print("|---|---|---|---|---|---|")
-    alone = {r["preset"]: r["transitions_per_s"] for r in rows if r["method"] == "hpa-moec" and r["population"] == 1}
+    print("| method | preset | P | processes | transitions/s (all members) | per member | vs P = 1 | vs P processes |")
+    print("|---|---|---|---|---|---|---|---|")
+    hpa = [r for r in rows if r["method"] == "hpa-moec"]
+    alone = {r["preset"]: r["transitions_per_s"] for r in hpa if r["population"] == 1 and r["processes"] == 1}
+    procs = {(r["preset"], r["processes"]): r["transitions_per_s"] for r in hpa if r["processes"] > 1}
     for r in rows:
-        ref = alone.get(r["preset"])
+        ref, peer = alone.get(r["preset"]), procs.get((r["preset"], r["population"]))
         ratio = f"{r['transitions_per_s'] / ref:.2f}x" if ref else ""
-        print(f"| {r['method']} | {r['preset']} | {r['population']} | {r['transitions_per_s']:.0f} | "
-              f"{r['per_member_per_s']:.0f} | {ratio} |")
+        vs_procs = f"{r['transitions_per_s'] / peer:.2f}x" if peer and r["method"] == "hpa-moec" else ""
+        print(f"| {r['method']} | {r['preset']} | {r['population']} | {r['processes']} | "
+              f"{r['transitions_per_s']:.0f} | {r['per_member_per_s']:.0f} | {ratio} | {vs_procs} |")
     return 0
