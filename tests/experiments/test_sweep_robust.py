@@ -115,3 +115,25 @@ def test_retry_failed_with_a_changed_set_of_one_method(tmp_path, capsys):
     assert main([*base, "--set", "log_interval=4", "--env-set", "sim.lane_change_share=1", "--retry-failed"]) == 0
     prog = pd.read_csv(out / "hpa-moec" / "seed0" / "progress.csv")
     assert list(prog["step"]) == [4, 8, 12, 16]  # the new log interval, from step 0
+
+
+@pytest.mark.parametrize("argv, threads", [([], 1), (["--torch-threads", "3"], 3)])
+def test_sweep_workers_get_one_thread_unless_told(tmp_path, monkeypatch, argv, threads):
+    """One torch/OpenMP thread per worker by default, however many cores (cores // workers made
+    two 2-thread sweeps on 2 cores train 7x slower, docs/performance.md)."""
+    import hpamoec.experiments.sweep as sweep_mod
+
+    monkeypatch.setattr(sweep_mod.os, "cpu_count", lambda: 8)
+    launched: list[str | None] = []
+    real = sweep_mod._launch
+
+    def spy(cmd, logs, n):
+        launched.append(n)
+        return real(cmd, logs, n)
+
+    monkeypatch.setattr(sweep_mod, "_launch", spy)
+    out = tmp_path / "s"
+    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(out), "--episodes", "2",
+                 "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1", *argv]) == 0
+    assert json.loads((out / "sweep.json").read_text())["torch_threads"] == threads
+    assert launched == [threads]

@@ -838,7 +838,10 @@ class SweepConfig:
         "Test episodes per eval_at evaluation: the first of the final evaluation's (seeds eval_seed + k); "
         "None: the sweep folder's, else 100.", None)
     device: str = doc("Torch device for training.", "auto")
-    torch_threads: int | None = doc("Threads per run (None: cores // workers).", None)
+    torch_threads: int | None = doc(
+        "Torch/OpenMP threads per worker process (None: 1, as `hpamoec train`; 0: torch's default). One "
+        "thread per worker, because two sweeps at 2 threads each on 2 cores trained 7x slower "
+        "(docs/performance.md); give more only when the cores are the sweep's alone.", None)
     engine: str = doc("Traffic engine for training and the sim scenario: 'ours' or 'highway-env'.", "ours")
     one_process_per_run: bool = doc(
         "Train every (method, seed) in its own process; False: the seeds of each HPA-MoEC-family method train "
@@ -908,7 +911,7 @@ def sweep(cfg: SweepConfig) -> Tracker:
     env_overrides = dict(cfg.env_overrides or {})
     validate_overrides(over, preset, env_overrides)
     workers = max(1, int(cfg.workers or os.cpu_count() or 1))
-    threads = int(cfg.torch_threads) if cfg.torch_threads else max(1, (os.cpu_count() or 1) // workers)
+    threads = 1 if cfg.torch_threads is None else int(cfg.torch_threads)  # 0: torch's default (no env setting)
     new = {"methods": methods, "seeds": [int(s) for s in cfg.seeds], "steps": int(cfg.steps), "preset": preset,
            "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes), "eval_seed": int(cfg.eval_seed),
            "eval_num_envs": int(cfg.eval_num_envs), "scenarios": scenarios,
@@ -988,7 +991,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--device": {"help": "torch device for training (default: %(default)s)"},
         "--engine": {"help": "traffic engine for training and the sim scenario: 'ours' (default) or 'highway-env' "
                              "(same MDP on highway-env; slow; docs/engines.md)"},
-        "--torch-threads": {"default": None, "help": "threads per run (default: cores // workers)"}})
+        "--torch-threads": {"default": None, "help": "torch/OpenMP threads per worker process (default 1: two "
+                            "sweeps at 2 threads each on 2 cores trained 7x slower, docs/performance.md; 0 = "
+                            "torch's default)"}})
 
 
 def run(args: argparse.Namespace) -> int:
