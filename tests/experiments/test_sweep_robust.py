@@ -124,9 +124,9 @@ def test_sweep_workers_get_one_thread_unless_told(tmp_path, monkeypatch, argv, t
     launched: list[str | None] = []
     real = sweep_mod._launch
 
-    def spy(cmd, logs, n):
+    def spy(cmd, logs, n, *rest):
         launched.append(n)
-        return real(cmd, logs, n)
+        return real(cmd, logs, n, *rest)
 
     monkeypatch.setattr(sweep_mod, "_launch", spy)
     out = tmp_path / "s"
