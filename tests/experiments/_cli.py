@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 # a sweep's tiny settings (B = 2, 5 s episodes, 2 test episodes, tiny networks and buffer, one worker):
 # the tests check the plumbing, not learning
 TINY_SWEEP = ["--num-envs", "2", "--episodes", "2", "--env-set", "duration=5", "--eval-num-envs", "2",
@@ -17,3 +20,15 @@ def one_line_error(capsys, *needles: str) -> str:
     for n in needles:
         assert n in err, (n, err)
     return err
+
+
+def copy_sweep(src: Path, tmp_path: Path) -> Path:
+    """A copy of a (module-scoped) sweep folder at ``tmp_path / "s"``, without run locks, to change freely."""
+    dst = tmp_path / "s"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(".hpamoec.lock"))
+    return dst
+
+
+def mtimes(root: Path, *patterns: str) -> dict[Path, int]:
+    """``{path: mtime_ns}`` of every file below ``root`` matching one of the glob ``patterns``."""
+    return {p: p.stat().st_mtime_ns for pattern in patterns for p in root.glob(pattern)}

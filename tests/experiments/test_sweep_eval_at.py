@@ -10,13 +10,12 @@ step_00000032.pt, 40 step_00000048.pt, and 64 (the final budget) has no file of 
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from _cli import one_line_error
+from _cli import copy_sweep, mtimes, one_line_error
 from hpamoec.cli import main
 from hpamoec.experiments import sweep as sw
 
@@ -49,16 +48,9 @@ def swept(tmp_path_factory) -> Path:
     return out
 
 
-def _copy(swept: Path, tmp_path: Path) -> Path:
-    dst = tmp_path / "s"
-    shutil.copytree(swept, dst, ignore=shutil.ignore_patterns(".hpamoec.lock"))
-    return dst
-
-
 def _stamps(root: Path) -> dict[Path, int]:
     """mtimes of every evaluation file and done.json."""
-    return {p: p.stat().st_mtime_ns for pattern in ("*/seed*/eval/**/*.*", "*/seed*/done.json")
-            for p in root.glob(pattern)}
+    return mtimes(root, "*/seed*/eval/**/*.*", "*/seed*/done.json")
 
 
 def _metrics(rows: pd.DataFrame) -> pd.DataFrame:
@@ -117,7 +109,7 @@ def test_first_n_episodes_of_a_longer_evaluation_equal_an_n_episode_one(swept, m
 
 @pytest.mark.slow  # the tiny sweep: ~25 s on 1 core
 def test_rerun_skips_milestones_and_a_deleted_one_is_made_again(swept, tmp_path, capsys):
-    out = _copy(swept, tmp_path)
+    out = copy_sweep(swept, tmp_path)
     stamps = _stamps(out)
     assert _sweep(out, "--eval-at", "20,40,64", "--eval-at-episodes", "2") == 0
     assert "4 of 4 runs already finished" in capsys.readouterr().out
@@ -142,7 +134,7 @@ def test_rerun_skips_milestones_and_a_deleted_one_is_made_again(swept, tmp_path,
 def test_changed_milestones_evaluate_without_retraining(swept, tmp_path, capsys):
     """A new budget and another episode count into a finished sweep: no run trains again; the
     new milestone is evaluated, and files of the old episode count are evaluated again."""
-    out = _copy(swept, tmp_path)
+    out = copy_sweep(swept, tmp_path)
     run = out / "sac-h" / "seed0"
     done = (run / "done.json").stat().st_mtime_ns
     assert _sweep(out, "--eval-at", "8,40", methods="sac-h", seeds="0") == 0

@@ -64,6 +64,18 @@ def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: i
     raise ValueError(f"unknown scenario {scenario!r}; expected 'sim' or 'highd'")
 
 
+def replay_config(speed_scale: float, flag: str):
+    """The ``highd["replay"]`` of a highd evaluation replayed at slow-motion factor ``speed_scale``
+    (``ReplayConfig.speed_scale``, docs/highd.md); a bad value is a one-line ValueError naming
+    ``flag`` (``hpamoec evaluate --speed-scale``, ``hpamoec sweep --highd-speed-scale``)."""
+    from hpamoec.data.replay import ReplayConfig
+
+    try:
+        return ReplayConfig(speed_scale=speed_scale)
+    except ValueError as exc:
+        raise ValueError(f"{flag} {speed_scale}: {exc}") from None
+
+
 def _reset_roads(env: Any, roads: np.ndarray, seeds: list[int], obs: np.ndarray) -> np.ndarray:
     """Re-seed and reset ``roads`` of a vector env in place of its unseeded autoreset."""
     core = getattr(env, "core", None)
@@ -318,12 +330,7 @@ def run(args: argparse.Namespace) -> int:
     if args.speed_scale is not None:
         if args.scenario != "highd":
             raise ValueError("--speed-scale only applies to --scenario highd (the replay's slow motion)")
-        from hpamoec.data.replay import ReplayConfig
-
-        try:
-            highd["replay"] = ReplayConfig(speed_scale=args.speed_scale)
-        except ValueError as exc:
-            raise ValueError(f"--speed-scale {args.speed_scale}: {exc}") from None
+        highd["replay"] = replay_config(args.speed_scale, "--speed-scale")
     if args.scenario == "highd" and "highd_dir" not in highd:
         raise ValueError("--scenario highd needs --highd-dir DIR (a folder of HighD-format recordings)")
     if args.out is not None:

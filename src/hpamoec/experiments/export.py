@@ -3,7 +3,7 @@
 A sweep folder holds checkpoints (megabytes per run) beside the files every table and figure is
 made from. ``hpamoec export RUNS_DIR DEST`` copies only the latter, for every finished run (the
 sweep's own :func:`~hpamoec.experiments.sweep.is_finished`: trained to the sweep's budget and
-every evaluation written; the rule driver evaluated):
+every evaluation written, ``highd`` at the sweep's ``highd_speed_scale``; the rule driver evaluated):
 
 - ``sweep.json`` (the sweep's settings);
 - per run ``config.json``, ``done.json``, every ``eval/**/*.csv`` and ``.json`` (final and

@@ -11,9 +11,9 @@ Layout of a sweep folder (docs/experiments.md; the report and other tools rely o
       <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars included)
 
 Each (method, seed) is one *run*: train (or resume from ``checkpoints/latest.pt``, or skip when
-``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing,
-and (``--eval-at``) the step checkpoint of every training-budget milestone on ``sim``
-(:func:`evaluate_milestones`).
+``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing
+(or, for ``highd``, was replayed at another ``--highd-speed-scale``), and (``--eval-at``) the step
+checkpoint of every training-budget milestone on ``sim`` (:func:`evaluate_milestones`).
 Runs execute in worker processes (``python -m hpamoec.experiments.sweep --worker RUNS_DIR METHOD
 SEEDS``): by default the seeds of each HPA-MoEC-family method are one process that trains them as
 one population (:func:`run_group`, agents/population.py), every other run its own process
@@ -47,7 +47,7 @@ from typing import Any, Iterator, Mapping, Sequence
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
-from hpamoec.utils.config import doc, parse_env_overrides, require_at_least
+from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
@@ -56,6 +56,7 @@ SCENARIOS = ("sim", "highd")
 
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
 EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given (issue 16: 100)
+HIGHD_SPEED_SCALE = 1.0  # the highd scenario's replay speed unless given: real speed (docs/highd.md)
 STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
 
 # settings that define the runs' contents: a re-run into the same folder must agree on them
@@ -218,14 +219,50 @@ def eval_at_episodes(settings: Mapping[str, Any]) -> int:
     return int(settings.get("eval_at_episodes") or EVAL_AT_EPISODES)
 
 
+def highd_speed_scale(settings: Mapping[str, Any]) -> float:
+    """The highd scenario's slow-motion factor (``ReplayConfig.speed_scale``; sweep.json's
+    ``highd_speed_scale``, 1.0 = real speed in a folder from before the setting)."""
+    value = settings.get("highd_speed_scale")
+    return HIGHD_SPEED_SCALE if value is None else value  # checked by ReplayConfig (_highd_replay)
+
+
+def _summary_field(csv_path: Path, key: str, missing: Any = None) -> Any:
+    """``key`` of the JSON summary beside an evaluation CSV (``missing`` when the JSON lacks it);
+    None when the CSV or a readable JSON object is missing."""
+    if not csv_path.exists():
+        return None
+    try:
+        summary = json.loads(csv_path.with_suffix(".json").read_text())
+    except (OSError, json.JSONDecodeError, ValueError):
+        return None
+    return summary.get(key, missing) if isinstance(summary, dict) else None
+
+
 def _milestone_current(csv_path: Path, episodes: int) -> bool:
     """The milestone's CSV exists and its JSON records ``episodes`` test episodes (another count,
     from an earlier --eval-at-episodes, is evaluated again)."""
-    if not csv_path.exists():
-        return False
     try:
-        return int(json.loads(csv_path.with_suffix(".json").read_text())["episodes"]) == int(episodes)
-    except (OSError, json.JSONDecodeError, KeyError, ValueError, TypeError):
+        return int(_summary_field(csv_path, "episodes")) == int(episodes)
+    except (ValueError, TypeError):
+        return False
+
+
+def final_csv(run_dir: Path, scenario: str) -> Path:
+    """``RUN/eval/<scenario>.csv``: the evaluation of the run's final checkpoint on ``scenario``."""
+    return Path(run_dir) / "eval" / f"{scenario}.csv"
+
+
+def _final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any]) -> bool:
+    """The final evaluation's CSV exists and, for ``highd``, its JSON records the sweep's
+    ``highd_speed_scale`` as ``speed_scale`` (another scale, from an earlier
+    --highd-speed-scale, is evaluated again; a JSON without the key is from before the setting,
+    when the sweep replayed at real speed, 1.0)."""
+    path = final_csv(run_dir, scenario)
+    if scenario != "highd":
+        return path.exists()
+    try:
+        return float(_summary_field(path, "speed_scale", HIGHD_SPEED_SCALE)) == highd_speed_scale(settings)
+    except (ValueError, TypeError):
         return False
 
 
@@ -240,7 +277,7 @@ def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool
         if not all(_milestone_current(milestone_csv(run_dir, m), n)
                    for m in milestones_to_evaluate(settings, trained_steps(run_dir) or 0)):
             return False
-    return all((run_dir / "eval" / f"{sc}.csv").exists() for sc in settings["scenarios"])
+    return all(_final_current(run_dir, sc, settings) for sc in settings["scenarios"])
 
 
 def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = False) -> dict[str, Any]:
@@ -257,6 +294,8 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
     folder's, an omitted one (None) keeps it, so re-running to add seeds or methods keeps the
     milestones; the runs then lack only the new milestones' files (and, after another
     ``eval_at_episodes``, milestone files of the other episode count are evaluated again).
+    ``highd_speed_scale`` is evaluation-only in the same way: training never sees it, so a change
+    only evaluates ``eval/highd.*`` again (:func:`_final_current`).
     """
     from hpamoec.utils.io import atomic_write_json
 
@@ -289,10 +328,13 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
             merged["highd_dir"] = old["highd_dir"]
     else:
         merged, old = dict(new), {}
-    for key, default in (("eval_at", []), ("eval_at_episodes", EVAL_AT_EPISODES)):
+    for key, default in (("eval_at", []), ("eval_at_episodes", EVAL_AT_EPISODES),
+                         ("highd_speed_scale", HIGHD_SPEED_SCALE)):
         if merged.get(key) is None:
             merged[key] = old.get(key) if old.get(key) is not None else default
     merged["eval_at"] = [int(m) for m in merged["eval_at"]]
+    _highd_replay(merged, f"{path} highd_speed_scale")  # a hand-edited folder value fails here, in one line
+    merged["highd_speed_scale"] = float(merged["highd_speed_scale"])
     _check_eval_at(merged)  # before --retry-failed clears anything
     if reset is not None:
         _reset_unfinished(runs_dir, *reset)
@@ -565,17 +607,23 @@ def evaluate_milestones(runs_dir: Path, settings: Mapping[str, Any], method: str
 
 
 def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> list[str]:
-    """Evaluate one run's final checkpoint on every scenario whose CSV is missing."""
+    """Evaluate one run's final checkpoint on every scenario whose CSV is missing (or, for highd,
+    was replayed at another speed scale than the sweep's ``highd_speed_scale``: :func:`_final_current`)."""
     from hpamoec.experiments.evaluate import evaluate, format_summary
 
     spec = method_spec(method)
     run_dir = run_dir_of(runs_dir, method, seed)
     agent, done = None, []
     for scenario in settings["scenarios"]:
-        out = run_dir / "eval" / f"{scenario}.csv"
-        if out.exists():
+        out = final_csv(run_dir, scenario)
+        if _final_current(run_dir, scenario, settings):
             _say(f"{method}/seed{seed}: eval/{scenario}.csv exists, skipping")
             continue
+        if out.exists():
+            was = _summary_field(out, "speed_scale", HIGHD_SPEED_SCALE)
+            why = "has no readable JSON summary" if was is None else f"was replayed at speed scale {was}"
+            _say(f"{method}/seed{seed}: eval/{scenario}.csv {why}, evaluating it again at speed scale "
+                 f"{highd_speed_scale(settings)} (--highd-speed-scale)")
         if agent is None:
             if not spec.learns:
                 from hpamoec.agents.rule_based import RuleBasedDriver
@@ -588,13 +636,24 @@ def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, se
         env_cfg = _eval_env_config(run_dir, method, settings, agent)
         extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.learns else None,
                  "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
-        highd = {"highd_dir": settings["highd_dir"]} if scenario == "highd" else None
+        highd = None
+        if scenario == "highd":
+            highd = {"highd_dir": settings["highd_dir"], "replay": _highd_replay(settings, "highd_speed_scale")}
+            extra["speed_scale"] = highd["replay"].speed_scale
         res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
                        num_envs=int(settings.get("eval_num_envs", 16)), scenario=scenario, progress=True, out=out,
                        extra=extra, highd=highd, engine=settings.get("engine", "ours"))
         print(format_summary(res["summary"], f"{spec.label} on {scenario} ({res['seconds']:.1f} s)"), flush=True)
         done.append(scenario)
     return done
+
+
+def _highd_replay(settings: Mapping[str, Any], flag: str):
+    """The highd scenario's ``ReplayConfig`` at the sweep's ``highd_speed_scale``, built as
+    ``hpamoec evaluate --speed-scale`` builds it (:func:`hpamoec.experiments.evaluate.replay_config`)."""
+    from hpamoec.experiments.evaluate import replay_config
+
+    return replay_config(highd_speed_scale(settings), flag)
 
 
 def _check_highd(settings: Mapping[str, Any]) -> None:
@@ -984,6 +1043,11 @@ class SweepConfig:
     episodes: int = doc("Test episodes per run and scenario (paper: 200).", 200)
     scenarios: tuple[str, ...] = doc("Test scenarios: sim and/or highd.", ("sim",))
     highd_dir: str | None = doc("Folder of HighD-format recordings (for the highd scenario).", None)
+    highd_speed_scale: float | None = doc(
+        "Slow-motion factor s in (0, 1] of the highd scenario's replay (ReplayConfig.speed_scale: speeds x s, "
+        "accelerations x s^2; the paper's protocol for real HighD traffic: 1/3 = 0.3333, docs/highd.md); "
+        "evaluation-only: a change evaluates eval/highd.* again, never retrains; None: the sweep folder's "
+        "(sweep.json), 1 (real speed) for a new sweep. Needs highd in scenarios.", None)
     overrides: Mapping[str, Mapping[str, str]] = doc("Agent config overrides per learning method.", None)
     env_overrides: Mapping[str, Any] = doc("Env config overrides (nested dict, as --env-set builds it).", None)
     backend: str = doc("Where runs execute: 'local' processes or 'ray' tasks.", "local")
@@ -1016,7 +1080,8 @@ class SweepConfig:
         return cls(out=args.out, methods=tuple(methods), seeds=tuple(parse_seeds(args.seeds)), steps=args.steps,
                    preset=args.preset, num_envs=args.num_envs, episodes=args.episodes,
                    scenarios=tuple(s.strip() for s in args.scenarios.split(",") if s.strip()),
-                   highd_dir=args.highd_dir, overrides=parse_method_overrides(args.set_, methods),
+                   highd_dir=args.highd_dir, highd_speed_scale=getattr(args, "highd_speed_scale", None),
+                   overrides=parse_method_overrides(args.set_, methods),
                    env_overrides=parse_env_overrides(args.env_set), backend=args.backend, workers=args.workers,
                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
                    checkpoint_every=args.checkpoint_every, eval_at=parse_eval_at(getattr(args, "eval_at", None)),
@@ -1044,6 +1109,12 @@ def sweep(cfg: SweepConfig) -> Tracker:
         check_eval_at(cfg.eval_at, cfg.steps)
     if cfg.eval_at_episodes is not None and not 1 <= cfg.eval_at_episodes <= cfg.episodes:
         raise ValueError(f"--eval-at-episodes must be >= 1 and <= --episodes {cfg.episodes}, got {cfg.eval_at_episodes}")
+    if cfg.highd_speed_scale is not None:
+        _highd_replay({"highd_speed_scale": cfg.highd_speed_scale}, "--highd-speed-scale")
+        if "highd" not in cfg.scenarios:
+            raise ValueError(f"--highd-speed-scale {cfg.highd_speed_scale} only applies to the highd scenario, "
+                             f"but --scenarios is {','.join(cfg.scenarios) or 'empty'}: add highd to --scenarios "
+                             f"or drop --highd-speed-scale")
     from hpamoec.utils.device import check_device, check_threads
 
     check_threads(cfg.torch_threads)
@@ -1076,7 +1147,9 @@ def sweep(cfg: SweepConfig) -> Tracker:
     new = {"methods": methods, "seeds": [int(s) for s in cfg.seeds], "steps": int(cfg.steps), "preset": preset,
            "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes), "eval_seed": int(cfg.eval_seed),
            "eval_num_envs": int(cfg.eval_num_envs), "scenarios": scenarios,
-           "highd_dir": str(cfg.highd_dir) if cfg.highd_dir else None, "env_overrides": env_overrides,
+           "highd_dir": str(cfg.highd_dir) if cfg.highd_dir else None,
+           "highd_speed_scale": None if cfg.highd_speed_scale is None else float(cfg.highd_speed_scale),
+           "env_overrides": env_overrides,
            "overrides": over, "checkpoint_every": cfg.checkpoint_every, "device": cfg.device, "torch_threads": threads,
            "eval_at": None if cfg.eval_at is None else [int(m) for m in cfg.eval_at],
            "eval_at_episodes": None if cfg.eval_at_episodes is None else int(cfg.eval_at_episodes),
@@ -1131,6 +1204,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"test episodes per --eval-at evaluation, <= --episodes: the final evaluation's first N "
                         f"(default: the sweep folder's, else {EVAL_AT_EPISODES})")
     add_shared(p, ["--highd-dir"], {"--highd-dir": {"help": "for --scenarios highd: " + ARGUMENTS["--highd-dir"]["help"]}})
+    p.add_argument("--highd-speed-scale", type=float, default=None, metavar="S",
+                   help=field_docs(SweepConfig)["highd_speed_scale"])
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="where runs execute (default: local)")
     p.add_argument("--workers", type=int, default=None,
                    help="parallel runs (default: the number of CPU cores); with Ray and no address, the local "
