@@ -64,9 +64,46 @@ def test_budget_table_uses_milestones_and_the_final_runs_first_episodes(sweep_di
     rule = tab[(tab["method"] == "rule") & (tab["metric"] == "AR")]
     assert len(rule) == 1 and rule["budget"].isna().all() and rule["mean"].iloc[0] == pytest.approx(0.95)
     md = rp.budget_markdown(tab)
-    head = md.splitlines()[0]
-    assert head.startswith("| Method | AR @ 20 | AR @ 50 | AR @ 100 | CR_episode @ 20 |")
-    assert "| Rule-based |" in md or "| rule" in md.lower()
+    blocks = md.split("\n\n")  # one table per metric, each after its caption
+    assert blocks[0] == "*AR*" and blocks[1].splitlines()[0] == "| Method | 20 | 50 | 100 | seeds |"
+    assert blocks[2] == "*CR per episode [%]*"
+    rule_row = next(line for line in blocks[1].splitlines() if line.startswith("| Rule-based |"))
+    assert rule_row == "| Rule-based | 0.950 | 0.950 | 0.950 | 1 |"
+    assert rp.late_window_per_seed(eps, 100).empty  # only the final checkpoint lies in [90, 100]
+
+
+def test_late_window_averages_the_checkpoints_of_the_last_tenth(sweep_dir, tmp_path):
+    """A milestone at 90 of 100 steps: each seed's late value is the mean of its 90 and 100 checkpoints'
+    values, and the report writes the sensitivity table and claims from them."""
+    s = json.loads((sweep_dir / "sweep.json").read_text())
+    s["eval_at"] = [20, 50, 90]
+    (sweep_dir / "sweep.json").write_text(json.dumps(s))
+    want = {}
+    for method in ("hpa-moec", "sac-h"):
+        for seed in range(3):
+            run = sweep_dir / method / f"seed{seed}"
+            final = pd.read_csv(run / "eval" / "sim.csv").iloc[:100]
+            shift = -0.3 if method == "hpa-moec" else 0.0  # HPA-MoEC's checkpoint at 90 is much worse
+            _eval_csv(run / "eval" / "steps" / "sim_00000090.csv", method, 100, final["AR"].to_numpy() + shift,
+                      final["collision"].to_numpy())
+            want[(method, seed)] = final["AR"].mean() + shift / 2
+    late = rp.late_window_per_seed(rp.load_budget_episodes(sweep_dir, rp.discover_runs(sweep_dir)), 100)
+    for (method, seed), ar in want.items():
+        row = late[(late["method"] == method) & (late["run_seed"] == seed)].iloc[0]
+        assert row["AR"] == pytest.approx(ar) and row["checkpoints"] == 2 and row["episodes"] == 200
+    rule = late[late["method"] == "rule"].iloc[0]
+    assert rule["checkpoints"] == 1 and rule["AR"] == pytest.approx(0.95)
+    res = rp.make_report(sweep_dir, tmp_path / "rep", figures=False)
+    assert {"late_per_seed.csv", "claims_late.csv", "claims_late_sim.md"} <= {Path(f).name for f in res["files"]}
+    claims = pd.read_csv(tmp_path / "rep" / "claims_late.csv")
+    ar = claims[claims["claim"] == "AR_best"].iloc[0]
+    a = {s: want[("hpa-moec", s)] for s in range(3)}
+    b = {s: want[("sac-h", s)] for s in range(3)}
+    assert ar["delta"] == pytest.approx(paired_difference(a, b)["delta"])  # +0.1 - 0.15 = -0.05 per seed
+    assert ar["verdict"] == "contradicts"
+    text = (tmp_path / "rep" / "claims_late_sim.md").read_text()
+    assert text.startswith("**Checkpoint sensitivity: the last 10 % of training**")
+    assert "each seed's metrics averaged over its 2 step checkpoints" in text
 
 
 def test_no_eval_at_means_no_budget_rows(sweep_dir):

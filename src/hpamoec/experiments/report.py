@@ -694,27 +694,55 @@ def budget_table(budget_episodes) -> Any:
 
 
 def budget_markdown(btab, metrics: Sequence[str] = ("AR", "CR_episode")) -> str:
-    """Methods x budgets, one block of columns per metric: ``mean [lo, hi]``."""
+    """One table per metric: methods x budgets, cells ``mean [lo, hi]`` (the rule driver's one
+    evaluation in every column)."""
+    heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
     learned = btab[btab["budget"].notna()]
     budgets = sorted({int(b) for b in learned["budget"]})
-    head = [f"{k} @ {b / 1000:g}k" if b >= 1000 else f"{k} @ {b}" for k in metrics for b in budgets]
-    lines = ["| Method | " + " | ".join(head) + " | seeds |", "|---|" + ":---:|" * len(head) + ":---:|"]
-    for m in [m for m in METHODS if (btab["method"] == m).any()]:
-        sel = btab[btab["method"] == m]
-        cells = []
-        for k in metrics:
+    cols = [f"{b / 1000:g}k" if b >= 1000 else f"{b}" for b in budgets]
+    blocks = []
+    for k in metrics:
+        lines = [f"*{heads.get(k, k)}*", "", "| Method | " + " | ".join(cols) + " | seeds |",
+                 "|---|" + ":---:|" * len(cols) + ":---:|"]
+        for m in [m for m in METHODS if (btab["method"] == m).any()]:
+            sel = btab[(btab["method"] == m) & (btab["metric"] == k)]
+            cells = []
             for b in budgets:
-                r = sel[(sel["metric"] == k) & (sel["budget"] == b)] if method_spec(m).learns else \
-                    sel[sel["metric"] == k]
+                r = sel[sel["budget"] == b] if method_spec(m).learns else sel
                 if r.empty:
                     cells.append("–")
                     continue
                 r = r.iloc[0]
                 ci = f" [{_num(r['ci_lo'], k)}, {_num(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
                 cells.append(_num(r["mean"], k) + ci)
-        lines.append(f"| {_plain_label(m)} | " + " | ".join(cells)
-                     + f" | {int(sel['seeds'].max())} |")
-    return "\n".join(lines)
+            lines.append(f"| {_plain_label(m)} | " + " | ".join(cells) + f" | {int(sel['seeds'].max())} |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+LATE_FRACTION = 0.9  # the checkpoint-sensitivity analysis: checkpoints in the last 10 % of training
+
+
+def late_window_per_seed(budget_episodes, steps: int, fraction: float = LATE_FRACTION) -> Any:
+    """Per (method, seed), scenario ``sim``: each table metric averaged over that seed's evaluated
+    checkpoints at budgets >= ``fraction * steps`` (each checkpoint's value over its own test
+    episodes), with ``checkpoints`` = how many were averaged; the rule driver's one evaluation as
+    it is. Empty unless some learning method has 2+ checkpoints in the window (a sweep whose
+    ``--eval-at`` reaches into the last 10 % of training)."""
+    import pandas as pd
+
+    if not len(budget_episodes):
+        return pd.DataFrame()
+    eps = budget_episodes.fillna({"budget": -1.0})
+    eps = eps[(eps["budget"] < 0) | (eps["budget"] >= fraction * steps)]
+    per_ckpt = per_seed_metrics(eps, keys=("method", "budget", "run_seed"))
+    if not (per_ckpt[per_ckpt["budget"] >= 0].groupby(["method", "run_seed"]).size() >= 2).any():
+        return pd.DataFrame()
+    rows = []
+    for (method, seed), g in per_ckpt.groupby(["method", "run_seed"], sort=False):
+        rows.append({"scenario": "sim", "method": method, "run_seed": int(seed), "checkpoints": len(g),
+                     "episodes": int(g["episodes"].sum()), **{k: float(g[k].mean()) for k in TABLE_METRICS}})
+    return pd.DataFrame(rows)
 
 
 def figure_budget(btab, group: str, path: Path) -> Path | None:
@@ -738,13 +766,13 @@ def figure_budget(btab, group: str, path: Path) -> Path | None:
                     label=f"{label(m)} ({int(sel['seeds'].max())} seeds)")
             if np.isfinite(sel["ci_lo"].to_numpy(float)).all():
                 ax.fill_between(x, sel["ci_lo"], sel["ci_hi"], color=colors[m], alpha=0.15, lw=0)
-        ax.set_xscale("log")
+        ax.set_xlim(0, None)  # linear: the evaluation points crowd at the end (the checkpoint window)
         ax.set_title(f"({letter}) {ylabel}")
         _steps_axis(ax)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6), frameon=False)
     n = int(btab["episodes"].max())
-    fig.suptitle(f"Test with rule-based SVs against the training budget: {GROUPS[group][0].lower()} "
+    fig.suptitle(f"Test with rule-based SVs against the training budget: {GROUPS[group][0].lower()}\n"
                  f"({n} test episodes per point; mean and 95 % bootstrap CI over seeds)", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
@@ -817,6 +845,25 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
                     f"test episodes per point, mean over seeds [95 % bootstrap CI])\n\n{budget_markdown(btab)}\n")
             files.append(atomic_write_text(out / "table_budget.md", text))
             md += ["## Test metrics against the training budget", "", text]
+            import pandas as pd
+
+            from hpamoec.experiments.sweep import load_settings
+
+            late = late_window_per_seed(budget_episodes, int(load_settings(runs_dir)["steps"]))
+            if len(late):
+                comp, claims = claims_for(late, train_ret, "sim")
+                files.append(atomic_write_text(out / "late_per_seed.csv", late.to_csv(index=False)))
+                files.append(atomic_write_text(out / "claims_late.csv", pd.DataFrame(comp).to_csv(index=False)))
+                n = sorted({int(c) for c in late.loc[late["method"].map(lambda m: method_spec(m).learns),
+                                                     "checkpoints"]})
+                text = (f"**Checkpoint sensitivity: the last {100 * (1 - LATE_FRACTION):g} % of training** (test with "
+                        f"rule-based SVs; each seed's metrics averaged over its {'/'.join(map(str, n))} step "
+                        f"checkpoints at or after {LATE_FRACTION * 100:g} % of the budget, each on its own "
+                        f"{int(btab['episodes'].max())} test episodes; then as the claims above: mean over seeds "
+                        f"[95 % bootstrap CI], and the paper's claims paired by seed)\n\n"
+                        f"{interval_markdown(interval_table(late), 'sim')}\n\n{claims_markdown(comp, claims)}\n")
+                files.append(atomic_write_text(out / "claims_late_sim.md", text))
+                md += [f"## Checkpoint sensitivity: the last {100 * (1 - LATE_FRACTION):g} % of training", "", text]
     if figures:
         figs: list[tuple[str, Path | None]] = []
         if btab is not None:
