@@ -282,6 +282,8 @@ def test_scenario_presets_default_free_flow_and_user_keys_on_top():
     assert free.vc_ratio == 0.75  # a user's sim key lands on top of the preset's, the rest kept
     env = gym.make("hpamoec/Highway-v0", config={"preset": "free-flow"})
     assert env.unwrapped.core.sim.config.lane_speed_limit == 30.0
+    with pytest.raises(ValueError, match=r"config key 'sim': unknown config key 'lanes_cout' for SimConfig"):
+        resolve_config({"sim": {"lanes_cout": 3}})  # checked with the other keys, before any env exists
     with pytest.raises(ValueError, match="preset"):
         resolve_config({"preset": "rush-hour"})
 

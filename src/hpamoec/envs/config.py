@@ -11,7 +11,7 @@ import copy
 import math
 from typing import Any, Mapping
 
-from hpamoec.sim.config import FREE_FLOW_TRAFFIC
+from hpamoec.sim.config import FREE_FLOW_TRAFFIC, SimConfig
 
 ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
 REWARD_MODES = ("vector", "scalar")
@@ -196,7 +196,28 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(len(win) == 2 and win[0] < 0 < win[1], "render.window", "(rear < 0, front > 0) metres", ren["window"])
     ren["window"] = win
     _check(ren["lateral_exaggeration"] > 0, "render.lateral_exaggeration", "> 0", ren["lateral_exaggeration"])
+    try:  # the simulator's own checks of the ``sim`` keys, now rather than when the first env is built
+        sim_config_from(cfg)
+    except ValueError as exc:
+        raise ValueError(f"config key 'sim': {exc}") from None
     return cfg
+
+
+def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
+    """The simulator configuration implied by a resolved env config (its road and traffic keys,
+    then the ``sim`` dict of extra :class:`~hpamoec.sim.SimConfig` fields)."""
+    fields = {
+        "lanes_count": cfg["lanes_count"],
+        "lane_width": cfg["lane_width"],
+        "vc_ratio": cfg["vc_ratio"],
+        "lane_capacity": cfg["lane_capacity"],
+        "speed_limit": cfg["speed_limit"],
+        "simulation_frequency": float(cfg["simulation_frequency"]),
+    }
+    if cfg["road_length"] is not None:
+        fields["road_length"] = cfg["road_length"]
+    fields.update(cfg["sim"])
+    return SimConfig.from_dict(fields)
 
 
 def ticks_per_decision(cfg: Mapping[str, Any]) -> int:

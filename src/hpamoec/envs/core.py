@@ -9,30 +9,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from hpamoec.sim import VEHICLE_LENGTH, SimConfig, TrafficSim, wrap_gap_array
+from hpamoec.sim import VEHICLE_LENGTH, TrafficSim, wrap_gap_array
 from hpamoec.sim.source import TrafficSource, missing_members, road_count
 
 from .actions import make_action_mode
-from .config import resolve_config, ticks_per_decision
+from .config import resolve_config, sim_config_from, ticks_per_decision  # noqa: F401 (sim_config_from: public here too)
 from .metrics import EpisodeMetrics
 from .observation import OBS_DIM, observe
 from .rewards import SV_ACC_BOUND, r_base_range, reward_terms, time_to_collision, vector_reward
-
-
-def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
-    """The simulator configuration implied by an env config."""
-    fields = {
-        "lanes_count": cfg["lanes_count"],
-        "lane_width": cfg["lane_width"],
-        "vc_ratio": cfg["vc_ratio"],
-        "lane_capacity": cfg["lane_capacity"],
-        "speed_limit": cfg["speed_limit"],
-        "simulation_frequency": float(cfg["simulation_frequency"]),
-    }
-    if cfg["road_length"] is not None:
-        fields["road_length"] = cfg["road_length"]
-    fields.update(cfg["sim"])
-    return SimConfig.from_dict(fields)
 
 
 class HighwayMDP:
