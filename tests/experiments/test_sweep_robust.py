@@ -152,3 +152,20 @@ def test_sweep_workers_get_one_thread_unless_told(tmp_path, monkeypatch, argv, t
                  "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1", *argv]) == 0
     assert json.loads((out / "sweep.json").read_text())["torch_threads"] == threads
     assert launched == [threads]
+
+
+def test_worker_progress_bars_redraw_at_most_every_30_s(tmp_path, monkeypatch):
+    """A worker's tqdm bars go to its train.log; at tqdm's default (0.1 s) they made 0.5-1 MB of
+    redraws per 200,000-transition run. _launch sets TQDM_MININTERVAL unless the user has."""
+    import sys
+
+    from hpamoec.experiments.sweep import LOG_PROGRESS_SECONDS, _launch
+
+    code = "from tqdm.auto import tqdm; print('mininterval', tqdm(total=1, disable=False).mininterval)"
+    log = tmp_path / "train.log"
+    monkeypatch.delenv("TQDM_MININTERVAL", raising=False)
+    assert _launch([sys.executable, "-c", code], str(log), 1) == 0
+    assert f"mininterval {float(LOG_PROGRESS_SECONDS)}" in log.read_text() and LOG_PROGRESS_SECONDS == 30
+    monkeypatch.setenv("TQDM_MININTERVAL", "2")
+    assert _launch([sys.executable, "-c", code], str(log), 1) == 0
+    assert "mininterval 2.0" in log.read_text()  # the user's own setting wins

@@ -8,7 +8,7 @@ Layout of a sweep folder (docs/experiments.md; the report and other tools rely o
       <method>/seed<S>/done.json       written atomically once training reached the sweep's step count
       <method>/seed<S>/eval/<scenario>.csv / .json   per-episode metrics / summary of the final checkpoint
       <method>/seed<S>/eval/steps/sim_<M>.csv / .json  the same for the step checkpoint of --eval-at milestone M
-      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars included)
+      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars redrawn every 30 s)
 
 Each (method, seed) is one *run*: train (or resume from ``checkpoints/latest.pt``, or skip when
 ``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing
@@ -55,6 +55,7 @@ LOG_FILE = "train.log"
 SCENARIOS = ("sim", "highd")
 
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
+LOG_PROGRESS_SECONDS = 30  # a worker's progress bars redraw at most this often in its train.log (TQDM_MININTERVAL)
 EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given (issue 16: 100)
 HIGHD_SPEED_SCALE = 1.0  # the highd scenario's replay speed unless given: real speed (docs/highd.md)
 STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
@@ -780,6 +781,7 @@ def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int, procs:
         for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
             env[k] = str(threads)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    env.setdefault("TQDM_MININTERVAL", str(LOG_PROGRESS_SECONDS))  # tqdm reads its defaults from TQDM_*
     paths = [log_paths] if isinstance(log_paths, str) else list(log_paths)
     logs = []
     try:
