@@ -36,7 +36,6 @@ utility over uniformly distributed weights; mean and bootstrap CI over seeds.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -51,6 +50,7 @@ from hpamoec.experiments.cli_args import add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
+from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
 FRONT_FILE = "front.json"
 REPORT_DIR = "report"
@@ -219,10 +219,9 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
     path = out / FRONT_FILE
     if path.exists():
         old = load_settings(out)
-        same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
-        diff = [(k, old.get(k), new.get(k)) for k in IDENTITY_KEYS if not same(old.get(k), new.get(k))]
+        diff = settings_diff(old, new, IDENTITY_KEYS)
         if diff:
-            detail = "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
+            detail = describe_diff(diff)
             raise ValueError(f"{path} holds a front with other settings ({detail}); use another --out or repeat "
                              f"the original settings to resume it")
         merged = dict(new)
@@ -231,12 +230,7 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
         merged["omegas"] = sorted(set(old["omegas"]) | set(new["omegas"]))
         merged["created"] = old.get("created", new["created"])
     else:
-        if out.is_dir():
-            foreign = sorted(p.name for p in out.iterdir() if p.name not in METHODS and not p.name.startswith(".")
-                             and p.name != REPORT_DIR)
-            if foreign:
-                raise ValueError(f"--out {out} is not a front folder (no {FRONT_FILE}) and holds other files "
-                                 f"({', '.join(foreign[:5])}); choose another --out")
+        refuse_foreign_folder(out, FRONT_FILE, (*METHODS, REPORT_DIR), "front")
         merged = new
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(path, merged)

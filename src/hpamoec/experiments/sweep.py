@@ -48,6 +48,7 @@ from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
+from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
@@ -304,16 +305,14 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
     reset: tuple[dict[str, Any], set[str], str] | None = None
     if path.exists():
         old = load_settings(runs_dir)
-        same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
-        diff = [(k, old.get(k), new.get(k)) for k in IDENTITY_KEYS if not same(old.get(k), new.get(k))]
+        diff = settings_diff(old, new, IDENTITY_KEYS)
         old_over = old.get("overrides", {})
         changed = set(old.get("methods", [])) | set(new["methods"]) if diff else set()
-        per_method = [(m, old_over[m], v) for m, v in new["overrides"].items()
-                      if m in old_over and not same(old_over[m], v)]
+        per_method = settings_diff(old_over, new["overrides"], [m for m in new["overrides"] if m in old_over])
         changed |= {m for m, _, _ in per_method}
         diff += [(f"--set for {m}", a, b) for m, a, b in per_method]
         if diff:
-            detail = "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
+            detail = describe_diff(diff)
             if not retry_failed:
                 raise ValueError(f"{runs_dir} holds a sweep with other settings ({detail}); use another --out, "
                                  f"repeat the original settings to resume it, or add --retry-failed to redo its "
@@ -1123,11 +1122,7 @@ def sweep(cfg: SweepConfig) -> Tracker:
     check_device(cfg.device)
     if runs_dir.exists() and not runs_dir.is_dir():
         raise ValueError(f"--out {runs_dir} is a file, not a sweep folder")
-    foreign = sorted(p.name for p in runs_dir.iterdir() if p.name not in METHODS and not p.name.startswith(".")) \
-        if runs_dir.is_dir() and not (runs_dir / SWEEP_FILE).exists() else []
-    if foreign:
-        raise ValueError(f"--out {runs_dir} is not a sweep folder (no {SWEEP_FILE}) and holds other files "
-                         f"({', '.join(foreign[:5])}); choose another --out")
+    refuse_foreign_folder(runs_dir, SWEEP_FILE, METHODS, "sweep")
     scenarios = list(cfg.scenarios)
     for sc in scenarios:
         if sc not in SCENARIOS:

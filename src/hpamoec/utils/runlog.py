@@ -40,7 +40,7 @@ import shutil
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 from hpamoec.utils.io import atomic_torch_save, atomic_write, merge_json, read_torch_header
 
@@ -393,3 +393,30 @@ def read_run_config(path: str | os.PathLike, required: tuple[str, ...] = ()) -> 
                 raise ValueError(f"{path} has no key {key!r} (not written by `hpamoec train`, or edited)")
             node = node[part]
     return data
+
+
+# ---------------------------------------------------------------------------------------------
+# folders of many runs (a sweep's sweep.json, a front's front.json)
+# ---------------------------------------------------------------------------------------------
+def settings_diff(old: Mapping[str, Any], new: Mapping[str, Any], keys: Sequence[str]) -> list[tuple[str, Any, Any]]:
+    """``(key, old value, new value)`` for each of ``keys`` whose values differ as JSON (so a
+    tuple equals its list, and key order does not count)."""
+    same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731
+    return [(k, old.get(k), new.get(k)) for k in keys if not same(old.get(k), new.get(k))]
+
+
+def describe_diff(diff: Sequence[tuple[str, Any, Any]]) -> str:
+    """One line for the errors that refuse other settings: ``key: old in the folder vs new now; ...``."""
+    return "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
+
+
+def refuse_foreign_folder(folder: Path, settings_file: str, allowed: Iterable[str], what: str) -> None:
+    """A folder without ``settings_file`` must hold nothing but ``allowed`` entries (and hidden
+    ones) to become a folder of runs: a one-line ValueError naming the first foreign ones."""
+    if not folder.is_dir() or (folder / settings_file).exists():
+        return
+    allowed = set(allowed)
+    foreign = sorted(p.name for p in folder.iterdir() if p.name not in allowed and not p.name.startswith("."))
+    if foreign:
+        raise ValueError(f"--out {folder} is not a {what} folder (no {settings_file}) and holds other files "
+                         f"({', '.join(foreign[:5])}); choose another --out")
