@@ -72,7 +72,7 @@ def test_expected_utility():
     assert fr.expected_utility(np.array([[4.0, 2.0]])) == pytest.approx(3.0)
 
 
-def test_omega_grid_and_refusals(tmp_path):
+def test_omega_grid_and_refusals(tmp_path, capsys):
     assert fr.DEFAULT_OMEGAS == (0.1, 0.2333, 0.3667, 0.4, 0.5, 0.6333, 0.7667, 0.9)
     assert fr.parse_omegas("0.9, 0.1,0.4") == [0.1, 0.4, 0.9]
     assert fr.weights_of(0.2333) == [0.2333, 0.7667] and fr.omega_name(0.4) == "w0.4000"
@@ -88,6 +88,14 @@ def test_omega_grid_and_refusals(tmp_path):
                        (["--ref-point", "0"], "--ref-point")):
         assert main([*base, *extra]) == 2, extra
     assert not (tmp_path / "x").exists()  # refused before anything was written
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["front", "--out", str(mine), "--steps", "10"]) == 2
+    err = capsys.readouterr().err
+    assert "is not a front folder (no front.json)" in err and "notes.txt" in err
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]  # a folder of other files is left alone
     with pytest.raises(FileNotFoundError, match="front.json"):
         fr.make_report(tmp_path)
     from hpamoec.experiments.train import train_population
