@@ -1,5 +1,6 @@
 """Post-hoc diagnostic of docs/results.md ("What we observed"): which option and parameters each
-HPA-family run's final checkpoint chooses on the first 16 test episodes (60 decisions each).
+HPA-family run chooses on the first 16 test episodes (60 decisions each), at its step checkpoints
+of 20k, 50k, 100k and 150k transitions and its final one.
 
 Needs the run folders with their checkpoints (runs/full200k, not exported):
     python results/full200k/diagnostics/option_usage.py runs/full200k results/full200k/diagnostics/option_usage.csv
@@ -18,9 +19,13 @@ METHODS = ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu")
 ROADS, DECISIONS = 16, 60
 
 
-def usage(run: Path, method: str) -> dict:
+CHECKPOINTS = {20_000: "step_00020000.pt", 50_000: "step_00050000.pt", 100_000: "step_00100000.pt",
+               150_000: "step_00150000.pt", 200_000: "latest.pt"}
+
+
+def usage(run: Path, method: str, checkpoint: str) -> dict:
     env_config = json.loads((run / "eval" / "sim.json").read_text())["env_config"]
-    agent = load_agent(run / "checkpoints" / "latest.pt", run_dir=run)
+    agent = load_agent(run / "checkpoints" / checkpoint, run_dir=run)
     env = make_eval_env(method, env_config, ROADS)
     obs, _ = env.reset(seed=[DEFAULT_EVAL_SEED + k for k in range(ROADS)])
     options, params = [], []
@@ -44,7 +49,9 @@ def main(runs_dir: str, out: str) -> None:
     rows = []
     for method in METHODS:
         for run in sorted(Path(runs_dir, method).glob("seed*")):
-            rows.append({"method": method, "seed": int(run.name[4:]), **usage(run, method)})
+            for step, checkpoint in CHECKPOINTS.items():
+                rows.append({"method": method, "seed": int(run.name[4:]), "step": step,
+                             **usage(run, method, checkpoint)})
     pd.DataFrame(rows).to_csv(out, index=False, float_format="%.4g")
     print(pd.DataFrame(rows).round(3).to_string(index=False))
 
