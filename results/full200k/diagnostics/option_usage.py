@@ -48,7 +48,7 @@ def usage(run: Path, method: str, checkpoint: str) -> dict:
 def main(runs_dir: str, out: str) -> None:
     rows = []
     for method in METHODS:
-        for run in sorted(Path(runs_dir, method).glob("seed*")):
+        for run in sorted(Path(runs_dir, method).glob("seed[0-2]")):
             for step, checkpoint in CHECKPOINTS.items():
                 rows.append({"method": method, "seed": int(run.name[4:]), "step": step,
                              **usage(run, method, checkpoint)})
