@@ -7,22 +7,22 @@ states of its first 16 test episodes (30 greedy decisions each):
   - q_state_std: std over states of Q_all(s, o, mu(s)_o), averaged over the options.
 Needs the run folders with their checkpoints (runs/full200k, not exported):
     python results/full200k/diagnostics/critic_saturation.py runs/full200k results/full200k/diagnostics/critic_saturation.csv
+A third argument, the runs' final step count (default 200000), serves shorter sweeps (the step
+checkpoints below it, then latest.pt); only the methods present in the folder are read.
 """
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import torch
 
 from hpamoec.agents import core
 from hpamoec.agents.registry import load_agent
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED, make_eval_env
 
-METHODS = ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu")
-CHECKPOINTS = {20_000: "step_00020000.pt", 50_000: "step_00050000.pt", 100_000: "step_00100000.pt",
-               150_000: "step_00150000.pt", 200_000: "latest.pt"}
+from option_usage import checkpoint_table  # the same loop over methods, seeds 0-2 and checkpoints
+
 ROADS, DECISIONS, SATURATED = 16, 30, 3.0
 
 
@@ -50,16 +50,5 @@ def saturation(run: Path, method: str, checkpoint: str) -> dict:
             "constant_units": float(constant), "q_state_std": float(q.std(axis=0).mean()), "q_mean": float(q.mean())}
 
 
-def main(runs_dir: str, out: str) -> None:
-    rows = []
-    for method in METHODS:
-        for run in sorted(Path(runs_dir, method).glob("seed[0-2]")):
-            for step, checkpoint in CHECKPOINTS.items():
-                rows.append({"method": method, "seed": int(run.name[4:]), "step": step,
-                             **saturation(run, method, checkpoint)})
-    pd.DataFrame(rows).to_csv(out, index=False, float_format="%.4g")
-    print(pd.DataFrame(rows).round(3).to_string(index=False))
-
-
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    checkpoint_table(*sys.argv[1:3], saturation, *sys.argv[3:4])

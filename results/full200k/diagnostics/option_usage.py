@@ -4,6 +4,8 @@ of 20k, 50k, 100k and 150k transitions and its final one.
 
 Needs the run folders with their checkpoints (runs/full200k, not exported):
     python results/full200k/diagnostics/option_usage.py runs/full200k results/full200k/diagnostics/option_usage.csv
+A third argument, the runs' final step count (default 200000), serves shorter sweeps (the step
+checkpoints below it, then latest.pt). :func:`checkpoint_table` is shared with critic_saturation.py.
 """
 import json
 import sys
@@ -19,8 +21,7 @@ METHODS = ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu")
 ROADS, DECISIONS = 16, 60
 
 
-CHECKPOINTS = {20_000: "step_00020000.pt", 50_000: "step_00050000.pt", 100_000: "step_00100000.pt",
-               150_000: "step_00150000.pt", 200_000: "latest.pt"}
+STEPS = (20_000, 50_000, 100_000, 150_000)  # step checkpoints read below the final one
 
 
 def usage(run: Path, method: str, checkpoint: str) -> dict:
@@ -45,16 +46,19 @@ def usage(run: Path, method: str, checkpoint: str) -> dict:
     return row
 
 
-def main(runs_dir: str, out: str) -> None:
+def checkpoint_table(runs_dir: str, out: str, measure, final: str = "200000") -> None:
+    """``measure(run, method, checkpoint) -> dict`` for seeds 0-2 of every method in ``runs_dir``
+    at each checkpoint, one row each, written to ``out`` (CSV) and printed."""
+    checkpoints = {**{s: f"step_{s:08d}.pt" for s in STEPS if s < int(final)}, int(final): "latest.pt"}
     rows = []
     for method in METHODS:
-        for run in sorted(Path(runs_dir, method).glob("seed[0-2]")):
-            for step, checkpoint in CHECKPOINTS.items():
+        for run in sorted(Path(runs_dir, method).glob("seed[0-2]")):  # the seeds of docs/results.md
+            for step, checkpoint in checkpoints.items():
                 rows.append({"method": method, "seed": int(run.name[4:]), "step": step,
-                             **usage(run, method, checkpoint)})
+                             **measure(run, method, checkpoint)})
     pd.DataFrame(rows).to_csv(out, index=False, float_format="%.4g")
     print(pd.DataFrame(rows).round(3).to_string(index=False))
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    checkpoint_table(*sys.argv[1:3], usage, *sys.argv[3:4])
