@@ -124,6 +124,8 @@ def test_retry_failed_with_a_changed_set_of_one_method_and_env(tmp_path, capsys)
     base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *TINY]
     assert main([*base, "--set", "log_interval=8", "--set", "critic_lr=1e30"]) == 1
     capsys.readouterr()
+    assert main([*base, "--set", "log_interval=4", "--env-set", "sim.lane_change_share=1"]) == 2
+    one_line_error(capsys, "holds a sweep with other settings", "env_overrides", "--set for hpa-moec", "--retry-failed")
     assert main([*base, "--set", "log_interval=4", "--env-set", "sim.lane_change_share=1", "--retry-failed"]) == 0
     prog = pd.read_csv(out / "hpa-moec" / "seed0" / "progress.csv")
     assert list(prog["step"]) == [4, 8, 12, 16]  # the new log interval, from step 0

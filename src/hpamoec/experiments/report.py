@@ -784,6 +784,9 @@ def figure_budget(btab, group: str, path: Path) -> Path | None:
 # ---------------------------------------------------------------------------------------------
 def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bool = True) -> dict[str, Any]:
     """Write every table and figure; returns ``{"files": [...], "summary": DataFrame, ...}``."""
+    import pandas as pd
+
+    from hpamoec.experiments.sweep import load_settings
     from hpamoec.utils.io import atomic_write_text
 
     runs_dir = Path(runs_dir)
@@ -834,8 +837,6 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
             files.append(atomic_write_text(out / f"claims_{scenario}.md", text))
             md += [f"## Intervals and claims: {SCENARIO_TITLES.get(scenario, scenario)}", "", text]
         if comparisons:
-            import pandas as pd
-
             files.append(atomic_write_text(out / "claims.csv", pd.DataFrame(comparisons).to_csv(index=False)))
         budget_episodes = load_budget_episodes(runs_dir, runs)
         if len(budget_episodes):
@@ -845,10 +846,6 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
                     f"test episodes per point, mean over seeds [95 % bootstrap CI])\n\n{budget_markdown(btab)}\n")
             files.append(atomic_write_text(out / "table_budget.md", text))
             md += ["## Test metrics against the training budget", "", text]
-            import pandas as pd
-
-            from hpamoec.experiments.sweep import load_settings
-
             late = late_window_per_seed(budget_episodes, int(load_settings(runs_dir)["steps"]))
             if len(late):
                 comp, claims = claims_for(late, train_ret, "sim")
