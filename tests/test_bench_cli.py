@@ -31,10 +31,24 @@ def test_bench_env_json(capsys):
                for r in res["ours"])
 
 
-def test_bench_update_json(capsys):
+@pytest.fixture
+def traced_step(monkeypatch):
+    """The compiled step traced by dynamo without inductor's code generation (seconds, not a minute)."""
+    import torch
+
+    from hpamoec.agents import step
+
+    monkeypatch.setattr(step, "COMPILE_BACKEND", "eager")
+    torch._dynamo.reset()
+    yield
+    torch._dynamo.reset()
+
+
+def test_bench_update_json(capsys, traced_step):
     res = _json_out(capsys, ["bench", "update", "--json", "--hidden", "16", "16", "--batch", "8",
                              "--repeats", "1", "--warmup", "1", "--threads", "1"])
-    assert "speedup" in json.dumps(res)
+    assert res["speedup"] == pytest.approx(res["reference_ms"] / res["ours_ms"])
+    assert res["compiled_speedup"] == pytest.approx(res["ours_ms"] / res["compiled_ms"]) and res["compile_s"] > 0
 
 
 def test_bench_env_refuses_bad_batch(capsys):
@@ -43,28 +57,32 @@ def test_bench_env_refuses_bad_batch(capsys):
 
 
 @pytest.mark.slow
-def test_bench_train_json_rows(capsys):
+def test_bench_train_json_rows(capsys, traced_step):
     res = _json_out(capsys, ["bench", "train", "--json", "--presets", "cpu", "--populations", "1", "2",
-                             "--num-envs", "2", "--seconds", "0.3"])
+                             "--num-envs", "2", "--seconds", "0.3", "--no-processes"])
     rows = res["rows"]
-    assert [(r["method"], r["preset"], r["population"], r["processes"]) for r in rows] == [
-        ("hpa-moec", "cpu", 1, 1), ("hpa-moec", "cpu", 2, 1), ("hpa-moec", "cpu", 1, 2), ("sb3-sac-h", "cpu", 1, 1)]
+    assert [(r["method"], r["preset"], r["population"], r["processes"], r.get("step")) for r in rows] == [
+        ("hpa-moec", "cpu", 1, 1, "eager"), ("hpa-moec", "cpu", 1, 1, "compiled"), ("hpa-moec", "cpu", 2, 1, "eager"),
+        ("hpa-moec", "cpu", 2, 1, "compiled"), ("sb3-sac-h", "cpu", 1, 1, None)]
     for r in rows:
         members = r["population"] * r["processes"]
         assert r["transitions_per_s"] == pytest.approx(members * r["per_member_per_s"]) and r["seconds"] > 0
+    for eager, compiled in (rows[0:2], rows[2:4]):  # the compiled row against the eager row of the same run
+        assert compiled["vs_eager"] == pytest.approx(compiled["transitions_per_s"] / eager["transitions_per_s"])
+        assert compiled["compile_s"] == pytest.approx(compiled["warmup_s"] - eager["warmup_s"])
     assert res["cpus"] >= 1 and len(res["load_average"]) == 3 and res["device"] == "cpu"
 
 
 @pytest.mark.slow
 def test_bench_train_table_compares_population_with_processes(capsys):
     assert main(["bench", "train", "--presets", "cpu", "--populations", "2", "--num-envs", "2", "--seconds", "0.3",
-                 "--no-sb3"]) == 0
+                 "--no-sb3", "--steps", "eager"]) == 0
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| hpa-moec")]
     pop, procs = ([c.strip() for c in ln.strip("|").split("|")] for ln in lines)
-    assert pop[2:4] == ["2", "1"] and procs[2:4] == ["1", "2"]
+    assert pop[2:5] == ["2", "1", "eager"] and procs[2:5] == ["1", "2", "eager"]
     # the population against its peer of 2 processes (the table's rates are rounded to whole transitions/s)
-    assert pop[7].endswith("x") and float(pop[7][:-1]) == pytest.approx(float(pop[4]) / float(procs[4]), rel=0.05)
-    assert procs[7] == ""  # a processes row is the reference, not compared with itself
+    assert pop[8].endswith("x") and float(pop[8][:-1]) == pytest.approx(float(pop[5]) / float(procs[5]), rel=0.05)
+    assert procs[8] == ""  # a processes row is the reference, not compared with itself
 
 
 def test_bench_train_refuses_bad_population(capsys):

@@ -16,6 +16,8 @@ from hpamoec.utils.config import check_types, config_from_mapping, doc, replace_
 Exploration = Literal["uncertainty", "random"]
 Schedule = Literal["exponential", "linear"]
 AdamImpl = Literal["foreach", "fused", "single"]
+LRSchedule = Literal["constant", "linear"]
+Compile = Literal["auto", "on", "off"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,12 @@ class HPAMoECConfig:
     gamma: float = doc("Discount factor gamma (paper table: 0.9).", 0.9)
     critic_lr: float = doc("alpha, Adam step size of the critics (paper table: 0.01).", 0.01)
     actor_lr: float = doc("beta, Adam step size of the actor (paper table: 0.001).", 0.001)
+    lr_schedule: LRSchedule = doc(
+        "Step-size schedule of alpha and beta: 'constant' (paper: silent) or 'linear' (torch's LinearLR from 1 to "
+        "lr_end_factor over the run's updates, stepped every update; the authors' code, docs/paper-notes.md).",
+        "constant",
+    )
+    lr_end_factor: float = doc("Final multiplier of the 'linear' step-size schedule, in (0, 1] (authors' code: 0.25).", 0.25)
     loss_weights: tuple[float, ...] = doc(
         "lambda for [L_ij, L_i, L_all, L_conv] (paper table: [0.5, 0.2, 0.2, 0.1]).", (0.5, 0.2, 0.2, 0.1)
     )
@@ -101,9 +109,10 @@ class HPAMoECConfig:
         "Adam implementation: 'foreach' (multi-tensor), 'fused' or 'single' (per tensor); same maths, "
         "speed only (docs/performance.md).", "fused"
     )
-    compile: bool = doc(
-        "torch.compile the critic objective and the actor loss of a single agent (first update compiles, "
-        "~1 min cold on CPU; docs/performance.md). A population runs them eagerly under vmap.", False
+    compile: Compile = doc(
+        "torch.compile the whole training step (agents/step.py) of the agent or population: 'on', 'off', or "
+        "'auto' = on for runs of >= 50,000 updates (the first update compiles, about a minute on a CPU, once per "
+        "process; docs/performance.md). Same maths to float32 rounding.", "auto"
     )
     check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
 
@@ -111,6 +120,9 @@ class HPAMoECConfig:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"HPAMoECConfig.{name} = {getattr(self, name)!r}: expected {expected}")
 
+        if isinstance(self.compile, (bool, str)):  # configs saved before 'auto' stored a bool
+            legacy = {True: "on", False: "off", "true": "on", "false": "off"}
+            object.__setattr__(self, "compile", legacy.get(self.compile, self.compile))
         check_types(self)
         if self.num_critics < 1:
             bad("num_critics", "an integer >= 1")
@@ -124,6 +136,12 @@ class HPAMoECConfig:
             bad("exploration", "'uncertainty' or 'random'")
         if self.schedule not in ("exponential", "linear"):
             bad("schedule", "'exponential' or 'linear'")
+        if self.lr_schedule not in ("constant", "linear"):
+            bad("lr_schedule", "'constant' or 'linear'")
+        if not 0.0 < self.lr_end_factor <= 1.0:
+            bad("lr_end_factor", "a value in (0, 1]")
+        if self.compile not in ("auto", "on", "off"):
+            bad("compile", "'auto', 'on' or 'off'")
         if self.adam not in ("foreach", "fused", "single"):
             bad("adam", "'foreach', 'fused' or 'single'")
         if self.activation not in ("tanh", "relu"):

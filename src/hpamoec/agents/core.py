@@ -202,3 +202,11 @@ def decay(start: float, end: float, progress: float, shape: str = "exponential")
     if shape == "exponential":
         return float(start * (end / start) ** p)
     return float(start + (end - start) * p)
+
+
+def lr_factor(update: int, total_updates: float, schedule: str = "constant", end_factor: float = 1.0) -> float:
+    """The step-size multiplier at ``update``: 1 ('constant'), or torch's ``LinearLR`` from 1 to
+    ``end_factor`` over ``total_updates`` updates, then constant ('linear')."""
+    if schedule == "constant":
+        return 1.0
+    return 1.0 + (end_factor - 1.0) * min(max(update / total_updates, 0.0), 1.0)

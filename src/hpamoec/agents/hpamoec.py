@@ -6,7 +6,8 @@ Reading guide -- Algorithm 1 line by line:
 - lines 3-6 (sigma^2_e and G, select a_o, select o): ``_act`` -> ``core.explore_parameters``,
   ``core.select_options``
 - lines 7-10 (act in the env, store the transition): ``learn`` -> ``_collect``
-- lines 11-21 (sample, critic loss and step, actor loss and step, soft updates): ``_update``
+- line 11 (sample a batch): ``_update``; lines 12-21 (critic loss and step, actor loss and step,
+  soft updates): ``step.update_step`` (one function, eager or compiled; agents/step.py)
 - line 22 (update varsigma): ``schedule_values`` (a function of the step count)
 - lines 23-25 (reset at terminal states): the vector env's same-step autoreset
 """
@@ -25,7 +26,7 @@ import numpy as np
 import torch
 from gymnasium.vector.utils import batch_space, concatenate, create_empty_array, iterate
 
-from hpamoec.agents import core
+from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import PRESETS, HPAMoECConfig, config_from_dict, make_config
 from hpamoec.agents.networks import Actor, MultiPassCritic, soft_update
@@ -34,6 +35,9 @@ from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, parse_action_
 from hpamoec.utils.device import resolve_device
 
 CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
+# config.compile = "auto" compiles the step of runs with at least this many updates: the compile
+# (about a minute on a CPU, once per process) then costs under 5 % of the run (docs/performance.md)
+COMPILE_AUTO_UPDATES = 50_000
 
 
 @dataclass(frozen=True)
@@ -268,10 +272,7 @@ class HPAMoEC(RunAgent):
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr, cfg.adam)  # alpha
         self.actor_opt = make_adam(self.actor.parameters(), cfg.actor_lr, cfg.adam)  # beta
         self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, D, self.N)
-        self._critic_objective, self._actor_loss = critic_objective, core.actor_loss
-        if cfg.compile:  # behind a flag: compiling costs more than it saves in short runs
-            self._critic_objective = torch.compile(critic_objective, dynamic=False)
-            self._actor_loss = torch.compile(core.actor_loss, dynamic=False)
+        self._step: Any = None  # update_step, eager or compiled: chosen at the first update (_step_fn)
         self.num_timesteps = 0  # transitions collected (road-steps)
         self.num_updates = 0
         self._update_credit = 0.0
@@ -357,41 +358,57 @@ class HPAMoEC(RunAgent):
         return (o, boxes), None
 
     # ------------------------------------------------------------------ update
-    def _descend(self, opt: torch.optim.Optimizer, loss: torch.Tensor, module: torch.nn.Module) -> None:
-        """One gradient step on ``loss`` (norm clipped at ``max_grad_norm`` when > 0)."""
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if self.config.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(module.parameters(), self.config.max_grad_norm)
-        opt.step()
+    def _critic_loss(self, *batch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Algorithm 1 line 12 on a batch: :func:`critic_objective` of this agent's networks."""
+        return critic_objective(self.critic, self.critic_target, self.actor_target, *batch, self.omega,
+                                self.config.gamma, self.config.loss_weights)
+
+    def _actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
+        """Algorithm 1 line 15: Eq. L_mu at mu(s_t)."""
+        return core.actor_loss(self.critic, self.actor, obs, self.omega)
+
+    def uses_compiled_step(self) -> bool:
+        """Whether updates run :func:`step.update_step` under ``torch.compile`` (``config.compile``:
+        'on'; 'auto' from ``COMPILE_AUTO_UPDATES`` updates in the run; docs/performance.md)."""
+        cfg = self.config
+        total = (self._schedule_total or cfg.total_timesteps) * cfg.updates_per_step
+        return cfg.compile == "on" or (cfg.compile == "auto" and total >= COMPILE_AUTO_UPDATES)
+
+    def _step_fn(self) -> Any:
+        if self._step is None:
+            self._step = train_step.compile_step() if self.uses_compiled_step() else train_step.update_step
+        return self._step
+
+    def learning_rates(self) -> dict[str, float]:
+        """alpha and beta at the current update (``lr_schedule``; docs/agent.md, "Recipes")."""
+        cfg = self.config
+        factor = core.lr_factor(self.num_updates, self._lr_total_updates(), cfg.lr_schedule, cfg.lr_end_factor)
+        return {"critic": cfg.critic_lr * factor, "actor": cfg.actor_lr * factor}
+
+    def _lr_total_updates(self) -> float:
+        cfg = self.config
+        return max(1.0, ((self._schedule_total or cfg.total_timesteps) - cfg.learning_starts) * cfg.updates_per_step)
 
     def _update(self) -> UpdateStats:
         """One gradient update: Algorithm 1, lines 11-21."""
         cfg = self.config
         b = self.buffer.sample(cfg.batch_size, self.rng)  # line 11: sample transitions from D
-        obs, option, params, reward, next_obs, not_term = batch_tensors(b, self.device)
+        batch = batch_tensors(b, self.device)
         step = self.num_updates + 1
-
-        # line 12: targets and the critic objective
-        critic_total, diag = self._critic_objective(self.critic, self.critic_target, self.actor_target, obs, option,
-                                              params, reward, next_obs, not_term, self.omega, cfg.gamma,
-                                              cfg.loss_weights)
-        diag = diag.tolist()
+        opts = {"critic": self.critic_opt, "actor": self.actor_opt}
+        lr = {k: torch.tensor(v, device=self.device) for k, v in self.learning_rates().items()}
+        for k, opt in opts.items():
+            opt.param_groups[0]["lr"] = float(lr[k])
+        nets = {name: list(getattr(self, name).parameters()) for name in ("critic", "actor", "critic_target", "actor_target")}
+        # lines 12-21 (agents/step.py)
+        diag_t, a_loss = self._step_fn()(self._critic_loss, self._actor_loss, batch, nets,
+                                         {k: train_step.adam_state(opt, nets[k]) for k, opt in opts.items()}, lr,
+                                         {k: opt.param_groups[0] for k, opt in opts.items()}, cfg.adam, cfg.tau,
+                                         cfg.max_grad_norm, 1)
+        diag, a_val = diag_t.tolist(), float(a_loss)
         if cfg.check_finite:
             check_finite(diag, None, step, self.num_timesteps)
-        # lines 13-14: critic step (Adam, alpha).
-        self._descend(self.critic_opt, critic_total, self.critic)
-
-        # line 15: actor loss L_mu at mu(s_t); lines 16-17: actor step (Adam, beta).
-        a_loss = self._actor_loss(self.critic, self.actor, obs, self.omega)
-        a_val = float(a_loss.item())
-        if cfg.check_finite:
             check_finite(diag, a_val, step, self.num_timesteps)
-        self._descend(self.actor_opt, a_loss, self.actor)
-
-        # lines 18-21: soft-update every target network.
-        soft_update(self.critic_target, self.critic, cfg.tau)
-        soft_update(self.actor_target, self.actor, cfg.tau)
         self.num_updates = step
         return UpdateStats.from_values(diag, a_val)
 

@@ -37,7 +37,7 @@ import torch
 from torch import nn
 from torch.func import functional_call, vmap
 
-from hpamoec.agents import core
+from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import HPAMoECConfig
 from hpamoec.agents.hpamoec import (HPAMoEC, UpdateStats, batch_tensors, check_finite, critic_objective,
@@ -126,6 +126,7 @@ class HPAMoECPopulation:
         self._params = {net: [self.tensors[f"{net}.{k}"] for k, _ in getattr(m0, net).named_parameters()]
                         for net in NETS}
         cfg = self.config
+        self._step: Any = None  # step.update_step, eager or compiled (chosen at the first update)
         self.critic_opt = make_adam(self._params["critic"], cfg.critic_lr, cfg.adam)
         self.actor_opt = make_adam(self._params["actor"], cfg.actor_lr, cfg.adam)
         for net, opt in (("critic", self.critic_opt), ("actor", self.actor_opt)):
@@ -243,18 +244,18 @@ class HPAMoECPopulation:
         params = np.clip(params + np.stack([z for _, _, z in draws]), -1.0, 1.0)
         return options, params, [{"sigma2": sig[p], "explored": random_opt[p]} for p in range(P)]
 
-    def _descend(self, opt: torch.optim.Optimizer, loss: torch.Tensor, params: list[torch.Tensor]) -> None:
-        """One Adam step on the sum of the members' losses (each member's gradient is its own)."""
-        opt.zero_grad(set_to_none=True)
-        loss.sum().backward()
-        max_norm = self.config.max_grad_norm
-        if max_norm > 0:  # clip_grad_norm_ per member: the norm over that member's slices
-            grads = [q.grad for q in params if q.grad is not None]
-            norm = torch.stack([g.pow(2).reshape(self.P, -1).sum(1) for g in grads]).sum(0).sqrt()
-            coef = (max_norm / (norm + 1e-6)).clamp(max=1.0)
-            for g in grads:
-                g.mul_(coef.view(-1, *([1] * (g.dim() - 1))))
-        opt.step()
+    def _critic_loss(self, *batch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every member's :func:`critic_objective` at once: losses [P], diagnostics [P, ...]."""
+        cfg = self.config
+
+        def critic_fn(n, *b):
+            return critic_objective(n.critic, n.critic_target, n.actor_target, *b, cfg.gamma, cfg.loss_weights)
+
+        return self._vmap(critic_fn, *batch, self.omega)
+
+    def _actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
+        """Every member's Eq. L_mu at once: [P]."""
+        return self._vmap(lambda n, x, om: core.actor_loss(n.critic, n.actor, x, om), obs, self.omega)
 
     def _update(self) -> list[UpdateStats]:
         """One gradient update of every member (Algorithm 1, lines 11-21), batched."""
@@ -262,28 +263,24 @@ class HPAMoECPopulation:
         # line 11: each member samples its own batch from its own stream (ReplayBuffer.sample's draw)
         idx = np.stack([m.rng.integers(0, len(m0.buffer), size=cfg.batch_size) for m in self.members])
         rows = np.arange(P)[:, None]
-        obs, option, params, reward, next_obs, not_term = batch_tensors(
-            {f: self.replay[f][rows, idx] for f in ReplayBuffer.FIELDS}, self.device)
+        batch = batch_tensors({f: self.replay[f][rows, idx] for f in ReplayBuffer.FIELDS}, self.device)
         step = m0.num_updates + 1
-
-        def critic_fn(n, *b):
-            return critic_objective(n.critic, n.critic_target, n.actor_target, *b, cfg.gamma, cfg.loss_weights)
-
-        total, diag = self._vmap(critic_fn, obs, option, params, reward, next_obs, not_term, self.omega)
-        diag = diag.tolist()
+        if self._step is None:  # the single agent's rule (HPAMoEC.uses_compiled_step)
+            self._step = train_step.compile_step() if m0.uses_compiled_step() else train_step.update_step
+        opts = {"critic": self.critic_opt, "actor": self.actor_opt}
+        lr = {k: torch.tensor(v, device=self.device) for k, v in m0.learning_rates().items()}
+        for k, opt in opts.items():
+            opt.param_groups[0]["lr"] = float(lr[k])
+        # lines 12-21 (agents/step.py), each member's gradient its own
+        diag_t, a_loss = self._step(self._critic_loss, self._actor_loss, batch, self._params,
+                                    {k: train_step.adam_state(opt, self._params[k]) for k, opt in opts.items()}, lr,
+                                    {k: opt.param_groups[0] for k, opt in opts.items()}, cfg.adam, cfg.tau,
+                                    cfg.max_grad_norm, P)
+        diag, a_vals = diag_t.tolist(), a_loss.tolist()
         if cfg.check_finite:
             for p in range(P):
                 check_finite(diag[p], None, step, m0.num_timesteps, f" in population member {p}")
-        self._descend(self.critic_opt, total, self._params["critic"])  # lines 13-14
-        a_loss = self._vmap(lambda n, x, om: core.actor_loss(n.critic, n.actor, x, om), obs, self.omega)  # line 15
-        a_vals = a_loss.tolist()
-        if cfg.check_finite:
-            for p in range(P):
                 check_finite(diag[p], a_vals[p], step, m0.num_timesteps, f" in population member {p}")
-        self._descend(self.actor_opt, a_loss, self._params["actor"])  # lines 16-17
-        with torch.no_grad():  # lines 18-21
-            for net in ("critic", "actor"):
-                torch._foreach_lerp_(self._params[f"{net}_target"], self._params[net], cfg.tau)
         for m in self.members:
             m.num_updates = step
         return [UpdateStats.from_values(diag[p], a_vals[p]) for p in range(P)]

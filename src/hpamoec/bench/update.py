@@ -5,7 +5,9 @@ buffer. The reference is the straightforward implementation (as in the authors' 
 one ``nn.Sequential`` and one Adam per critic, Python loops over critics, every critic evaluated
 for all K options (MP-DQN multi-pass) and the taken option gathered. Ours is
 ``HPAMoEC._update``: one batched module (``[N*M, in, out]`` weights), one Adam, the taken option's
-pass only for Q(s_t, o_t, a_t), and the actor loss through detached critic weights.
+pass only for Q(s_t, o_t, a_t), and the actor loss through detached critic weights; it is timed
+twice in the same run, with the eager and with the compiled training step (agents/step.py; the
+compile time is reported apart, not timed).
 GFLOP/s counts the matmul FLOPs of our update and compares them with a plain ``torch.bmm`` of
 the ensemble's hidden-layer shape on the same machine.
 """
@@ -175,8 +177,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda")
     parser.add_argument("--adam", default="fused", choices=["fused", "foreach", "single"],
                         help="Adam implementation of ours (HPAMoECConfig.adam; default fused)")
-    parser.add_argument("--compile", action="store_true",
-                        help="torch.compile our critic objective and actor loss (compile time not timed)")
+    parser.add_argument("--no-compile", action="store_true",
+                        help="skip the compiled step (agents/step.py; its compile takes about a minute on a CPU)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -188,14 +190,19 @@ def run(args: argparse.Namespace) -> int:
     device = resolve_device(args.device)
     N, M, B, K, S, D = args.objectives, args.critics, args.batch, args.options, args.state_dim, args.param_dim
     omega = tuple([1.0 / N] * N)
-    cfg = make_config("hpa-moec", "paper", {"num_critics": M, "omega": omega, "batch_size": B, "hidden_sizes": tuple(args.hidden),
-                                           "device": str(device), "buffer_size": 4096,
-                                           "adam": args.adam, "compile": args.compile})
-    agent = HPAMoEC(_SpacesOnlyEnv(S, K, D, N), cfg)
-    rng = np.random.default_rng(0)
-    n = 4096
-    agent.buffer.add_batch(rng.uniform(-1, 1, (n, S)), rng.integers(0, K, n), rng.uniform(-1, 1, (n, K * D)),
-                           rng.normal(size=(n, N)), rng.uniform(-1, 1, (n, S)), rng.random(n) < 0.05)
+    def build(compile: str) -> HPAMoEC:
+        cfg = make_config("hpa-moec", "paper", {"num_critics": M, "omega": omega, "batch_size": B,
+                                               "hidden_sizes": tuple(args.hidden), "device": str(device),
+                                               "buffer_size": 4096, "adam": args.adam, "compile": compile})
+        agent = HPAMoEC(_SpacesOnlyEnv(S, K, D, N), cfg)
+        rng = np.random.default_rng(0)
+        n = 4096
+        agent.buffer.add_batch(rng.uniform(-1, 1, (n, S)), rng.integers(0, K, n), rng.uniform(-1, 1, (n, K * D)),
+                               rng.normal(size=(n, N)), rng.uniform(-1, 1, (n, S)), rng.random(n) < 0.05)
+        return agent
+
+    agent = build("off")
+    cfg = agent.config
     import copy
 
     ref = ReferenceUpdate(agent.critic, agent.critic_target, copy.deepcopy(agent.actor),
@@ -209,6 +216,14 @@ def run(args: argparse.Namespace) -> int:
 
     t_ours = _time(agent._update, args.repeats, args.warmup, device)
     t_ref = _time(ref_step, args.repeats, args.warmup, device)
+    t_comp = compile_s = None
+    if not args.no_compile:
+        compiled = build("on")
+        t0 = time.perf_counter()
+        compiled._update()  # compiles
+        compile_s = time.perf_counter() - t0
+        t_comp = _time(compiled._update, args.repeats, args.warmup, device)
+        t_ours = min(t_ours, _time(agent._update, args.repeats, 0, device))  # eager again, after: same load
     H = args.hidden[0]
     E = N * M
     x = torch.randn(E, K * B, H, device=device)
@@ -218,7 +233,9 @@ def run(args: argparse.Namespace) -> int:
     flops = update_flops(N, M, B, K, S, K * D, list(args.hidden))
     flops_ref = update_flops(N, M, B, K, S, K * D, list(args.hidden), reference=True)
     result = {
-        "device": str(device), "threads": torch.get_num_threads(), "adam": args.adam, "compile": args.compile,
+        "device": str(device), "threads": torch.get_num_threads(), "adam": args.adam,
+        "compiled_ms": None if t_comp is None else t_comp * 1e3, "compile_s": compile_s,
+        "compiled_speedup": None if t_comp is None else t_ours / t_comp,
         "sizes": {"N": N, "M": M, "batch": B, "hidden": list(args.hidden), "state": S, "options": K, "param_per_option": D},
         "ours_ms": t_ours * 1e3, "reference_ms": t_ref * 1e3, "speedup": t_ref / t_ours,
         "ours_gflop": flops / 1e9, "reference_gflop": flops_ref / 1e9,
@@ -232,9 +249,16 @@ def run(args: argparse.Namespace) -> int:
     print(f"HPA-MoEC update, {result['sizes']}, device {result['device']}, {result['threads']} threads")
     print("| implementation | ms / update | GFLOP / update | GFLOP/s |")
     print("|---|---|---|---|")
-    print(f"| batched ensemble (ours) | {result['ours_ms']:.1f} | {result['ours_gflop']:.2f} | {result['ours_gflops']:.1f} |")
+    print(f"| batched ensemble (ours), eager step | {result['ours_ms']:.1f} | {result['ours_gflop']:.2f} | "
+          f"{result['ours_gflops']:.1f} |")
+    if t_comp is not None:
+        print(f"| batched ensemble (ours), compiled step | {result['compiled_ms']:.1f} | {result['ours_gflop']:.2f} | "
+              f"{flops / t_comp / 1e9:.1f} |")
     print(f"| per-critic loop (reference) | {result['reference_ms']:.1f} | {result['reference_gflop']:.2f} | "
           f"{result['reference_gflops']:.1f} |")
     print(f"| plain {result['matmul_shape']} | | | {mm_rate:.1f} |")
     print(f"speedup {result['speedup']:.2f}x; ours at {100 * result['ours_share_of_matmul']:.0f} % of the matmul rate")
+    if t_comp is not None:
+        print(f"compiled step {result['compiled_speedup']:.2f}x the eager step; compile {compile_s:.0f} s "
+              f"(once per process and shapes)")
     return 0
