@@ -51,15 +51,22 @@ class SB3Config:
     architecture, learning rate, and other key hyperparameters')."""
 
     variant: str = doc("Method name (dqn, sac-c, sac-h, ppo-h); selects the SB3 algorithm.", "sac-h")
+    recipe: str = doc("Training recipe the run started from ('paper' or 'authors', SB3_RECIPES; docs/baselines.md); "
+                      "informational.", "paper")
     gamma: float = doc("Discount factor (paper table: 0.9, shared by all methods).", 0.9)
     learning_rate: float = doc(
         "Adam step size of every network (SB3 uses one rate per algorithm; the paper's actor step "
         "size beta = 0.001; its critic alpha = 0.01 is not used: one rate must serve actor and critic).",
         1e-3,
     )
+    lr_schedule: str = doc(
+        "'constant', or 'linear': the step size falls linearly to lr_end_factor of it over the run (SB3 schedule "
+        "of progress; the authors' recipe, as HPAMoECConfig.lr_schedule).", "constant")
+    lr_end_factor: float = doc("Final multiplier of the 'linear' schedule, in (0, 1] (authors' code: 0.25).", 0.25)
     hidden_sizes: tuple[int, ...] = doc("Hidden layers of every network, actor and critic (paper table: 3 x 256).",
                                         (256, 256, 256))
-    activation: str = doc("Hidden activation, 'tanh' or 'relu' (paper table: Tanh).", "tanh")
+    activation: str = doc("Hidden activation, 'tanh', 'relu' or 'leaky_relu' (paper table: Tanh; authors' code: "
+                          "leaky_relu).", "tanh")
     batch_size: int = doc("Minibatch size of a gradient step (paper table: 256).", 256)
     total_timesteps: int = doc("Training transitions for a full run, over all roads (paper table: T = 200,000).",
                                200_000)
@@ -82,8 +89,14 @@ class SB3Config:
             bad("learning_rate", "a positive step size")
         if not self.hidden_sizes or any(int(h) < 1 for h in self.hidden_sizes):
             bad("hidden_sizes", "one or more positive layer sizes")
-        if self.activation not in ("tanh", "relu"):
-            bad("activation", "'tanh' or 'relu'")
+        if self.activation not in ("tanh", "relu", "leaky_relu"):
+            bad("activation", "'tanh', 'relu' or 'leaky_relu'")
+        if self.lr_schedule not in ("constant", "linear"):
+            bad("lr_schedule", "'constant' or 'linear'")
+        if not 0.0 < self.lr_end_factor <= 1.0:
+            bad("lr_end_factor", "a value in (0, 1]")
+        if self.recipe not in SB3_RECIPES:
+            bad("recipe", f"one of {sorted(SB3_RECIPES)}")
         for name in ("batch_size", "total_timesteps", "log_interval"):
             if getattr(self, name) < 1:
                 bad(name, "an integer >= 1")
@@ -219,6 +232,27 @@ METHOD_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 # Presets: "paper" = the shared settings above; "cpu" = small networks for quick runs and tests.
+# The training recipes (docs/baselines.md, "Recipes"): the paper says every method shares the
+# networks and the step size, so the authors' recipe brings its step size, schedule and activation
+# to the baselines too (their initialisation stays SB3's: each algorithm's own).
+SB3_RECIPES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "authors": {"recipe": "authors", "learning_rate": 1e-4, "lr_schedule": "linear", "lr_end_factor": 0.25,
+                "activation": "leaky_relu"},
+}
+
+
+class LinearLR:
+    """SB3 step-size schedule: ``lr`` falling linearly to ``end_factor * lr`` over the run, as torch's
+    ``LinearLR(start_factor=1, end_factor)`` (SB3 passes the remaining progress, 1 -> 0)."""
+
+    def __init__(self, lr: float, end_factor: float):
+        self.lr, self.end_factor = float(lr), float(end_factor)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.lr * (self.end_factor + (1.0 - self.end_factor) * progress_remaining)
+
+
 SB3_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
@@ -338,6 +372,7 @@ class SB3Agent(RunAgent):
 
     # the method table's contract (hpamoec.agents.methods)
     PRESETS = tuple(SB3_PRESETS)
+    RECIPES = SB3_RECIPES
     config_class = staticmethod(sb3_config_class)
     make_config = staticmethod(make_sb3_config)
     CHECKPOINT_FORMAT = CHECKPOINT_FORMAT
@@ -367,7 +402,7 @@ class SB3Agent(RunAgent):
 
     def _policy_kwargs(self) -> dict[str, Any]:
         cfg = self.config
-        act = torch.nn.Tanh if cfg.activation == "tanh" else torch.nn.ReLU
+        act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "leaky_relu": torch.nn.LeakyReLU}[cfg.activation]
         layers = [int(h) for h in cfg.hidden_sizes]
         if self.algo_name == "SAC":
             arch: Any = dict(pi=layers, qf=layers)  # actor and both critics: 3 x 256
@@ -382,7 +417,8 @@ class SB3Agent(RunAgent):
             raise TypeError("SB3Agent needs an env to build a new model (use SB3Agent.load for prediction only)")
         sb3 = _sb3()
         cfg = self.config
-        common = dict(policy="MlpPolicy", env=self.env, learning_rate=cfg.learning_rate, gamma=cfg.gamma,
+        lr = cfg.learning_rate if cfg.lr_schedule == "constant" else LinearLR(cfg.learning_rate, cfg.lr_end_factor)
+        common = dict(policy="MlpPolicy", env=self.env, learning_rate=lr, gamma=cfg.gamma,
                       batch_size=cfg.batch_size, policy_kwargs=self._policy_kwargs(), seed=cfg.seed,
                       device=cfg.device, verbose=0)
         if self.algo_name == "DQN":

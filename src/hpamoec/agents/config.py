@@ -18,6 +18,8 @@ Schedule = Literal["exponential", "linear"]
 AdamImpl = Literal["foreach", "fused", "single"]
 LRSchedule = Literal["constant", "linear"]
 Compile = Literal["auto", "on", "off"]
+Activation = Literal["tanh", "relu", "leaky_relu"]
+Init = Literal["torch", "uniform"]
 
 
 @dataclass(frozen=True)
@@ -26,6 +28,8 @@ class HPAMoECConfig:
 
     # --- method structure (§III.A, §IV.C.2) ---
     variant: str = doc("Variant name (hpa-moec, hpa-mo, hpa, da-mo, hpa-moec-no-eu); informational.", "hpa-moec")
+    recipe: str = doc("Training recipe the run started from ('paper' table or the 'authors' code, RECIPES; "
+                      "docs/paper-notes.md 'Training recipes'); informational.", "paper")
     num_critics: int = doc("M, critics per ensemble-critic (paper table: 6).", 6)
     omega: tuple[float, ...] = doc(
         "Attribute weights omega_i, one per reward component, sum 1 (paper table: 0.4 R_safe, 0.6 R_gen).", (0.4, 0.6)
@@ -52,7 +56,13 @@ class HPAMoECConfig:
     )
     tau: float = doc("Soft-update parameter tau of all target networks (paper table: 0.005).", 0.005)
     hidden_sizes: tuple[int, ...] = doc("Hidden layer sizes of critics and actor (paper table: 3 x 256).", (256, 256, 256))
-    activation: str = doc("Hidden activation, 'tanh' or 'relu' (paper table: Tanh).", "tanh")
+    activation: Activation = doc(
+        "Hidden activation of critics and actor: 'tanh', 'relu' or 'leaky_relu' (slope 0.01) (paper table: Tanh; "
+        "authors' code: leaky_relu).", "tanh")
+    init: Init = doc(
+        "Weight initialisation: 'torch' (nn.Linear's U(+-1/sqrt(fan_in)), paper: silent) or 'uniform' (weights "
+        "U(-init_scale, init_scale), biases 0; the authors' code).", "torch")
+    init_scale: float = doc("Bound of the 'uniform' initialisation, > 0 (authors' code: 0.1).", 0.1)
     buffer_size: int = doc("Replay buffer capacity D in transitions (paper table: 40,000).", 40_000)
     batch_size: int = doc("Sampled batch size (paper table: 256).", 256)
     learning_starts: int = doc(
@@ -144,8 +154,14 @@ class HPAMoECConfig:
             bad("compile", "'auto', 'on' or 'off'")
         if self.adam not in ("foreach", "fused", "single"):
             bad("adam", "'foreach', 'fused' or 'single'")
-        if self.activation not in ("tanh", "relu"):
-            bad("activation", "'tanh' or 'relu'")
+        if self.activation not in ("tanh", "relu", "leaky_relu"):
+            bad("activation", "'tanh', 'relu' or 'leaky_relu'")
+        if self.init not in ("torch", "uniform"):
+            bad("init", "'torch' or 'uniform'")
+        if not 0.0 < self.init_scale <= 10.0:
+            bad("init_scale", "a bound in (0, 10]")
+        if self.recipe not in RECIPES:
+            bad("recipe", f"one of {sorted(RECIPES)}")
         if not 0.0 <= self.gamma <= 1.0:
             bad("gamma", "a value in [0, 1]")
         if not 0.0 < self.tau <= 1.0:
@@ -198,6 +214,17 @@ PRESETS: dict[str, dict[str, Any]] = {
         "log_interval": 500,
         "checkpoint_every": 5_000,
     },
+}
+
+
+# Training recipes (docs/paper-notes.md, "Training recipes"): 'paper' is the paper's table; 'authors'
+# is the core of the authors' public code (items 1-4 there: Adam 1e-4 for critics and actor, both
+# decayed linearly to 0.25 of it over the run, leaky_relu hidden layers, U(-0.1, 0.1) weights and
+# zero biases). The paper's stated gamma, M, omega and batch stay; the code's are --set options.
+RECIPES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "authors": {"recipe": "authors", "critic_lr": 1e-4, "actor_lr": 1e-4, "lr_schedule": "linear",
+                "lr_end_factor": 0.25, "activation": "leaky_relu", "init": "uniform", "init_scale": 0.1},
 }
 
 

@@ -28,7 +28,7 @@ from gymnasium.vector.utils import batch_space, concatenate, create_empty_array,
 
 from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
-from hpamoec.agents.config import PRESETS, HPAMoECConfig, config_from_dict, make_config
+from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_dict, make_config
 from hpamoec.agents.networks import Actor, MultiPassCritic, soft_update
 from hpamoec.agents.runloop import RunAgent
 from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, parse_action_space
@@ -183,6 +183,7 @@ class HPAMoEC(RunAgent):
 
     # the method table's contract (hpamoec.agents.methods)
     PRESETS = tuple(PRESETS)
+    RECIPES = RECIPES
     CHECKPOINT_FORMAT = CHECKPOINT_FORMAT
     LABEL = "HPA-MoEC"
 
@@ -264,9 +265,10 @@ class HPAMoEC(RunAgent):
         self.omega = torch.tensor(omega, dtype=torch.float32, device=self.device)
         self.env_omega = np.asarray(cfg.omega, dtype=np.float64)
         D = self.pspace.param_dim
+        init_scale = cfg.init_scale if cfg.init == "uniform" else 0.0
         self.critic = MultiPassCritic(self.obs_dim, self.pspace.dims, self.N, cfg.num_critics,
-                                      cfg.hidden_sizes, cfg.activation).to(self.device)
-        self.actor = Actor(self.obs_dim, D, cfg.hidden_sizes, cfg.activation).to(self.device)
+                                      cfg.hidden_sizes, cfg.activation, init_scale).to(self.device)
+        self.actor = Actor(self.obs_dim, D, cfg.hidden_sizes, cfg.activation, init_scale).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr, cfg.adam)  # alpha

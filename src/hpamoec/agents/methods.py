@@ -7,6 +7,8 @@ belongs to. The agent class (imported lazily: Stable-Baselines3 is an optional e
 the rest through four class-level members that every agent class offers:
 
 - ``PRESETS``: the preset names it accepts;
+- ``RECIPES``: training recipe name -> the config fields it sets (docs/paper-notes.md, "Training
+  recipes"); every class has ``paper`` (no change) and ``authors``;
 - ``config_class(method)``: its frozen config dataclass (for ``--set`` help and validation);
 - ``make_config(method, preset, overrides)``: the resolved config;
 - ``load(path, env=None, device=None, run_dir=None)``: restore from a checkpoint;
@@ -48,6 +50,16 @@ class MethodSpec:
         return tuple(self.agent_class.PRESETS)
 
     @property
+    def recipes(self) -> tuple[str, ...]:
+        return tuple(self.agent_class.RECIPES)
+
+    def recipe_overrides(self, recipe: str = "paper") -> dict[str, Any]:
+        """The config fields the training ``recipe`` sets for this method (a user's --set wins)."""
+        if recipe not in self.agent_class.RECIPES:
+            raise ValueError(f"unknown recipe {recipe!r}; expected one of {sorted(self.agent_class.RECIPES)}")
+        return dict(self.agent_class.RECIPES[recipe])
+
+    @property
     def config_class(self) -> type:
         return self.agent_class.config_class(self.name)
 
@@ -84,8 +96,9 @@ class MethodSpec:
         return cfg
 
     def resolve(self, preset: str = "paper", overrides: Mapping[str, Any] | None = None,
-                env_overrides: Mapping[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        """The agent config and the resolved env config of one run, with one omega.
+                env_overrides: Mapping[str, Any] | None = None, recipe: str = "paper") -> tuple[Any, dict[str, Any]]:
+        """The agent config and the resolved env config of one run, with one omega, under the
+        training ``recipe`` (its fields first, then ``overrides``).
 
         The agent's ``omega`` and the env's ``reward.weights`` (its metrics' R_base and the SB3
         scalarisation) are one setting: giving one sets the other; giving both with different
@@ -93,7 +106,7 @@ class MethodSpec:
         """
         from hpamoec.envs.config import resolve_config
 
-        over, env_over = dict(overrides or {}), copy.deepcopy(dict(env_overrides or {}))
+        over, env_over = {**self.recipe_overrides(recipe), **dict(overrides or {})}, copy.deepcopy(dict(env_overrides or {}))
         has_omega = "omega" in {f.name for f in dataclasses.fields(self.config_class)}
         weights = (env_over.get("reward") or {}).get("weights") if isinstance(env_over.get("reward"), dict) else None
         if weights is not None and not (isinstance(weights, (list, tuple)) and all(

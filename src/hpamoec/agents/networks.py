@@ -12,17 +12,28 @@ import math
 import torch
 from torch import nn
 
-_ACTIVATIONS = {"tanh": torch.tanh, "relu": torch.relu}
+_ACTIVATIONS = {"tanh": torch.tanh, "relu": torch.relu, "leaky_relu": nn.functional.leaky_relu}
+_MODULES = {"tanh": nn.Tanh, "relu": nn.ReLU, "leaky_relu": nn.LeakyReLU}  # leaky_relu: slope 0.01 (torch's)
+
+
+def init_uniform_(weight: torch.Tensor, bias: torch.Tensor, scale: float) -> None:
+    """The authors' initialisation (docs/paper-notes.md, "Training recipes"): weights U(-scale,
+    scale), biases 0."""
+    with torch.no_grad():
+        weight.uniform_(-scale, scale)
+        bias.zero_()
 
 
 class EnsembleMLP(nn.Module):
     """``E`` independent MLPs evaluated in one batched matmul per layer (weights ``[E, in, out]``).
 
     Each member is initialised like ``torch.nn.Linear`` (U(-1/sqrt(in), 1/sqrt(in)) for weights and
-    biases), so an ensemble member is statistically the same network as a separate ``nn.Sequential``.
+    biases), so an ensemble member is statistically the same network as a separate ``nn.Sequential``;
+    ``init_scale`` > 0 instead draws weights U(-init_scale, init_scale) with zero biases.
     """
 
-    def __init__(self, num_members: int, in_dim: int, hidden: tuple[int, ...], out_dim: int, activation: str = "tanh"):
+    def __init__(self, num_members: int, in_dim: int, hidden: tuple[int, ...], out_dim: int, activation: str = "tanh",
+                 init_scale: float = 0.0):
         super().__init__()
         self.num_members, self.in_dim, self.out_dim = num_members, in_dim, out_dim
         self.act = _ACTIVATIONS[activation]
@@ -33,6 +44,8 @@ class EnsembleMLP(nn.Module):
             bound = 1.0 / math.sqrt(fan_in)
             self.weights.append(nn.Parameter(torch.empty(num_members, fan_in, fan_out).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(num_members, 1, fan_out).uniform_(-bound, bound)))
+            if init_scale > 0:
+                init_uniform_(self.weights[-1], self.biases[-1], init_scale)
 
     def layer_params(self, detach: bool = False) -> list[tuple[torch.Tensor, torch.Tensor]]:
         pairs = list(zip(self.weights, self.biases))
@@ -56,12 +69,13 @@ class MultiPassCritic(nn.Module):
     """N x M critics Q_ij(s, o, a_o) with MP-DQN inputs, one ``EnsembleMLP`` (members ordered i-major)."""
 
     def __init__(self, state_dim: int, param_dims: tuple[int, ...], num_objectives: int, num_critics: int,
-                 hidden: tuple[int, ...], activation: str = "tanh"):
+                 hidden: tuple[int, ...], activation: str = "tanh", init_scale: float = 0.0):
         super().__init__()
         self.state_dim, self.param_dims = state_dim, tuple(param_dims)
         self.num_options, self.param_dim = len(param_dims), int(sum(param_dims))
         self.N, self.M = num_objectives, num_critics
-        self.net = EnsembleMLP(self.N * self.M, state_dim + self.param_dim, hidden, self.num_options, activation)
+        self.net = EnsembleMLP(self.N * self.M, state_dim + self.param_dim, hidden, self.num_options, activation,
+                               init_scale)
         mask = torch.zeros(self.num_options, self.param_dim)  # mask[o] selects option o's parameter slice
         start = 0
         for o, d in enumerate(param_dims):
@@ -91,11 +105,13 @@ class MultiPassCritic(nn.Module):
 
 
 class Actor(nn.Module):
-    """mu(s): an MLP (paper: 3 x 256, Tanh) -> every option's parameters, tanh-squashed into [-1, 1]."""
+    """mu(s): an MLP (paper: 3 x 256, Tanh) -> every option's parameters, tanh-squashed into [-1, 1]
+    (``init_scale`` > 0: weights U(-init_scale, init_scale), biases 0)."""
 
-    def __init__(self, state_dim: int, param_dim: int, hidden: tuple[int, ...], activation: str = "tanh"):
+    def __init__(self, state_dim: int, param_dim: int, hidden: tuple[int, ...], activation: str = "tanh",
+                 init_scale: float = 0.0):
         super().__init__()
-        act = {"tanh": nn.Tanh, "relu": nn.ReLU}[activation]
+        act = _MODULES[activation]
         layers: list[nn.Module] = []
         prev = state_dim
         for h in hidden:
@@ -103,6 +119,10 @@ class Actor(nn.Module):
             prev = h
         layers.append(nn.Linear(prev, param_dim))
         self.body = nn.Sequential(*layers)
+        if init_scale > 0:
+            for layer in layers:
+                if isinstance(layer, nn.Linear):
+                    init_uniform_(layer.weight, layer.bias, init_scale)
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.body(s))

@@ -114,6 +114,7 @@ class RuleBasedDriver:
 
     # the method table's contract (hpamoec.agents.methods): nothing to size, every preset is the same driver
     PRESETS = ("paper", "cpu")
+    RECIPES: dict = {"paper": {}, "authors": {}}  # nothing is trained: a recipe changes nothing
 
     @staticmethod
     def config_class(method: str) -> type:

@@ -25,6 +25,11 @@ def _field(name: str, extra: str = "") -> str:
 ARGUMENTS: dict[str, dict[str, Any]] = {
     "--preset": {"default": "paper", "help": "agent preset: 'paper' (the paper's settings) or 'cpu' (small networks "
                                               "for quick runs) (default: %(default)s)"},
+    "--recipe": {"choices": ("paper", "authors"), "default": "paper",
+                 "help": "training recipe: 'paper' (the paper's table: Adam 0.01 / 0.001, Tanh) or 'authors' (the "
+                         "authors' public code: Adam 1e-4 decayed linearly to 0.25x, leaky_relu, U(-0.1, 0.1) init; "
+                         "the baselines get its step size, schedule and activation; docs/paper-notes.md, 'Training "
+                         "recipes') (default: %(default)s)"},
     "--steps": {"type": int, "default": None, "help": _field("total_timesteps", "; default: the preset's")},
     "--num-envs": {"type": int, "default": 16, "help": "roads simulated in parallel, B (default: %(default)s)"},
     "--seed": {"type": int, "default": 0, "help": _field("seed", " (default: %(default)s)")},

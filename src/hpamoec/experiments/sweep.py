@@ -62,7 +62,8 @@ HIGHD_SPEED_SCALE = 1.0  # the highd scenario's replay speed unless given: real 
 STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
 
 # settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every", "engine")
+IDENTITY_KEYS = ("preset", "recipe", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every",
+                 "engine")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -158,12 +159,12 @@ def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) 
 
 
 def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str,
-                       env_overrides: Mapping[str, Any] | None = None) -> None:
+                       env_overrides: Mapping[str, Any] | None = None, recipe: str = "paper") -> None:
     """Resolve every method's config and env config now (one omega included), so an unknown key or a
     bad value fails before any run starts."""
     for method, over in overrides.items():
         try:
-            method_spec(method).resolve(preset, dict(over), env_overrides)
+            method_spec(method).resolve(preset, dict(over), env_overrides, recipe)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{method}: {exc} (use --set METHOD:key=value for a key only some methods have)") from None
     if env_overrides and not overrides:  # only the rule driver: still check the env keys here
@@ -304,7 +305,7 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
     path = runs_dir / SWEEP_FILE
     reset: tuple[dict[str, Any], set[str], str] | None = None
     if path.exists():
-        old = load_settings(runs_dir)
+        old = {"recipe": "paper", **load_settings(runs_dir)}  # folders from before --recipe ran the paper's
         diff = settings_diff(old, new, IDENTITY_KEYS)
         old_over = old.get("overrides", {})
         changed = set(old.get("methods", [])) | set(new["methods"]) if diff else set()
@@ -359,7 +360,7 @@ def _check_eval_at(settings: Mapping[str, Any]) -> None:
         over = dict(settings["overrides"].get(m, {}))
         if settings.get("checkpoint_every") is not None:
             over["checkpoint_every"] = settings["checkpoint_every"]
-        cfg, _ = spec.resolve(settings["preset"], over, settings.get("env_overrides"))
+        cfg, _ = spec.resolve(settings["preset"], over, settings.get("env_overrides"), settings.get("recipe", "paper"))
         if int(cfg.checkpoint_every) <= 0 or not cfg.save_step_checkpoints:
             raise ValueError(f"--eval-at needs step checkpoints along training, but {m} keeps none "
                              f"(checkpoint_every = {cfg.checkpoint_every}, save_step_checkpoints = "
@@ -436,7 +437,8 @@ def _set_threads(settings: Mapping[str, Any]) -> None:
 def _train_kwargs(settings: Mapping[str, Any], method: str) -> dict[str, Any]:
     """The keyword arguments of ``train``/``train_population`` a sweep gives every fresh run of
     ``method``: a run with no checkpoint starts clean (``overwrite``: the sweep owns its folders)."""
-    return {"preset": settings["preset"], "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
+    return {"preset": settings["preset"], "recipe": settings.get("recipe", "paper"),
+            "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
             "overrides": settings["overrides"].get(method, {}), "env_overrides": settings.get("env_overrides") or {},
             "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
             "progress": True, "engine": settings.get("engine", "ours"), "overwrite": True}
@@ -1064,6 +1066,8 @@ class SweepConfig:
         "Test episodes per eval_at evaluation: the first of the final evaluation's (seeds eval_seed + k); "
         "None: the sweep folder's, else 100.", None)
     device: str = doc("Torch device for training.", "auto")
+    recipe: str = doc("Training recipe of every learning method: 'paper' or 'authors' (docs/paper-notes.md, "
+                      "'Training recipes').", "paper")
     torch_threads: int | None = doc(
         "Torch/OpenMP threads per worker process (None: 1, as `hpamoec train`; 0: torch's default). One "
         "thread per worker, because two sweeps at 2 threads each on 2 cores trained 7x slower "
@@ -1087,7 +1091,7 @@ class SweepConfig:
                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
                    checkpoint_every=args.checkpoint_every, eval_at=parse_eval_at(getattr(args, "eval_at", None)),
                    eval_at_episodes=getattr(args, "eval_at_episodes", None), device=args.device,
-                   torch_threads=args.torch_threads,
+                   recipe=args.recipe, torch_threads=args.torch_threads,
                    engine=args.engine, retry_failed=args.retry_failed,
                    one_process_per_run=bool(getattr(args, "one_process_per_run", False)))
 
@@ -1138,10 +1142,11 @@ def sweep(cfg: SweepConfig) -> Tracker:
         if method_spec(m).learns:
             over.setdefault(m, {})
     env_overrides = dict(cfg.env_overrides or {})
-    validate_overrides(over, preset, env_overrides)
+    validate_overrides(over, preset, env_overrides, cfg.recipe)
     workers = max(1, int(cfg.workers or os.cpu_count() or 1))
     threads = 1 if cfg.torch_threads is None else int(cfg.torch_threads)  # 0: torch's default (no env setting)
     new = {"methods": methods, "seeds": [int(s) for s in cfg.seeds], "steps": int(cfg.steps), "preset": preset,
+           "recipe": cfg.recipe,
            "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes), "eval_seed": int(cfg.eval_seed),
            "eval_num_envs": int(cfg.eval_num_envs), "scenarios": scenarios,
            "highd_dir": str(cfg.highd_dir) if cfg.highd_dir else None,
@@ -1180,7 +1185,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--methods", default="all",
                    help="comma-separated methods (default: all): " + ", ".join(METHODS))
     p.add_argument("--seeds", default="0-5", help="seeds, e.g. 0-5 or 0,2,7 (paper: six; default: %(default)s)")
-    add_shared(p, ["--steps", "--out", "--preset", "--num-envs", "--episodes"], {
+    add_shared(p, ["--steps", "--out", "--preset", "--recipe", "--num-envs", "--episodes"], {
         "--steps": {"required": True, "help": "training transitions per run (paper: 200000)"},
         "--out": {"required": True, "help": "sweep folder RUNS_DIR"},
         "--preset": {"default": "cpu", "help": "agent preset: paper or cpu (default: %(default)s)"},

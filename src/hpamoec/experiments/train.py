@@ -91,7 +91,8 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
 
 def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: int, out: str | Path | None,
              overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
-             checkpoint_every: int | None, device: str, engine: str) -> tuple[Any, Any, dict, Path, int, dict]:
+             checkpoint_every: int | None, device: str, engine: str,
+             recipe: str = "paper") -> tuple[Any, Any, dict, Path, int, dict]:
     """One new run's spec, agent config, env config, run folder, step count and the train
     command's config view (checked; nothing is written yet)."""
     from hpamoec.envs import ENGINES
@@ -114,10 +115,11 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
         over["checkpoint_every"] = checkpoint_every
     if steps is not None and "total_timesteps" in fields:
         over["total_timesteps"] = steps
-    agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides)
+    agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides, recipe)
     env_cfg = _jsonable(env_cfg)
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
     train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
+                  "recipe": recipe,
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
     ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
                         {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
@@ -138,7 +140,7 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
           out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
           device: str = "auto", progress: bool = False, callback=None, engine: str = "ours",
-          overwrite: bool = False) -> tuple[Any, Path]:
+          overwrite: bool = False, recipe: str = "paper") -> tuple[Any, Path]:
     """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``.
 
     The run folder is claimed first (utils/runlog.py: marker, lock): a folder that already holds a
@@ -148,7 +150,7 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     from hpamoec.utils.runlog import claim_run_dir
 
     spec, agent_cfg, env_cfg, run_dir, total, ours = _prepare(method, preset, steps, num_envs, seed, out, overrides,
-                                                              env_overrides, checkpoint_every, device, engine)
+                                                              env_overrides, checkpoint_every, device, engine, recipe)
     with claim_run_dir(run_dir, fresh=True, overwrite=overwrite):
         env = _start(run_dir, ours)
         agent = spec.build(env, agent_cfg, run_dir=run_dir)
@@ -185,7 +187,8 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
                      env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
                      device: str = "auto", progress: bool = False, callback=None,
                      engine: str = "ours", overwrite: bool = False,
-                     member_env_overrides: Sequence[Mapping[str, Any]] | None = None) -> tuple[Any, list[Path]]:
+                     member_env_overrides: Sequence[Mapping[str, Any]] | None = None,
+                     recipe: str = "paper") -> tuple[Any, list[Path]]:
     """:func:`train` of every seed at once, as one population (agents/population.py): each seed's
     run folder ``outs[i]`` is what ``train(method, seed=seeds[i], out=outs[i], ...)`` writes.
 
@@ -206,7 +209,7 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
     if len(each) != len(seeds):
         raise ValueError(f"one member env override per seed: {len(seeds)} seeds, {len(each)} overrides")
     prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides,
-                         merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine)
+                         merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine, recipe)
                 for s, o, e in zip(seeds, outs, each)]
     dirs = [p[3] for p in prepared]
     with contextlib.ExitStack() as stack:
@@ -356,7 +359,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--algo", choices=sorted(METHODS), default=None, metavar="METHOD",
                    help="method to train (required unless --resume): " + ", ".join(sorted(METHODS)))
-    add_shared(p, ["--preset", "--steps", "--num-envs", "--seed", "--out", "--set", "--env-set", "--checkpoint-every"],
+    add_shared(p, ["--preset", "--recipe", "--steps", "--num-envs", "--seed", "--out", "--set", "--env-set",
+                   "--checkpoint-every"],
                {"--steps": {"help": ARGUMENTS["--steps"]["help"] + "; with --resume: a new, larger total"},
                 "--out": {"help": "run folder (default: runs/METHOD-seedSEED)"}})
     p.add_argument("--resume", action="store_true",
@@ -399,6 +403,7 @@ def _run(args: argparse.Namespace) -> int:
         if args.out is None:
             raise ValueError("--resume needs --out RUN_DIR (the run folder to continue)")
         refused = [name for name, given in (("--set", args.set_), ("--env-set", args.env_set),
+                                            ("--recipe", args.recipe != "paper"),
                                             ("--checkpoint-every", args.checkpoint_every is not None),
                                             ("--engine", args.engine != "ours"),
                                             ("--overwrite", args.overwrite)) if given]
@@ -419,7 +424,7 @@ def _run(args: argparse.Namespace) -> int:
                                seed=args.seed, out=args.out, overrides=parse_overrides(args.set_),
                                env_overrides=parse_env_overrides(args.env_set),
                                checkpoint_every=args.checkpoint_every, device=args.device, progress=progress,
-                               engine=args.engine, overwrite=args.overwrite)
+                               engine=args.engine, overwrite=args.overwrite, recipe=args.recipe)
     n = int(getattr(agent, "num_timesteps", 0))
     print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
     print(f"evaluate with: hpamoec evaluate {run_dir}")
