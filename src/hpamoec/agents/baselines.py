@@ -26,10 +26,11 @@ ppo-h     PPO          box-hybrid (Box(3))  Gaussian policy (on-policy)
 from __future__ import annotations
 
 import io
+import math
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, ClassVar, Mapping
 
 import gymnasium as gym
 import numpy as np
@@ -37,7 +38,7 @@ import torch
 
 from hpamoec.agents.spaces import declared_reward_dim
 from hpamoec.agents.runloop import RunAgent
-from hpamoec.utils.config import check_types, config_from_mapping, doc, replace_checked
+from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
 
 CHECKPOINT_FORMAT = "hpamoec.agents.SB3Agent/1"
 
@@ -69,28 +70,25 @@ class SB3Config:
     checkpoint_every: int = doc("Transitions between checkpoints (0 = only at the end of learn).", 10_000)
     save_step_checkpoints: bool = doc("Also keep checkpoints/step_XXXXXXXX.pt (model only, no replay buffer).", True)
 
+    # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
+    RANGES: ClassVar[dict[str, str]] = {
+        "gamma": "[0, 1]", "learning_rate": "(0, 1]", "hidden_sizes": "[1, 8192]", "batch_size": "[1, 1048576]",
+        "total_timesteps": "[1, 1e12]", "seed": "[0, 4294967295]", "log_interval": "[1, 1e12]",
+        "checkpoint_every": "[0, 1e12]",
+    }
+
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"{type(self).__name__}.{name} = {getattr(self, name)!r}: expected {expected}")
 
         check_types(self)
+        check_ranges(self)
         if self.variant not in SB3_ALGOS:
             bad("variant", f"one of {sorted(SB3_ALGOS)}")
-        if not 0.0 <= self.gamma <= 1.0:
-            bad("gamma", "a value in [0, 1]")
-        if not self.learning_rate > 0:
-            bad("learning_rate", "a positive step size")
-        if not self.hidden_sizes or any(int(h) < 1 for h in self.hidden_sizes):
-            bad("hidden_sizes", "one or more positive layer sizes")
+        if not self.hidden_sizes or len(self.hidden_sizes) > 16:
+            bad("hidden_sizes", "1 to 16 layer sizes")
         if self.activation not in ("tanh", "relu"):
             bad("activation", "'tanh' or 'relu'")
-        for name in ("batch_size", "total_timesteps", "log_interval"):
-            if getattr(self, name) < 1:
-                bad(name, "an integer >= 1")
-        if self.checkpoint_every < 0:
-            bad("checkpoint_every", "an integer >= 0 (0 = only at the end of learn)")
-        if self.seed < 0:
-            bad("seed", "an integer >= 0")
 
 
 @dataclass(frozen=True)
@@ -109,16 +107,18 @@ class OffPolicyConfig(SB3Config):
         -1,
     )
 
+    RANGES: ClassVar[dict[str, str]] = {
+        "buffer_size": "[1, 1e12]", "learning_starts": "[0, 1e12]", "tau": "(0, 1]", "train_freq": "[1, 1e6]",
+        "gradient_steps": "[-1, 1e6]",
+    }
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.buffer_size < self.batch_size:
             raise ValueError(f"{type(self).__name__}.buffer_size = {self.buffer_size}: expected >= batch_size "
                              f"({self.batch_size})")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"{type(self).__name__}.tau = {self.tau!r}: expected a value in (0, 1]")
-        if self.train_freq < 1 or self.gradient_steps < -1 or self.learning_starts < 0:
-            raise ValueError(f"{type(self).__name__}: train_freq >= 1, gradient_steps >= -1 and learning_starts >= 0 "
-                             f"expected, got {self.train_freq}, {self.gradient_steps}, {self.learning_starts}")
+        if self.gradient_steps == 0:
+            raise ValueError(f"{type(self).__name__}.gradient_steps = 0: expected -1 (one per transition) or >= 1")
 
 
 @dataclass(frozen=True)
@@ -140,11 +140,16 @@ class DQNConfig(OffPolicyConfig):
     exploration_final_eps: float = doc("Epsilon after the decay (SB3's default 0.05).", 0.05)
     max_grad_norm: float = doc("Gradient-norm clip of the Q-network update (SB3's default 10).", 10.0)
 
+    RANGES: ClassVar[dict[str, str]] = {
+        "target_update_interval": "[1, 1e12]", "exploration_fraction": "(0, 1]", "exploration_initial_eps": "[0, 1]",
+        "exploration_final_eps": "[0, 1]", "max_grad_norm": "(0, inf)",
+    }
+
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not (0 < self.exploration_fraction <= 1 and 0 <= self.exploration_final_eps <= self.exploration_initial_eps <= 1):
-            raise ValueError("DQNConfig: expected 0 < exploration_fraction <= 1 and "
-                             "0 <= exploration_final_eps <= exploration_initial_eps <= 1")
+        if self.exploration_final_eps > self.exploration_initial_eps:
+            raise ValueError(f"DQNConfig.exploration_final_eps = {self.exploration_final_eps!r}: expected <= "
+                             f"exploration_initial_eps ({self.exploration_initial_eps!r})")
 
 
 @dataclass(frozen=True)
@@ -163,26 +168,26 @@ class SACConfig(OffPolicyConfig):
         0.0,
     )
 
+    RANGES: ClassVar[dict[str, str]] = {"action_noise_std": "[0, 10]"}
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.variant not in ("sac-c", "sac-h"):
             raise ValueError(f"SACConfig.variant = {self.variant!r}: expected 'sac-c' or 'sac-h'")
-        if self.action_noise_std < 0:
-            raise ValueError(f"SACConfig.action_noise_std = {self.action_noise_std!r}: expected >= 0")
         _parse_ent(self.ent_coef, "ent_coef")
         _parse_ent(self.target_entropy, "target_entropy")
 
 
 def _parse_ent(value: str, name: str) -> str | float:
+    """'auto', 'auto_<init>' (init > 0) or a finite number; ValueError naming the field otherwise."""
     v = str(value)
-    if v == "auto" or v.startswith("auto_"):
-        if v.startswith("auto_"):
-            float(v[5:])
-        return v
     try:
-        return float(v)
+        number = float(v[5:] if v.startswith("auto_") else v) if v != "auto" else 1.0
     except ValueError:
-        raise ValueError(f"SACConfig.{name} = {value!r}: expected 'auto', 'auto_<init>' or a number") from None
+        number = math.nan
+    if not math.isfinite(number) or (v.startswith("auto_") and number <= 0):
+        raise ValueError(f"SACConfig.{name} = {value!r}: expected 'auto', 'auto_<init>' (init > 0) or a finite number")
+    return v if v.startswith("auto") else number
 
 
 @dataclass(frozen=True)
@@ -200,11 +205,10 @@ class PPOConfig(SB3Config):
     vf_coef: float = doc("Value-loss weight (SB3's default 0.5).", 0.5)
     max_grad_norm: float = doc("Gradient-norm clip (SB3's default 0.5).", 0.5)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.rollout_steps < 2 or self.n_epochs < 1:
-            raise ValueError(f"PPOConfig: rollout_steps >= 2 and n_epochs >= 1 expected, got "
-                             f"{self.rollout_steps}, {self.n_epochs}")
+    RANGES: ClassVar[dict[str, str]] = {
+        "rollout_steps": "[2, 1e9]", "n_epochs": "[1, 1000]", "gae_lambda": "[0, 1]", "clip_range": "(0, inf)",
+        "ent_coef": "[0, inf)", "vf_coef": "[0, inf)", "max_grad_norm": "(0, inf)",
+    }
 
 
 SB3_ALGOS: dict[str, str] = {"dqn": "DQN", "sac-c": "SAC", "sac-h": "SAC", "ppo-h": "PPO"}

@@ -7,11 +7,10 @@ fields the paper is silent on say so ("paper: silent") and docs/agent.md explain
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
-from typing import Any, Literal, Mapping
+from typing import Any, ClassVar, Literal, Mapping
 
-from hpamoec.utils.config import check_types, config_from_mapping, doc, replace_checked
+from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
 
 Exploration = Literal["uncertainty", "random"]
 Schedule = Literal["exponential", "linear"]
@@ -107,19 +106,29 @@ class HPAMoECConfig:
     )
     check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
 
+    # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
+    RANGES: ClassVar[dict[str, str]] = {
+        "num_critics": "[1, 100]", "omega": "[0, 1]", "gamma": "[0, 1]", "critic_lr": "(0, 1]", "actor_lr": "(0, 1]",
+        "loss_weights": "[0, 1000]", "tau": "(0, 1]", "hidden_sizes": "[1, 8192]", "buffer_size": "[1, 1e12]",
+        "batch_size": "[1, 1048576]", "learning_starts": "[0, 1e12]", "updates_per_step": "(0, 64]",
+        "max_grad_norm": "[0, inf)", "num_candidates": "[1, 1000]", "varsigma_start": "[0, inf)",
+        "varsigma_end": "[0, inf)", "decay_fraction": "(0, 1]", "schedule_timesteps": "[0, 1e12]",
+        "sigma_threshold": "[0, inf)", "softmax_temperature": "(0, inf)", "epsilon_start": "[0, 1]",
+        "epsilon_end": "[0, 1]", "noise_std_start": "[0, inf)", "noise_std_end": "[0, inf)",
+        "total_timesteps": "[1, 1e12]", "seed": "[0, 4294967295]", "log_interval": "[1, 1e12]",
+        "checkpoint_every": "[0, 1e12]",
+    }
+
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"HPAMoECConfig.{name} = {getattr(self, name)!r}: expected {expected}")
 
         check_types(self)
-        if self.num_critics < 1:
-            bad("num_critics", "an integer >= 1")
-        if not self.omega or any((not math.isfinite(w)) or w < 0 for w in self.omega):
-            bad("omega", "non-negative finite weights")
+        check_ranges(self)
         if abs(sum(self.omega) - 1.0) > 1e-6:
             bad("omega", "weights that sum to 1 (paper: sum_i omega_i = 1)")
-        if len(self.loss_weights) != 4:
-            bad("loss_weights", "four weights for [L_ij, L_i, L_all, L_conv]")
+        if len(self.loss_weights) != 4 or not sum(self.loss_weights) > 0:
+            bad("loss_weights", "four weights >= 0 for [L_ij, L_i, L_all, L_conv], not all 0")
         if self.exploration not in ("uncertainty", "random"):
             bad("exploration", "'uncertainty' or 'random'")
         if self.schedule not in ("exponential", "linear"):
@@ -128,29 +137,15 @@ class HPAMoECConfig:
             bad("adam", "'foreach', 'fused' or 'single'")
         if self.activation not in ("tanh", "relu"):
             bad("activation", "'tanh' or 'relu'")
-        if not 0.0 <= self.gamma <= 1.0:
-            bad("gamma", "a value in [0, 1]")
-        if not 0.0 < self.tau <= 1.0:
-            bad("tau", "a value in (0, 1]")
-        for name in ("critic_lr", "actor_lr", "updates_per_step", "decay_fraction", "softmax_temperature"):
-            if not getattr(self, name) > 0:
-                bad(name, "a positive number")
-        for name in ("buffer_size", "batch_size", "num_candidates", "total_timesteps", "log_interval"):
-            if getattr(self, name) < 1:
-                bad(name, "an integer >= 1")
         if self.buffer_size < self.batch_size:
             bad("buffer_size", f"a capacity >= batch_size ({self.batch_size}); a smaller buffer never fills a batch")
-        if self.checkpoint_every < 0:
-            bad("checkpoint_every", "an integer >= 0 (0 = only at the end of learn)")
-        if self.seed < 0:
-            bad("seed", "an integer >= 0")
         if self.schedule == "exponential":
             for a, b in (("varsigma_start", "varsigma_end"), ("epsilon_start", "epsilon_end"),
                          ("noise_std_start", "noise_std_end")):
                 if getattr(self, a) <= 0 or getattr(self, b) <= 0:
                     bad(a if getattr(self, a) <= 0 else b, "a positive value (exponential schedule)")
-        if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
-            bad("hidden_sizes", "one or more positive layer sizes")
+        if not self.hidden_sizes or len(self.hidden_sizes) > 16:
+            bad("hidden_sizes", "1 to 16 layer sizes")
 
 
 # Named variants (§IV.C.2): only the fields that differ from HPA-MoEC.

@@ -26,7 +26,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
@@ -42,7 +42,7 @@ from hpamoec.sim import (
     wrap_gap_array,
 )
 from hpamoec.envs.actions import LK
-from hpamoec.utils.config import check_types, doc, replace_checked
+from hpamoec.utils.config import check_ranges, check_types, doc, replace_checked
 from hpamoec.utils.io import atomic_write_json
 
 CONFIG_FORMAT = "hpamoec.agents.RuleBasedDriver/1"
@@ -75,16 +75,15 @@ class RuleConfig:
     )
     seed: int = doc("Unused (the driver is deterministic); kept so every method config has a seed.", 0)
 
+    # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
+    RANGES: ClassVar[dict[str, str]] = {
+        "lane_change_time": "(0, 60]", "politeness": "[0, 1]", "min_acc_gain": "[0, 10]", "max_braking_imposed": "[0, 20]",
+        "delta": "(0, 100]", "target_speed": "[0, 100]", "seed": "[0, 4294967295]",
+    }
+
     def __post_init__(self) -> None:
         check_types(self)
-        if not self.lane_change_time > 0:
-            raise ValueError(f"RuleConfig.lane_change_time = {self.lane_change_time!r}: expected a positive time [s]")
-        if self.delta <= 0:
-            raise ValueError(f"RuleConfig.delta = {self.delta!r}: expected a positive IDM exponent")
-        if self.max_braking_imposed < 0:
-            raise ValueError(f"RuleConfig.max_braking_imposed = {self.max_braking_imposed!r}: expected >= 0")
-        if self.target_speed < 0:
-            raise ValueError(f"RuleConfig.target_speed = {self.target_speed!r}: expected >= 0 (0 = simulator's)")
+        check_ranges(self)
 
 
 def make_rule_config(overrides: dict | None = None) -> RuleConfig:

@@ -74,8 +74,8 @@ def default_config() -> dict[str, Any]:
             "on_road_factor": False,  # authors' code: multiply both normalised objectives by 1[on road]
         },
         "render": {
-            "width": 600,  # [px] rgb_array frame width
-            "height": 150,  # [px] rgb_array frame height
+            "width": 600,  # [px] rgb_array frame width, an integer in [16, 8192]
+            "height": 150,  # [px] rgb_array frame height, an integer in [16, 8192]
             "window": (-80.0, 160.0),  # [m] longitudinal view around the ego (default: the observation range)
             "lateral_exaggeration": 1.0,  # [-] lateral zoom factor (> 1 makes lanes wider on screen)
         },
@@ -192,6 +192,9 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
            "False with reward.normalize = False (the factor scales normalised rewards)", rew["on_road_factor"])
     _check(isinstance(cfg["sim"], Mapping), "sim", "a dict of SimConfig fields", cfg["sim"])
     ren = cfg["render"]
+    for side in ("width", "height"):  # what render_frame draws (at least 16 px; 8192 px bounds the image's memory)
+        _check(isinstance(ren[side], int) and 16 <= ren[side] <= 8192, f"render.{side}", "an integer in [16, 8192] px",
+               ren[side])
     win = tuple(float(v) for v in ren["window"])
     _check(len(win) == 2 and win[0] < 0 < win[1], "render.window", "(rear < 0, front > 0) metres", ren["window"])
     ren["window"] = win

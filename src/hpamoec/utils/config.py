@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import typing
 from typing import Any, Mapping, TypeVar
 
@@ -14,8 +15,63 @@ T = TypeVar("T")
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """The one-line doc of each dataclass field (``metadata["doc"]``)."""
-    return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls)}
+    """The one-line doc of each dataclass field (``metadata["doc"]``), ending with its valid range
+    (:func:`ranges`) where it has one: the CLI's help states what :func:`check_ranges` enforces."""
+    rules = ranges(cls)
+    out = {}
+    for f in dataclasses.fields(cls):
+        text = f.metadata.get("doc", "")
+        if f.name in rules:
+            text = f"{text.rstrip('.')}. Valid: {describe_range(rules[f.name])}."
+        out[f.name] = text
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# documented ranges: a config class declares ``RANGES: ClassVar[dict[str, str]] = {"gamma": "[0, 1]"}``
+# (interval notation, "inf" allowed; a tuple field's rule applies to each element) and calls
+# ``check_ranges(self)`` after ``check_types(self)`` in ``__post_init__``.
+# ---------------------------------------------------------------------------------------------
+_INTERVAL = re.compile(r"^([\[(])\s*([-+]?[\w.]+)\s*,\s*([-+]?[\w.]+)\s*([\])])$")
+
+
+def ranges(cls: type) -> dict[str, str]:
+    """Field -> interval rule of a config class, its bases' first (a subclass may narrow a rule)."""
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        out.update(vars(klass).get("RANGES", {}))
+    return out
+
+
+def _interval(rule: str) -> tuple[float, float, bool, bool]:
+    m = _INTERVAL.match(rule)
+    if m is None:
+        raise TypeError(f"range rule {rule!r} is not an interval such as '[0, 1]' or '(0, inf)'")
+    return float(m.group(2)), float(m.group(3)), m.group(1) == "[", m.group(4) == "]"
+
+
+def in_range(value: Any, rule: str) -> bool:
+    """Whether the number ``value`` lies in the interval ``rule`` (e.g. ``"(0, 1]"``)."""
+    lo, hi, lo_closed, hi_closed = _interval(rule)
+    v = float(value)
+    return (v >= lo if lo_closed else v > lo) and (v <= hi if hi_closed else v < hi)
+
+
+def describe_range(rule: str) -> str:
+    return f"in {rule}"
+
+
+def check_ranges(cfg: Any) -> None:
+    """Refuse a field outside its class's documented range (:func:`ranges`): ValueError naming the
+    field, the value and the rule, on one line. Call it after :func:`check_types`."""
+    for name, rule in ranges(type(cfg)).items():
+        value = getattr(cfg, name)
+        values = value if isinstance(value, (tuple, list)) else () if value is None else (value,)
+        bad = [v for v in values if not in_range(v, rule)]
+        if bad:
+            each = " (each element)" if isinstance(value, (tuple, list)) else ""
+            raise ValueError(f"{type(cfg).__name__}.{name} = {_short(value)}: expected a value {describe_range(rule)}"
+                             f"{each}")
 
 
 def doc(text: str, default: Any = dataclasses.MISSING, **kwargs: Any) -> Any:
@@ -152,10 +208,13 @@ def config_from_mapping(cls: type[T], d: Any, what: str = "") -> T:
         raise ValueError(f"{where}{_short(str(exc), 300, quote=False)}") from None
 
 
-def require_at_least(flag: str, value: Any, minimum: int = 1) -> None:
-    """The one-line refusal of a count or size below its minimum, naming the flag or key."""
+def require_at_least(flag: str, value: Any, minimum: int = 1, maximum: int | None = None) -> None:
+    """The one-line refusal of a count or size below its minimum (or above ``maximum``), naming
+    the flag or key."""
     if value < minimum:
         raise ValueError(f"{flag} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{flag} must be <= {maximum}, got {_short(value)}")
 
 
 def _key_value(item: str, what: str, hint: str = "") -> tuple[str, str]:

@@ -1,0 +1,100 @@
+"""Every agent config field has a documented valid range, checked at construction (issue 27).
+
+The property: a config built from values of each field's type, hostile ones included (0, -1,
+huge, empty or long tuples), either constructs within its documented ranges or raises a
+ValueError whose one-line message names the field; never another exception type.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+
+import pytest
+
+from hpamoec.agents.baselines import DQNConfig, PPOConfig, SACConfig
+from hpamoec.agents.config import HPAMoECConfig
+from hpamoec.agents.rule_based import RuleConfig
+from hpamoec.envs.config import resolve_config
+from hpamoec.utils.config import check_ranges, field_docs, in_range, ranges
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+CLASSES = (HPAMoECConfig, DQNConfig, SACConfig, PPOConfig, RuleConfig)
+NUMERIC = (int, float, tuple[int, ...], tuple[float, ...])
+
+ints = st.one_of(st.sampled_from((0, -1, 1, 2, 2**31, 2**63, 10**20, -(2**63))), st.integers(-10**6, 10**6))
+floats = st.one_of(st.sampled_from((0.0, -0.0, -1.0, 1.0, 2.0, 1e-300, 1e300, -1e300, float("nan"), float("inf"))),
+                   st.floats(-1e3, 1e3))
+strings = st.one_of(st.sampled_from(("", "auto", "cpu", "relu", "tanh", "linear", "fused", "random", "sac-h", "dqn",
+                                     "auto_0.1", "auto_-1", "1e400")), st.text(max_size=6))
+
+
+def strategy(tp):
+    if tp is bool:
+        return st.booleans()
+    if tp is int:
+        return ints
+    if tp is float:
+        return st.one_of(floats, ints)
+    if typing.get_origin(tp) is tuple:
+        inner = strategy(typing.get_args(tp)[0])
+        return st.one_of(st.lists(inner, max_size=5), st.just([1] * 40)).map(tuple)
+    if typing.get_origin(tp) is typing.Literal:
+        return st.one_of(st.sampled_from(typing.get_args(tp)), strings)
+    return strings
+
+
+@settings(max_examples=120, deadline=None, derandomize=True, database=None)
+@given(st.sampled_from(CLASSES), st.data())
+def test_hostile_values_construct_or_name_the_field(cls, data):
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.name != "variant"]
+    chosen = data.draw(st.lists(st.sampled_from(names), min_size=1, max_size=3, unique=True), label="fields")
+    kwargs = {n: data.draw(strategy(hints[n]), label=n) for n in chosen}
+    try:
+        cfg = cls(**kwargs)
+    except ValueError as exc:
+        msg = str(exc)
+        assert msg and "\n" not in msg, msg
+        assert any(f"{cls.__name__}.{n}" in msg for n in hints), msg
+        return
+    check_ranges(cfg)  # what constructs lies within every documented range
+
+
+@pytest.mark.parametrize("cls", CLASSES)
+def test_every_numeric_field_has_a_documented_range(cls):
+    hints, rules, docs = typing.get_type_hints(cls), ranges(cls), field_docs(cls)
+    for f in dataclasses.fields(cls):
+        if hints[f.name] in NUMERIC:
+            assert f.name in rules, f"{cls.__name__}.{f.name} has no documented range"
+            assert f"Valid: in {rules[f.name]}." in docs[f.name]  # the CLI's help states it
+            assert in_range(0 if f.default == () else max(f.default) if isinstance(f.default, tuple) else f.default,
+                            rules[f.name])
+
+
+@pytest.mark.parametrize("cls, field, value, rule", [
+    (HPAMoECConfig, "epsilon_start", 2.0, "[0, 1]"),
+    (HPAMoECConfig, "loss_weights", (-1.0, 0.0, 0.0, 0.0), "[0, 1000]"),
+    (HPAMoECConfig, "loss_weights", (0.0, 0.0, 0.0, 0.0), "not all 0"),
+    (HPAMoECConfig, "learning_starts", -1, "[0, 1e12]"),
+    (HPAMoECConfig, "sigma_threshold", -1.0, "[0, inf)"),
+    (HPAMoECConfig, "max_grad_norm", -1.0, "[0, inf)"),
+    (HPAMoECConfig, "num_critics", 100_000, "[1, 100]"),
+    (HPAMoECConfig, "hidden_sizes", (100_000, 100_000), "[1, 8192]"),
+    (HPAMoECConfig, "total_timesteps", 2**64, "[1, 1e12]"),
+    (DQNConfig, "target_update_interval", 0, "[1, 1e12]"),
+    (SACConfig, "ent_coef", "auto_x", "'auto_<init>'"),
+])
+def test_issue_cases_name_field_and_rule(cls, field, value, rule):
+    with pytest.raises(ValueError) as exc:
+        cls(**{field: value})
+    assert f"{cls.__name__}.{field} = " in str(exc.value) and rule in str(exc.value)
+
+
+@pytest.mark.parametrize("value", [0, 15, 10**6, 600.5])
+def test_render_width_refused_at_resolve(value):
+    with pytest.raises(ValueError, match=r"'render.width' .* expected an integer in \[16, 8192\] px"):
+        resolve_config({"render": {"width": value}})
