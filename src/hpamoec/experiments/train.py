@@ -26,9 +26,12 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
+from hpamoec.agents.resources import MAX_ROADS, check_fits, estimate_memory
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
                                   to_dict)
+
+MAX_STEPS = 10**12  # --steps: the configs' total_timesteps range; beyond it a run never ends (and int64 overflows)
 
 __all__ = ["train", "resume", "train_population", "resume_population", "resolved_env_config",
            "parse_env_overrides", "merge_env_overrides", "TrainingInterrupted"]
@@ -100,7 +103,7 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
     spec = method_spec(method)
     if engine not in ENGINES:
         raise ValueError(f"--engine must be one of {ENGINES}, got {engine!r}")
-    require_at_least("--num-envs", num_envs)
+    require_at_least("--num-envs", num_envs, maximum=MAX_ROADS)
     if seed < 0:
         raise ValueError(f"--seed {seed}: expected an integer >= 0")
     check_device(device)
@@ -116,6 +119,7 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
         over["total_timesteps"] = steps
     agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides)
     env_cfg = _jsonable(env_cfg)
+    check_fits([estimate_memory(agent_cfg, env_cfg, num_envs)], f"run {run_dir}")
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
     train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
@@ -209,6 +213,7 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
                          merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine)
                 for s, o, e in zip(seeds, outs, each)]
     dirs = [p[3] for p in prepared]
+    check_fits([estimate_memory(p[1], p[2], num_envs) for p in prepared], f"the population of {len(dirs)} runs")
     with contextlib.ExitStack() as stack:
         _claim_all(stack, dirs, fresh=True, overwrite=overwrite)
         envs = [_start(p[3], p[5]) for p in prepared]
@@ -225,8 +230,8 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
     folder claimed until the population stops)."""
     from hpamoec.agents.population import HPAMoECPopulation, PopulationMember
 
-    if steps is not None and steps < 1:
-        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    if steps is not None:
+        require_at_least("--steps", steps, maximum=MAX_STEPS)
     dirs = [Path(d) for d in run_dirs]
     saved = [_saved_run(d) for d in dirs]
     with contextlib.ExitStack() as stack:
@@ -287,8 +292,8 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     run_dir = Path(run_dir)
     ours, ckpt = _saved_run(run_dir)
     spec = method_spec(ours["method"])
-    if steps is not None and steps < 1:
-        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    if steps is not None:
+        require_at_least("--steps", steps, maximum=MAX_STEPS)
     total = int(steps if steps is not None else ours["train"]["steps"])
     with claim_run_dir(run_dir):
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
@@ -384,8 +389,8 @@ def _run(args: argparse.Namespace) -> int:
     check_device(args.device)
     if args.seed < 0:
         raise ValueError(f"--seed {args.seed}: expected an integer >= 0")
-    if args.steps is not None and args.steps < 1:
-        raise ValueError(f"--steps {args.steps}: expected an integer >= 1")
+    if args.steps is not None:
+        require_at_least("--steps", args.steps, maximum=MAX_STEPS)
     if args.checkpoint_every is not None and args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every {args.checkpoint_every}: expected an integer >= 0 "
                          f"(0 = only at the end of training)")
