@@ -76,12 +76,13 @@ def load_agent(path: str | Path, env: Any = None, device: str | None = None, run
 def run_env_config(checkpoint: str | Path, agent: Any = None) -> tuple[dict[str, Any], str | None]:
     """``(env_config, note)``: the env a checkpoint's agent was trained on, never the defaults.
 
-    Inside a run folder (``RUN/checkpoints/X.pt``) it is ``RUN/config.json``'s ``env_config``;
+    Inside a run folder (``RUN/checkpoints/X.pt``) it is ``RUN/config.json``'s ``env_config``
+    (refused when it disagrees with the copy the checkpoint stores: the folder was edited);
     when that file is missing or damaged, the copy stored in the checkpoint (``agent.env_config``
     or the checkpoint header) with a ``note`` saying so. A checkpoint file outside a run folder
     uses its stored copy. ValueError naming the files when neither exists.
     """
-    from hpamoec.utils.runlog import read_run_config
+    from hpamoec.utils.runlog import config_disagreement, read_run_config
 
     ckpt = Path(checkpoint)
     stored = getattr(agent, "env_config", None)
@@ -93,9 +94,15 @@ def run_env_config(checkpoint: str | Path, agent: Any = None) -> tuple[dict[str,
     if ckpt.parent.name == "checkpoints":
         cfg_path = ckpt.parent.parent / "config.json"
         try:
-            return dict(read_run_config(cfg_path, required=("env_config",))["env_config"] or {}), None
+            env_config = dict(read_run_config(cfg_path, required=("env_config",))["env_config"] or {})
         except (FileNotFoundError, ValueError) as exc:
             problem = str(exc)
+        else:
+            diff = config_disagreement(env_config, stored)
+            if diff:
+                raise ValueError(f"{cfg_path} and {ckpt} disagree on the env config ({diff}); config.json was edited "
+                                 f"after training: restore it (to test on another env, use --env-set)")
+            return env_config, None
         if stored is None:
             raise ValueError(f"{problem}; {ckpt} stores no env config either, so the env this agent was trained on "
                              f"is unknown (evaluation never falls back to the defaults): restore {cfg_path}")

@@ -67,7 +67,11 @@ def estimate_memory(cfg: Any, env_config: Mapping[str, Any] | None, num_envs: in
 
 
 def _gib(n: float) -> str:
-    return f"{n / 2**30:.1f} GiB" if n >= 2**28 else f"{n / 2**20:.0f} MiB"
+    """Bytes in the largest binary unit that keeps the number >= 1 (``1.5 TiB``, ``512 MiB``)."""
+    for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if n >= size:
+            return f"{n / size:.1f} {unit}"
+    return f"{n / 2**10:.1f} KiB"
 
 
 def check_fits(estimates: list[Mapping[str, int]], what: str = "this run", available: int | None = None) -> None:

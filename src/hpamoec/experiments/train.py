@@ -59,8 +59,35 @@ def _what_next(run_dir: Path, checkpoint_step: int | None) -> str:
     saved = (f"the last checkpoint (step {checkpoint_step}) is intact" if checkpoint_step is not None
              else "no checkpoint was written yet")
     resume = (f"resume with hpamoec train --resume --out {run_dir}" if checkpoint_step is not None
-              else f"start again with --overwrite --out {run_dir}")
+              else f"start again with {_start_again(run_dir)}")
     return f"{resume} ({saved})"
+
+
+def _start_again(run_dir: Path) -> str:
+    """The train command that starts ``run_dir``'s run over (from its config.json), as one line."""
+    import shlex
+
+    from hpamoec.utils.io import read_json
+
+    cfg = read_json(Path(run_dir) / "config.json", {}) or {}
+    t, over = cfg.get("train") or {}, cfg.get("overrides") or {}
+    argv = ["hpamoec", "train", "--algo", str(cfg.get("method", "METHOD"))]
+    for flag, value in (("--preset", cfg.get("preset")), ("--steps", t.get("steps")), ("--num-envs", t.get("num_envs")),
+                        ("--seed", t.get("seed")), ("--checkpoint-every", t.get("checkpoint_every")),
+                        ("--device", t.get("device")), ("--engine", t.get("engine"))):
+        if value is not None:
+            argv += [flag, str(value)]
+    argv += [a for k, v in (over.get("set") or {}).items() for a in ("--set", f"{k}={v}")]
+    argv += [a for k, v in _dotted(over.get("env_set") or {}) for a in ("--env-set", f"{k}={json.dumps(v)}")]
+    return shlex.join([*argv, "--overwrite", "--out", str(run_dir)])
+
+
+def _dotted(tree: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """``{"action": {"acc_max": 2}}`` -> ``[("action.acc_max", 2)]`` (the --env-set spelling)."""
+    out = []
+    for k, v in tree.items():
+        out += _dotted(v, f"{prefix}{k}.") if isinstance(v, Mapping) else [(f"{prefix}{k}", v)]
+    return out
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -264,7 +291,7 @@ def _fresh_env(ours: Mapping[str, Any]) -> Any:
 def _saved_run(run_dir: Path) -> tuple[dict, Path]:
     """A resumable run folder's config.json (as written by train, checked; train.steps, num_envs
     and seed made ints) and its latest checkpoint; one-line errors naming the file."""
-    from hpamoec.utils.runlog import read_run_config
+    from hpamoec.utils.runlog import check_resumable, read_run_config
 
     cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
     if not run_dir.is_dir():
@@ -281,6 +308,7 @@ def _saved_run(run_dir: Path) -> tuple[dict, Path]:
             ours["train"][key] = int(ours["train"][key])
     except (TypeError, ValueError):
         raise ValueError(f"{cfg_path}: train.steps, train.num_envs and train.seed must be integers") from None
+    check_resumable(run_dir, ours)
     return ours, ckpt
 
 
@@ -415,8 +443,13 @@ def _run(args: argparse.Namespace) -> int:
         saved = read_run_config(cfg_path) if cfg_path.exists() else {}
         if args.algo is not None and saved.get("method") not in (None, args.algo):
             raise ValueError(f"--algo {args.algo!r} but {args.out} holds a {saved.get('method')!r} run")
+        start = _checkpoint_step(Path(args.out))
         agent, run_dir = resume(args.out, steps=args.steps, device=None if args.device == "auto" else args.device,
                                 progress=progress)
+        if start is not None and int(getattr(agent, "num_timesteps", 0)) <= start:
+            print(f"run folder {run_dir} was already finished at {start} transitions; nothing to train "
+                  f"(give a larger --steps to continue it)")
+            return 0
     else:
         if args.algo is None:
             raise ValueError("--algo METHOD is required (or --resume --out RUN_DIR)")

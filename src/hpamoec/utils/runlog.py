@@ -89,6 +89,10 @@ def mark_run_dir(run_dir: str | os.PathLike) -> Path:
     run_dir = Path(run_dir)
     if run_dir.exists() and not run_dir.is_dir():
         raise ValueError(f"--out {run_dir} is a file, not a folder; give a run folder path")
+    outer = next((p for p in Path(os.path.abspath(run_dir)).parents if is_marked(p)), None)
+    if outer is not None:
+        raise ValueError(f"--out {run_dir} is inside the run folder {outer} (it holds {RUN_MARKER}); a run folder "
+                         f"cannot hold another run: choose an --out outside it")
     if run_dir.is_dir() and not is_marked(run_dir):
         others = sorted(p.name for p in run_dir.iterdir() if p.name not in _BOOKKEEPING)
         if others and not _adoptable(run_dir):
@@ -161,6 +165,7 @@ def acquire_run_dir(run_dir: str | os.PathLike, fresh: bool = False, overwrite: 
     run_dir = mark_run_dir(run_dir)
     _acquire(run_dir)
     try:
+        remove_stale_temps(run_dir)
         if fresh:
             found = [n for n in ("checkpoints/latest.pt", *STALE_LOGS) if (run_dir / n).exists()]
             if overwrite:
@@ -176,6 +181,15 @@ def acquire_run_dir(run_dir: str | os.PathLike, fresh: bool = False, overwrite: 
         release_run_dir(run_dir)
         raise
     return run_dir
+
+
+def remove_stale_temps(run_dir: Path) -> list[Path]:
+    """Delete the temp files of atomic writes (``.NAME.*.tmp``, utils/io.py) that a killed writer
+    left in ``run_dir`` and its checkpoints/; only the claim's holder calls it, so none is live."""
+    stale = [p for d in (run_dir, run_dir / "checkpoints") if d.is_dir() for p in d.glob(".*.tmp") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 @contextlib.contextmanager
@@ -287,10 +301,11 @@ class RunLogger:
 
     def save_checkpoint(self, state: Mapping[str, Any], step: int, step_state: Mapping[str, Any] | None = None) -> Path:
         """``latest.pt`` (atomic) and, if ``step_state`` is given, ``step_XXXXXXXX.pt``."""
-        latest = atomic_torch_save(dict(state), self.ckpt_dir / "latest.pt", header=checkpoint_header(state))
+        latest = atomic_torch_save(dict(state), self.ckpt_dir / "latest.pt",
+                                   header={**checkpoint_header(state), "kind": "latest"})
         if step_state is not None:
             atomic_torch_save(dict(step_state), self.ckpt_dir / f"step_{int(step):08d}.pt",
-                              header=checkpoint_header(step_state))
+                              header={**checkpoint_header(step_state), "kind": "step"})
         if self._tb is not None:
             self._tb.flush()
         _kill_after_checkpoint(step)
@@ -349,6 +364,66 @@ def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
     if not isinstance(data, dict) or "format" not in data:
         raise ValueError(f"{path} is not an hpamoec checkpoint")
     return checkpoint_header(data)
+
+
+def last_logged_step(run_dir: str | os.PathLike) -> int | None:
+    """The largest ``step`` in ``run_dir``'s progress.csv and episodes.csv (None: no rows)."""
+    steps = []
+    for name in ("progress.csv", "episodes.csv"):
+        path = Path(run_dir) / name
+        if path.is_file():
+            with open(path, newline="") as fh:
+                steps += [v for v in (_as_float(r.get("step")) for r in csv.DictReader(fh)) if math.isfinite(v)]
+    return int(max(steps)) if steps else None
+
+
+def check_resumable(run_dir: str | os.PathLike, run_config: Mapping[str, Any]) -> None:
+    """Refuse to resume a run folder whose checkpoints/latest.pt and logs are not one run
+    (ValueError naming the files and the rule):
+
+    - latest.pt is a step checkpoint (header ``kind`` "step": networks only; the buffer,
+      optimisers and env would restart fresh and episodes.csv would diverge);
+    - the logs run past the next checkpoint after latest.pt's step (``train.checkpoint_every``
+      plus one vector step later), so a later latest.pt existed and this one was put back;
+    - config.json's ``env_config`` differs from the copy latest.pt stores (config.json edited).
+    """
+    run_dir = Path(run_dir)
+    latest = run_dir / "checkpoints" / "latest.pt"
+    header = read_checkpoint_header(latest)
+    step = int(header["num_timesteps"])
+    if header.get("kind") == "step":
+        raise ValueError(f"{latest} is a step checkpoint (step {step}: networks only, no replay buffer, optimisers "
+                         f"or env), not the run's latest state; resuming it would diverge from the logs: restore the "
+                         f"run's own latest.pt or start over with --overwrite")
+    train = run_config.get("train") or {}
+    every, roads = int(train.get("checkpoint_every") or 0), int(train.get("num_envs") or 1)
+    logged = last_logged_step(run_dir)
+    if every > 0 and logged is not None and logged > step + every + roads:  # a vector step overshoots by < B
+        raise ValueError(f"{latest} is at step {step} but {run_dir}'s progress.csv/episodes.csv run to step {logged}, "
+                         f"past the next checkpoint (every {every}); latest.pt is older than the logs: restore the "
+                         f"run's own latest.pt or start over with --overwrite")
+    diff = config_disagreement(run_config.get("env_config"), header.get("env_config"))
+    if diff:
+        raise ValueError(f"{run_dir / 'config.json'} and {latest} disagree on the env config ({diff}); config.json "
+                         f"was edited: restore it (a resume continues the checkpoint's settings)")
+
+
+def config_disagreement(in_config: Any, in_checkpoint: Any, limit: int = 3) -> str:
+    """``"key: A in config.json vs B in the checkpoint; ..."`` for the dotted keys whose values
+    differ as JSON; "" when they agree or either side is missing."""
+    if not isinstance(in_config, Mapping) or not isinstance(in_checkpoint, Mapping):
+        return ""
+    diffs: list[str] = []
+
+    def walk(a: Any, b: Any, key: str) -> None:
+        if isinstance(a, Mapping) and isinstance(b, Mapping):
+            for k in sorted(set(a) | set(b), key=str):
+                walk(a.get(k), b.get(k), f"{key}.{k}" if key else str(k))
+        elif json.dumps(a, sort_keys=True, default=list) != json.dumps(b, sort_keys=True, default=list):
+            diffs.append(f"{key}: {a!r} in config.json vs {b!r} in the checkpoint")
+
+    walk(in_config, in_checkpoint, "")
+    return "; ".join(diffs[:limit]) + ("; ..." if len(diffs) > limit else "")
 
 
 def read_checkpoint(path: str | os.PathLike) -> Any:
