@@ -123,10 +123,13 @@ def check_eval_at(eval_at: Sequence[int], steps: int) -> None:
 
 
 def parse_methods(text: str | None) -> list[str]:
-    """Comma-separated method names (``all``: every method), in METHODS order."""
-    if text is None or text.strip() in ("", "all"):
+    """Comma-separated method names (``all`` or no flag: every method), in METHODS order; an empty
+    list (``--methods ""``, ``--methods ,``) is refused rather than read as all."""
+    if text is None or text.strip() == "all":
         return list(METHODS)
     names = [m.strip() for m in text.split(",") if m.strip()]
+    if not names:
+        raise ValueError(f"--methods {text!r}: no method given; name some of {', '.join(METHODS)} or 'all'")
     for m in names:
         method_spec(m)  # ValueError naming the known methods
     return [m for m in METHODS if m in names]
@@ -663,6 +666,11 @@ def _check_highd(settings: Mapping[str, Any]) -> None:
         raise ValueError("--scenarios highd needs --highd-dir PATH (a folder of HighD-format recordings)")
     if not Path(settings["highd_dir"]).is_dir():
         raise FileNotFoundError(f"--highd-dir {settings['highd_dir']}: no such folder")
+    from hpamoec.data.highd import list_recordings
+
+    if not list_recordings(settings["highd_dir"]):
+        raise ValueError(f"--highd-dir {settings['highd_dir']}: no HighD recordings in it (expected "
+                         f"XX_tracks.csv, XX_tracksMeta.csv and XX_recordingMeta.csv files)")
 
 
 def worker_main(argv: Sequence[str]) -> int:
