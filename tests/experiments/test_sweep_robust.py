@@ -68,7 +68,7 @@ def rule_sweep(tmp_path_factory) -> Path:
     ("header only", "holds 0 rows, expected 2 episodes"),
     ("no metric", "lacks the column(s) ['AR']"),
     ("binary", "not a readable CSV"),
-    ("empty cell", "empty metric cells"),
+    ("empty cell", "line 3: column 'AS' is empty"),
 ])
 def test_report_refuses_a_damaged_eval_csv_naming_it(rule_sweep, tmp_path, capsys, damage, needle):
     import shutil

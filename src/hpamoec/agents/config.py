@@ -108,7 +108,7 @@ class HPAMoECConfig:
 
     # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
     RANGES: ClassVar[dict[str, str]] = {
-        "num_critics": "[1, 100]", "omega": "[0, 1]", "gamma": "[0, 1]", "critic_lr": "(0, 1]", "actor_lr": "(0, 1]",
+        "num_critics": "[1, 100]", "omega": "[0, 1]", "gamma": "[0, 1]", "critic_lr": "(0, inf)", "actor_lr": "(0, inf)",
         "loss_weights": "[0, 1000]", "tau": "(0, 1]", "hidden_sizes": "[1, 8192]", "buffer_size": "[1, 1e12]",
         "batch_size": "[1, 1048576]", "learning_starts": "[0, 1e12]", "updates_per_step": "(0, 64]",
         "max_grad_norm": "[0, inf)", "num_candidates": "[1, 1000]", "varsigma_start": "[0, inf)",

@@ -99,22 +99,78 @@ def discover_runs(runs_dir: str | Path) -> dict[str, dict[int, Path]]:
 EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_METRICS if m != "CR_step"))
 
 
-def read_table(path: Path, columns: Sequence[str] = ("step",)):
-    """A CSV the report reads, as a DataFrame; a damaged file (empty, truncated, unparsable, missing
-    ``columns``) is a one-line ValueError naming it (the report never drops a file silently)."""
+# Physical ranges of the numbers the report reads, (low, high, what): a value outside is a damaged
+# or edited file, refused naming the file, line and column (docs/experiments.md, "Where errors go").
+# AR is R_base mapped onto [0, 1]; AS a speed (100 m/s = 360 km/h, beyond any vehicle in the sim or
+# HighD); VS the variance of a steering angle within [-pi/2, pi/2]; VA of an acceleration within
+# [-100, 100] m/s^2; CR in %; collision, offroad and the exploration share are shares.
+EVAL_RANGES: dict[str, tuple[float, float, str]] = {
+    "episode": (0, math.inf, "an episode index"), "AR": (0, 1, "R_base mapped onto [0, 1]"),
+    "AS": (0, 100, "a speed in m/s"), "NL": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
+    "VA": (0, 1e4, "m^2/s^4"), "CR_step": (0, 100, "a rate in %"), "CR_episode": (0, 100, "a rate in %"),
+    "collision": (0, 1, "a share"), "offroad": (0, 1, "a share"), "steps": (0, math.inf, "a count"),
+}
+EPISODE_RANGES = {"step": (0, math.inf, "a step"), "return_base": (-math.inf, math.inf, "a return"),
+                  "return_total": (-math.inf, math.inf, "a return"),
+                  **{k: EVAL_RANGES[k] for k in ("AS", "CR_episode", "collision", "offroad", "steps")}}
+PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.inf, "a weight >= 0"),
+                   "train/explore_share": (0, 1, "a share"),
+                   **{k: (0, math.inf, "a variance") for k in ("train/sigma2_e", "train/sigma2_e_o0",
+                                                             "train/sigma2_e_o1", "train/sigma2_e_o2")}}
+_REDO = "delete it and re-run the sweep to redo it"
+
+
+def read_table(path: Path, columns: Sequence[str] = ("step",),
+               ranges: Mapping[str, tuple[float, float, str]] | None = None, sparse: bool = False):
+    """A CSV the report reads, as a DataFrame; a damaged file is a one-line ValueError naming it
+    (the report never drops a file silently): empty, cut mid-line, unparsable, missing ``columns``,
+    or a cell of ``columns`` / ``ranges`` that is not a finite number within its range (naming the
+    line and column). ``sparse``: empty cells are allowed outside ``step`` (progress.csv rows
+    leave keys that were not logged at that step empty)."""
     import pandas as pd
 
     try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            if fh.tell():
+                fh.seek(-1, 2)
+                if fh.read(1) != b"\n":
+                    raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {_REDO}")
         df = pd.read_csv(path)
     except pd.errors.EmptyDataError:
-        raise ValueError(f"{path} is empty (no CSV header); delete it and re-run the sweep to redo it") from None
-    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{path} is empty (no CSV header); {_REDO}") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         detail = " ".join(str(exc).split())[:160]
-        raise ValueError(f"{path} is not a readable CSV ({detail}); delete it and re-run the sweep to redo it") from None
+        raise ValueError(f"{path} is not a readable CSV ({detail}); {_REDO}") from None
     missing = [c for c in columns if c not in df.columns]
     if missing:
-        raise ValueError(f"{path} lacks the column(s) {missing}; delete it and re-run the sweep to redo it")
+        raise ValueError(f"{path} lacks the column(s) {missing}; {_REDO}")
+    ranges = dict(ranges or {})
+    for col in [c for c in df.columns if c in columns or c in ranges]:  # the file's order: the first bad cell
+        df[col] = _checked_column(df[col], path, col, ranges.get(col, (-math.inf, math.inf, "a number")),
+                                  blank_ok=sparse and col != "step")
     return df
+
+
+def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], blank_ok: bool):
+    """``raw`` as floats, or a ValueError naming the file, the CSV line (header = line 1), the
+    column and the rule at the first cell that is not a number, empty, not finite or outside."""
+    import pandas as pd
+
+    values = pd.to_numeric(raw, errors="coerce").astype(float)
+    lo, hi, what = rule
+    problems = ((raw.notna() & values.isna(), "is not a number"),
+                (raw.isna() & (not blank_ok), "is empty (truncated?)"),
+                (values.notna() & ~np.isfinite(values.fillna(0.0)), "is not finite"),
+                (values.notna() & np.isfinite(values.fillna(0.0)) & ((values < lo) | (values > hi)),
+                 f"is outside [{lo:g}, {hi:g}] ({what})"))
+    for bad, rule_text in problems:
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            cell = raw.iloc[i]
+            shown = "" if pd.isna(cell) else f" = {str(cell)[:40]}"
+            raise ValueError(f"{path} line {i + 2}: column {col!r}{shown} {rule_text}; {_REDO}")
+    return values
 
 
 def _expected_episodes(csv: Path) -> int | None:
@@ -136,16 +192,34 @@ def _expected_episodes(csv: Path) -> int | None:
 def read_eval_csv(csv: Path):
     """One run's evaluation CSV, checked whole: every metric column, episodes 0..n-1 once each,
     n as recorded (a truncated file is refused, not averaged)."""
-    df = read_table(csv, EVAL_COLUMNS)
+    df = read_table(csv, EVAL_COLUMNS, EVAL_RANGES)
     n = _expected_episodes(csv)
     episodes = sorted(int(e) for e in df["episode"]) if df["episode"].notna().all() else None
     if episodes is None or episodes != list(range(len(df))) or (n is not None and len(df) != n):
         want = f"{n} episodes" if n is not None else "episodes 0..n-1 once each"
         raise ValueError(f"{csv} holds {len(df)} rows, expected {want} (truncated or damaged); delete it and "
                          f"re-run the sweep to redo the evaluation")
-    if df[list(EVAL_COLUMNS)].isna().any().any():
-        raise ValueError(f"{csv} has empty metric cells (damaged); delete it and re-run the sweep to redo it")
     return df
+
+
+def read_episodes(path: Path):
+    """A run's episodes.csv (training curves, training returns), checked as :func:`read_table`
+    with :data:`EPISODE_RANGES`; a file with a header and no episode row is refused (truncated)."""
+    df = read_table(path, ("step",), EPISODE_RANGES)
+    if df.empty:
+        raise ValueError(f"{path} holds no episode rows (truncated?); {_REDO}")
+    return df
+
+
+def check_training_logs(runs: Mapping[str, Mapping[int, Path]]) -> None:
+    """Read and check every learning run's episodes.csv and progress.csv (what the figures and the
+    training returns use), so a damaged one is refused before the report writes anything."""
+    for method, seeds in runs.items():
+        for run_dir in seeds.values():
+            if (run_dir / "episodes.csv").exists() and method_spec(method).learns:
+                read_episodes(run_dir / "episodes.csv")
+            if (run_dir / "progress.csv").exists():
+                read_table(run_dir / "progress.csv", ranges=PROGRESS_RANGES, sparse=True)
 
 
 def _tagged(df, **front):
@@ -341,9 +415,7 @@ def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
         path = run_dir / "episodes.csv"
         if not path.exists():
             continue
-        df = read_table(path).sort_values("step", kind="stable")
-        if df.empty:
-            continue
+        df = read_episodes(path).sort_values("step", kind="stable")
         ret = df["return_base"] if "return_base" in df else df["return_total"]
         unsafe = 100.0 * np.maximum(df["collision"].to_numpy(float), df["offroad"].to_numpy(float)) \
             if "collision" in df else df["CR_episode"].to_numpy(float)
@@ -444,7 +516,7 @@ def figure_eu(runs, path: Path) -> Path | None:
         for run_dir in runs[m].values():
             p = run_dir / "progress.csv"
             if p.exists():
-                df = read_table(p)
+                df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
                 if "train/sigma2_e" in df:
                     frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
         if frames:
@@ -488,7 +560,7 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
     for run_dir in runs.values():
         p = Path(run_dir) / "progress.csv"
         if p.exists():
-            df = read_table(p)
+            df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
             if all(k in df for k in ("train/sigma2_e", "train/varsigma", "train/explore_share")):
                 frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
     if not frames:
@@ -590,7 +662,7 @@ def training_returns(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dict[i
             path = run_dir / "episodes.csv"
             if not path.exists():
                 continue
-            df = read_table(path)
+            df = read_episodes(path)
             col = "return_base" if "return_base" in df else "return_total"
             if len(df) and col in df:
                 out.setdefault(method, {})[int(seed)] = float(df[col].mean())
@@ -796,8 +868,9 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
     runs = discover_runs(runs_dir)
     if not runs:
         raise FileNotFoundError(f"{runs_dir} holds no <method>/seed<S> run folders (methods: {', '.join(METHODS)})")
-    out.mkdir(parents=True, exist_ok=True)
     episodes = load_test_episodes(runs)
+    check_training_logs(runs)  # every input is read and checked before the first file is written
+    out.mkdir(parents=True, exist_ok=True)
     per_seed = per_seed_metrics(episodes) if len(episodes) else None
     summary = summarize_seeds(per_seed) if per_seed is not None else None
     files: list[Path] = []
