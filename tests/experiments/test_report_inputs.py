@@ -4,7 +4,6 @@ rows; every refusal is one line naming the file, the line and the column, with t
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -12,14 +11,6 @@ import pytest
 from _cli import one_line_error
 from hpamoec.cli import main
 from hpamoec.experiments import report
-
-
-@pytest.fixture(scope="module")
-def rule_sweep(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("sweeps") / "s"
-    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(out), "--episodes", "2",
-                 "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1"]) == 0
-    return out
 
 
 @pytest.mark.parametrize("value, needle", [

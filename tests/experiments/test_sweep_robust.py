@@ -7,7 +7,6 @@ their settings check. Tiny settings (16 transitions, B = 2, 5 s episodes, 2 test
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -51,15 +50,6 @@ def test_sweep_refuses_a_foreign_folder(tmp_path, capsys):
     assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(mine)]) == 2
     one_line_error(capsys, str(mine), "not a sweep folder", "notes.txt")
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
-
-
-@pytest.fixture(scope="module")
-def rule_sweep(tmp_path_factory) -> Path:
-    """The rule driver's one run, evaluated on 2 episodes through the CLI."""
-    out = tmp_path_factory.mktemp("sweeps") / "s"
-    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(out), "--episodes", "2",
-                 "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1"]) == 0
-    return out
 
 
 @pytest.mark.parametrize("damage, needle", [
