@@ -267,3 +267,83 @@ def test_every_threshold_is_documented_with_its_value():
         else:
             found = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e\d+)?", doc)]
             assert all(any(abs(n - f) <= 1e-9 * max(1.0, abs(n)) for f in found) for n in numbers), (name, doc)
+
+
+# --- the examples of issue 27: plausibility across columns -------------------------------------
+
+
+def _slow_vehicle(sign: float = 1.0) -> tuple[str, str]:
+    """Tracks and tracksMeta with id 1 (direction 2) at 6.8 m/s for 25 frames; x times ``sign``."""
+    lines = hand_tracks().splitlines(keepends=True)
+    others = [ln for ln in lines[1:] if ln.split(",")[1] != "1"]
+    rows = [_with_cell(_with_cell(_with_cell(_with_cell(lines[0] + lines[1], 2, "frame", str(1 + k)), 2, "x",
+                                             f"{sign * (10 + 6.8 / 25 * k):.3f}"), 2, "xVelocity", "6.80"),
+                       2, "y", "22.375").splitlines(keepends=True)[1] for k in range(25)]
+    meta = TRACKS_META.replace("1,4.00,2.00,1,4,4,Car,2,3.00,25.00,25.00,25.00", "1,4.00,2.00,1,25,25,Car,2,6.53,6.80,6.80,6.80")
+    return lines[0] + "".join(rows + others), meta
+
+
+def test_one_vehicle_with_x_negated_is_refused_over_its_track(tmp_path):
+    """Backwards at -6.8 m/s while xVelocity says +6.8: 0.54 m per frame slips under the per-frame
+    bound (1 m), the whole track does not."""
+    tracks, meta = _slow_vehicle()
+    read_raw(write_hand_recording(tmp_path / "ok", tracks=tracks, tracks_meta=meta), 1)  # as written: fine
+    tracks, meta = _slow_vehicle(sign=-1.0)
+    with pytest.raises(HighDFormatError, match=r"01_tracks\.csv: column 'x', id 1, lines 2\.\.26: the track moves "
+                                               r"-6\.53 m from frame 1 to 25 but xVelocity integrates to \+6\.53 m; "
+                                               r"they may differ by at most 2 m \+ 0\.1 x the distance travelled"):
+        read_raw(write_hand_recording(tmp_path / "neg", tracks=tracks, tracks_meta=meta), 1)
+
+
+def test_a_truncated_recording_meta_that_loses_a_marking_is_refused(tmp_path):
+    """id 1 drives in direction 2's second lane (laneId 7); the file cut inside lowerLaneMarkings
+    keeps two markings, so laneId 7 becomes the area beyond the road."""
+    text = hand_tracks()
+    for line in range(2, 6):
+        text = _with_cell(_with_cell(text, line, "y", f"{25.625 + 0.02 * (line - 2):.3f}"), line, "laneId", "7")
+    read_raw(write_hand_recording(tmp_path / "ok", tracks=text), 1)
+    cut = RECORDING_META.rstrip("\n")[: -len(";28.50")]
+    with pytest.raises(HighDFormatError, match=r"01_tracks\.csv: column 'laneId', line 2 \(id 1, frame 1\): 7 is not "
+                                               r"a lane of drivingDirection 2: 01_recordingMeta\.csv's 2 "
+                                               r"lowerLaneMarkings make its lanes laneId 6\.\.6 \(a lost marking\?\)"):
+        read_raw(write_hand_recording(tmp_path / "cut", tracks=text, recording_meta=cut), 1)
+
+
+@pytest.mark.parametrize("column, value, rule", [
+    ("duration", "100.00", r"column 'duration', line 2: 100 s but the last frame in 01_tracksMeta\.csv is 5 "
+                           r"\(0\.20 s\): the frames must reach the recording's end within 1 s"),
+    ("numVehicles", "4", r"column 'numVehicles', line 2: 4 must equal numCars \+ numTrucks \(2 \+ 1\)"),
+    ("numCars", "3", r"column 'numVehicles', line 2: 3 must equal numCars \+ numTrucks \(3 \+ 1\)"),
+    ("totalDrivenTime", "-inf", r"column 'totalDrivenTime', line 2: -inf must be a finite number >= 0"),
+])
+def test_recording_meta_totals_must_describe_the_data(tmp_path, column, value, rule):
+    meta = _with_cell(RECORDING_META, 2, column, value)
+    with pytest.raises(HighDFormatError, match=rf"01_recordingMeta\.csv: {rule}"):
+        read_raw(write_hand_recording(tmp_path, recording_meta=meta), 1)
+
+
+def test_num_vehicles_must_count_the_tracks_meta_rows(tmp_path):
+    meta = _with_cell(_with_cell(RECORDING_META, 2, "numVehicles", "4"), 2, "numCars", "3")
+    with pytest.raises(HighDFormatError, match=r"01_recordingMeta\.csv: column 'numVehicles', line 2: 4 but "
+                                               r"01_tracksMeta\.csv lists 3 vehicles \(the counts must agree\)"):
+        read_raw(write_hand_recording(tmp_path, recording_meta=meta), 1)
+
+
+@pytest.mark.parametrize("kind, column, value, rule", [
+    ("tracksMeta", "meanXVelocity", "-9.2e18", r"must lie in \[-100, 100\] m/s \(SPEED_MAX\)"),
+    ("tracksMeta", "minDHW", "-inf", r"must lie in \[0, 1000\] m or -1 \(none\)"),
+    ("tracksMeta", "minTHW", "-5", r"must be finite and >= 0 or -1 \(none\)"),
+    ("tracksMeta", "maxXVelocity", "1.0", r"25.0 must lie between minXVelocity and maxXVelocity"),
+    ("tracksMeta", "traveledDistance", "1e9", r"must lie in \[0, 1000\] m"),
+    ("tracks", "thw", "-inf", r"must be >= 0 s \(finite\)"),
+    ("tracks", "dhw", "-3", r"must lie in \[0, 1000\] m \(finite\)"),
+    ("tracks", "precedingXVelocity", "1e9", r"must lie in \[-100, 100\] m/s \(finite\)"),
+])
+def test_impossible_statistics_are_refused(tmp_path, kind, column, value, rule):
+    if kind == "tracks":
+        files, where = {"tracks": _with_cell(hand_tracks(), 3, column, value)}, r"line 3 \(id 1, frame 2\)"
+    else:
+        files, where = {"tracks_meta": _with_cell(TRACKS_META, 2, column, value)}, r"line 2 \(id 1\)"
+    with pytest.raises(HighDFormatError, match=rf"01_{kind}\.csv: column '\w+', {where}: .*{rule}") as exc:
+        read_raw(write_hand_recording(tmp_path, **files), 1)
+    assert "\n" not in str(exc.value)

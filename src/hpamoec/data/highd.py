@@ -110,6 +110,8 @@ ACCELERATION_MAX = 500.0  # [m/s^2] |x/yAcceleration|: a sanity bound (synthetic
 LANE_WIDTH_RANGE = (2.0, 6.0)  # [m] spacing of adjacent lane markings; German lanes 2.5 (works) .. 3.75
 LANES_MAX = 8  # lanes per direction (markings - 1); German motorways have at most 4-5 + shoulder
 MOTION_MISMATCH_MAX = 1.0  # [m] per frame: |dx - mean xVelocity / frameRate| (and y) of consecutive frames
+TRACK_DRIFT_SLACK = 2.0  # [m] over a whole track: |x_last - x_first - integral of xVelocity| <= this + ...
+TRACK_DRIFT_MAX = 0.1  # [-] ... this share of the distance the velocities integrate to (and y)
 OFF_CARRIAGEWAY_MAX = 5.0  # [m] how far a centre may lie beyond its direction's outer markings (shoulder)
 ID_MAX = 2**31 - 1  # vehicle / location ids and counts: 32-bit signed integers
 INT_MAX = 2**53  # |value| of any integer column: exactly representable as float64 and int64
@@ -205,6 +207,7 @@ def read_raw(root: str | Path, recording_id: int | str) -> RawRecording:
     bounds = _validate_recording_meta(rec, paths["recordingMeta"], rid)
     _validate_tracks_meta(meta, paths["tracksMeta"], bounds, paths["recordingMeta"])
     tracks = _validate_tracks(tracks, paths["tracks"], meta, paths["tracksMeta"], bounds, paths["recordingMeta"])
+    _validate_totals(meta, paths["tracksMeta"], bounds, paths["recordingMeta"])
     return RawRecording(rid, paths, rec, meta, tracks, bounds.upper, bounds.lower)
 
 
@@ -302,6 +305,9 @@ class _Bounds:
     frame_rate: float  # [Hz]
     upper: np.ndarray
     lower: np.ndarray
+    duration: float = 0.0  # [s]
+    num_vehicles: int = 0  # numVehicles and numTrucks: the counts tracksMeta must hold
+    num_trucks: int = 0
 
 
 def _num(v: float) -> str:
@@ -348,12 +354,19 @@ def _validate_recording_meta(rec: pd.DataFrame, path: Path, rid: int) -> _Bounds
     for col in ("locationId", "numVehicles", "numCars", "numTrucks"):
         if _outside(np.array(rec[col].iloc[0]), 0, ID_MAX):
             fail(col, _range_rule(0, ID_MAX, ""))
+    if int(rec["numCars"].iloc[0]) + int(rec["numTrucks"].iloc[0]) != int(rec["numVehicles"].iloc[0]):
+        fail("numVehicles", f"must equal numCars + numTrucks ({int(rec['numCars'].iloc[0])} + "
+                            f"{int(rec['numTrucks'].iloc[0])})")
+    for col in ("totalDrivenDistance", "totalDrivenTime"):
+        if not (math.isfinite(float(rec[col].iloc[0])) and float(rec[col].iloc[0]) >= 0):
+            fail(col, "must be a finite number >= 0")
     upper = _parse_markings(rec["upperLaneMarkings"].iloc[0], path, "upperLaneMarkings")
     lower = _parse_markings(rec["lowerLaneMarkings"].iloc[0], path, "lowerLaneMarkings")
     if len(upper) >= 2 and len(lower) >= 2 and upper[-1] > lower[0]:
         raise HighDFormatError(f"{path}: upperLaneMarkings must lie above (smaller y than) lowerLaneMarkings")
     return _Bounds(frame_max=int(math.floor((duration + DURATION_SLACK) * fr + 1e-6)), frame_rate=fr,
-                   upper=upper, lower=lower)
+                   upper=upper, lower=lower, duration=duration, num_vehicles=int(rec["numVehicles"].iloc[0]),
+                   num_trucks=int(rec["numTrucks"].iloc[0]))
 
 
 def _validate_tracks_meta(meta: pd.DataFrame, path: Path, bounds: _Bounds, rec_path: Path) -> None:
@@ -395,6 +408,49 @@ def _validate_tracks_meta(meta: pd.DataFrame, path: Path, bounds: _Bounds, rec_p
     for direction, marks, col in ((1, bounds.upper, "upperLaneMarkings"), (2, bounds.lower, "lowerLaneMarkings")):
         if np.any(d == direction) and len(marks) < 2:
             fail(d == direction, "drivingDirection", f"has vehicles but recordingMeta {col} has fewer than 2 markings")
+    _validate_statistics(meta, path)
+
+
+def _validate_totals(meta: pd.DataFrame, path: Path, bounds: _Bounds, rec_path: Path) -> None:
+    """recordingMeta's counts and duration describe the vehicles and frames of the other files."""
+    trucks = int((meta["class"] == "Truck").sum())
+    for col, said, found in (("numVehicles", bounds.num_vehicles, len(meta)), ("numTrucks", bounds.num_trucks, trucks)):
+        if said != found:
+            raise HighDFormatError(f"{rec_path}: column {col!r}, line 2: {said} but {path.name} lists {found} "
+                                   f"{'vehicles' if col == 'numVehicles' else 'trucks'} (the counts must agree)")
+    last = int(meta["finalFrame"].max())
+    if last < math.floor((bounds.duration - DURATION_SLACK) * bounds.frame_rate + 1e-6):
+        raise HighDFormatError(f"{rec_path}: column 'duration', line 2: {bounds.duration:g} s but the last frame in "
+                               f"{path.name} is {last} ({last / bounds.frame_rate:.2f} s): the frames must reach the "
+                               f"recording's end within {DURATION_SLACK:g} s")
+
+
+def _validate_statistics(meta: pd.DataFrame, path: Path) -> None:
+    """tracksMeta's per-vehicle statistics within physical ranges (the replay does not use them, a
+    reader of the file would): speeds within +-SPEED_MAX and min <= mean <= max, distances within
+    the section, headways and TTC -1 (none) or finite and >= 0."""
+    def fail(mask: np.ndarray, col: str, what: str) -> None:
+        i = int(np.flatnonzero(mask)[0])
+        raise HighDFormatError(f"{path}: column {col!r}, line {i + 2} (id {meta['id'].iloc[i]}): "
+                               f"{_show(meta[col].iloc[i])} {what}")
+
+    v = {c: meta[c].to_numpy(dtype=float) for c in ("minXVelocity", "meanXVelocity", "maxXVelocity")}
+    for col, a in v.items():
+        bad = _outside(a, -SPEED_MAX, SPEED_MAX)
+        if bad.any():
+            fail(bad, col, _range_rule(-SPEED_MAX, SPEED_MAX, " m/s") + " (SPEED_MAX)")
+    slack = 0.01 + 1e-6 * np.abs(v["meanXVelocity"])  # the files' 2-decimal rounding
+    bad = (v["minXVelocity"] > v["meanXVelocity"] + slack) | (v["meanXVelocity"] > v["maxXVelocity"] + slack)
+    if bad.any():
+        fail(bad, "meanXVelocity", "must lie between minXVelocity and maxXVelocity")
+    for col, hi in (("traveledDistance", SECTION_LENGTH_MAX), ("minDHW", SECTION_LENGTH_MAX), ("minTHW", None),
+                    ("minTTC", None)):
+        a = meta[col].to_numpy(dtype=float)
+        none = (a == -1.0) if col != "traveledDistance" else np.zeros(a.shape, dtype=bool)
+        bad = ~none & (_outside(a, 0.0, hi) | ~np.isfinite(a))
+        if bad.any():
+            rule = "must be finite and >= 0" if hi is None else _range_rule(0.0, hi, " m")
+            fail(bad, col, rule + (" or -1 (none)" if col != "traveledDistance" else ""))
 
 
 def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_path: Path, bounds: _Bounds,
@@ -481,9 +537,19 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
     lane = tracks["laneId"].to_numpy()
     check("laneId", lane, _outside(lane, 1, n_lanes_ids),
           f"must lie in [1, {n_lanes_ids}] (HighD numbers the lane areas of {rec_path.name}'s markings from 1)")
+    for direction, first_id, marks, col in ((DIRECTION_UPPER, 2, bounds.upper, "upperLaneMarkings"),
+                                            (DIRECTION_LOWER, len(bounds.upper) + 2, bounds.lower, "lowerLaneMarkings")):
+        ids_of = (first_id, first_id + len(marks) - 2)  # the lanes between the markings, not the areas outside
+        check("laneId", lane, (d == direction) & _outside(lane, *ids_of),
+              f"is not a lane of drivingDirection {direction}: {rec_path.name}'s {len(marks)} {col} make its lanes "
+              f"laneId {ids_of[0]}..{ids_of[1]} (a lost marking?)")
     for col in NEIGHBOUR_COLUMNS:
         v = tracks[col].to_numpy()
         check(col, v, _outside(v, 0, ID_MAX), "is not a vehicle id or 0 (none): " + _range_rule(0, ID_MAX, ""))
+    for col, lo, hi, unit in (("dhw", 0.0, SECTION_LENGTH_MAX, " m"), ("thw", 0.0, None, " s"),
+                              ("precedingXVelocity", -SPEED_MAX, SPEED_MAX, " m/s")):
+        v = tracks[col].to_numpy(dtype=float)
+        check(col, v, _outside(v, lo, hi) | ~np.isfinite(v), _range_rule(lo, hi, unit) + " (finite)")
     # positions move as the velocities say (frames of one vehicle are consecutive by now)
     for pos, col, v in (("x", "xVelocity", vx), ("y", "yVelocity", vy)):
         p = tracks[pos].to_numpy()
@@ -492,6 +558,23 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
         check(pos, p, ~(miss <= MOTION_MISMATCH_MAX),
               f"is {miss[int(np.argmax(~(miss <= MOTION_MISMATCH_MAX)))]:.3g} m away from where the previous frame "
               f"and {col} put it (at most {MOTION_MISMATCH_MAX:g} m per frame)")
+        # ... and over the whole track, where a per-frame error under the bound may add up (one
+        # vehicle's x negated moves backwards at 6.8 m/s, 0.54 m per frame from where xVelocity says)
+        moved = np.zeros(len(p))
+        moved[1:] = np.where(same, 0.5 * (v[1:] + v[:-1]) / bounds.frame_rate, 0.0)
+        step = np.zeros(len(p))
+        step[1:] = np.where(same, np.diff(p), 0.0)
+        drift = np.add.reduceat(step - moved, start)
+        path_len = np.add.reduceat(np.abs(moved), start)
+        bad = np.flatnonzero(~(np.abs(drift) <= TRACK_DRIFT_SLACK + TRACK_DRIFT_MAX * path_len))
+        if bad.size:
+            k = int(bad[0])
+            i0, i1 = int(start[k]), int(start[k] + count[k] - 1)
+            raise HighDFormatError(
+                f"{path}: column {pos!r}, id {uniq[k]}, lines {line[i0]}..{line[i1]}: the track moves "
+                f"{p[i1] - p[i0]:+.3g} m from frame {frames[i0]} to {frames[i1]} but {col} integrates to "
+                f"{np.sum(moved[i0 + 1:i1 + 1]):+.3g} m; they may differ by at most {TRACK_DRIFT_SLACK:g} m + "
+                f"{TRACK_DRIFT_MAX:g} x the distance travelled")
     return tracks.drop(columns="index")
 
 
