@@ -200,6 +200,15 @@ def test_implausible_lane_markings_are_refused(tmp_path, markings, rule):
     ("tracksMeta", "class", "Bus", r"must be one of \['Car', 'Truck'\]"),
     ("tracksMeta", "numLaneChanges", "-1", r"must lie in \[0, numFrames\]"),
     ("tracksMeta", "id", "0", r"is not a vehicle id"),
+    # the statistics columns (issue 27): unused by the replay, still within physical ranges
+    ("tracksMeta", "meanXVelocity", "-9.2e18", r"must lie in \[-100, 100\] m/s \(SPEED_MAX\)"),
+    ("tracksMeta", "meanXVelocity", "30", r"must lie between minXVelocity and maxXVelocity"),
+    ("tracksMeta", "minDHW", "-inf", r"must lie in \[0, 1000\] m or -1 \(none\)"),
+    ("tracksMeta", "minTHW", "-5", r"must be finite and >= 0 or -1 \(none\)"),
+    ("tracksMeta", "traveledDistance", "1e9", r"must lie in \[0, 1000\] m"),
+    ("tracks", "thw", "-inf", r"must be >= 0 s \(finite\)"),
+    ("tracks", "dhw", "-3", r"must lie in \[0, 1000\] m \(finite\)"),
+    ("tracks", "precedingXVelocity", "1e9", r"must lie in \[-100, 100\] m/s \(finite\)"),
 ])
 def test_implausible_values_are_refused(tmp_path, kind, column, value, rule):
     if kind == "tracks":
@@ -327,23 +336,3 @@ def test_num_vehicles_must_count_the_tracks_meta_rows(tmp_path):
     with pytest.raises(HighDFormatError, match=r"01_recordingMeta\.csv: column 'numVehicles', line 2: 4 but "
                                                r"01_tracksMeta\.csv lists 3 vehicles \(the counts must agree\)"):
         read_raw(write_hand_recording(tmp_path, recording_meta=meta), 1)
-
-
-@pytest.mark.parametrize("kind, column, value, rule", [
-    ("tracksMeta", "meanXVelocity", "-9.2e18", r"must lie in \[-100, 100\] m/s \(SPEED_MAX\)"),
-    ("tracksMeta", "minDHW", "-inf", r"must lie in \[0, 1000\] m or -1 \(none\)"),
-    ("tracksMeta", "minTHW", "-5", r"must be finite and >= 0 or -1 \(none\)"),
-    ("tracksMeta", "maxXVelocity", "1.0", r"25.0 must lie between minXVelocity and maxXVelocity"),
-    ("tracksMeta", "traveledDistance", "1e9", r"must lie in \[0, 1000\] m"),
-    ("tracks", "thw", "-inf", r"must be >= 0 s \(finite\)"),
-    ("tracks", "dhw", "-3", r"must lie in \[0, 1000\] m \(finite\)"),
-    ("tracks", "precedingXVelocity", "1e9", r"must lie in \[-100, 100\] m/s \(finite\)"),
-])
-def test_impossible_statistics_are_refused(tmp_path, kind, column, value, rule):
-    if kind == "tracks":
-        files, where = {"tracks": _with_cell(hand_tracks(), 3, column, value)}, r"line 3 \(id 1, frame 2\)"
-    else:
-        files, where = {"tracks_meta": _with_cell(TRACKS_META, 2, column, value)}, r"line 2 \(id 1\)"
-    with pytest.raises(HighDFormatError, match=rf"01_{kind}\.csv: column '\w+', {where}: .*{rule}") as exc:
-        read_raw(write_hand_recording(tmp_path, **files), 1)
-    assert "\n" not in str(exc.value)
