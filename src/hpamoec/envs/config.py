@@ -31,15 +31,15 @@ def default_config() -> dict[str, Any]:
     return {
         # --- scenario (docs/simulator.md) ---
         "preset": "paper",  # one of PRESETS: "paper" (the paper's operating point) or "free-flow"
-        "lanes_count": 3,  # [-] three-lane highway
+        "lanes_count": 3,  # [-] three-lane highway (1 to 8)
         "lane_width": 4.0,  # [m] w_r
         "vc_ratio": 0.5,  # [-] volume/capacity V/C (paper: 0.5, moderate congestion)
         "lane_capacity": 2000.0,  # [veh/h/lane] C (decision, docs/paper-notes.md S2)
         "speed_limit": 18.0,  # [m/s] road speed limit = v_ref = ego target speed v_t
         "road_length": None,  # [m] periodic road length; None = simulator default
-        "simulation_frequency": 15,  # [Hz] physics ticks per second (decision, docs/paper-notes.md S1)
+        "simulation_frequency": 15,  # [Hz] physics ticks per second, at most 1000 (decision, docs/paper-notes.md S1)
         "policy_frequency": 1,  # [Hz] decisions per second (decision, docs/paper-notes.md S1)
-        "duration": 200.0,  # [s] episode truncation (paper: 200 s)
+        "duration": 200.0,  # [s] episode truncation, at most a day (paper: 200 s)
         "sim": {},  # extra hpamoec.sim.SimConfig fields (e.g. SV speed ranges), merged key by key
         # --- action (docs/mdp.md) ---
         "action": {
@@ -138,11 +138,12 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     preset = config.get("preset", "paper")
     _check(isinstance(preset, str) and preset in PRESETS, "preset", f"one of {sorted(PRESETS)}", preset)
     cfg = _merge(_merge(default_config(), PRESETS[preset], ""), config, "")
-    _check(isinstance(cfg["lanes_count"], int) and cfg["lanes_count"] >= 1, "lanes_count", "an int >= 1", cfg["lanes_count"])
+    _check(isinstance(cfg["lanes_count"], int) and 1 <= cfg["lanes_count"] <= 8, "lanes_count", "an int in [1, 8]",
+           cfg["lanes_count"])
     _check(cfg["lane_width"] > 0, "lane_width", "> 0 m", cfg["lane_width"])
     _check(0 < cfg["vc_ratio"] <= 1.5, "vc_ratio", "a value in (0, 1.5]", cfg["vc_ratio"])
     _check(cfg["speed_limit"] > 0, "speed_limit", "> 0 m/s", cfg["speed_limit"])
-    _check(cfg["simulation_frequency"] > 0, "simulation_frequency", "> 0 Hz", cfg["simulation_frequency"])
+    _check(0 < cfg["simulation_frequency"] <= 1000, "simulation_frequency", "in (0, 1000] Hz", cfg["simulation_frequency"])
     _check(cfg["policy_frequency"] > 0, "policy_frequency", "> 0 Hz", cfg["policy_frequency"])
     _check(
         cfg["policy_frequency"] <= cfg["simulation_frequency"],
@@ -157,7 +158,7 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
         f"a divisor of simulation_frequency ({cfg['simulation_frequency']} Hz)",
         cfg["policy_frequency"],
     )
-    _check(cfg["duration"] > 0, "duration", "> 0 s", cfg["duration"])
+    _check(0 < cfg["duration"] <= 86400, "duration", "in (0, 86400] s (a day)", cfg["duration"])
     act = cfg["action"]
     _check(act["type"] in ACTION_TYPES, "action.type", f"one of {ACTION_TYPES}", act["type"])
     _check(act["acc_max"] > 0, "action.acc_max", "> 0 m/s^2", act["acc_max"])
