@@ -33,3 +33,13 @@ def test_highd_dir_without_recordings_is_refused_at_the_start(tmp_path, capsys):
                  "sim,highd", "--highd-dir", str(empty), "--out", str(out)]) == 2
     one_line_error(capsys, f"--highd-dir {empty}: no HighD recordings in it", "XX_tracksMeta.csv")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, needle", [(["--num-envs", "1000000"], "--num-envs must be <= 4096"),
+                                          (["--steps", str(2**70)], "--steps must be <= 1000000000000")])
+def test_sweep_bounds_counts_that_would_hang(tmp_path, capsys, argv, needle):
+    out = tmp_path / "sw"
+    assert main(["sweep", "--methods", "rule", "--seeds", "0", "--steps", "16", *TINY_SWEEP, *argv,
+                 "--out", str(out)]) == 2
+    one_line_error(capsys, needle)
+    assert not out.exists()

@@ -22,6 +22,7 @@ import os
 from typing import Any, Mapping
 
 MAX_ROADS = 4096  # --num-envs: more roads than this is a hang at env construction, not a faster run
+MAX_STEPS = 10**12  # --steps: the configs' total_timesteps range; beyond it a run never ends (and int64 overflows)
 _OBS = 42  # envs/observation.py OBS_DIM
 _PARAMS, _OPTIONS, _REWARDS = 6, 3, 2  # the widest action (3 options x 2 parameters) and the reward vector
 _FLOAT = 4

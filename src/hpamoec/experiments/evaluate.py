@@ -286,12 +286,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hpamoec.agents.resources import MAX_ROADS
     from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, require_at_least
     from hpamoec.utils.device import check_device
 
     env_over = parse_env_overrides(args.env_set)
     require_at_least("--episodes", args.episodes)
-    require_at_least("--num-envs", args.num_envs)
+    require_at_least("--num-envs", args.num_envs, maximum=MAX_ROADS)
     if args.seed < 0:
         raise ValueError(f"--seed {args.seed}: expected an integer >= 0 (episode k uses seed SEED + k)")
     check_device(args.device)

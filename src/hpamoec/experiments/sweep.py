@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
@@ -1105,9 +1106,9 @@ def sweep(cfg: SweepConfig) -> Tracker:
     runs_dir, methods, preset = Path(cfg.out), list(cfg.methods), cfg.preset
     if not cfg.out:
         raise ValueError("--out: no sweep folder given")
-    for flag, value in (("--steps", cfg.steps), ("--episodes", cfg.episodes), ("--num-envs", cfg.num_envs),
-                        ("--eval-num-envs", cfg.eval_num_envs)):
-        require_at_least(flag, value)
+    for flag, value, most in (("--steps", cfg.steps, MAX_STEPS), ("--episodes", cfg.episodes, None),
+                              ("--num-envs", cfg.num_envs, MAX_ROADS), ("--eval-num-envs", cfg.eval_num_envs, MAX_ROADS)):
+        require_at_least(flag, value, maximum=most)
     if cfg.workers is not None and cfg.workers < 1:
         raise ValueError(f"--workers must be >= 1 (omit it for one per CPU core), got {cfg.workers}")
     if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:

@@ -26,12 +26,10 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
-from hpamoec.agents.resources import MAX_ROADS, check_fits, estimate_memory
+from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS, check_fits, estimate_memory
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
                                   to_dict)
-
-MAX_STEPS = 10**12  # --steps: the configs' total_timesteps range; beyond it a run never ends (and int64 overflows)
 
 __all__ = ["train", "resume", "train_population", "resume_population", "resolved_env_config",
            "parse_env_overrides", "merge_env_overrides", "TrainingInterrupted"]
