@@ -25,7 +25,7 @@ from hypothesis import strategies as st  # noqa: E402
 CLASSES = (HPAMoECConfig, DQNConfig, SACConfig, PPOConfig, RuleConfig)
 NUMERIC = (int, float, tuple[int, ...], tuple[float, ...])
 
-ints = st.one_of(st.sampled_from((0, -1, 1, 2, 2**31, 2**63, 10**20, -(2**63))), st.integers(-10**6, 10**6))
+ints = st.one_of(st.sampled_from((0, -1, 1, 2, 2**31, 2**63, 10**20, -(2**63), 10**400)), st.integers(-10**6, 10**6))
 floats = st.one_of(st.sampled_from((0.0, -0.0, -1.0, 1.0, 2.0, 1e-300, 1e300, -1e300, float("nan"), float("inf"))),
                    st.floats(-1e3, 1e3))
 strings = st.one_of(st.sampled_from(("", "auto", "cpu", "relu", "tanh", "linear", "fused", "random", "sac-h", "dqn",

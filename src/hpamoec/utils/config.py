@@ -53,7 +53,7 @@ def _interval(rule: str) -> tuple[float, float, bool, bool]:
 def in_range(value: Any, rule: str) -> bool:
     """Whether the number ``value`` lies in the interval ``rule`` (e.g. ``"(0, 1]"``)."""
     lo, hi, lo_closed, hi_closed = _interval(rule)
-    v = float(value)
+    v = value if isinstance(value, int) else float(value)  # a Python int compares exactly, however large
     return (v >= lo if lo_closed else v > lo) and (v <= hi if hi_closed else v < hi)
 
 
