@@ -130,18 +130,16 @@ def read_table(path: Path, columns: Sequence[str] = ("step",),
     import pandas as pd
 
     try:
-        with open(path, "rb") as fh:
-            fh.seek(0, 2)
-            if fh.tell():
-                fh.seek(-1, 2)
-                if fh.read(1) != b"\n":
-                    raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {_REDO}")
         df = pd.read_csv(path)
     except pd.errors.EmptyDataError:
         raise ValueError(f"{path} is empty (no CSV header); {_REDO}") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         detail = " ".join(str(exc).split())[:160]
         raise ValueError(f"{path} is not a readable CSV ({detail}); {_REDO}") from None
+    with open(path, "rb") as fh:  # every writer ends a row with a newline: a file without one was cut
+        fh.seek(-1, 2)
+        if fh.read(1) != b"\n":
+            raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {_REDO}")
     missing = [c for c in columns if c not in df.columns]
     if missing:
         raise ValueError(f"{path} lacks the column(s) {missing}; {_REDO}")
