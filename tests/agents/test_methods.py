@@ -61,7 +61,7 @@ def test_checkpoint_method_reads_only_the_header(tmp_path, monkeypatch):
     agent.learn(16)
     header = read_checkpoint_header(tmp_path / "checkpoints" / "latest.pt")
     assert header.pop("env_config") == json.loads(json.dumps(env.config, default=list))  # the env it trained on
-    assert header == {"format": HPAMoEC.CHECKPOINT_FORMAT, "method": "hpa-mo", "num_timesteps": 16}
+    assert header == {"format": HPAMoEC.CHECKPOINT_FORMAT, "method": "hpa-mo", "num_timesteps": 16, "kind": "latest"}
 
     def no_load(*a, **k):
         raise AssertionError("the payload was unpickled")

@@ -51,7 +51,7 @@ def test_two_members_keep_their_own_folders_and_cadences(tmp_path):
     assert [(r["step"], r["env"], r["episode"], r["length"]) for r in ep[:2]] == [("64", "1", "0", "1"), ("128", "1", "1", "2")]
     assert members[0].saved == members[1].saved == [256, 512, 768, 1024]
     assert read_checkpoint_header(tmp_path / "seed1" / "checkpoints" / "latest.pt") == {
-        "format": "test/1", "method": "b", "num_timesteps": 1024}
+        "format": "test/1", "method": "b", "num_timesteps": 1024, "kind": "latest"}
 
 
 def test_callback_stop_and_state_round_trip(tmp_path):

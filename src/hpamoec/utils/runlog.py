@@ -185,8 +185,11 @@ def acquire_run_dir(run_dir: str | os.PathLike, fresh: bool = False, overwrite: 
 
 def remove_stale_temps(run_dir: Path) -> list[Path]:
     """Delete the temp files of atomic writes (``.NAME.*.tmp``, utils/io.py) that a killed writer
-    left in ``run_dir`` and its checkpoints/; only the claim's holder calls it, so none is live."""
-    stale = [p for d in (run_dir, run_dir / "checkpoints") if d.is_dir() for p in d.glob(".*.tmp") if p.is_file()]
+    left: any in checkpoints/, and those of the run's own files (:data:`RUN_OUTPUTS`) in ``run_dir``.
+    Only the claim's holder writes these, and it is the caller, so none is live."""
+    ours = [p for name in RUN_OUTPUTS for p in run_dir.glob(f".{name}.*.tmp")]
+    ckpts = list((run_dir / "checkpoints").glob(".*.tmp")) if (run_dir / "checkpoints").is_dir() else []
+    stale = [p for p in ours + ckpts if p.is_file()]
     for p in stale:
         p.unlink(missing_ok=True)
     return stale
