@@ -7,7 +7,6 @@ their settings check. Tiny settings (16 transitions, B = 2, 5 s episodes, 2 test
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -53,22 +52,13 @@ def test_sweep_refuses_a_foreign_folder(tmp_path, capsys):
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
 
 
-@pytest.fixture(scope="module")
-def rule_sweep(tmp_path_factory) -> Path:
-    """The rule driver's one run, evaluated on 2 episodes through the CLI."""
-    out = tmp_path_factory.mktemp("sweeps") / "s"
-    assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(out), "--episodes", "2",
-                 "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1"]) == 0
-    return out
-
-
 @pytest.mark.parametrize("damage, needle", [
     ("truncated", "holds 1 rows, expected 2 episodes"),
     ("empty", "is empty"),
     ("header only", "holds 0 rows, expected 2 episodes"),
     ("no metric", "lacks the column(s) ['AR']"),
     ("binary", "not a readable CSV"),
-    ("empty cell", "empty metric cells"),
+    ("empty cell", "line 3: column 'AS' is empty"),
 ])
 def test_report_refuses_a_damaged_eval_csv_naming_it(rule_sweep, tmp_path, capsys, damage, needle):
     import shutil

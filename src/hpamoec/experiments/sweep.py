@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
@@ -124,10 +125,13 @@ def check_eval_at(eval_at: Sequence[int], steps: int) -> None:
 
 
 def parse_methods(text: str | None) -> list[str]:
-    """Comma-separated method names (``all``: every method), in METHODS order."""
-    if text is None or text.strip() in ("", "all"):
+    """Comma-separated method names (``all`` or no flag: every method), in METHODS order; an empty
+    list (``--methods ""``, ``--methods ,``) is refused rather than read as all."""
+    if text is None or text.strip() == "all":
         return list(METHODS)
     names = [m.strip() for m in text.split(",") if m.strip()]
+    if not names:
+        raise ValueError(f"--methods {text!r}: no method given; name some of {', '.join(METHODS)} or 'all'")
     for m in names:
         method_spec(m)  # ValueError naming the known methods
     return [m for m in METHODS if m in names]
@@ -665,6 +669,11 @@ def _check_highd(settings: Mapping[str, Any]) -> None:
         raise ValueError("--scenarios highd needs --highd-dir PATH (a folder of HighD-format recordings)")
     if not Path(settings["highd_dir"]).is_dir():
         raise FileNotFoundError(f"--highd-dir {settings['highd_dir']}: no such folder")
+    from hpamoec.data.highd import list_recordings
+
+    if not list_recordings(settings["highd_dir"]):
+        raise ValueError(f"--highd-dir {settings['highd_dir']}: no HighD recordings in it (expected "
+                         f"XX_tracks.csv, XX_tracksMeta.csv and XX_recordingMeta.csv files)")
 
 
 def worker_main(argv: Sequence[str]) -> int:
@@ -1101,9 +1110,9 @@ def sweep(cfg: SweepConfig) -> Tracker:
     runs_dir, methods, preset = Path(cfg.out), list(cfg.methods), cfg.preset
     if not cfg.out:
         raise ValueError("--out: no sweep folder given")
-    for flag, value in (("--steps", cfg.steps), ("--episodes", cfg.episodes), ("--num-envs", cfg.num_envs),
-                        ("--eval-num-envs", cfg.eval_num_envs)):
-        require_at_least(flag, value)
+    for flag, value, most in (("--steps", cfg.steps, MAX_STEPS), ("--episodes", cfg.episodes, None),
+                              ("--num-envs", cfg.num_envs, MAX_ROADS), ("--eval-num-envs", cfg.eval_num_envs, MAX_ROADS)):
+        require_at_least(flag, value, maximum=most)
     if cfg.workers is not None and cfg.workers < 1:
         raise ValueError(f"--workers must be >= 1 (omit it for one per CPU core), got {cfg.workers}")
     if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:

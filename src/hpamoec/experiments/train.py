@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
+from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS, check_fits, estimate_memory
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
 from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
                                   to_dict)
@@ -56,8 +57,35 @@ def _what_next(run_dir: Path, checkpoint_step: int | None) -> str:
     saved = (f"the last checkpoint (step {checkpoint_step}) is intact" if checkpoint_step is not None
              else "no checkpoint was written yet")
     resume = (f"resume with hpamoec train --resume --out {run_dir}" if checkpoint_step is not None
-              else f"start again with --overwrite --out {run_dir}")
+              else f"start again with {_start_again(run_dir)}")
     return f"{resume} ({saved})"
+
+
+def _start_again(run_dir: Path) -> str:
+    """The train command that starts ``run_dir``'s run over (from its config.json), as one line."""
+    import shlex
+
+    from hpamoec.utils.io import read_json
+
+    cfg = read_json(Path(run_dir) / "config.json", {}) or {}
+    t, over = cfg.get("train") or {}, cfg.get("overrides") or {}
+    argv = ["hpamoec", "train", "--algo", str(cfg.get("method", "METHOD"))]
+    for flag, value in (("--preset", cfg.get("preset")), ("--steps", t.get("steps")), ("--num-envs", t.get("num_envs")),
+                        ("--seed", t.get("seed")), ("--checkpoint-every", t.get("checkpoint_every")),
+                        ("--device", t.get("device")), ("--engine", t.get("engine"))):
+        if value is not None:
+            argv += [flag, str(value)]
+    argv += [a for k, v in (over.get("set") or {}).items() for a in ("--set", f"{k}={v}")]
+    argv += [a for k, v in _dotted(over.get("env_set") or {}) for a in ("--env-set", f"{k}={json.dumps(v)}")]
+    return shlex.join([*argv, "--overwrite", "--out", str(run_dir)])
+
+
+def _dotted(tree: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """``{"action": {"acc_max": 2}}`` -> ``[("action.acc_max", 2)]`` (the --env-set spelling)."""
+    out = []
+    for k, v in tree.items():
+        out += _dotted(v, f"{prefix}{k}.") if isinstance(v, Mapping) else [(f"{prefix}{k}", v)]
+    return out
 
 
 def resolved_env_config(method: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -101,7 +129,7 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
     spec = method_spec(method)
     if engine not in ENGINES:
         raise ValueError(f"--engine must be one of {ENGINES}, got {engine!r}")
-    require_at_least("--num-envs", num_envs)
+    require_at_least("--num-envs", num_envs, maximum=MAX_ROADS)
     if seed < 0:
         raise ValueError(f"--seed {seed}: expected an integer >= 0")
     check_device(device)
@@ -117,6 +145,7 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
         over["total_timesteps"] = steps
     agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides, recipe)
     env_cfg = _jsonable(env_cfg)
+    check_fits([estimate_memory(agent_cfg, env_cfg, num_envs)], f"run {run_dir}")
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
     train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
                   "recipe": recipe,
@@ -212,6 +241,7 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
                          merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine, recipe)
                 for s, o, e in zip(seeds, outs, each)]
     dirs = [p[3] for p in prepared]
+    check_fits([estimate_memory(p[1], p[2], num_envs) for p in prepared], f"the population of {len(dirs)} runs")
     with contextlib.ExitStack() as stack:
         _claim_all(stack, dirs, fresh=True, overwrite=overwrite)
         envs = [_start(p[3], p[5]) for p in prepared]
@@ -228,8 +258,8 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
     folder claimed until the population stops)."""
     from hpamoec.agents.population import HPAMoECPopulation, PopulationMember
 
-    if steps is not None and steps < 1:
-        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    if steps is not None:
+        require_at_least("--steps", steps, maximum=MAX_STEPS)
     dirs = [Path(d) for d in run_dirs]
     saved = [_saved_run(d) for d in dirs]
     with contextlib.ExitStack() as stack:
@@ -262,7 +292,7 @@ def _fresh_env(ours: Mapping[str, Any]) -> Any:
 def _saved_run(run_dir: Path) -> tuple[dict, Path]:
     """A resumable run folder's config.json (as written by train, checked; train.steps, num_envs
     and seed made ints) and its latest checkpoint; one-line errors naming the file."""
-    from hpamoec.utils.runlog import read_run_config
+    from hpamoec.utils.runlog import check_resumable, read_run_config
 
     cfg_path, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
     if not run_dir.is_dir():
@@ -279,6 +309,7 @@ def _saved_run(run_dir: Path) -> tuple[dict, Path]:
             ours["train"][key] = int(ours["train"][key])
     except (TypeError, ValueError):
         raise ValueError(f"{cfg_path}: train.steps, train.num_envs and train.seed must be integers") from None
+    check_resumable(run_dir, ours)
     return ours, ckpt
 
 
@@ -290,8 +321,8 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     run_dir = Path(run_dir)
     ours, ckpt = _saved_run(run_dir)
     spec = method_spec(ours["method"])
-    if steps is not None and steps < 1:
-        raise ValueError(f"--steps {steps}: expected an integer >= 1")
+    if steps is not None:
+        require_at_least("--steps", steps, maximum=MAX_STEPS)
     total = int(steps if steps is not None else ours["train"]["steps"])
     with claim_run_dir(run_dir):
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
@@ -388,8 +419,8 @@ def _run(args: argparse.Namespace) -> int:
     check_device(args.device)
     if args.seed < 0:
         raise ValueError(f"--seed {args.seed}: expected an integer >= 0")
-    if args.steps is not None and args.steps < 1:
-        raise ValueError(f"--steps {args.steps}: expected an integer >= 1")
+    if args.steps is not None:
+        require_at_least("--steps", args.steps, maximum=MAX_STEPS)
     if args.checkpoint_every is not None and args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every {args.checkpoint_every}: expected an integer >= 0 "
                          f"(0 = only at the end of training)")
@@ -415,8 +446,13 @@ def _run(args: argparse.Namespace) -> int:
         saved = read_run_config(cfg_path) if cfg_path.exists() else {}
         if args.algo is not None and saved.get("method") not in (None, args.algo):
             raise ValueError(f"--algo {args.algo!r} but {args.out} holds a {saved.get('method')!r} run")
+        start = _checkpoint_step(Path(args.out))
         agent, run_dir = resume(args.out, steps=args.steps, device=None if args.device == "auto" else args.device,
                                 progress=progress)
+        if start is not None and int(getattr(agent, "num_timesteps", 0)) <= start:
+            print(f"run folder {run_dir} was already finished at {start} transitions; nothing to train "
+                  f"(give a larger --steps to continue it)")
+            return 0
     else:
         if args.algo is None:
             raise ValueError("--algo METHOD is required (or --resume --out RUN_DIR)")
