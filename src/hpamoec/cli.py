@@ -1,13 +1,17 @@
 """The ``hpamoec`` command line.
 
 Each sub-command lives in the module that owns it and exposes ``add_arguments(parser)`` and
-``run(args) -> int``; this file only wires them up (imports are lazy so ``--help`` is fast).
+``run(args) -> int``; this file only wires them up. Only the module of the command being run is
+imported (``hpamoec --help`` imports none, ``hpamoec train --help`` only train's, and no
+``add_arguments`` imports torch), so help is instant. Every command runs torch at
+``--torch-threads`` threads, 1 by default, set here once (:func:`hpamoec.utils.device.set_torch_threads`).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import sys
 
 # name -> (module, one-line help)
@@ -20,31 +24,45 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "report": ("hpamoec.experiments.report", "tables and figures from a sweep's runs"),
     "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
-    "bench": ("hpamoec.bench", "benchmarks: sim, env, update"),
-    "highd": ("hpamoec.data.cli", "HighD-format tools (synthesise recordings from the simulator)"),
+    "bench": ("hpamoec.bench", "benchmarks: sim, env, update, train"),
+    "highd": ("hpamoec.data.cli", "HighD-format tools: synthesise recordings from the simulator, validate them (info)"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_of(argv: list[str]) -> str | None:
+    """The sub-command ``argv`` names (its first word that is one), or None."""
+    return next((a for a in argv if a in COMMANDS), None)
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``argv`` only the command it names gets its arguments (its module is
+    imported), the others only their one-line help. ``argv=None``: every command's (all imported)."""
     parser = argparse.ArgumentParser(
         prog="hpamoec",
         description="Hybrid-action multi-objective RL for highway driving (HPA-MoEC).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    wanted = None if argv is None else _command_of(argv)
     for name, (module, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
+        if argv is not None and name != wanted:
+            continue
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:  # an optional extra is missing
             p.set_defaults(_missing=f"{name}: cannot import {module}: {exc}")
             continue
-        mod.add_arguments(p)
+        if "argv" in inspect.signature(mod.add_arguments).parameters:  # sub-commands of its own (bench): lazy too
+            mod.add_arguments(p, argv)
+        else:
+            mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
@@ -53,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         print(args._missing, file=sys.stderr)
         return 2
     try:
+        from hpamoec.utils.device import set_torch_threads
+
+        set_torch_threads(getattr(args, "torch_threads", None))  # commands without the flag: the default
         return int(args._run(args) or 0)
     except (ValueError, TypeError, KeyError, OSError) as exc:  # OSError: missing files, permissions, full disks
         if getattr(args, "debug", False):

@@ -144,9 +144,9 @@ def test_sweep_workers_get_one_thread_unless_told(tmp_path, monkeypatch, argv, t
     launched: list[str | None] = []
     real = sweep_mod._launch
 
-    def spy(cmd, logs, n, *rest):
+    def spy(cmd, logs, n, *rest, **kw):
         launched.append(n)
-        return real(cmd, logs, n, *rest)
+        return real(cmd, logs, n, *rest, **kw)
 
     monkeypatch.setattr(sweep_mod, "_launch", spy)
     out = tmp_path / "s"

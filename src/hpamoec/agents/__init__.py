@@ -1,17 +1,16 @@
-"""HPA-MoEC, its ablations, and the Stable-Baselines3 baselines."""
+"""HPA-MoEC, its ablations, and the Stable-Baselines3 baselines.
 
-from hpamoec.agents.config import PRESETS, VARIANTS, HPAMoECConfig, make_config
-from hpamoec.agents.hpamoec import HPAMoEC, UpdateStats
+Every name is imported on first use, so that reading the method table or a config (the CLI's
+``--help``) does not load torch, and Stable-Baselines3 (an optional extra) only when asked for.
+"""
 
-__all__ = ["HPAMoEC", "HPAMoECConfig", "UpdateStats", "make_config", "VARIANTS", "PRESETS"]
-
-# Baselines, the rule-based driver and the method registry (lazy: Stable-Baselines3 is an optional
-# extra and the rule driver loads the simulator).
 _LAZY_EXPORTS = {
+    "HPAMoEC": "hpamoec", "UpdateStats": "hpamoec", "HPAMoECConfig": "config", "make_config": "config",
+    "VARIANTS": "config", "PRESETS": "config",
     "SB3Agent": "baselines", "make_sb3_config": "baselines", "RuleBasedDriver": "rule_based",
     "RuleConfig": "rule_based", "make_agent": "registry", "load_agent": "registry",
 }
-__all__ += list(_LAZY_EXPORTS)
+__all__ = list(_LAZY_EXPORTS)
 
 
 def __getattr__(name: str):

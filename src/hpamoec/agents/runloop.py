@@ -65,6 +65,9 @@ def set_global_rng_state(state: Mapping[str, Any]) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
+PROGRESS_KEYS = ("length", "return_total", "AR", "AS", "collision")  # the last episode's, on the progress bar / line
+
+
 def _next_due(due: int, step: int, every: int) -> int:
     """The first multiple of ``every`` past ``step`` on the grid ``due + k * every``."""
     return due + every * max(1, math.ceil((step - due + 1) / every))
@@ -108,10 +111,10 @@ class RunLoop:
 
             self.logger = RunLogger(self.owner.run_dir, resume_step=step or None)
             self.logger.write_config(dict(config))
-        if progress_bar:
-            from tqdm.auto import tqdm
+        if progress_bar:  # a tqdm bar on a terminal, else a plain line every N seconds (utils/progress.py)
+            from hpamoec.utils.progress import progress_bar as make_bar
 
-            self._bar = tqdm(total=total, initial=step, unit="step", desc=self.desc)
+            self._bar = make_bar(total, initial=step, unit="step", desc=self.desc)
         self.callback, self.stopped = callback, False
         self._t_interval = (time.perf_counter(), step)
 
@@ -140,10 +143,14 @@ class RunLoop:
     def after_step(self, episodes: Iterable[tuple[int, Mapping[str, Any]]] = ()) -> bool:
         """After every vector step: episode rows, bar, progress row and checkpoint when due, then the
         user callback. Returns False when the callback asked to stop."""
+        episodes = list(episodes)
         for i, row in episodes:
             self.episode(i, row)
         n = int(self.owner.num_timesteps)
         if self._bar is not None:
+            if episodes:  # the last finished episode's metrics beside the step count
+                last = episodes[-1][1]
+                self._bar.set_postfix({k: last[k] for k in PROGRESS_KEYS if k in last}, refresh=False)
             self._bar.update(n - self._bar.n)
         if n >= self.next_log:
             self.log()

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
+from hpamoec.experiments.cli_args import ARGUMENTS
+
 BENCHES = {
     "sim": ("hpamoec.bench.sim", "vehicle-ticks/s of our simulator vs highway-env"),
     "env": ("hpamoec.bench.env", "env steps/s of our env (each action mode) vs highway-env"),
@@ -17,10 +19,15 @@ BENCHES = {
 }
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_arguments(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> None:
+    """The benchmarks' parsers; with ``argv`` only the benchmark it names is imported (as in
+    ``hpamoec.cli``: the others, which import torch, give only their one-line help)."""
     sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
+    wanted = None if argv is None else next((a for a in argv if a in BENCHES), None)
     for name, (module, help_text) in BENCHES.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
+        if argv is not None and name != wanted:
+            continue
         p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
         try:
             mod = importlib.import_module(module)
@@ -29,6 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             continue
         mod.add_arguments(p)
         p.set_defaults(_bench_run=mod.run)
+
+
+def add_torch_threads(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--torch-threads`` (``--threads`` still accepted) of the benchmarks that run a model."""
+    parser.add_argument("--torch-threads", "--threads", dest="torch_threads", **ARGUMENTS["--torch-threads"])
 
 
 def run(args: argparse.Namespace) -> int:

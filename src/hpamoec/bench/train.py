@@ -26,6 +26,8 @@ from typing import Any
 
 import torch
 
+from hpamoec.bench import add_torch_threads
+
 ENV_OVERRIDES: dict[str, Any] = {}  # the method's default env (docs/mdp.md)
 
 
@@ -40,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-sb3", action="store_true", help="skip the SB3 SAC-H peer rows")
     parser.add_argument("--no-processes", action="store_true",
                         help="skip the rows of P separate single-agent processes (the peer of each population P > 1)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
+    add_torch_threads(parser)
     parser.add_argument("--device", default="cpu", help="auto | cpu | cuda (default cpu)")
 
 
@@ -85,9 +87,9 @@ def _one_process(preset: str, seed: int, num_envs: int, seconds: float, device: 
     """One of :func:`time_processes`' processes: HPA-MoEC alone with seed ``seed``."""
     from hpamoec.agents import HPAMoEC
     from hpamoec.envs import make_vector_env
+    from hpamoec.utils.device import set_torch_threads
 
-    if threads:
-        torch.set_num_threads(threads)
+    set_torch_threads(threads)  # a fresh process: the same rule as the command's
     cfgs, env_cfgs = _configs("hpa-moec", preset, seed + 1, device)
     agent = HPAMoEC(make_vector_env(num_envs, config=env_cfgs[seed], seed=cfgs[seed].seed), cfgs[seed])
     try:
@@ -146,8 +148,6 @@ def run(args: argparse.Namespace) -> int:
 
     if any(P < 1 for P in args.populations) or args.num_envs < 1 or args.seconds <= 0:
         raise ValueError("--populations and --num-envs take integers >= 1 and --seconds a positive time")
-    if args.threads:
-        torch.set_num_threads(args.threads)
     device = str(resolve_device(args.device))
     facts = machine(device)
     rows = []
@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
             rows.append(time_hpamoec(preset, P, args.num_envs, args.seconds, device))
         if not args.no_processes:
             for P in (P for P in args.populations if P > 1):
-                rows.append(time_processes(preset, P, args.num_envs, args.seconds, device, args.threads))
+                rows.append(time_processes(preset, P, args.num_envs, args.seconds, device, args.torch_threads))
         if not args.no_sb3:
             rows.append(time_sb3(preset, args.num_envs, args.seconds, device))
     facts["load_average_end"] = [round(x, 2) for x in os.getloadavg()]

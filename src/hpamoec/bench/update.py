@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from hpamoec.agents.networks import MultiPassCritic
+from hpamoec.bench import add_torch_threads
 
 
 class ReferenceUpdate:
@@ -169,7 +170,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--state-dim", type=int, default=42, help="state size (paper: 42)")
     parser.add_argument("--options", type=int, default=3, help="K discrete options (paper: 3)")
     parser.add_argument("--param-dim", type=int, default=2, help="parameters per option (paper: 2)")
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
+    add_torch_threads(parser)
     parser.add_argument("--repeats", type=int, default=10, help="timed updates per side (best is reported)")
     parser.add_argument("--warmup", type=int, default=3, help="untimed updates per side first")
     parser.add_argument("--device", default="auto", help="auto | cpu | cuda")
@@ -183,8 +184,6 @@ def run(args: argparse.Namespace) -> int:
     from hpamoec.agents import HPAMoEC, make_config
     from hpamoec.utils.device import resolve_device
 
-    if args.threads:
-        torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     N, M, B, K, S, D = args.objectives, args.critics, args.batch, args.options, args.state_dim, args.param_dim
     omega = tuple([1.0 / N] * N)

@@ -21,11 +21,18 @@ def _field(name: str, extra: str = "") -> str:
     return f"{_DOCS[name].rstrip('.')}{extra}"
 
 
+# every road steps at once, so a run ends at the first whole vector step at or past --steps
+STEPS_ROUNDING = "rounded up to a multiple of --num-envs (3000 with 16 roads gives 3008)"
+
 # flag -> argparse keywords; "help" may hold {default}-style argparse placeholders
 ARGUMENTS: dict[str, dict[str, Any]] = {
-    "--preset": {"default": "paper", "help": "agent preset: 'paper' (the paper's settings) or 'cpu' (small networks "
-                                              "for quick runs) (default: %(default)s)"},
-    "--steps": {"type": int, "default": None, "help": _field("total_timesteps", "; default: the preset's")},
+    "--preset": {"default": "cpu",
+                 "help": "agent preset: 'cpu' (2 x 64 networks, batch 64: HPA-MoEC learns about 170 transitions/s on "
+                         "a quiet 2-core CPU, 2 minutes per 20,000) or 'paper' (the paper's 3 x 256, batch 256: about "
+                         "6.8 transitions/s there, 8 hours per 200,000-transition run; docs/performance.md) "
+                         "(default: %(default)s)"},
+    "--steps": {"type": int, "default": None, "help": _field("total_timesteps", "; default: the preset's")
+                + "; " + STEPS_ROUNDING},
     "--num-envs": {"type": int, "default": 16, "help": "roads simulated in parallel, B (default: %(default)s)"},
     "--seed": {"type": int, "default": 0, "help": _field("seed", " (default: %(default)s)")},
     "--episodes": {"type": int, "default": 200, "help": "test episodes (paper: 200; default: %(default)s)"},
@@ -39,15 +46,18 @@ ARGUMENTS: dict[str, dict[str, Any]] = {
                           "reward.weights and the agent's omega are one setting)"},
     "--checkpoint-every": {"type": int, "default": None, "help": _field("checkpoint_every", "; default: the preset's")},
     "--device": {"default": "auto", "help": _field("device", " (default: %(default)s)")},
-    "--torch-threads": {"type": int, "default": 1,
-                        "help": "torch.set_num_threads (default 1: on shared cores 2 threads ran the update 2.5-46x "
-                                "slower, docs/performance.md; 0 = torch's default)"},
+    "--torch-threads": {"type": int, "default": 1, "metavar": "N",
+                        "help": "torch/OpenMP threads (default 1, as every hpamoec command: on shared cores 2 threads "
+                                "ran the update 2.5-46x and evaluation 20x slower, docs/performance.md; 0 = torch's "
+                                "default)"},
     "--engine": {"choices": ("ours", "highway-env"), "default": "ours",
                  "help": "traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
                          "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)"},
     "--highd-dir": {"default": None, "help": "folder of HighD-format recordings (XX_tracks.csv, XX_tracksMeta.csv, "
                                              "XX_recordingMeta.csv)"},
-    "--progress": {"action": argparse.BooleanOptionalAction, "default": True, "help": "show a progress bar (default: on)"},
+    "--progress": {"action": argparse.BooleanOptionalAction, "default": True,
+                   "help": "show progress: a bar on a terminal, else one line every 10 s (HPAMOEC_PROGRESS_SECONDS) "
+                           "with steps, rate, ETA and the last episode's metrics (default: on)"},
     "--debug": {"action": "store_true", "help": "show tracebacks instead of one-line errors"},
 }
 

@@ -126,10 +126,10 @@ def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str
     next_k = first
     rows: dict[int, dict[str, Any]] = {}
     bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    if progress:  # a bar on a terminal, plain lines into a file or pipe
+        from hpamoec.utils.progress import progress_bar
 
-        bar = tqdm(total=episodes, unit="episode", desc=f"evaluate {method}".strip())
+        bar = progress_bar(episodes, unit="episode", desc=f"evaluate {method}".strip())
     try:
         while len(rows) < episodes:
             if batch_invariant:
@@ -149,6 +149,7 @@ def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str
                 rows[k] = {"method": method, "seed": seed + k, "episode": k,
                            **{key: float(np.asarray(v)[i]) for key, v in metrics.items() if not key.startswith("_")}}
                 if bar is not None:
+                    bar.set_postfix({key: rows[k][key] for key in ("AR", "AS", "CR_episode") if key in rows[k]})
                     bar.update(1)
                 if next_k < episodes:
                     episode_of[i] = next_k
@@ -281,7 +282,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch-invariant", action=argparse.BooleanOptionalAction, default=True,
                    help="predict road by road so results are bit-identical for any --num-envs (default: on; "
                         "--no-batch-invariant predicts all roads at once: faster, last-bit differences across B)")
-    add_shared(p, ["--device", "--progress", "--debug"],
+    add_shared(p, ["--device", "--torch-threads", "--progress", "--debug"],
                {"--device": {"default": "cpu", "help": "torch device for the policy (default: %(default)s)"}})
 
 
@@ -339,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
         name = f"{args.scenario}_seed{args.seed}_n{args.episodes}.csv"
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
-                   scenario=args.scenario, progress=args.progress and sys.stderr.isatty(), out=out,
+                   scenario=args.scenario, progress=args.progress, out=out,
                    batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
                    extra={"checkpoint": str(ckpt) if ckpt is not None else None,
                           "num_timesteps": int(getattr(agent, "num_timesteps", 0))})

@@ -46,7 +46,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
-from hpamoec.experiments.cli_args import add_shared
+from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
@@ -121,10 +121,10 @@ class FrontConfig:
     out: str = doc("Front folder OUT.", "")
     methods: tuple[str, ...] = doc("Learning methods, in METHODS order (HPA-MoEC family: one population per seed).",
                                    DEFAULT_METHODS)
-    seeds: tuple[int, ...] = doc("Training seeds (issue 17: at least 3).", (0, 1, 2))
+    seeds: tuple[int, ...] = doc("Training seeds (at least 3 for an interval over seeds).", (0, 1, 2))
     omegas: tuple[float, ...] = doc("omega_safe values of the grid; omega = (w, 1 - w) on (R_safe, R_gen).",
                                     DEFAULT_OMEGAS)
-    steps: int = doc("Training transitions per run, i.e. per population member (issue 17: >= 50,000).", 0)
+    steps: int = doc("Training transitions per run, i.e. per population member (docs/results.md: 50,000).", 0)
     preset: str = doc("Agent preset of every method: paper or cpu.", "cpu")
     num_envs: int = doc("Roads per run (per member), B.", 16)
     episodes: int = doc("Test episodes per run, the same seeded ones for all (paper: 200).", 200)
@@ -138,7 +138,8 @@ class FrontConfig:
     ref_point: tuple[float, float] | None = doc(
         "Hypervolume reference point (R_safe, R_gen) in return units; None: (0, 0), the worst attainable "
         "returns with normalised rewards (required with reward.normalize = false).", None)
-    progress: bool = doc("Progress bars (on a terminal).", False)
+    report_dir: str | None = doc("Report folder (None: OUT/report).", None)
+    progress: bool = doc("Progress: a bar on a terminal, plain lines into a file or pipe (utils/progress.py).", False)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "FrontConfig":
@@ -151,7 +152,7 @@ class FrontConfig:
                    eval_num_envs=args.eval_num_envs, overrides=parse_overrides(args.set_),
                    env_overrides=parse_env_overrides(args.env_set), checkpoint_every=args.checkpoint_every,
                    device=args.device, engine=args.engine, ref_point=parse_ref_point(args.ref_point),
-                   progress=bool(args.progress) and sys.stderr.isatty())
+                   report_dir=args.report_out, progress=bool(args.progress))
 
 
 def parse_ref_point(text: str | None) -> tuple[float, float] | None:
@@ -534,9 +535,11 @@ def compare_methods(points, ref_point: Sequence[float],
                                        "seeds"])
 
 
-def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figures: bool = True) -> dict[str, Any]:
-    """Write OUT/report/ from the evaluated runs: points.csv, nondominated.csv, indicators.csv,
-    front.png, front.md, report.json; returns their paths and the tables."""
+def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figures: bool = True,
+                report_dir: str | Path | None = None) -> dict[str, Any]:
+    """Write ``report_dir`` (default OUT/report/) from the evaluated runs: points.csv,
+    nondominated.csv, indicators.csv, comparisons.csv, front.png, front.md, report.json; returns
+    their paths and the tables."""
     from hpamoec.utils.io import atomic_write_json, atomic_write_text
 
     out = Path(out)
@@ -547,7 +550,9 @@ def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figur
     if points.empty:
         raise ValueError(f"{out}: no run has an evaluation on the front's test episodes yet (eval/sim.json); "
                          f"train first: hpamoec front --out {out} --steps N ...")
-    rep = out / REPORT_DIR
+    rep = Path(report_dir) if report_dir is not None else out / REPORT_DIR
+    if rep.exists() and not rep.is_dir():
+        raise ValueError(f"--report-out {rep} is a file, not a folder")
     rep.mkdir(parents=True, exist_ok=True)
     per_seed = seed_indicators(points, ref)
     ind, nd = indicators(points, ref, per_seed)
@@ -635,16 +640,18 @@ def front(cfg: FrontConfig) -> dict[str, Any]:
     evaluated = sum(evaluate_run(out, settings, m, w, s) for m in cfg.methods for w in cfg.omegas for s in cfg.seeds)
     _say(f"{sum(v != 'skipped' for v in trained.values())} runs trained, {evaluated} evaluated "
          f"({time.perf_counter() - t0:.1f} s)")
-    return {"trained": trained, "evaluated": evaluated, "report": make_report(out, cfg.ref_point)}
+    return {"trained": trained, "evaluated": evaluated, "report": make_report(out, cfg.ref_point,
+                                                                              report_dir=cfg.report_dir)}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.formatter_class = argparse.RawDescriptionHelpFormatter
     p.epilog = (
         "examples:\n"
-        "  hpamoec front --steps 50000 --seeds 0-2 --out runs/front50k          # issue 17's budget\n"
+        "  hpamoec front --steps 50000 --seeds 0-2 --out runs/front50k          # docs/results.md's front\n"
         "  hpamoec front --steps 300 --seeds 0 --omegas 0.2,0.8 --episodes 4 --env-set duration=10 --out /tmp/f\n"
         "  hpamoec front --report --out runs/front50k                           # the report only\n"
+        "  hpamoec front --report --out results/front50k --report-out /tmp/rep  # ... into another folder\n"
         "Re-running the same command resumes (finished runs skipped, interrupted ones continue from\n"
         "checkpoints/latest.pt). See docs/results.md, 'Beyond the paper: the Pareto front over omega'."
     )
@@ -656,10 +663,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="omega_safe values, omega = (w, 1 - w) on (R_safe, R_gen) (default: 7 values from 0.1 to 0.9 "
                         "plus the paper's 0.4: " + ",".join(f"{w:g}" for w in DEFAULT_OMEGAS) + ")")
     add_shared(p, ["--steps", "--out", "--preset", "--num-envs", "--episodes"], {
-        "--steps": {"help": "training transitions per run / population member (issue 17: >= 50000); required "
-                            "unless --report"},
+        "--steps": {"help": "training transitions per run / population member (docs/results.md's "
+                            "front: 50000), " + STEPS_ROUNDING + "; required unless --report"},
         "--out": {"required": True, "help": "front folder OUT"},
-        "--preset": {"default": "cpu", "help": "agent preset: paper or cpu (default: %(default)s)"},
         "--episodes": {"help": "test episodes per run, the same seeded ones for all (default: %(default)s)"}})
     p.add_argument("--eval-seed", type=int, default=DEFAULT_EVAL_SEED,
                    help="test episode k starts from seed EVAL_SEED + k (default: %(default)s)")
@@ -669,7 +675,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="hypervolume reference point in return units (default: 0,0, the worst attainable returns "
                         "with normalised rewards; required with --env-set reward.normalize=false; negative values as --ref-point=-5,-5)")
     p.add_argument("--report", action="store_true",
-                   help="only write OUT/report/ from the runs evaluated so far (no training)")
+                   help="only write the report (OUT/report/, or --report-out) from the runs evaluated so far "
+                        "(no training)")
+    p.add_argument("--report-out", default=None, metavar="DIR",
+                   help="report folder, as `hpamoec report --out` (default: OUT/report); e.g. regenerate a "
+                        "committed front's report elsewhere to compare it")
     add_shared(p, ["--set", "--env-set", "--checkpoint-every", "--device", "--engine", "--torch-threads",
                    "--progress", "--debug"], {
         "--set": {"help": "agent config override for every method (repeatable; omega is set by --omegas)"},
@@ -677,12 +687,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.torch_threads:
-        import torch
-
-        torch.set_num_threads(args.torch_threads)
     if args.report:
-        res = make_report(args.out, parse_ref_point(args.ref_point))
+        res = make_report(args.out, parse_ref_point(args.ref_point), report_dir=args.report_out)
     else:
         if not args.steps:
             raise ValueError("--steps is required (training transitions per run), unless --report")

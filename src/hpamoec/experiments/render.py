@@ -22,6 +22,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from hpamoec.agents.methods import env_config_for, method_spec
+from hpamoec.experiments.cli_args import add_shared
 
 
 class RandomPolicy:
@@ -154,8 +155,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="frames per second of the video (default: the simulation frequency, i.e. real time)")
     p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
                    help="env config override by dotted path (repeatable), e.g. --env-set render.width=900")
-    p.add_argument("--device", default="cpu", help="torch device for the policy (default: %(default)s)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    add_shared(p, ["--device", "--torch-threads", "--debug"],
+               {"--device": {"default": "cpu", "help": "torch device for the policy (default: %(default)s)"}})
 
 
 def run(args: argparse.Namespace) -> int:

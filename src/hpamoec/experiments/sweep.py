@@ -8,7 +8,7 @@ Layout of a sweep folder (docs/experiments.md; the report and other tools rely o
       <method>/seed<S>/done.json       written atomically once training reached the sweep's step count
       <method>/seed<S>/eval/<scenario>.csv / .json   per-episode metrics / summary of the final checkpoint
       <method>/seed<S>/eval/steps/sim_<M>.csv / .json  the same for the step checkpoint of --eval-at milestone M
-      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (progress bars redrawn every 30 s)
+      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (a progress line every 30 s, echoed by the sweep)
 
 Each (method, seed) is one *run*: train (or resume from ``checkpoints/latest.pt``, or skip when
 ``done.json`` exists), then evaluate the final checkpoint on every scenario whose CSV is missing
@@ -45,9 +45,10 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, method_spec
-from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
+from hpamoec.utils.progress import fmt_time, is_progress_line
 from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
 SWEEP_FILE = "sweep.json"
@@ -56,7 +57,7 @@ LOG_FILE = "train.log"
 SCENARIOS = ("sim", "highd")
 
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
-LOG_PROGRESS_SECONDS = 30  # a worker's progress bars redraw at most this often in its train.log (TQDM_MININTERVAL)
+LOG_PROGRESS_SECONDS = 30  # seconds between a worker's progress lines in its train.log and the sweep's output
 EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given (issue 16: 100)
 HIGHD_SPEED_SCALE = 1.0  # the highd scenario's replay speed unless given: real speed (docs/highd.md)
 STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
@@ -427,10 +428,10 @@ def _write_done(run_dir: Path, n: int, steps: int, how: str, t0: float, members:
 
 
 def _set_threads(settings: Mapping[str, Any]) -> None:
-    if settings.get("torch_threads"):
-        import torch
+    """A worker runs torch at the sweep's ``torch_threads`` (the rule of every command, utils/device.py)."""
+    from hpamoec.utils.device import set_torch_threads
 
-        torch.set_num_threads(int(settings["torch_threads"]))
+    set_torch_threads(settings.get("torch_threads"), "sweep.json torch_threads")
 
 
 def _train_kwargs(settings: Mapping[str, Any], method: str) -> dict[str, Any]:
@@ -770,10 +771,13 @@ class WorkerProcesses:
         return live
 
 
-def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int, procs: WorkerProcesses | None = None) -> int:
+def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int, procs: WorkerProcesses | None = None,
+            echo: str | None = None) -> int:
     """Run one worker with its output appended to its log(s) (a population task writes every
     member's train.log); returns the exit code. The process is tracked in ``procs`` while it runs,
-    so a stopped sweep can terminate it; a worker ended that way gets a last line in its log(s)."""
+    so a stopped sweep can terminate it; a worker ended that way gets a last line in its log(s).
+    ``echo``: print the worker's progress lines (utils/progress.py) on the sweep's stdout too,
+    after ``echo`` (e.g. ``hpa-moec/seed0,seed1``), so the sweep shows each worker's progress."""
     procs = procs if procs is not None else WorkerProcesses()
     env = dict(os.environ)
     if threads:
@@ -781,6 +785,7 @@ def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int, procs:
             env[k] = str(threads)
     env.setdefault("PYTHONUNBUFFERED", "1")
     env.setdefault("TQDM_MININTERVAL", str(LOG_PROGRESS_SECONDS))  # tqdm reads its defaults from TQDM_*
+    env.setdefault("HPAMOEC_PROGRESS_SECONDS", str(LOG_PROGRESS_SECONDS))  # the plain progress lines' interval
     paths = [log_paths] if isinstance(log_paths, str) else list(log_paths)
     logs = []
     try:
@@ -789,17 +794,16 @@ def _launch(cmd: list[str], log_paths: str | Sequence[str], threads: int, procs:
             logs.append(open(path, "ab"))
             logs[-1].write(f"\n===== {time.strftime('%Y-%m-%dT%H:%M:%S')} {' '.join(cmd)}\n".encode())
             logs[-1].flush()
-        single = len(logs) == 1
-        proc = procs.popen(cmd, stdout=logs[0] if single else subprocess.PIPE, stderr=subprocess.STDOUT,
-                           stdin=subprocess.DEVNULL, env=env)
+        proc = procs.popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
         try:
-            if not single:
-                assert proc.stdout is not None
-                with proc.stdout:
-                    for chunk in iter(lambda: proc.stdout.read1(65536), b""):
-                        for log in logs:
-                            log.write(chunk)
-                            log.flush()
+            assert proc.stdout is not None
+            with proc.stdout:
+                for line in proc.stdout:  # whole lines (a tqdm redraw without a newline waits for the next)
+                    for log in logs:
+                        log.write(line)
+                        log.flush()
+                    if echo is not None and is_progress_line(text := line.decode(errors="replace")):
+                        print(f"{echo}: {text.rstrip()}", flush=True)
             rc = proc.wait()
         except BaseException:  # as subprocess.call does: never leave the worker behind
             proc.kill()
@@ -847,7 +851,7 @@ class Tracker:
                 else:
                     self.failed.append((method, seed, log))
                     status = f"FAILED (exit {rc}; log {log})"
-                print(f"{method}/seed{seed}: {status} in {_fmt_time(seconds)} | {self.line()}", flush=True)
+                print(f"{method}/seed{seed}: {status} in {fmt_time(seconds)} | {self.line()}", flush=True)
 
     def start(self, runs: int = 1) -> None:
         with self.lock:
@@ -865,15 +869,10 @@ class Tracker:
         eta = "?"
         if self.durations:
             mean = sum(self.durations) / len(self.durations)
-            eta = _fmt_time(mean * (pending + 0.5 * self.running) / max(1, self.workers))
+            eta = fmt_time(mean * (pending + 0.5 * self.running) / max(1, self.workers))
         return (f"{finished}/{self.total} finished: done {self.done}, failed {len(self.failed)}, "
-                f"running {self.running}, pending {pending}, elapsed {_fmt_time(time.perf_counter() - self.t0)}, "
+                f"running {self.running}, pending {pending}, elapsed {fmt_time(time.perf_counter() - self.t0)}, "
                 f"ETA {eta}")
-
-
-def _fmt_time(s: float) -> str:
-    s = int(round(s))
-    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else (f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s")
 
 
 class SweepStopped(KeyboardInterrupt):
@@ -958,7 +957,8 @@ def execute(runs_dir: Path, todo: list[tuple[str, int]], backend: str = "local",
             tracker.start(len(seeds))
             t0 = time.perf_counter()
             try:
-                rc = _launch(worker_command(runs_dir, method, seeds), [str(p) for p in logs], threads, procs)
+                rc = _launch(worker_command(runs_dir, method, seeds), [str(p) for p in logs], threads, procs,
+                             echo=f"{method}/{','.join(f'seed{s}' for s in seeds)}")
             except WorkersStopped:
                 tracker.start(-len(seeds))
                 return
@@ -1181,9 +1181,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="comma-separated methods (default: all): " + ", ".join(METHODS))
     p.add_argument("--seeds", default="0-5", help="seeds, e.g. 0-5 or 0,2,7 (paper: six; default: %(default)s)")
     add_shared(p, ["--steps", "--out", "--preset", "--num-envs", "--episodes"], {
-        "--steps": {"required": True, "help": "training transitions per run (paper: 200000)"},
+        "--steps": {"required": True, "help": f"training transitions per run (paper: 200000), {STEPS_ROUNDING}"},
         "--out": {"required": True, "help": "sweep folder RUNS_DIR"},
-        "--preset": {"default": "cpu", "help": "agent preset: paper or cpu (default: %(default)s)"},
         "--num-envs": {"help": "roads per training run, B (default: %(default)s)"},
         "--episodes": {"help": "test episodes per run and scenario (default: %(default)s)"}})
     p.add_argument("--eval-seed", type=int, default=DEFAULT_EVAL_SEED,

@@ -336,12 +336,6 @@ def _checkpoint_step(run_dir: Path) -> int | None:
 # ---------------------------------------------------------------------------------------------
 # command line
 # ---------------------------------------------------------------------------------------------
-def _config_help() -> str:
-    return ("agent config fields: see `python -c \"from hpamoec.agents.registry import config_class; "
-            "from hpamoec.utils.config import field_docs; print(field_docs(config_class('sac-h')))\"` "
-            "or docs/agent.md and docs/baselines.md")
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.formatter_class = argparse.RawDescriptionHelpFormatter
     methods = ", ".join(f"{m} ({s.label})" for m, s in METHODS.items())
@@ -352,7 +346,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "  hpamoec train --algo sac-h --preset cpu --steps 5000 --num-envs 8 --set learning_rate=3e-4\n"
         "  hpamoec train --algo dqn --env-set duration=60 --env-set action.acc_max=2\n"
         "  hpamoec train --resume --out runs/hpa-moec-s0          # continue from checkpoints/latest.pt\n\n"
-        + _config_help()
+        "agent config fields (--set KEY=VALUE): docs/agent.md (the HPA-MoEC family) and docs/baselines.md (the SB3\n"
+        "baselines); an unknown key is refused with the list of the method's keys"
     )
     p.add_argument("--algo", choices=sorted(METHODS), default=None, metavar="METHOD",
                    help="method to train (required unless --resume): " + ", ".join(sorted(METHODS)))
@@ -378,9 +373,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hpamoec.utils.device import check_device, check_threads
+    from hpamoec.utils.device import check_device
 
-    check_threads(args.torch_threads)
     check_device(args.device)
     if args.seed < 0:
         raise ValueError(f"--seed {args.seed}: expected an integer >= 0")
@@ -389,11 +383,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.checkpoint_every is not None and args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every {args.checkpoint_every}: expected an integer >= 0 "
                          f"(0 = only at the end of training)")
-    if args.torch_threads:
-        import torch
-
-        torch.set_num_threads(args.torch_threads)
-    progress = bool(args.progress) and sys.stderr.isatty()
+    progress = bool(args.progress)  # a bar on a terminal, plain lines into a file or pipe (utils/progress.py)
     t0 = time.perf_counter()
     if args.resume:
         if args.out is None:

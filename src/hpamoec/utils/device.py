@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
+import sys
 
 _DEVICE = re.compile(r"^(auto|cpu|mps|cuda(:\d+)?)$")
 
@@ -33,6 +35,29 @@ def check_device(device: str, what: str = "--device") -> str:
 def check_threads(n: int | None, what: str = "--torch-threads") -> None:
     if n is not None and int(n) < 0:
         raise ValueError(f"{what} {n}: expected an integer >= 0 (0 = torch's default)")
+
+
+DEFAULT_THREADS = 1  # the one thread rule of every command (docs/performance.md, "Threads")
+
+
+def set_torch_threads(n: int | None = DEFAULT_THREADS, what: str = "--torch-threads") -> int | None:
+    """The thread rule of every ``hpamoec`` command: torch (and the OpenMP/MKL pools under it) runs
+    ``n`` threads; None: the default, 1; 0: torch's own default (one per core). Returns the count set
+    (None for 0).
+
+    One thread, because on shared cores a second one made the update 2.5-46x slower and evaluation
+    20x slower (docs/performance.md). Before torch is imported this only sets OMP_NUM_THREADS and
+    MKL_NUM_THREADS, which torch reads when it loads, so a command that never runs a model does not
+    pay for importing torch; the worker processes it starts inherit them."""
+    n = DEFAULT_THREADS if n is None else n
+    check_threads(n, what)
+    if not n:
+        return None
+    for key in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[key] = str(int(n))
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(int(n))
+    return int(n)
 
 
 def resolve_device(device: str = "auto"):

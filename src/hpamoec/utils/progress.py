@@ -1,0 +1,96 @@
+"""Progress of a long job: a tqdm bar on a terminal, one plain line every N seconds otherwise.
+
+A bar redrawn into a log file or a pipe is unreadable, and tqdm writes nothing there until it
+redraws; so when stderr is not a terminal, :func:`progress_bar` returns a :class:`ProgressLines`
+that prints one line to stdout every ``HPAMOEC_PROGRESS_SECONDS`` seconds (default
+:data:`PROGRESS_SECONDS`), as Stable-Baselines3's logger prints its table::
+
+    [15:21:07] progress hpa-moec: 1,024/3,008 step (34%), 51.2 step/s, ETA 39s | length 200, AR 0.78
+
+Both offer the part of tqdm's interface the callers use: ``n``, ``update(k)``,
+``set_postfix(mapping)`` (the last episode's metrics) and ``close()``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from typing import Any, Mapping
+
+PROGRESS_SECONDS = 10.0  # seconds between two plain progress lines (HPAMOEC_PROGRESS_SECONDS overrides)
+PROGRESS_TAG = "progress"  # the word after the time stamp: how the sweep finds its workers' progress lines
+
+
+def progress_seconds() -> float:
+    """The plain lines' interval: ``HPAMOEC_PROGRESS_SECONDS`` if set (seconds >= 0), else the default."""
+    text = os.environ.get("HPAMOEC_PROGRESS_SECONDS", "")
+    try:
+        return max(0.0, float(text)) if text.strip() else PROGRESS_SECONDS
+    except ValueError:
+        raise ValueError(f"HPAMOEC_PROGRESS_SECONDS={text!r}: expected a number of seconds >= 0") from None
+
+
+def is_progress_line(line: str) -> bool:
+    """Whether ``line`` is one of :class:`ProgressLines`' lines."""
+    return line[11:11 + len(PROGRESS_TAG) + 1] == PROGRESS_TAG + " " and line.startswith("[")
+
+
+def fmt_time(s: float) -> str:
+    """``42s``, ``3m07s``, ``2h05m``."""
+    s = int(round(s))
+    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else (f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s")
+
+
+def _fmt_value(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+class ProgressLines:
+    """tqdm's counting without the bar: a plain line every ``seconds`` and a last one at ``close``."""
+
+    def __init__(self, total: int, initial: int = 0, unit: str = "step", desc: str = "", seconds: float | None = None,
+                 file: Any = None):
+        self.total, self.n, self.unit, self.desc = int(total), int(initial), unit, desc
+        self.seconds = progress_seconds() if seconds is None else float(seconds)
+        self.file = file
+        self.postfix: dict[str, Any] = {}
+        self._t0 = self._last = time.perf_counter()
+        self._n0 = self._printed = self.n
+
+    def update(self, k: int = 1) -> None:
+        self.n += int(k)
+        if time.perf_counter() - self._last >= self.seconds:
+            self._print()
+
+    def set_postfix(self, values: Mapping[str, Any], refresh: bool = False) -> None:
+        self.postfix = dict(values)
+
+    def close(self) -> None:
+        if self.n != self._printed:
+            self._print()
+
+    def line(self) -> str:
+        elapsed = time.perf_counter() - self._t0
+        rate = (self.n - self._n0) / elapsed if elapsed > 0 else 0.0
+        left = max(0, self.total - self.n)
+        eta = fmt_time(left / rate) if rate > 0 else "?"
+        pct = f" ({100 * self.n / self.total:.0f}%)" if self.total else ""
+        text = (f"[{time.strftime('%H:%M:%S')}] {PROGRESS_TAG} {self.desc or 'job'}: {self.n:,}/{self.total:,} "
+                f"{self.unit}{pct}, {rate:.3g} {self.unit}/s, elapsed {fmt_time(elapsed)}, ETA {eta}")
+        if self.postfix:
+            text += " | " + ", ".join(f"{k} {_fmt_value(v)}" for k, v in self.postfix.items())
+        return text
+
+    def _print(self) -> None:
+        print(self.line(), file=self.file or sys.stdout, flush=True)
+        self._last, self._printed = time.perf_counter(), self.n
+
+
+def progress_bar(total: int, initial: int = 0, unit: str = "step", desc: str = "") -> Any:
+    """A tqdm bar when stderr is a terminal, else :class:`ProgressLines` (plain lines on stdout)."""
+    if sys.stderr.isatty():
+        from tqdm.auto import tqdm
+
+        return tqdm(total=total, initial=initial, unit=unit, desc=desc)
+    return ProgressLines(total, initial=initial, unit=unit, desc=desc)

@@ -1,0 +1,185 @@
+"""What every `hpamoec` command shares: help without heavy imports, one thread rule, progress
+into a log file (utils/progress.py)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+import hpamoec.bench
+from hpamoec import cli
+from hpamoec.utils.progress import ProgressLines, is_progress_line, progress_bar
+
+SRC = str(Path(__file__).resolve().parents[2] / "src")
+HEAVY = ("torch", "stable_baselines3", "highway_env", "numba", "matplotlib", "pandas")
+
+
+def _env(**extra: str) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", ""), "OMP_NUM_THREADS": "1",
+            **extra}
+
+
+def test_help_imports_no_model_library():
+    """`hpamoec --help` and each command's `--help` (in this order, in one process) load none of the
+    heavy libraries: the parser imports only the named command's module, whose add_arguments
+    imports no torch. (bench's own benchmarks time torch, so `bench update --help` may.)"""
+    code = f"""
+import json, sys
+from hpamoec.cli import COMMANDS, main
+seen = {{}}
+for argv in [["--help"]] + [[c, "--help"] for c in COMMANDS]:
+    try:
+        main(argv)
+    except SystemExit:
+        pass
+    seen[" ".join(argv)] = [m for m in {HEAVY!r} if m in sys.modules]
+print(json.dumps(seen), file=sys.stderr)
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
+    assert res.returncode == 0, res.stderr
+    seen = json.loads(res.stderr.strip().splitlines()[-1])
+    assert set(seen) == {"--help", *(f"{c} --help" for c in cli.COMMANDS)}
+    assert all(mods == [] for mods in seen.values()), seen
+    assert "Hybrid-action" in res.stdout and "benchmarks: sim, env, update, train" in res.stdout
+
+
+# argv of each command up to its options: (argv, the module whose run() the command calls)
+COMMANDS = {
+    "train": (["train"], "hpamoec.experiments.train"),
+    "evaluate": (["evaluate"], "hpamoec.experiments.evaluate"),
+    "sweep": (["sweep", "--steps", "8", "--out", "x"], "hpamoec.experiments.sweep"),
+    "front": (["front", "--out", "x"], "hpamoec.experiments.front"),
+    "render": (["render"], "hpamoec.experiments.render"),
+    "bench update": (["bench", "update"], "hpamoec.bench"),
+    "bench train": (["bench", "train"], "hpamoec.bench"),
+}
+WITHOUT_A_MODEL = {  # no --torch-threads: they run at the default
+    "report": (["report", "runs"], "hpamoec.experiments.report"),
+    "export": (["export", "runs", "dest"], "hpamoec.experiments.export"),
+    "highd": (["highd"], "hpamoec.data.cli"),
+}
+
+
+@pytest.fixture
+def threads_seen(monkeypatch):
+    """Replace every command's run() by one that records torch's thread count; restore torch's."""
+    import importlib
+
+    before = torch.get_num_threads()
+    for key in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(key, os.environ.get(key, "1"))  # restored after the test
+    seen: list[int] = []
+    for _, module in {**COMMANDS, **WITHOUT_A_MODEL}.values():
+        monkeypatch.setattr(importlib.import_module(module), "run", lambda args: seen.append(torch.get_num_threads()))
+    yield seen
+    torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_every_command_with_a_model_runs_at_torch_threads(name, threads_seen):
+    argv, _ = COMMANDS[name]
+    torch.set_num_threads(2)
+    assert cli.main([*argv]) == 0  # the default: 1 thread
+    assert cli.main([*argv, "--torch-threads", "3"]) == 0
+    assert threads_seen == [1, 3] and os.environ["OMP_NUM_THREADS"] == "3"
+
+
+@pytest.mark.parametrize("name", sorted(WITHOUT_A_MODEL))
+def test_commands_without_a_model_run_at_the_default(name, threads_seen):
+    torch.set_num_threads(2)
+    assert cli.main(WITHOUT_A_MODEL[name][0]) == 0
+    assert threads_seen == [1]
+
+
+def test_bad_torch_threads_is_one_line_naming_the_flag(capsys):
+    assert cli.main(["evaluate", "--algo", "rule", "--torch-threads", "-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--torch-threads -1" in err and ">= 0" in err
+
+
+def test_bench_keeps_its_threads_alias():
+    args = cli.build_parser(["bench", "update"]).parse_args(["bench", "update", "--threads", "2"])
+    assert args.torch_threads == 2 and args._run is hpamoec.bench.run
+
+
+# ---------------------------------------------------------------------------------------------
+# progress
+# ---------------------------------------------------------------------------------------------
+def test_progress_lines_carry_steps_rate_eta_and_the_last_episode(capsys):
+    bar = ProgressLines(100, initial=10, desc="hpa-moec", seconds=0)
+    bar.set_postfix({"length": 20, "AR": 0.875})
+    bar.update(40)
+    quiet = ProgressLines(100, desc="quiet", seconds=3600)
+    quiet.update(5)
+    quiet.update(5)  # inside the interval: nothing yet
+    assert capsys.readouterr().out.count("\n") == 1
+    quiet.close()  # the last count is always printed
+    bar.close()  # nothing new since the last line
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 1 and "quiet: 10/100 step (10%)" in lines[0]
+    line = bar.line()
+    assert is_progress_line(line) and not is_progress_line("progress hpa-moec: 1/2")
+    for needle in ("progress hpa-moec: 50/100 step (50%)", " step/s", "ETA ", "| length 20, AR 0.875"):
+        assert needle in line, (needle, line)
+
+
+def test_a_terminal_gets_a_bar_and_a_file_plain_lines(monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    assert isinstance(progress_bar(10), ProgressLines)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    bar = progress_bar(10)
+    assert type(bar).__name__ == "tqdm" or "tqdm" in type(bar).__module__
+    bar.close()
+
+
+def test_progress_interval_from_the_environment(monkeypatch):
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "2.5")
+    assert ProgressLines(1).seconds == 2.5
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "soon")
+    with pytest.raises(ValueError, match="HPAMOEC_PROGRESS_SECONDS"):
+        ProgressLines(1)
+
+
+def test_train_into_a_log_file_writes_progress_lines_while_it_runs(tmp_path):
+    """`hpamoec train ... > log 2>&1`: stdout is a file, so plain lines come, each flushed when
+    printed (several, at rising steps, before the final summary line)."""
+    log = tmp_path / "log"
+    with open(log, "w") as fh:
+        rc = subprocess.call([sys.executable, "-m", "hpamoec.cli", "train", "--algo", "hpa-mo", "--steps", "96",
+                              "--num-envs", "4", "--env-set", "duration=5", "--set", "learning_starts=16",
+                              "--set", "batch_size=8", "--set", "hidden_sizes=8", "--out", str(tmp_path / "run")],
+                             stdout=fh, stderr=subprocess.STDOUT, env=_env(HPAMOEC_PROGRESS_SECONDS="0"), timeout=300)
+    text = log.read_text()
+    assert rc == 0, text
+    lines = text.splitlines()
+    progress = [line for line in lines if is_progress_line(line)]
+    steps = [int(line.split(": ")[1].split("/")[0].replace(",", "")) for line in progress]
+    assert len(progress) >= 3 and steps == sorted(steps) and steps[-1] == 96, text
+    assert lines.index(progress[-1]) < next(i for i, line in enumerate(lines) if line.startswith("trained 96"))
+    assert "| length " in progress[-1] and "Traceback" not in text
+
+
+def test_evaluate_reports_progress_per_episode(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "0")
+    assert cli.main(["evaluate", "--algo", "rule", "--episodes", "3", "--num-envs", "2", "--env-set", "duration=5",
+                     "--out", str(tmp_path / "rule.csv")]) == 0
+    progress = [line for line in capsys.readouterr().out.splitlines() if is_progress_line(line)]
+    assert [line.split(": ")[1].split(" ")[0] for line in progress] == ["1/3", "2/3", "3/3"]
+    assert "evaluate rule" in progress[0] and "| AR " in progress[-1]
+
+
+def test_the_sweep_shows_its_workers_progress_lines(tmp_path, capsys):
+    """A worker's progress lines go to its train.log and, after the run's name, to the sweep's stdout."""
+    from hpamoec.experiments.sweep import _launch
+
+    code = "print('[12:00:00] progress hpa-mo: 8/16 step (50%)'); print('other output')"
+    log = tmp_path / "train.log"
+    assert _launch([sys.executable, "-c", code], str(log), 1, echo="hpa-mo/seed0") == 0
+    assert capsys.readouterr().out.splitlines() == ["hpa-mo/seed0: [12:00:00] progress hpa-mo: 8/16 step (50%)"]
+    assert "progress hpa-mo: 8/16" in log.read_text() and "other output" in log.read_text()
