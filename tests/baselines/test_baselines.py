@@ -114,6 +114,19 @@ def test_sac_c_action_noise_and_wrong_env():
         SB3Agent(ScalarizeVectorReward(make_env("sac-h", 2)), make_sb3_config("sac-h", "cpu"))
 
 
+def test_an_sb3_agent_is_built_without_the_render_mode_warning():
+    """SB3's VecEnv warned on every SB3 train that the env has no render_mode (None is right: we
+    render the vector env); the adapter silences that message alone, not other warnings."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        agent = SB3Agent(make_env("sac-h", 2), make_sb3_config("sac-h", "cpu"))
+        warnings.warn("another UserWarning", UserWarning)
+    assert agent.model.get_env().render_mode is None
+    assert [str(w.message) for w in caught] == ["another UserWarning"]
+
+
 # ------------------------------------------------------------------ train, save, load, predict
 @pytest.mark.parametrize("method", BASELINES)
 def test_train_save_load_predict(tmp_path, method):

@@ -10,6 +10,7 @@ Monitor would write), plus our ``infos[i]["metrics"]``.
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any, Sequence
 
 import numpy as np
@@ -27,7 +28,13 @@ class SB3VecEnv(VecEnv):
                 f"action.type={env.config['action']['type']!r} has {env.single_action_space}"
             )
         self.render_mode = None  # SB3's VecEnv reads it in __init__ (rendering goes through the vector env)
-        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        with warnings.catch_warnings():
+            # SB3's VecEnv.__init__ asks get_attr("render_mode") of the roads, finds none on the vector
+            # env and warns that it sets None: that is the right value here (hpamoec render draws the
+            # vector env), so the warning on every SB3 train says nothing. Only this message is silenced.
+            warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined",
+                                    category=UserWarning)
+            super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
         self.env = env
         self.action_type = env.action_type  # declared contract: the action mode; the reward is scalar
         self.reward_dim = 1
