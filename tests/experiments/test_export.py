@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from hpamoec.cli import main
-from hpamoec.experiments.export import export
+from hpamoec.experiments.export import export, portable_json
 from hpamoec.experiments.report import make_report
 
 TINY = ["--num-envs", "2", "--episodes", "3", "--env-set", "duration=10", "--eval-num-envs", "3", "--workers", "1"]
@@ -27,6 +28,8 @@ def test_export_holds_what_the_report_needs_and_no_checkpoints(tmp_path, capsys)
     files = {p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file()}
     assert "sweep.json" in files and "hpa/seed0/eval/sim.csv" in files and "hpa/seed0/episodes.csv" in files
     assert not any(f.endswith(".pt") or "/tb/" in f or f.endswith(".log") for f in files)
+    assert json.loads((dest / "hpa/seed0/eval/sim.json").read_text())["checkpoint"] == "checkpoints/latest.pt"
+    assert not [f for f in files if str(tmp_path) in (dest / f).read_text()]  # no machine path
     a = make_report(runs, tmp_path / "rep_a", figures=False)["summary"]
     b = make_report(dest, tmp_path / "rep_b", figures=False)["summary"]
     assert len(a) == len(b) > 0
@@ -51,3 +54,25 @@ def test_export_rounds_csv_floats(tmp_path):
     assert (tmp_path / "out" / "hpa" / "seed0" / "done.json").read_text() == '{"num_timesteps": 1}'
     with pytest.raises(ValueError, match="sweep folder itself"):
         export(runs, runs)
+
+
+def test_export_rewrites_the_machine_paths_of_older_json_and_keeps_the_rest(tmp_path):
+    """Files written before the eval JSON recorded its checkpoint relative to the run folder, and a
+    sweep.json whose --highd-dir was absolute: export names the checkpoint from checkpoints/ on
+    and the recordings by their folder's name; every other value and an already portable file
+    stay as they were (byte for byte)."""
+    old = {"checkpoint": "/work/runs/s/hpa/seed0/checkpoints/step_00020000.pt", "num_timesteps": 20000,
+           "highd": {"highd_dir": "/work/runs/synth-highd", "replay": "ReplayConfig(speed_scale=1.0)"},
+           "summary": {"AR": 0.5}}
+    assert portable_json(old) == {**old, "checkpoint": "checkpoints/step_00020000.pt",
+                                  "highd": {**old["highd"], "highd_dir": "synth-highd"}}
+    assert portable_json({"highd_dir": "/data/highD", "steps": 8}) == {"highd_dir": "highD", "steps": 8}
+    kept = {"highd_dir": "data/synth-highd", "checkpoint": "checkpoints/latest.pt", "note": "/work/x"}
+    assert portable_json(kept) == kept  # relative paths, and free text, as they are
+    runs = tmp_path / "runs"
+    (runs / "hpa" / "seed0" / "eval").mkdir(parents=True)
+    sweep_json = '{"methods": ["hpa"], "seeds": [0], "steps": 1, "scenarios": ["sim", "highd"],\n "highd_dir": "/work/h"}'
+    (runs / "sweep.json").write_text(sweep_json)
+    export(runs, tmp_path / "dest")
+    assert json.loads((tmp_path / "dest" / "sweep.json").read_text())["highd_dir"] == "h"
+

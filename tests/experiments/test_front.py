@@ -194,6 +194,23 @@ def test_front_resumes_skips_and_reports_again(fronted, capsys):
     assert math.isfinite(pd.read_csv(out / "one.csv")["return_safe"].iloc[0])
 
 
+def test_report_out_regenerates_a_committed_front_elsewhere(tmp_path, capsys, monkeypatch):
+    """`front --report --out OUT --report-out DIR`, as `report --out`: the committed front's report
+    regenerated into DIR (docs/results.md's command, from the repository root) equals the committed
+    one, and OUT is left as it was."""
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])
+    committed = Path("results") / "front50k"
+    before = {p: p.read_bytes() for p in committed.rglob("*") if p.is_file()}
+    assert main(["front", "--report", "--out", str(committed), "--report-out", str(tmp_path / "rep")]) == 0
+    assert f"wrote {tmp_path / 'rep' / 'points.csv'}" in capsys.readouterr().out
+    for name in ("points.csv", "nondominated.csv", "indicators.csv", "comparisons.csv", "front.md", "report.json"):
+        assert (tmp_path / "rep" / name).read_bytes() == (committed / "report" / name).read_bytes(), name
+    assert {p: p.read_bytes() for p in committed.rglob("*") if p.is_file()} == before
+    (tmp_path / "file").write_text("")
+    assert main(["front", "--report", "--out", str(committed), "--report-out", str(tmp_path / "file")]) == 2
+    assert "--report-out" in capsys.readouterr().err
+
+
 def test_compare_methods_pairs_the_seeds():
     import pandas as pd
     from scipy.stats import t as student_t

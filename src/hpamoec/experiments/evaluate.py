@@ -197,6 +197,21 @@ def write_csv(path: str | Path, rows: list[Mapping[str, Any]]) -> Path:
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()), mode="w")
 
 
+def checkpoint_field(ckpt: str | Path | None, run_dir: str | Path | None = None) -> str | None:
+    """The eval JSON's ``checkpoint``: relative to the run folder when it lies in one
+    (``checkpoints/latest.pt``: the run folder can move, and no machine path is recorded), else
+    the path as given."""
+    if ckpt is None:
+        return None
+    ckpt = Path(ckpt)
+    if run_dir is not None:
+        try:
+            return ckpt.resolve().relative_to(Path(run_dir).resolve()).as_posix()
+        except ValueError:
+            pass
+    return str(ckpt)
+
+
 def check_output_file(path: str | Path, what: str = "--out") -> Path:
     """An output CSV path: not an existing folder, and its parent not a file (one-line ValueError)."""
     path = Path(path)
@@ -342,7 +357,7 @@ def run(args: argparse.Namespace) -> int:
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                    scenario=args.scenario, progress=args.progress, out=out,
                    batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
-                   extra={"checkpoint": str(ckpt) if ckpt is not None else None,
+                   extra={"checkpoint": checkpoint_field(ckpt, run_dir),
                           "num_timesteps": int(getattr(agent, "num_timesteps", 0))})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "
              f"{args.seed}..{args.seed + args.episodes - 1} ({res['seconds']:.1f} s)")

@@ -10,7 +10,10 @@ every evaluation written, ``highd`` at the sweep's ``highd_speed_scale``; the ru
   ``--eval-at`` evaluations), ``progress.csv`` and ``episodes.csv``.
 
 CSV floats are written with ``--digits`` significant digits (default 6: the tables print at most
-4, the figures are unchanged); everything else is copied byte for byte. ``hpamoec report DEST``
+4, the figures are unchanged). A JSON file that names an absolute path of this machine is
+rewritten (:func:`portable_json`): an eval JSON's ``checkpoint`` relative to its run folder
+(``checkpoints/latest.pt``), a ``highd_dir`` (sweep.json, an eval JSON's ``highd``) to the
+folder's name, so a committed export names no machine path. Everything else is copied byte for byte. ``hpamoec report DEST``
 then regenerates the sweep's tables and figures (tests/experiments/test_export.py compares them
 with the report of the original folder). Runs that have not finished are listed and left out, so
 an export never holds a half-trained or half-evaluated run. Existing files in DEST are replaced
@@ -26,17 +29,50 @@ from typing import Any
 RUN_FILES = ("config.json", "done.json", "progress.csv", "episodes.csv")
 
 
+def _portable_path(value: Any, key: str) -> Any:
+    """``checkpoint``: from the run folder's ``checkpoints/`` on; ``highd_dir``: the folder's name;
+    a relative path (or anything else) as it is."""
+    if not isinstance(value, str) or not Path(value).is_absolute():
+        return value
+    parts = Path(value).parts
+    if key == "checkpoint" and "checkpoints" in parts:
+        at = len(parts) - 1 - parts[::-1].index("checkpoints")
+        return Path(*parts[at:]).as_posix()
+    return Path(value).name if key == "highd_dir" else value
+
+
+def portable_json(data: Any) -> Any:
+    """A sweep.json or eval JSON with its machine paths made portable (see the module doc)."""
+    if not isinstance(data, dict):
+        return data
+    out = {k: _portable_path(v, k) for k, v in data.items()}
+    if isinstance(out.get("highd"), dict):
+        out["highd"] = {k: _portable_path(v, k) for k, v in out["highd"].items()}
+    return out
+
+
 def _copy(src: Path, dst: Path, digits: int) -> None:
-    """``src`` to ``dst`` atomically; a CSV rewritten with ``digits`` significant digits."""
-    from hpamoec.utils.io import atomic_write, atomic_write_text
+    """``src`` to ``dst`` atomically; a CSV rewritten with ``digits`` significant digits, a JSON with
+    machine paths through :func:`portable_json`."""
+    from hpamoec.utils.io import atomic_write, atomic_write_json, atomic_write_text
 
     if src.suffix == ".csv":
         import pandas as pd
 
         atomic_write_text(dst, pd.read_csv(src).to_csv(index=False, float_format=f"%.{int(digits)}g"))
-    else:
-        data = src.read_bytes()
-        atomic_write(dst, lambda fh: fh.write(data))
+        return
+    data = src.read_bytes()
+    if src.suffix == ".json":
+        import json
+
+        try:
+            obj = json.loads(data)
+        except ValueError:
+            obj = None
+        if obj is not None and portable_json(obj) != obj:
+            atomic_write_json(dst, portable_json(obj))
+            return
+    atomic_write(dst, lambda fh: fh.write(data))
 
 
 def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str, Any]:

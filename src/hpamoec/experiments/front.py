@@ -326,7 +326,7 @@ def evaluate_run(out: Path, settings: Mapping[str, Any], method: str, w: float, 
     """Evaluate one run's final checkpoint on the front's test episodes unless ``eval/sim.json``
     already holds exactly those; returns whether it evaluated."""
     from hpamoec.agents.registry import load_agent, run_env_config
-    from hpamoec.experiments.evaluate import evaluate
+    from hpamoec.experiments.evaluate import checkpoint_field, evaluate
     from hpamoec.utils.io import read_json
     from hpamoec.utils.runlog import claim_run_dir
 
@@ -344,7 +344,8 @@ def evaluate_run(out: Path, settings: Mapping[str, Any], method: str, w: float, 
             _say(f"{method}/{omega_name(w)}/seed{seed}: note: {note}")
         res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
                        num_envs=int(settings.get("eval_num_envs", 16)), out=csv, engine=settings.get("engine", "ours"),
-                       extra={"checkpoint": str(ckpt), "num_timesteps": int(getattr(agent, "num_timesteps", 0)),
+                       extra={"checkpoint": checkpoint_field(ckpt, d),
+                              "num_timesteps": int(getattr(agent, "num_timesteps", 0)),
                               "run_seed": int(seed), "omega": weights_of(w)})
     s = res["summary"]
     _say(f"{method}/{omega_name(w)}/seed{seed}: R_safe {s['return_safe']:.2f}, R_gen {s['return_gen']:.2f}, "

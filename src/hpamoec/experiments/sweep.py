@@ -576,7 +576,7 @@ def evaluate_milestones(runs_dir: Path, settings: Mapping[str, Any], method: str
     (``num_timesteps``: the checkpoint's step; ``milestone``: m). Milestone files of the current
     episode count are skipped. Step checkpoints hold networks only: no replay buffer is loaded."""
     from hpamoec.agents.registry import load_agent
-    from hpamoec.experiments.evaluate import evaluate, format_summary
+    from hpamoec.experiments.evaluate import checkpoint_field, evaluate, format_summary
 
     spec = method_spec(method)
     if not spec.learns or not settings.get("eval_at"):
@@ -595,7 +595,8 @@ def evaluate_milestones(runs_dir: Path, settings: Mapping[str, Any], method: str
         agent = load_agent(ckpt, env=None, device="cpu")
         if env_cfg is None:
             env_cfg = _eval_env_config(run_dir, method, settings, agent)
-        extra = {"checkpoint": str(ckpt), "num_timesteps": int(getattr(agent, "num_timesteps", step)),
+        extra = {"checkpoint": checkpoint_field(ckpt, run_dir),
+                 "num_timesteps": int(getattr(agent, "num_timesteps", step)),
                  "milestone": int(m), "run_seed": int(seed)}
         res = evaluate(agent, method, env_cfg, episodes=episodes, seed=int(settings["eval_seed"]),
                        num_envs=int(settings.get("eval_num_envs", 16)), scenario="sim", progress=True, out=out,
@@ -610,7 +611,7 @@ def evaluate_milestones(runs_dir: Path, settings: Mapping[str, Any], method: str
 def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int) -> list[str]:
     """Evaluate one run's final checkpoint on every scenario whose CSV is missing (or, for highd,
     was replayed at another speed scale than the sweep's ``highd_speed_scale``: :func:`_final_current`)."""
-    from hpamoec.experiments.evaluate import evaluate, format_summary
+    from hpamoec.experiments.evaluate import checkpoint_field, evaluate, format_summary
 
     spec = method_spec(method)
     run_dir = run_dir_of(runs_dir, method, seed)
@@ -635,7 +636,8 @@ def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, se
 
                 agent = load_agent(run_dir / "checkpoints" / "latest.pt", env=None, device="cpu")
         env_cfg = _eval_env_config(run_dir, method, settings, agent)
-        extra = {"checkpoint": str(run_dir / "checkpoints" / "latest.pt") if spec.learns else None,
+        ckpt = run_dir / "checkpoints" / "latest.pt"
+        extra = {"checkpoint": checkpoint_field(ckpt, run_dir) if spec.learns else None,
                  "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
         highd = None
         if scenario == "highd":
