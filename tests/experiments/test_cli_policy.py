@@ -49,6 +49,31 @@ print(json.dumps(seen), file=sys.stderr)
     assert "Hybrid-action" in res.stdout and "benchmarks: sim, env, update, train" in res.stdout
 
 
+def _help(argv: list[str], capsys) -> str:
+    with pytest.raises(SystemExit):
+        cli.main([*argv, "--help"])
+    return " ".join(capsys.readouterr().out.split())
+
+
+def test_one_preset_default_and_the_help_says_the_cost_and_the_rounding(capsys):
+    """train, sweep and front default to the cpu preset (paper: hours per run on a CPU), and
+    their --help says what the other preset costs and that --steps rounds up to whole vector steps."""
+    required = {"train": [], "sweep": ["--steps", "8", "--out", "x"], "front": ["--out", "x"]}
+    for cmd, rest in required.items():
+        assert cli.build_parser([cmd]).parse_args([cmd, *rest]).preset == "cpu", cmd
+        text = _help([cmd], capsys)
+        assert "(default: cpu)" in text and "8 hours per 200,000-transition run" in text, cmd
+        assert "rounded up to a multiple of --num-envs (3000 with 16 roads gives 3008)" in text, cmd
+
+
+def test_help_text_without_stale_lines(capsys):
+    top = _help([], capsys)
+    assert "benchmarks: sim, env, update, train" in top and "validate them (info)" in top
+    assert "issue" not in _help(["front"], capsys)
+    train = _help(["train"], capsys)
+    assert "print(field_docs" not in train and "docs/agent.md" in train and "docs/baselines.md" in train
+
+
 # argv of each command up to its options: (argv, the module whose run() the command calls)
 COMMANDS = {
     "train": (["train"], "hpamoec.experiments.train"),

@@ -86,6 +86,20 @@ def test_cli_evaluate_files_and_columns(sac_run, capsys):
             assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-12, abs=1e-12), k
 
 
+def test_evaluate_gives_the_same_csv_at_one_and_two_threads(sac_run, tmp_path, monkeypatch):
+    """--torch-threads changes the speed, not the results (docs/performance.md, "Threads")."""
+    for key in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(key, "1")  # main sets them; restored after the test
+    try:
+        for n in (1, 2):
+            assert main(["evaluate", str(sac_run), "--episodes", "4", "--num-envs", "2", "--torch-threads", str(n),
+                         "--out", str(tmp_path / f"t{n}.csv"), "--no-progress"]) == 0
+            assert torch.get_num_threads() == n
+    finally:
+        torch.set_num_threads(1)
+    assert (tmp_path / "t1.csv").read_bytes() == (tmp_path / "t2.csv").read_bytes()
+
+
 def test_evaluator_reproducible_across_runs_and_batch_sizes():
     from hpamoec.agents.rule_based import RuleBasedDriver
 
