@@ -72,8 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         from hpamoec.utils.device import set_torch_threads
+        from hpamoec.utils.progress import progress_seconds
 
         set_torch_threads(getattr(args, "torch_threads", None))  # commands without the flag: the default
+        progress_seconds()  # a bad HPAMOEC_PROGRESS_SECONDS is refused before any work
         return int(args._run(args) or 0)
     except (ValueError, TypeError, KeyError, OSError) as exc:  # OSError: missing files, permissions, full disks
         if getattr(args, "debug", False):

@@ -171,6 +171,14 @@ def test_progress_interval_from_the_environment(monkeypatch):
         ProgressLines(1)
 
 
+def test_a_bad_progress_interval_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "soon")
+    assert cli.main(["train", "--algo", "rule", "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "HPAMOEC_PROGRESS_SECONDS='soon'" in err and ">= 0" in err
+    assert not (tmp_path / "run").exists()
+
+
 def test_train_into_a_log_file_writes_progress_lines_while_it_runs(tmp_path):
     """`hpamoec train ... > log 2>&1`: stdout is a file, so plain lines come, each flushed when
     printed (several, at rising steps, before the final summary line)."""
