@@ -155,8 +155,13 @@ def test_progress_lines_carry_steps_rate_eta_and_the_last_episode(capsys):
 
 
 def test_a_terminal_gets_a_bar_and_a_file_plain_lines(monkeypatch):
-    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
-    assert isinstance(progress_bar(10), ProgressLines)
+    """A bar only when stdout and stderr are both terminals: `train > log` (stdout a file) and
+    `train > log 2>&1` get plain lines in the log."""
+    for out, err in ((False, True), (False, False), (True, False)):
+        monkeypatch.setattr(sys.stdout, "isatty", lambda out=out: out, raising=False)
+        monkeypatch.setattr(sys.stderr, "isatty", lambda err=err: err, raising=False)
+        assert isinstance(progress_bar(10), ProgressLines), (out, err)
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
     bar = progress_bar(10)
     assert type(bar).__name__ == "tqdm" or "tqdm" in type(bar).__module__

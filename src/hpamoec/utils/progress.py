@@ -1,7 +1,8 @@
 """Progress of a long job: a tqdm bar on a terminal, one plain line every N seconds otherwise.
 
 A bar redrawn into a log file or a pipe is unreadable, and tqdm writes nothing there until it
-redraws; so when stderr is not a terminal, :func:`progress_bar` returns a :class:`ProgressLines`
+redraws; so unless stdout and stderr are both a terminal (``hpamoec train > log``,
+``... > log 2>&1``, a sweep worker), :func:`progress_bar` returns a :class:`ProgressLines`
 that prints one line to stdout every ``HPAMOEC_PROGRESS_SECONDS`` seconds (default
 :data:`PROGRESS_SECONDS`), as Stable-Baselines3's logger prints its table::
 
@@ -87,9 +88,17 @@ class ProgressLines:
         self._last, self._printed = time.perf_counter(), self.n
 
 
+def _is_terminal(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # replaced or closed streams
+        return False
+
+
 def progress_bar(total: int, initial: int = 0, unit: str = "step", desc: str = "") -> Any:
-    """A tqdm bar when stderr is a terminal, else :class:`ProgressLines` (plain lines on stdout)."""
-    if sys.stderr.isatty():
+    """A tqdm bar (on stderr) when stdout and stderr are terminals, else :class:`ProgressLines`
+    (plain lines on stdout, where a redirected command's output goes)."""
+    if _is_terminal(sys.stdout) and _is_terminal(sys.stderr):
         from tqdm.auto import tqdm
 
         return tqdm(total=total, initial=initial, unit=unit, desc=desc)
