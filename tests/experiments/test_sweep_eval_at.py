@@ -70,7 +70,8 @@ def test_milestone_files_name_the_checkpoint_they_evaluated(swept):
         for m, step in EXPECTED_STEP.items():
             info = json.loads((run / "eval" / "steps" / f"sim_{m:08d}.json").read_text())
             assert (info["milestone"], info["num_timesteps"], info["episodes"]) == (m, step, 2)
-            assert info["checkpoint"] == str(run / "checkpoints" / f"step_{step:08d}.pt")
+            assert info["checkpoint"] == f"checkpoints/step_{step:08d}.pt"  # relative to the run folder
+            assert (run / info["checkpoint"]).is_file()
             assert info["scenario"] == "sim" and info["run_seed"] == seed and info["env_config"]["duration"] == 5
             rows = pd.read_csv(run / "eval" / "steps" / f"sim_{m:08d}.csv")
             assert list(rows["seed"]) == [sw.DEFAULT_EVAL_SEED, sw.DEFAULT_EVAL_SEED + 1]
