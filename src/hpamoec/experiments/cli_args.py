@@ -48,7 +48,7 @@ ARGUMENTS: dict[str, dict[str, Any]] = {
     "--device": {"default": "auto", "help": _field("device", " (default: %(default)s)")},
     "--torch-threads": {"type": int, "default": 1, "metavar": "N",
                         "help": "torch/OpenMP threads (default 1, as every hpamoec command: on shared cores 2 threads "
-                                "ran the update 2.5-46x and evaluation 20x slower, docs/performance.md; 0 = torch's "
+                                "ran the update 2.5-46x and evaluation 10-20x slower, docs/performance.md; 0 = torch's "
                                 "default)"},
     "--engine": {"choices": ("ours", "highway-env"), "default": "ours",
                  "help": "traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "

@@ -46,7 +46,7 @@ def set_torch_threads(n: int | None = DEFAULT_THREADS, what: str = "--torch-thre
     (None for 0).
 
     One thread, because on shared cores a second one made the update 2.5-46x slower and evaluation
-    20x slower (docs/performance.md). Before torch is imported this only sets OMP_NUM_THREADS and
+    10-20x slower (docs/performance.md). Before torch is imported this only sets OMP_NUM_THREADS and
     MKL_NUM_THREADS, which torch reads when it loads, so a command that never runs a model does not
     pay for importing torch; the worker processes it starts inherit them."""
     n = DEFAULT_THREADS if n is None else n
