@@ -210,3 +210,31 @@ def lr_factor(update: int, total_updates: float, schedule: str = "constant", end
     if schedule == "constant":
         return 1.0
     return 1.0 + (end_factor - 1.0) * min(max(update / total_updates, 0.0), 1.0)
+
+
+# first-layer tanh inputs beyond +-3 have tanh' < 0.01: such a unit passes almost no gradient
+SATURATION_BOUND = 3.0
+# an actor output beyond 0.99 in [-1, 1] sits at its bound (tanh' < 0.02)
+PINNED_BOUND = 0.99
+
+
+@torch.no_grad()
+def training_health(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, omega: torch.Tensor) -> dict[str, float]:
+    """Training-health signals on the observations ``obs`` (docs/agent.md, "Training health"):
+
+    - ``critic_w1_abs``, ``actor_w1_abs``: mean |w| of the first layer (grows when a step size is too big);
+    - ``critic_saturated``: share of the critics' first-layer inputs beyond +-3 (a tanh there is flat);
+    - ``critic_dead_units``: share of first-layer units whose input is <= 0 on every row (a ReLU there is dead);
+    - ``top_option_share``: share of the rows whose greedy option is the most common one (option collapse);
+    - ``pinned_params``: share of mu(s) entries beyond +-0.99 (parameters at their bounds).
+    """
+    mu = actor(obs)
+    w0, b0 = critic.net.weights[0], critic.net.biases[0]
+    z = torch.matmul(critic.pass_inputs(obs, mu), w0) + b0  # [E, K*B, H]
+    greedy = q_all(critic.q_all_options(obs, mu), omega).argmax(dim=-1)  # [B]
+    counts = torch.bincount(greedy, minlength=critic.num_options)
+    return {"critic_w1_abs": float(w0.abs().mean()), "actor_w1_abs": float(actor.body[0].weight.abs().mean()),
+            "critic_saturated": float((z.abs() > SATURATION_BOUND).float().mean()),
+            "critic_dead_units": float((z <= 0).all(dim=1).float().mean()),
+            "top_option_share": float(counts.max()) / max(1, len(greedy)),
+            "pinned_params": float((mu.abs() > PINNED_BOUND).float().mean())}

@@ -89,11 +89,15 @@ class MultiPassCritic(nn.Module):
         ``params``: ``[B, D]`` all options' parameters (normalised); pass o sees only a_o.
         """
         B, K = s.shape[0], self.num_options
-        masked = params.unsqueeze(0) * self.mask.unsqueeze(1)  # [K, B, D]
-        x = torch.cat([s.unsqueeze(0).expand(K, B, -1), masked], dim=-1).reshape(K * B, -1)
-        out = self.net(x, detach_params).reshape(self.N * self.M, K, B, K)
+        out = self.net(self.pass_inputs(s, params), detach_params).reshape(self.N * self.M, K, B, K)
         q = torch.diagonal(out, dim1=1, dim2=3)  # [E, B, K]: head o of pass o
         return q.reshape(self.N, self.M, B, K)
+
+    def pass_inputs(self, s: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        """The K passes' inputs ``[s, a_masked]`` stacked: ``[K * B, state + D]`` (pass-major)."""
+        B, K = s.shape[0], self.num_options
+        masked = params.unsqueeze(0) * self.mask.unsqueeze(1)  # [K, B, D]
+        return torch.cat([s.unsqueeze(0).expand(K, B, -1), masked], dim=-1).reshape(K * B, -1)
 
     def q_taken(self, s: torch.Tensor, option: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         """Q_ij(s, o_t, a_{o,t}) of the taken option only (one pass): ``[N, M, B]``."""

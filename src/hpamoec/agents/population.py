@@ -69,6 +69,10 @@ class PopulationMember(HPAMoEC):
         self._sync()
         return super().predict(obs, deterministic)
 
+    def _log_values(self) -> dict[str, float]:
+        self._sync()  # the health signals read the member's own modules
+        return super()._log_values()
+
 
 class _Nets(nn.Module):
     """One member's four networks: the template ``functional_call`` fills with a member's slice."""

@@ -1,0 +1,64 @@
+"""Training-health signals (core.training_health): numbers against hand-set networks, and the
+columns every HPA-MoEC progress row carries."""
+
+import csv
+
+import pytest
+import torch
+from _toy import ToyParamEnv
+
+from hpamoec.agents import HPAMoEC, make_config, core
+
+torch.set_num_threads(1)
+SMALL = {"hidden_sizes": (8,), "batch_size": 8, "buffer_size": 200, "learning_starts": 16, "device": "cpu",
+         "num_critics": 2, "log_interval": 40, "checkpoint_every": 0}
+
+
+def agent_with(first_layer_weight: float, actor_out: float = 0.0) -> HPAMoEC:
+    agent = HPAMoEC(ToyParamEnv(), make_config("hpa-moec", "cpu", SMALL))
+    with torch.no_grad():
+        agent.critic.net.weights[0].fill_(first_layer_weight)
+        agent.critic.net.biases[0].zero_()
+        for w, b in zip(agent.critic.net.weights[1:], agent.critic.net.biases[1:]):
+            w.fill_(0.1)
+            b.zero_()
+        last = agent.actor.body[-1]
+        last.weight.zero_()
+        last.bias.fill_(actor_out)  # mu(s) = tanh(actor_out) everywhere
+    return agent
+
+
+def test_saturated_inputs_dead_units_collapse_and_pinned_parameters_by_hand():
+    obs = torch.ones(5, ToyParamEnv().observation_space.shape[0])
+    S = obs.shape[1]
+    # weights +1, mu = 0: every first-layer input is sum(s) = S > 3 -> all saturated, none dead;
+    # all options have the same Q, so argmax picks option 0 for every row
+    h = core.training_health(*(lambda a: (a.critic, a.actor))(agent_with(1.0)), obs, torch.tensor([0.4, 0.6]))
+    assert S > 3 and h["critic_w1_abs"] == pytest.approx(1.0)
+    assert h["critic_saturated"] == 1.0 and h["critic_dead_units"] == 0.0
+    assert h["top_option_share"] == 1.0 and h["pinned_params"] == 0.0
+    # weights -1: every input is -S -> every unit dead (and saturated); mu = tanh(5) > 0.99 -> pinned
+    a = agent_with(-1.0, actor_out=5.0)
+    h = core.training_health(a.critic, a.actor, obs, torch.tensor([0.4, 0.6]))
+    assert h["critic_dead_units"] == 1.0 and h["critic_saturated"] == 1.0 and h["pinned_params"] == 1.0
+    # weights 0.01: inputs S * 0.01 (+ masked params 0) -> inside +-3, positive: neither
+    a = agent_with(0.01)
+    h = core.training_health(a.critic, a.actor, obs, torch.tensor([0.4, 0.6]))
+    assert h["critic_saturated"] == 0.0 and h["critic_dead_units"] == 0.0
+    assert h["actor_w1_abs"] == pytest.approx(float(a.actor.body[0].weight.detach().abs().mean()))
+
+
+def test_every_progress_row_has_the_health_columns(tmp_path):
+    agent = HPAMoEC(ToyParamEnv(), make_config("hpa-moec", "cpu", SMALL), run_dir=tmp_path)
+    rng_before = agent.rng.bit_generator.state
+    assert agent.health() == {} and agent.rng.bit_generator.state == rng_before  # empty buffer, no draw
+    agent.learn(120)
+    with open(tmp_path / "progress.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3
+    for key in ("critic_w1_abs", "actor_w1_abs", "critic_saturated", "critic_dead_units", "top_option_share",
+                "pinned_params"):
+        values = [float(r[f"health/{key}"]) for r in rows]
+        assert all(0.0 <= v for v in values), key
+    assert all(1 / 3 <= float(r["health/top_option_share"]) <= 1.0 for r in rows)
+    assert float(rows[-1]["train/critic_lr"]) == agent.config.critic_lr
