@@ -107,3 +107,29 @@ def test_sweep_interrupted_mid_run_resumes_exactly(tmp_path):
     assert "resuming from checkpoints/latest.pt" in (run / "train.log").read_text()
     _assert_same_run(whole / "hpa-moec" / "seed3", run)
     assert (whole / "hpa-moec" / "seed3" / "eval" / "sim.csv").read_text() == (run / "eval" / "sim.csv").read_text()
+
+
+@pytest.mark.slow
+def test_validation_and_best_checkpoint_resume_exactly(tmp_path):
+    """Validation on (every 160 transitions, 2 episodes): killed after the checkpoint at 240 (one
+    validation before it, two after), the resumed run's logs, val/ rows and best.pt equal an
+    uninterrupted run's: the best-so-far and the next validation step are in the checkpoint."""
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    args = ["train", "--algo", "hpa-moec", *TINY, *OFF_POLICY, "--eval-every", "160", "--val-episodes", "2",
+            "--env-set", "duration=30"]
+    done = _cli([*args, "--out", str(whole)])
+    assert done.returncode == 0, done.stderr
+    assert _cli([*args, "--out", str(killed)], kill_at=EVERY).returncode == -signal.SIGKILL
+    resumed = _cli(["train", "--resume", "--out", str(killed), "--no-progress"])
+    assert resumed.returncode == 0, resumed.stderr
+    _assert_same_run(whole, killed)
+    val = [r for r in _rows(whole / "progress.csv") if r.get("val/return_base")]
+    assert [int(r["step"]) for r in val] == [160, 320, 480]
+    scores = [float(r["val/return_base"]) for r in val]
+    best = max(range(3), key=lambda i: (scores[i], -i))  # the first of the highest
+    assert float(val[-1]["val/best_step"]) == [160, 320, 480][best]
+    assert float(val[-1]["val/best_return_base"]) == pytest.approx(scores[best])
+    ba, bb = (torch.load(d / "checkpoints" / "best.pt", map_location="cpu", weights_only=False) for d in (whole, killed))
+    assert ba["counters"]["num_timesteps"] == [160, 320, 480][best] == bb["counters"]["num_timesteps"]
+    for net in ("actor", "critic"):
+        assert all(torch.equal(ba[net][k], bb[net][k]) for k in ba[net])

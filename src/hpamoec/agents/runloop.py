@@ -98,6 +98,13 @@ class RunLoop:
         self.last_ckpt_step = -1
         self.checkpoint_due = False
         self.stopped = False
+        # validation (docs/experiments.md, "Validation and the best checkpoint"): the train command
+        # attaches validator(owner) -> {"val/...": mean}; best = the highest val/return_base
+        self.validator: Callable[[Any], Mapping[str, float]] | None = None
+        self.eval_every = 0
+        self.next_val = 0
+        self.best_val, self.best_step, self.last_val_step = -math.inf, -1, -1
+        self.pending_val: dict[str, float] = {}
         self.callback: Callable[[Any], Any] | None = None
         self.logger = None
         self._bar = None
@@ -141,8 +148,8 @@ class RunLoop:
         self.accumulate({f"objective/{k}": float(v) for k, v in full.items() if k not in ("env", "episode")})
 
     def after_step(self, episodes: Iterable[tuple[int, Mapping[str, Any]]] = ()) -> bool:
-        """After every vector step: episode rows, bar, progress row and checkpoint when due, then the
-        user callback. Returns False when the callback asked to stop."""
+        """After every vector step: episode rows, bar, validation, progress row and checkpoint when
+        due, then the user callback. Returns False when the callback asked to stop."""
         episodes = list(episodes)
         for i, row in episodes:
             self.episode(i, row)
@@ -152,9 +159,13 @@ class RunLoop:
                 last = episodes[-1][1]
                 self._bar.set_postfix({k: last[k] for k in PROGRESS_KEYS if k in last}, refresh=False)
             self._bar.update(n - self._bar.n)
-        if n >= self.next_log:
+        if self.validator is not None and self.eval_every and n >= self.next_val:
+            self.next_val = _next_due(self.next_val, n, self.eval_every)
+            self.validate()
+        if n >= self.next_log or self.pending_val:
             self.log()
-            self.next_log = _next_due(self.next_log, n, self.log_interval)
+            if n >= self.next_log:
+                self.next_log = _next_due(self.next_log, n, self.log_interval)
         if self.checkpoint_every and n >= self.next_ckpt and self.owner.run_dir is not None:
             self.next_ckpt = _next_due(self.next_ckpt, n, self.checkpoint_every)
             self.checkpoint_due = True
@@ -164,6 +175,26 @@ class RunLoop:
             self.stopped = True
             return False
         return True
+
+    def set_validation(self, validator: Callable[[Any], Mapping[str, float]], every: int) -> None:
+        """Validate every ``every`` transitions (and at the end of learn) with ``validator``."""
+        self.validator, self.eval_every = validator, int(every)
+        if self.next_val <= 0:
+            self.next_val = self.eval_every
+
+    def validate(self) -> dict[str, float]:
+        """Run the validator now; a new best ``val/return_base`` writes checkpoints/best.pt (networks
+        only). The values go into the next progress row under ``val/``."""
+        n = int(self.owner.num_timesteps)
+        values = {k: float(v) for k, v in self.validator(self.owner).items()}
+        score = values["val/return_base"]
+        if score > self.best_val:  # strictly: a tie keeps the earlier checkpoint
+            self.best_val, self.best_step = score, n
+            if self.logger is not None:
+                self.owner._save_best()
+        self.last_val_step = n
+        self.pending_val = {**values, "val/best_return_base": self.best_val, "val/best_step": float(self.best_step)}
+        return self.pending_val
 
     def log(self) -> dict[str, float]:
         """A progress row: interval means, the owner's values, episode count and throughput."""
@@ -175,6 +206,8 @@ class RunLoop:
         row.update(self.owner._log_values())
         row["train/episodes_total"] = float(self.num_episodes)
         row["train/steps_per_second"] = (n - n0) / max(now - t0, 1e-9)
+        row.update(self.pending_val)
+        self.pending_val = {}
         self._t_interval = (now, n)
         self.acc = {}
         self.last_log, self.last_log_step = row, n
@@ -191,10 +224,16 @@ class RunLoop:
 
     # -------------------------------------------------------------- persistence
     def state_dict(self) -> dict[str, Any]:
-        return {"next_log": self.next_log, "next_ckpt": self.next_ckpt, "acc": self.acc}
+        return {"next_log": self.next_log, "next_ckpt": self.next_ckpt, "acc": self.acc,
+                "validation": {"next": self.next_val, "best": self.best_val, "best_step": self.best_step,
+                               "last": self.last_val_step}}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.next_log, self.next_ckpt, self.acc = state["next_log"], state["next_ckpt"], state["acc"]
+        val = state.get("validation")  # absent in checkpoints from before validation
+        if val is not None:
+            self.next_val, self.best_val = int(val["next"]), float(val["best"])
+            self.best_step, self.last_val_step = int(val["best_step"]), int(val["last"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,8 +292,12 @@ class RunAgent:
         return total
 
     def _end_learn(self) -> None:
-        """The last progress row (``LOG_AT_END``) and the final checkpoint of ``learn``."""
-        if self.LOG_AT_END and self.num_timesteps > self.loop.last_log_step:
+        """A last validation (when one is attached and the final step has none), the last progress
+        row (``LOG_AT_END``, or one with the validation) and the final checkpoint of ``learn``."""
+        if (self.loop.validator is not None and self.loop.eval_every and not self.loop.stopped
+                and self.loop.last_val_step != self.num_timesteps):
+            self.loop.validate()
+        if (self.LOG_AT_END and self.num_timesteps > self.loop.last_log_step) or self.loop.pending_val:
             self.loop.log()
         if self.run_dir is not None and self.loop.last_ckpt_step != self.num_timesteps:
             self._save_run_checkpoint(consistent=self._consistent_at_end())
@@ -280,6 +323,10 @@ class RunAgent:
             state["rng_global"] = global_rng_state()
             state["env_pickle"] = snapshot_env(self._snapshot_target()) if consistent else None
         return state
+
+    def _save_best(self) -> None:
+        """checkpoints/best.pt: the networks of the best validation so far (as a step checkpoint)."""
+        self.loop.logger.save_best(self._checkpoint(full=False))
 
     def _save_run_checkpoint(self, consistent: bool = True) -> None:
         step_state = self._checkpoint(full=False) if self.loop.save_step_checkpoints else None

@@ -50,6 +50,11 @@ ARGUMENTS: dict[str, dict[str, Any]] = {
                           "--env-set duration=60 (repeatable; values parsed as JSON when possible; "
                           "reward.weights and the agent's omega are one setting)"},
     "--checkpoint-every": {"type": int, "default": None, "help": _field("checkpoint_every", "; default: the preset's")},
+    "--eval-every": {"type": int, "default": 10_000,
+                     "help": "validate every N transitions (and at the end) on --val-episodes greedy episodes with "
+                             "seeds 2,000,000 + k (never a test episode's); the best mean return_base so far is "
+                             "kept as checkpoints/best.pt; 0 = off (default: %(default)s; docs/experiments.md)"},
+    "--val-episodes": {"type": int, "default": 20, "help": "validation episodes per validation (default: %(default)s)"},
     "--device": {"default": "auto", "help": _field("device", " (default: %(default)s)")},
     "--torch-threads": {"type": int, "default": 1, "metavar": "N",
                         "help": "torch/OpenMP threads (default 1, as every hpamoec command: on shared cores 2 threads "

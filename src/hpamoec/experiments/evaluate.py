@@ -30,6 +30,7 @@ import numpy as np
 
 from hpamoec.agents.methods import env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.utils.config import require_at_least
 
 SUMMARY_KEYS = (("AR", "AR", "{:.3f}"), ("AS", "AS [m/s]", "{:.2f}"), ("NL", "NL", "{:.2f}"),
                 ("VS", "VS [rad^2]", "{:.4f}"), ("VA", "VA [m^2/s^4]", "{:.3f}"),
@@ -166,6 +167,39 @@ def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str
     return [rows[k] for k in range(episodes)]
 
 
+# validation episodes (training-time model selection) start from seed VAL_SEED + k; test episodes
+# from the sweep's eval_seed (1,000,000) + k and training resets from seed + steps, far below both
+VAL_SEED = 2_000_000
+EVAL_EVERY, VAL_EPISODES = 10_000, 20  # the CLI defaults (docs/experiments.md)
+
+
+class Validator:
+    """``validator(agent)``: the paper's metrics of ``episodes`` greedy episodes (seeds VAL_SEED + k)
+    on the run's env, as ``{"val/AR": ..., "val/return_base": ...}`` (RunLoop.set_validation).
+    The same episodes every time, with no random draw, so a resumed run validates exactly as an
+    uninterrupted one."""
+
+    def __init__(self, method: str, env_config: Mapping[str, Any] | None, episodes: int = VAL_EPISODES,
+                 engine: str = "ours"):
+        require_at_least("val_episodes", episodes)
+        self.method, self.episodes = method, int(episodes)
+        self.env = make_eval_env(method, env_config, min(16, self.episodes), engine=engine)
+
+    def __call__(self, agent: Any) -> dict[str, float]:
+        rows = run_episodes(agent, self.env, self.episodes, seed=VAL_SEED, method=self.method, batch_invariant=False)
+        return {f"val/{k}": v for k, v in summarize(rows).items()}
+
+
+def attach_validation(agent: Any, method: str, view: Mapping[str, Any]) -> None:
+    """Give a learner (or each population member) its validator from the run's config.json view
+    (``train.eval_every``, ``train.val_episodes``; 0 or absent = off, as runs before validation)."""
+    t = view.get("train", {})
+    every = int(t.get("eval_every") or 0)
+    if every > 0:
+        agent.loop.set_validation(Validator(method, view.get("env_config"), int(t.get("val_episodes") or VAL_EPISODES),
+                                            t.get("engine", "ours")), every)
+
+
 def summarize(rows: list[Mapping[str, Any]]) -> dict[str, float]:
     from hpamoec.envs.metrics import aggregate
 
@@ -267,6 +301,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "examples:\n"
         "  hpamoec evaluate runs/sac-h-seed0                  # its checkpoints/latest.pt, 200 episodes\n"
         "  hpamoec evaluate runs/dqn-seed0/checkpoints/step_00100000.pt --episodes 50\n"
+        "  hpamoec evaluate runs/dqn-seed0/checkpoints/best.pt  # the best validation (eval/sim_best_...)\n"
         "  hpamoec evaluate --algo rule --episodes 200        # the IDM+MOBIL reference driver\n"
         "Episode k starts from seed SEED + k whatever --num-envs is, so results are reproducible."
     )
@@ -353,7 +388,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         out = Path(args.out)
     else:
-        name = f"{args.scenario}_seed{args.seed}_n{args.episodes}.csv"
+        which = "" if ckpt is None or Path(ckpt).name == "latest.pt" else f"_{Path(ckpt).stem}"  # best, step_...
+        name = f"{args.scenario}{which}_seed{args.seed}_n{args.episodes}.csv"
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                    scenario=args.scenario, progress=args.progress, out=out,

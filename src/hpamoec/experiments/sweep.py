@@ -64,7 +64,7 @@ HIGHD_SPEED_SCALE = 1.0  # the highd scenario's replay speed unless given: real 
 STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
 
 # settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "recipe", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every",
+IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every",
                  "engine")
 
 
@@ -310,7 +310,8 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
     path = runs_dir / SWEEP_FILE
     reset: tuple[dict[str, Any], set[str], str] | None = None
     if path.exists():
-        old = {"recipe": "paper", **load_settings(runs_dir)}  # folders from before --recipe ran the paper's
+        # folders from before --recipe and validation ran the paper's recipe without validation
+        old = {"recipe": "paper", "eval_every": 0, "val_episodes": 20, **load_settings(runs_dir)}
         diff = settings_diff(old, new, IDENTITY_KEYS)
         old_over = old.get("overrides", {})
         changed = set(old.get("methods", [])) | set(new["methods"]) if diff else set()
@@ -443,6 +444,7 @@ def _train_kwargs(settings: Mapping[str, Any], method: str) -> dict[str, Any]:
     """The keyword arguments of ``train``/``train_population`` a sweep gives every fresh run of
     ``method``: a run with no checkpoint starts clean (``overwrite``: the sweep owns its folders)."""
     return {"preset": settings["preset"], "recipe": settings.get("recipe", "paper"),
+            "eval_every": int(settings.get("eval_every", 0)), "val_episodes": int(settings.get("val_episodes", 20)),
             "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
             "overrides": settings["overrides"].get(method, {}), "env_overrides": settings.get("env_overrides") or {},
             "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
@@ -1079,6 +1081,9 @@ class SweepConfig:
     device: str = doc("Torch device for training.", "auto")
     recipe: str = doc("Training recipe of every learning method: 'paper' or 'authors' (docs/paper-notes.md, "
                       "'Training recipes').", "paper")
+    eval_every: int = doc("Transitions between validations of every learning run (0: none; docs/experiments.md).",
+                          10_000)
+    val_episodes: int = doc("Validation episodes per validation (seeds 2,000,000 + k).", 20)
     torch_threads: int | None = doc(
         "Torch/OpenMP threads per worker process (None: 1, as `hpamoec train`; 0: torch's default). One "
         "thread per worker, because two sweeps at 2 threads each on 2 cores trained 7x slower "
@@ -1102,7 +1107,8 @@ class SweepConfig:
                    ray_address=args.ray_address, eval_seed=args.eval_seed, eval_num_envs=args.eval_num_envs,
                    checkpoint_every=args.checkpoint_every, eval_at=parse_eval_at(getattr(args, "eval_at", None)),
                    eval_at_episodes=getattr(args, "eval_at_episodes", None), device=args.device,
-                   recipe=args.recipe, torch_threads=args.torch_threads,
+                   recipe=args.recipe, eval_every=args.eval_every, val_episodes=args.val_episodes,
+                   torch_threads=args.torch_threads,
                    engine=args.engine, retry_failed=args.retry_failed,
                    one_process_per_run=bool(getattr(args, "one_process_per_run", False)))
 
@@ -1157,7 +1163,7 @@ def sweep(cfg: SweepConfig) -> Tracker:
     workers = max(1, int(cfg.workers or os.cpu_count() or 1))
     threads = 1 if cfg.torch_threads is None else int(cfg.torch_threads)  # 0: torch's default (no env setting)
     new = {"methods": methods, "seeds": [int(s) for s in cfg.seeds], "steps": int(cfg.steps), "preset": preset,
-           "recipe": cfg.recipe,
+           "recipe": cfg.recipe, "eval_every": int(cfg.eval_every), "val_episodes": int(cfg.val_episodes),
            "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes), "eval_seed": int(cfg.eval_seed),
            "eval_num_envs": int(cfg.eval_num_envs), "scenarios": scenarios,
            "highd_dir": str(cfg.highd_dir) if cfg.highd_dir else None,
@@ -1196,7 +1202,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--methods", default="all",
                    help="comma-separated methods (default: all): " + ", ".join(METHODS))
     p.add_argument("--seeds", default="0-5", help="seeds, e.g. 0-5 or 0,2,7 (paper: six; default: %(default)s)")
-    add_shared(p, ["--steps", "--out", "--preset", "--recipe", "--num-envs", "--episodes"], {
+    add_shared(p, ["--steps", "--out", "--preset", "--recipe", "--eval-every", "--val-episodes", "--num-envs",
+                   "--episodes"], {
         "--steps": {"required": True, "help": f"training transitions per run (paper: 200000), {STEPS_ROUNDING}"},
         "--out": {"required": True, "help": "sweep folder RUNS_DIR"},
         "--num-envs": {"help": "roads per training run, B (default: %(default)s)"},

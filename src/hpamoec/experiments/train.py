@@ -120,7 +120,8 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
 def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: int, out: str | Path | None,
              overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
              checkpoint_every: int | None, device: str, engine: str,
-             recipe: str = "paper") -> tuple[Any, Any, dict, Path, int, dict]:
+             recipe: str = "paper", eval_every: int = 0,
+             val_episodes: int = 20) -> tuple[Any, Any, dict, Path, int, dict]:
     """One new run's spec, agent config, env config, run folder, step count and the train
     command's config view (checked; nothing is written yet)."""
     from hpamoec.envs import ENGINES
@@ -148,7 +149,8 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
     check_fits([estimate_memory(agent_cfg, env_cfg, num_envs)], f"run {run_dir}")
     total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
     train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
-                  "recipe": recipe,
+                  "recipe": recipe, "eval_every": int(eval_every) if spec.learns else 0,
+                  "val_episodes": int(val_episodes),
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
     ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
                         {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
@@ -169,7 +171,8 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
           out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
           env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
           device: str = "auto", progress: bool = False, callback=None, engine: str = "ours",
-          overwrite: bool = False, recipe: str = "paper") -> tuple[Any, Path]:
+          overwrite: bool = False, recipe: str = "paper", eval_every: int = 0,
+          val_episodes: int = 20) -> tuple[Any, Path]:
     """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``.
 
     The run folder is claimed first (utils/runlog.py: marker, lock): a folder that already holds a
@@ -179,7 +182,8 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     from hpamoec.utils.runlog import claim_run_dir
 
     spec, agent_cfg, env_cfg, run_dir, total, ours = _prepare(method, preset, steps, num_envs, seed, out, overrides,
-                                                              env_overrides, checkpoint_every, device, engine, recipe)
+                                                              env_overrides, checkpoint_every, device, engine, recipe,
+                                                              eval_every, val_episodes)
     with claim_run_dir(run_dir, fresh=True, overwrite=overwrite):
         env = _start(run_dir, ours)
         agent = spec.build(env, agent_cfg, run_dir=run_dir)
@@ -217,7 +221,7 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
                      device: str = "auto", progress: bool = False, callback=None,
                      engine: str = "ours", overwrite: bool = False,
                      member_env_overrides: Sequence[Mapping[str, Any]] | None = None,
-                     recipe: str = "paper") -> tuple[Any, list[Path]]:
+                     recipe: str = "paper", eval_every: int = 0, val_episodes: int = 20) -> tuple[Any, list[Path]]:
     """:func:`train` of every seed at once, as one population (agents/population.py): each seed's
     run folder ``outs[i]`` is what ``train(method, seed=seeds[i], out=outs[i], ...)`` writes.
 
@@ -238,7 +242,8 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
     if len(each) != len(seeds):
         raise ValueError(f"one member env override per seed: {len(seeds)} seeds, {len(each)} overrides")
     prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides,
-                         merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine, recipe)
+                         merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine, recipe,
+                         eval_every, val_episodes)
                 for s, o, e in zip(seeds, outs, each)]
     dirs = [p[3] for p in prepared]
     check_fits([estimate_memory(p[1], p[2], num_envs) for p in prepared], f"the population of {len(dirs)} runs")
@@ -338,6 +343,9 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
 def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progress: bool, callback) -> None:
     # The agent merges its own keys into config.json at the start of learn (RunLogger.write_config);
     # ours go back on top at the end so the train command's view is the final word.
+    from hpamoec.experiments.evaluate import attach_validation
+
+    attach_validation(agent, ours["method"], ours)
     try:
         agent.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:
@@ -348,6 +356,10 @@ def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progr
 def _learn_population(pop: Any, total: int, views: Sequence[tuple[Path, Mapping[str, Any]]], progress: bool,
                       callback) -> None:
     """:func:`_learn` of a population: ``views`` holds each member's (run folder, train view)."""
+    from hpamoec.experiments.evaluate import attach_validation
+
+    for member, (_, view) in zip(pop.members, views):
+        attach_validation(member, view["method"], view)
     try:
         pop.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:
@@ -386,7 +398,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--algo", choices=sorted(METHODS), default=None, metavar="METHOD",
                    help="method to train (required unless --resume): " + ", ".join(sorted(METHODS)))
     add_shared(p, ["--preset", "--recipe", "--steps", "--num-envs", "--seed", "--out", "--set", "--env-set",
-                   "--checkpoint-every"],
+                   "--checkpoint-every", "--eval-every", "--val-episodes"],
                {"--steps": {"help": ARGUMENTS["--steps"]["help"] + "; with --resume: a new, larger total"},
                 "--out": {"help": "run folder (default: runs/METHOD-seedSEED)"}})
     p.add_argument("--resume", action="store_true",
@@ -425,6 +437,9 @@ def _run(args: argparse.Namespace) -> int:
             raise ValueError("--resume needs --out RUN_DIR (the run folder to continue)")
         refused = [name for name, given in (("--set", args.set_), ("--env-set", args.env_set),
                                             ("--recipe", args.recipe != "paper"),
+                                            ("--eval-every", args.eval_every != ARGUMENTS["--eval-every"]["default"]),
+                                            ("--val-episodes",
+                                             args.val_episodes != ARGUMENTS["--val-episodes"]["default"]),
                                             ("--checkpoint-every", args.checkpoint_every is not None),
                                             ("--engine", args.engine != "ours"),
                                             ("--overwrite", args.overwrite)) if given]
@@ -450,7 +465,8 @@ def _run(args: argparse.Namespace) -> int:
                                seed=args.seed, out=args.out, overrides=parse_overrides(args.set_),
                                env_overrides=parse_env_overrides(args.env_set),
                                checkpoint_every=args.checkpoint_every, device=args.device, progress=progress,
-                               engine=args.engine, overwrite=args.overwrite, recipe=args.recipe)
+                               engine=args.engine, overwrite=args.overwrite, recipe=args.recipe,
+                               eval_every=args.eval_every, val_episodes=args.val_episodes)
     n = int(getattr(agent, "num_timesteps", 0))
     print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
     print(f"evaluate with: hpamoec evaluate {run_dir}")

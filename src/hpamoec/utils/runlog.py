@@ -314,6 +314,11 @@ class RunLogger:
         _kill_after_checkpoint(step)
         return latest
 
+    def save_best(self, state: Mapping[str, Any]) -> Path:
+        """``best.pt`` (atomic): the networks of the best validation so far (docs/experiments.md)."""
+        return atomic_torch_save(dict(state), self.ckpt_dir / "best.pt",
+                                 header={**checkpoint_header(state), "kind": "best"})
+
     def close(self) -> None:
         if getattr(self, "_tb", None) is not None:
             self._tb.close()
