@@ -255,17 +255,25 @@ def _milestone_current(csv_path: Path, episodes: int) -> bool:
         return False
 
 
-def final_csv(run_dir: Path, scenario: str) -> Path:
-    """``RUN/eval/<scenario>.csv``: the evaluation of the run's final checkpoint on ``scenario``."""
-    return Path(run_dir) / "eval" / f"{scenario}.csv"
+def final_csv(run_dir: Path, scenario: str, which: str = "latest") -> Path:
+    """``RUN/eval/<scenario>.csv``: the evaluation of the run's final checkpoint on ``scenario``;
+    ``which="best"``: ``RUN/eval/<scenario>_best.csv``, its best validation's (checkpoints/best.pt)."""
+    return Path(run_dir) / "eval" / (f"{scenario}.csv" if which == "latest" else f"{scenario}_{which}.csv")
 
 
-def _final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any]) -> bool:
+def tested_checkpoints(settings: Mapping[str, Any], method: str) -> list[str]:
+    """The checkpoints a finished run is tested with: the final one, and the best validation's
+    when the sweep validates (docs/experiments.md, "Validation and the best checkpoint")."""
+    validated = method_spec(method).learns and int(settings.get("eval_every") or 0) > 0
+    return ["latest", "best"] if validated else ["latest"]
+
+
+def _final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any], which: str = "latest") -> bool:
     """The final evaluation's CSV exists and, for ``highd``, its JSON records the sweep's
     ``highd_speed_scale`` as ``speed_scale`` (another scale, from an earlier
     --highd-speed-scale, is evaluated again; a JSON without the key is from before the setting,
     when the sweep replayed at real speed, 1.0)."""
-    path = final_csv(run_dir, scenario)
+    path = final_csv(run_dir, scenario, which)
     if scenario != "highd":
         return path.exists()
     try:
@@ -285,7 +293,8 @@ def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool
         if not all(_milestone_current(milestone_csv(run_dir, m), n)
                    for m in milestones_to_evaluate(settings, trained_steps(run_dir) or 0)):
             return False
-    return all(_final_current(run_dir, sc, settings) for sc in settings["scenarios"])
+    return all(_final_current(run_dir, sc, settings, which) for sc in settings["scenarios"]
+               for which in tested_checkpoints(settings, method))
 
 
 def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = False) -> dict[str, Any]:
@@ -623,39 +632,43 @@ def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, se
 
     spec = method_spec(method)
     run_dir = run_dir_of(runs_dir, method, seed)
-    agent, done = None, []
-    for scenario in settings["scenarios"]:
-        out = final_csv(run_dir, scenario)
-        if _final_current(run_dir, scenario, settings):
-            _say(f"{method}/seed{seed}: eval/{scenario}.csv exists, skipping")
-            continue
-        if out.exists():
-            was = _summary_field(out, "speed_scale", HIGHD_SPEED_SCALE)
-            why = "has no readable JSON summary" if was is None else f"was replayed at speed scale {was}"
-            _say(f"{method}/seed{seed}: eval/{scenario}.csv {why}, evaluating it again at speed scale "
-                 f"{highd_speed_scale(settings)} (--highd-speed-scale)")
-        if agent is None:
-            if not spec.learns:
-                from hpamoec.agents.rule_based import RuleBasedDriver
+    done = []
+    for which in tested_checkpoints(settings, method):
+        agent = None
+        for scenario in settings["scenarios"]:
+            out = final_csv(run_dir, scenario, which)
+            name = out.name
+            if _final_current(run_dir, scenario, settings, which):
+                _say(f"{method}/seed{seed}: eval/{name} exists, skipping")
+                continue
+            if out.exists():
+                was = _summary_field(out, "speed_scale", HIGHD_SPEED_SCALE)
+                why = "has no readable JSON summary" if was is None else f"was replayed at speed scale {was}"
+                _say(f"{method}/seed{seed}: eval/{name} {why}, evaluating it again at speed scale "
+                     f"{highd_speed_scale(settings)} (--highd-speed-scale)")
+            ckpt = run_dir / "checkpoints" / f"{which}.pt"
+            if agent is None:
+                if not spec.learns:
+                    from hpamoec.agents.rule_based import RuleBasedDriver
 
-                agent = RuleBasedDriver()
-            else:
-                from hpamoec.agents.registry import load_agent
+                    agent = RuleBasedDriver()
+                else:
+                    from hpamoec.agents.registry import load_agent
 
-                agent = load_agent(run_dir / "checkpoints" / "latest.pt", env=None, device="cpu")
-        env_cfg = _eval_env_config(run_dir, method, settings, agent)
-        ckpt = run_dir / "checkpoints" / "latest.pt"
-        extra = {"checkpoint": checkpoint_field(ckpt, run_dir) if spec.learns else None,
-                 "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
-        highd = None
-        if scenario == "highd":
-            highd = {"highd_dir": settings["highd_dir"], "replay": _highd_replay(settings, "highd_speed_scale")}
-            extra["speed_scale"] = highd["replay"].speed_scale
-        res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
-                       num_envs=int(settings.get("eval_num_envs", 16)), scenario=scenario, progress=True, out=out,
-                       extra=extra, highd=highd, engine=settings.get("engine", "ours"))
-        print(format_summary(res["summary"], f"{spec.label} on {scenario} ({res['seconds']:.1f} s)"), flush=True)
-        done.append(scenario)
+                    agent = load_agent(ckpt, env=None, device="cpu")
+            env_cfg = _eval_env_config(run_dir, method, settings, agent)
+            extra = {"checkpoint": checkpoint_field(ckpt, run_dir) if spec.learns else None,
+                     "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
+            highd = None
+            if scenario == "highd":
+                highd = {"highd_dir": settings["highd_dir"], "replay": _highd_replay(settings, "highd_speed_scale")}
+                extra["speed_scale"] = highd["replay"].speed_scale
+            res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
+                           num_envs=int(settings.get("eval_num_envs", 16)), scenario=scenario, progress=True, out=out,
+                           extra=extra, highd=highd, engine=settings.get("engine", "ours"))
+            label = f"{spec.label} ({which} checkpoint)" if which != "latest" else spec.label
+            print(format_summary(res["summary"], f"{label} on {scenario} ({res['seconds']:.1f} s)"), flush=True)
+            done.append(scenario if which == "latest" else f"{scenario}_{which}")
     return done
 
 
