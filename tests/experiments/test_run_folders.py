@@ -270,7 +270,7 @@ def test_ctrl_c_during_train_is_one_line_and_resumable(tmp_path):
     latest.pt intact; the resume then finishes the run."""
     run = tmp_path / "r"
     cmd = [sys.executable, "-m", "hpamoec.cli", *TRAIN, "--steps", "100000", "--checkpoint-every", "16",
-           "--out", str(run)]
+           "--set", "compile=off", "--out", str(run)]  # a run this long would compile its step (config.compile)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
     latest = run / "checkpoints" / "latest.pt"
     deadline = time.monotonic() + 120

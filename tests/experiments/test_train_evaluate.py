@@ -39,14 +39,15 @@ def test_cli_train_writes_the_run_folder(sac_run):
     assert names == ["checkpoints", "config.json", "episodes.csv", "progress.csv", "tb"]
     assert json.loads((sac_run / ".hpamoec-run").read_text())["hpamoec"] == "run folder"  # the ownership marker
     ckpts = sorted(p.name for p in (sac_run / "checkpoints").iterdir())
-    assert ckpts[0] == "latest.pt" and "step_00000200.pt" in ckpts and len(ckpts) >= 3
+    # best.pt: the CLI validates by default (at the end of this 200-transition run)
+    assert ckpts[:2] == ["best.pt", "latest.pt"] and "step_00000200.pt" in ckpts and len(ckpts) >= 4
     conf = json.loads((sac_run / "config.json").read_text())
     assert conf["method"] == "sac-h" and conf["label"] == "SAC-H" and conf["preset"] == "cpu"
     assert conf["agent"]["log_interval"] == 64 and conf["agent"]["seed"] == 3 and conf["agent"]["hidden_sizes"] == [64, 64]
     assert conf["env_config"]["duration"] == 15 and conf["env_config"]["action"]["acc_max"] == 2.5
     assert conf["env_config"]["action"]["type"] == "box-hybrid"
     assert conf["train"] == {"steps": 200, "num_envs": 8, "seed": 3, "device": "auto", "checkpoint_every": 100,
-                             "engine": "ours"}
+                             "engine": "ours", "recipe": "paper", "eval_every": 10_000, "val_episodes": 20}
     assert conf["env"]["num_envs"] == 8  # the agent's own view is kept
     prog = read_csv(sac_run / "progress.csv")
     assert [int(r["step"]) for r in prog][-1] == 200

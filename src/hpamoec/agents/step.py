@@ -20,6 +20,7 @@ member); ``compile_step`` wraps the same function in ``torch.compile`` (docs/per
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Callable, Sequence
 
 import torch
@@ -101,8 +102,11 @@ def compile_step(fn: Callable[..., Any] = update_step) -> Callable[..., Any]:
     compiled = torch.compile(fn, fullgraph=True, dynamic=False, backend=COMPILE_BACKEND)
 
     def call(*args: Any, **kwargs: Any) -> Any:
-        # dynamo traces torch.autograd.grad only with this flag; scoped to our calls
-        with torch._dynamo.config.patch(trace_autograd_ops=True):
+        # dynamo traces torch.autograd.grad only with this flag; scoped to our calls. Inductor's own
+        # use of a deprecated torch helper warns at every compile: nothing our users can act on.
+        with torch._dynamo.config.patch(trace_autograd_ops=True), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"`torch\._prims_common\.check` is deprecated",
+                                    category=FutureWarning)
             return compiled(*args, **kwargs)
 
     return call
