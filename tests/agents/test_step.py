@@ -130,3 +130,15 @@ def test_every_committed_run_config_still_loads():
     for path, d in hpa:
         cfg = config_from_dict(d)  # a field added since then takes its default, which is the old behaviour
         assert cfg.lr_schedule == "constant" and cfg.compile == {True: "on", False: "off"}.get(d.get("compile"), "auto")
+
+
+def test_compiled_exploration_equals_the_eager_one(traced):
+    agent = HPAMoEC(ToyParamEnv(), make_config("hpa-moec", "cpu", {**SMALL, "num_candidates": 4}))
+    obs = torch.rand(5, agent.obs_dim) * 2 - 1
+    mu = agent.actor(obs).detach()
+    args = (agent.critic, obs, mu, agent.omega, torch.tensor(0.3), 4, True)
+    eager, comp = core.explore_parameters(*args), train_step.compile_step(core.explore_parameters)(*args)
+    for name in ("params", "sigma2", "q_all", "sigma2_mu", "gradient"):
+        torch.testing.assert_close(getattr(comp, name), getattr(eager, name), rtol=1e-5, atol=1e-7, msg=name)
+    # the candidates moved away from mu(s) along the uncertainty gradient
+    assert not torch.equal(eager.params, mu)

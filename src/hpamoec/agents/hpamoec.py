@@ -276,6 +276,9 @@ class HPAMoEC(RunAgent):
         self.actor_opt = make_adam(self.actor.parameters(), cfg.actor_lr, cfg.adam)  # beta
         self.buffer = ReplayBuffer(cfg.buffer_size, self.obs_dim, D, self.N)
         self._step: Any = None  # update_step, eager or compiled: chosen at the first update (_step_fn)
+        self._explore: Any = None  # explore_parameters, eager or compiled alike (_explore_fn)
+        self._nets = {name: list(getattr(self, name).parameters())
+                      for name in ("critic", "actor", "critic_target", "actor_target")}
         self.num_timesteps = 0  # transitions collected (road-steps)
         self.num_updates = 0
         self._update_credit = 0.0
@@ -318,8 +321,8 @@ class HPAMoEC(RunAgent):
         if explore and cfg.exploration == "uncertainty":
             # Algorithm 1 lines 4-6: sigma^2_e and G (Eqs. sigma_e,i, sigma_e, gradient), a_o (Eqs. A^-,
             # a_o_select), then o (Eqs. sigma_e_s, o_select, epsilon).
-            pe = core.explore_parameters(self.critic, s, mu, self.omega, sched["varsigma"],
-                                         cfg.num_candidates, cfg.normalize_gradient)
+            pe = self._explore_fn()(self.critic, s, mu, self.omega, torch.tensor(sched["varsigma"], device=self.device),
+                                    cfg.num_candidates, cfg.normalize_gradient)
             sig = pe.sigma2.cpu().numpy().astype(np.float64)
             options, explored = core.select_options(sig, pe.q_all.cpu().numpy(), sched["varsigma"],
                                                     cfg.sigma_threshold, self.rng, cfg.softmax_temperature)
@@ -382,6 +385,14 @@ class HPAMoEC(RunAgent):
             self._step = train_step.compile_step() if self.uses_compiled_step() else train_step.update_step
         return self._step
 
+    def _explore_fn(self) -> Any:
+        """:func:`core.explore_parameters`, compiled with the step (the acting path's share of a
+        compiled learn loop was 8 %; docs/performance.md)."""
+        if self._explore is None:
+            self._explore = (train_step.compile_step(core.explore_parameters) if self.uses_compiled_step()
+                             else core.explore_parameters)
+        return self._explore
+
     def learning_rates(self) -> dict[str, float]:
         """alpha and beta at the current update (``lr_schedule``; docs/agent.md, "Recipes")."""
         cfg = self.config
@@ -402,7 +413,7 @@ class HPAMoEC(RunAgent):
         lr = {k: torch.tensor(v, device=self.device) for k, v in self.learning_rates().items()}
         for k, opt in opts.items():
             opt.param_groups[0]["lr"] = float(lr[k])
-        nets = {name: list(getattr(self, name).parameters()) for name in ("critic", "actor", "critic_target", "actor_target")}
+        nets = self._nets  # the parameter lists (load_state_dict copies into them: they never change)
         # lines 12-21 (agents/step.py)
         diag_t, a_loss = self._step_fn()(self._critic_loss, self._actor_loss, batch, nets,
                                          {k: train_step.adam_state(opt, nets[k]) for k, opt in opts.items()}, lr,
