@@ -28,3 +28,13 @@ def test_sweep_tests_final_and_best_and_the_report_has_both(tmp_path, capsys):
     # another cadence is another sweep: refused in one line, nothing changed
     assert main([*args[:-2], "--eval-every", "0", "--out", str(out)]) == 2
     one_line_error(capsys, "eval_every: 24 in the folder vs 0 now")
+
+
+def test_bad_validation_flags_are_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["train", "--algo", "hpa-moec", "--steps", "16", "--eval-every", "-1", "--out", str(out)]) == 2
+    one_line_error(capsys, "--eval-every -1", "[0, 1000000000000]")
+    assert main(["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", *TINY_SWEEP, "--val-episodes", "0",
+                 "--out", str(out)]) == 2
+    one_line_error(capsys, "--val-episodes 0", "[1, 10000]")
+    assert not out.exists()

@@ -105,6 +105,7 @@ class RunLoop:
         self.next_val = 0
         self.best_val, self.best_step, self.last_val_step = -math.inf, -1, -1
         self.pending_val: dict[str, float] = {}
+        self.total = 0  # the step count learn() trains to (set by open)
         self.callback: Callable[[Any], Any] | None = None
         self.logger = None
         self._bar = None
@@ -122,7 +123,7 @@ class RunLoop:
             from hpamoec.utils.progress import progress_bar as make_bar
 
             self._bar = make_bar(total, initial=step, unit="step", desc=self.desc)
-        self.callback, self.stopped = callback, False
+        self.callback, self.stopped, self.total = callback, False, int(total)
         self._t_interval = (time.perf_counter(), step)
 
     def close(self) -> None:
@@ -159,8 +160,12 @@ class RunLoop:
                 last = episodes[-1][1]
                 self._bar.set_postfix({k: last[k] for k in PROGRESS_KEYS if k in last}, refresh=False)
             self._bar.update(n - self._bar.n)
-        if self.validator is not None and self.eval_every and n >= self.next_val:
-            self.next_val = _next_due(self.next_val, n, self.eval_every)
+        # validation before the progress row, so its val/ values land in this step's row; the last
+        # one at the end of training (n >= total) even off the eval_every grid
+        if self.validator is not None and self.eval_every and (
+                n >= self.next_val or (n >= self.total and self.last_val_step != n)):
+            if n >= self.next_val:
+                self.next_val = _next_due(self.next_val, n, self.eval_every)
             self.validate()
         if n >= self.next_log or self.pending_val:
             self.log()
@@ -295,8 +300,8 @@ class RunAgent:
         """A last validation (when one is attached and the final step has none), the last progress
         row (``LOG_AT_END``, or one with the validation) and the final checkpoint of ``learn``."""
         if (self.loop.validator is not None and self.loop.eval_every and not self.loop.stopped
-                and self.loop.last_val_step != self.num_timesteps):
-            self.loop.validate()
+                and self.loop.last_val_step != self.num_timesteps and self.loop.last_log_step != self.num_timesteps):
+            self.loop.validate()  # (a learn that ended without a vector step at its total; no row there yet)
         if (self.LOG_AT_END and self.num_timesteps > self.loop.last_log_step) or self.loop.pending_val:
             self.loop.log()
         if self.run_dir is not None and self.loop.last_ckpt_step != self.num_timesteps:

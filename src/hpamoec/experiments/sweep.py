@@ -263,9 +263,12 @@ def final_csv(run_dir: Path, scenario: str, which: str = "latest") -> Path:
 
 def tested_checkpoints(settings: Mapping[str, Any], method: str) -> list[str]:
     """The checkpoints a finished run is tested with: the final one, and the best validation's
-    when the sweep validates (docs/experiments.md, "Validation and the best checkpoint")."""
-    validated = method_spec(method).learns and int(settings.get("eval_every") or 0) > 0
-    return ["latest", "best"] if validated else ["latest"]
+    when the sweep validates more than once per run (docs/experiments.md, "Validation and the best
+    checkpoint")."""
+    every = int(settings.get("eval_every") or 0)
+    # with one validation (at the end: eval_every >= steps) best.pt is the final checkpoint itself
+    selects = method_spec(method).learns and 0 < every < int(settings["steps"])
+    return ["latest", "best"] if selects else ["latest"]
 
 
 def _final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any], which: str = "latest") -> bool:
@@ -1138,6 +1141,9 @@ def sweep(cfg: SweepConfig) -> Tracker:
         raise ValueError(f"--workers must be >= 1 (omit it for one per CPU core), got {cfg.workers}")
     if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every must be >= 0 (0 = only at the end of training), got {cfg.checkpoint_every}")
+    from hpamoec.experiments.train import check_validation_flags
+
+    check_validation_flags(cfg.eval_every, cfg.val_episodes)
     if cfg.eval_seed < 0:
         raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
     if cfg.eval_at is not None:

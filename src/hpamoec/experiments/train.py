@@ -117,6 +117,14 @@ def _merge_config(run_dir: Path, ours: Mapping[str, Any]) -> None:
     merge_json(run_dir / "config.json", {**ours, **({"env": env_view} if env_view else {})})
 
 
+def check_validation_flags(eval_every: int, val_episodes: int) -> None:
+    """The one-line refusals of --eval-every and --val-episodes (before anything is written)."""
+    if not 0 <= eval_every <= MAX_STEPS:
+        raise ValueError(f"--eval-every {eval_every}: expected transitions in [0, {MAX_STEPS}] (0 = no validation)")
+    if not 1 <= val_episodes <= 10_000:
+        raise ValueError(f"--val-episodes {val_episodes}: expected an integer in [1, 10000]")
+
+
 def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: int, out: str | Path | None,
              overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
              checkpoint_every: int | None, device: str, engine: str,
@@ -430,6 +438,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.checkpoint_every is not None and args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every {args.checkpoint_every}: expected an integer >= 0 "
                          f"(0 = only at the end of training)")
+    check_validation_flags(args.eval_every, args.val_episodes)
     progress = bool(args.progress)  # a bar on a terminal, plain lines into a file or pipe (utils/progress.py)
     t0 = time.perf_counter()
     if args.resume:
