@@ -29,7 +29,7 @@ from gymnasium.vector.utils import batch_space, concatenate, create_empty_array,
 from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_dict, make_config
-from hpamoec.agents.networks import Actor, MultiPassCritic, soft_update
+from hpamoec.agents.networks import Actor, MultiPassCritic
 from hpamoec.agents.runloop import RunAgent
 from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, parse_action_space
 from hpamoec.utils.device import resolve_device
@@ -382,7 +382,7 @@ class HPAMoEC(RunAgent):
 
     def _step_fn(self) -> Any:
         if self._step is None:
-            self._step = train_step.compile_step() if self.uses_compiled_step() else train_step.update_step
+            self._step = train_step.choose_step(self.uses_compiled_step())
         return self._step
 
     def _explore_fn(self) -> Any:
@@ -409,16 +409,10 @@ class HPAMoEC(RunAgent):
         b = self.buffer.sample(cfg.batch_size, self.rng)  # line 11: sample transitions from D
         batch = batch_tensors(b, self.device)
         step = self.num_updates + 1
-        opts = {"critic": self.critic_opt, "actor": self.actor_opt}
-        lr = {k: torch.tensor(v, device=self.device) for k, v in self.learning_rates().items()}
-        for k, opt in opts.items():
-            opt.param_groups[0]["lr"] = float(lr[k])
-        nets = self._nets  # the parameter lists (load_state_dict copies into them: they never change)
-        # lines 12-21 (agents/step.py)
-        diag_t, a_loss = self._step_fn()(self._critic_loss, self._actor_loss, batch, nets,
-                                         {k: train_step.adam_state(opt, nets[k]) for k, opt in opts.items()}, lr,
-                                         {k: opt.param_groups[0] for k, opt in opts.items()}, cfg.adam, cfg.tau,
-                                         cfg.max_grad_norm, 1)
+        # lines 12-21 (agents/step.py); self._nets: the parameter lists (load_state_dict copies into them)
+        diag_t, a_loss = train_step.run_step(self._step_fn(), self._critic_loss, self._actor_loss, batch, self._nets,
+                                             {"critic": self.critic_opt, "actor": self.actor_opt},
+                                             self.learning_rates(), cfg.adam, cfg.tau, cfg.max_grad_norm, 1)
         diag, a_val = diag_t.tolist(), float(a_loss)
         if cfg.check_finite:
             check_finite(diag, None, step, self.num_timesteps)

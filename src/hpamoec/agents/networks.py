@@ -130,11 +130,3 @@ class Actor(nn.Module):
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.body(s))
-
-
-@torch.no_grad()
-def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """theta' <- tau theta + (1 - tau) theta' (Algorithm 1, last lines), one fused op per tensor list."""
-    t = list(target.parameters())
-    s = list(source.parameters())
-    torch._foreach_lerp_(t, s, tau)

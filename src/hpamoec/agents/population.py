@@ -269,17 +269,12 @@ class HPAMoECPopulation:
         rows = np.arange(P)[:, None]
         batch = batch_tensors({f: self.replay[f][rows, idx] for f in ReplayBuffer.FIELDS}, self.device)
         step = m0.num_updates + 1
-        if self._step is None:  # the single agent's rule (HPAMoEC.uses_compiled_step)
-            self._step = train_step.compile_step() if m0.uses_compiled_step() else train_step.update_step
-        opts = {"critic": self.critic_opt, "actor": self.actor_opt}
-        lr = {k: torch.tensor(v, device=self.device) for k, v in m0.learning_rates().items()}
-        for k, opt in opts.items():
-            opt.param_groups[0]["lr"] = float(lr[k])
+        if self._step is None:
+            self._step = train_step.choose_step(m0.uses_compiled_step())
         # lines 12-21 (agents/step.py), each member's gradient its own
-        diag_t, a_loss = self._step(self._critic_loss, self._actor_loss, batch, self._params,
-                                    {k: train_step.adam_state(opt, self._params[k]) for k, opt in opts.items()}, lr,
-                                    {k: opt.param_groups[0] for k, opt in opts.items()}, cfg.adam, cfg.tau,
-                                    cfg.max_grad_norm, P)
+        diag_t, a_loss = train_step.run_step(self._step, self._critic_loss, self._actor_loss, batch, self._params,
+                                             {"critic": self.critic_opt, "actor": self.actor_opt},
+                                             m0.learning_rates(), cfg.adam, cfg.tau, cfg.max_grad_norm, P)
         diag, a_vals = diag_t.tolist(), a_loss.tolist()
         if cfg.check_finite:
             for p in range(P):

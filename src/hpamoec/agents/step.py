@@ -110,3 +110,23 @@ def compile_step(fn: Callable[..., Any] = update_step) -> Callable[..., Any]:
             return compiled(*args, **kwargs)
 
     return call
+
+
+def choose_step(compiled: bool) -> Callable[..., Any]:
+    """:func:`update_step` itself, or compiled (the agent's and the population's one rule:
+    ``HPAMoEC.uses_compiled_step``)."""
+    return compile_step() if compiled else update_step
+
+
+def run_step(step_fn: Callable[..., Any], critic_loss: Callable[..., Any], actor_loss: Callable[..., Any],
+             batch: tuple[torch.Tensor, ...], nets: dict[str, list[torch.Tensor]],
+             opts: dict[str, torch.optim.Optimizer], lr: dict[str, float], impl: str, tau: float,
+             max_grad_norm: float, members: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``step_fn`` (:func:`choose_step`) with the optimizers ``opts`` ("critic", "actor") at the step
+    sizes ``lr``: their Adam state, their betas/eps, and ``lr`` recorded in their param groups."""
+    device = nets["critic"][0].device
+    for k, opt in opts.items():
+        opt.param_groups[0]["lr"] = float(lr[k])
+    return step_fn(critic_loss, actor_loss, batch, nets, {k: adam_state(opt, nets[k]) for k, opt in opts.items()},
+                   {k: torch.tensor(v, device=device) for k, v in lr.items()},
+                   {k: opt.param_groups[0] for k, opt in opts.items()}, impl, tau, max_grad_norm, members)
