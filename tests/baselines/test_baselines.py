@@ -155,6 +155,11 @@ def test_train_save_load_predict(tmp_path, method):
     with open(tmp_path / "progress.csv") as fh:
         prog = list(csv.DictReader(fh))
     assert prog and "train/steps_per_second" in prog[0] and "objective/AR" in prog[-1]
+    health = {k: float(prog[-1][f"health/{k}"]) for k in ("critic_w1_abs", "actor_w1_abs", "critic_saturated",
+                                                        "critic_dead_units", "top_option_share", "pinned_params")}
+    for k, v in health.items():  # the HPA family's signals (docs/baselines.md); NaN where a method has no such part
+        no_part = (method == "dqn" and k in ("actor_w1_abs", "pinned_params")) or (method == "sac-c" and k == "top_option_share")
+        assert math.isnan(v) if no_part else (v > 0 if k.endswith("w1_abs") else 0.0 <= v <= 1.0), (k, v)
     # identical predictions after load (full checkpoint, step checkpoint, registry)
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 42)).astype(np.float32)
     a0, _ = agent.predict(obs)
@@ -169,6 +174,50 @@ def test_train_save_load_predict(tmp_path, method):
     agent.save(tmp_path / "copy.pt")
     back = SB3Agent.load(tmp_path / "copy.pt", device="cpu")
     np.testing.assert_array_equal(back.predict(obs)[0], a0)
+
+
+def test_training_health_signals_by_hand():
+    from hpamoec.agents.baselines import sb3_training_health
+
+    obs = np.ones((5, 42), dtype=np.float32)
+    nan = math.isnan
+    with torch.no_grad():
+        # DQN, first-layer weights -1: every input is -42 -> saturated and dead; one greedy action (ties -> 0)
+        a = SB3Agent(make_env("dqn", 2), make_sb3_config("dqn", "cpu"))
+        a.model.q_net.q_net[0].weight.fill_(-1.0)
+        a.model.q_net.q_net[0].bias.zero_()
+        h = sb3_training_health(a.model, "dqn", obs, 1 / 3)
+        assert h["critic_w1_abs"] == 1.0 and h["critic_saturated"] == 1.0 and h["critic_dead_units"] == 1.0
+        assert h["top_option_share"] == 1.0 and nan(h["actor_w1_abs"]) and nan(h["pinned_params"])
+        # SAC-H, actor output tanh(5) everywhere: pinned l and acc, b > 1/3 -> one option (RLC)
+        a = SB3Agent(make_env("sac-h", 2), make_sb3_config("sac-h", "cpu"))
+        a.model.actor.mu.weight.zero_()
+        a.model.actor.mu.bias.fill_(5.0)
+        q0 = a.model.critic.q_networks[0][0]
+        q0.weight.fill_(0.01)
+        q0.bias.zero_()  # inputs 0.01 * (42 + 3 * tanh(5)) in (0, 3): neither saturated nor dead
+        h = sb3_training_health(a.model, "sac-h", obs, 1 / 3)
+        assert h["pinned_params"] == 1.0 and h["top_option_share"] == 1.0
+        assert h["critic_saturated"] == 0.0 and h["critic_dead_units"] == 0.0
+        assert h["critic_w1_abs"] == pytest.approx(0.01)
+        assert h["actor_w1_abs"] == pytest.approx(float(a.model.actor.latent_pi[0].weight.abs().mean()))
+        # SAC-C: both actions are parameters, no options
+        a = SB3Agent(make_env("sac-c", 2), make_sb3_config("sac-c", "cpu"))
+        a.model.actor.mu.weight.zero_()
+        a.model.actor.mu.bias.copy_(torch.tensor([5.0, 0.0]))
+        h = sb3_training_health(a.model, "sac-c", obs, 1 / 3)
+        assert h["pinned_params"] == 0.5 and nan(h["top_option_share"])
+        # PPO-H, Gaussian mean b = -5 (clipped to -1: LLC), l = acc = 0: b is not a parameter
+        a = SB3Agent(make_env("ppo-h", 2), make_sb3_config("ppo-h", "cpu"))
+        a.model.policy.action_net.weight.zero_()
+        a.model.policy.action_net.bias.copy_(torch.tensor([-5.0, 0.0, 0.0]))
+        h = sb3_training_health(a.model, "ppo-h", obs, 1 / 3)
+        assert h["pinned_params"] == 0.0 and h["top_option_share"] == 1.0
+        first = a.model.policy.mlp_extractor.value_net[0]
+        assert h["critic_w1_abs"] == pytest.approx(float(first.weight.abs().mean()))
+    from hpamoec.agents import core
+
+    assert core.option_share(torch.tensor([0, 0, 1, 2]), 3) == 0.5  # the most common option's share
 
 
 def test_resume_continues_counters_and_buffer(tmp_path):

@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from hpamoec.agents import core
 from hpamoec.agents.spaces import declared_reward_dim
 from hpamoec.agents.runloop import RunAgent
 from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
@@ -361,6 +362,69 @@ def _make_callback(agent: "SB3Agent", extra=None):
 
 
 # ---------------------------------------------------------------------------------------------
+# training health (the HPA family's signals, docs/baselines.md "Training health")
+# ---------------------------------------------------------------------------------------------
+@torch.no_grad()
+def sb3_training_health(model: Any, variant: str, obs: np.ndarray, box_threshold: float) -> dict[str, float]:
+    """:func:`core.training_health`'s signals for an SB3 model on the observations ``obs`` [N, 42].
+
+    The critic is DQN's Q-network, SAC's first Q-network (fed the deterministic actor's action) or
+    PPO's value network; the actor is SAC's or PPO's policy network (NaN for DQN, which has none).
+    ``top_option_share``: DQN's greedy meta action, the option that SAC-H's / PPO-H's deterministic
+    ``b`` selects (``box_threshold``), NaN for SAC-C (no options). ``pinned_params``: the deterministic
+    action's continuous parameters (SAC-C: both; box-hybrid: ``l``, ``acc``) beyond +-0.99.
+    """
+    x = torch.as_tensor(np.ascontiguousarray(obs, dtype=np.float32), device=model.device)
+    nan = float("nan")
+    algo = type(model).__name__
+    if algo == "DQN":
+        qnet = model.q_net
+        first, actor_first = qnet.q_net[0], None
+        z = first(qnet.extract_features(x, qnet.features_extractor))
+        options, num_options, params = qnet(x).argmax(dim=1), int(model.action_space.n), None
+    else:
+        policy = model.policy
+        if algo == "SAC":
+            action = policy.actor(x, deterministic=True)
+            critic = policy.critic
+            first, actor_first = critic.q_networks[0][0], policy.actor.latent_pi[0]
+            z = first(torch.cat([critic.extract_features(x, critic.features_extractor), action], dim=1))
+        else:  # PPO: separate policy and value networks on shared (flatten) features
+            action = policy.get_distribution(x).get_actions(deterministic=True).clamp(-1.0, 1.0)
+            first, actor_first = policy.mlp_extractor.value_net[0], policy.mlp_extractor.policy_net[0]
+            z = first(policy.extract_features(x))
+        if variant == "sac-c":
+            options, num_options, params = None, 0, action
+        else:
+            b = action[:, 0]
+            options = torch.where(b < -box_threshold, 0, torch.where(b > box_threshold, 2, 1))
+            num_options, params = 3, action[:, 1:]
+    return {"critic_w1_abs": float(first.weight.abs().mean()),
+            "actor_w1_abs": float(actor_first.weight.abs().mean()) if actor_first is not None else nan,
+            **core.first_layer_health(z),
+            "top_option_share": core.option_share(options, num_options) if options is not None else nan,
+            "pinned_params": float((params.abs() > core.PINNED_BOUND).float().mean()) if params is not None else nan}
+
+
+def newest_observations(model: Any, rows: int) -> np.ndarray:
+    """The newest ``rows`` observations an SB3 model trained on, without a random draw: its replay
+    buffer (off-policy) or the rollout collected so far (PPO; the last observations before the
+    first step of a rollout). [N, obs_dim], N <= rows."""
+    buf = getattr(model, "replay_buffer", None)
+    if buf is not None:
+        n = buf.buffer_size if buf.full else buf.pos
+        steps = np.arange(n)[::-1] if not buf.full else (buf.pos - 1 - np.arange(n)) % n
+        obs = buf.observations[steps[: -(-rows // buf.n_envs)]]
+    else:
+        ro = model.rollout_buffer
+        last = getattr(model, "_last_obs", None)
+        obs = ro.observations[: ro.pos][::-1] if ro.pos > 0 else np.asarray(last if last is not None else [])[None]
+    if obs.size == 0:
+        return np.zeros((0, model.observation_space.shape[-1]), dtype=np.float32)
+    return np.asarray(obs, dtype=np.float32).reshape(-1, obs.shape[-1])[:rows]
+
+
+# ---------------------------------------------------------------------------------------------
 # the agent
 # ---------------------------------------------------------------------------------------------
 class SB3Agent(RunAgent):
@@ -518,7 +582,17 @@ class SB3Agent(RunAgent):
         for k, v in sb3_vals.items():
             if k.startswith(("train/", "rollout/exploration")):
                 row[k if k.startswith("train/") else "train/" + k.split("/", 1)[1]] = float(v)
+        row.update({f"health/{k}": v for k, v in self.health().items()})
         return row
+
+    def health(self, rows: int = core.HEALTH_ROWS) -> dict[str, float]:
+        """:func:`sb3_training_health` on the newest ``rows`` observations the model trained on;
+        {} before the first one."""
+        obs = newest_observations(self.model, rows)
+        if len(obs) == 0:
+            return {}
+        thr = self._own_env.config["action"]["box_threshold"] if self._own_env is not None else 1.0 / 3.0
+        return sb3_training_health(self.model, self.config.variant, obs, thr)
 
     # ------------------------------------------------------------------ persistence (what a checkpoint holds)
     def _model_bytes(self) -> bytes:

@@ -216,6 +216,19 @@ def lr_factor(update: int, total_updates: float, schedule: str = "constant", end
 SATURATION_BOUND = 3.0
 # an actor output beyond 0.99 in [-1, 1] sits at its bound (tanh' < 0.02)
 PINNED_BOUND = 0.99
+HEALTH_ROWS = 256  # the newest buffer rows the training-health signals of a progress row are measured on
+
+
+def first_layer_health(z: torch.Tensor) -> dict[str, float]:
+    """``critic_saturated`` and ``critic_dead_units`` of first-layer inputs ``z`` [..., rows, units]."""
+    return {"critic_saturated": float((z.abs() > SATURATION_BOUND).float().mean()),
+            "critic_dead_units": float((z <= 0).all(dim=-2).float().mean())}
+
+
+def option_share(options: torch.Tensor, num_options: int) -> float:
+    """``top_option_share``: the share of the rows whose option is the most common one."""
+    counts = torch.bincount(options.reshape(-1), minlength=num_options)
+    return float(counts.max()) / max(1, options.numel())
 
 
 @torch.no_grad()
@@ -232,9 +245,6 @@ def training_health(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, om
     w0, b0 = critic.net.weights[0], critic.net.biases[0]
     z = torch.matmul(critic.pass_inputs(obs, mu), w0) + b0  # [E, K*B, H]
     greedy = q_all(critic.q_all_options(obs, mu), omega).argmax(dim=-1)  # [B]
-    counts = torch.bincount(greedy, minlength=critic.num_options)
     return {"critic_w1_abs": float(w0.abs().mean()), "actor_w1_abs": float(actor.body[0].weight.abs().mean()),
-            "critic_saturated": float((z.abs() > SATURATION_BOUND).float().mean()),
-            "critic_dead_units": float((z <= 0).all(dim=1).float().mean()),
-            "top_option_share": float(counts.max()) / max(1, len(greedy)),
+            **first_layer_health(z), "top_option_share": option_share(greedy, critic.num_options),
             "pinned_params": float((mu.abs() > PINNED_BOUND).float().mean())}

@@ -38,7 +38,6 @@ CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
 # config.compile = "auto" compiles the step of runs with at least this many updates: the compile
 # (about a minute on a CPU, once per process) then costs under 5 % of the run (docs/performance.md)
 COMPILE_AUTO_UPDATES = 50_000
-HEALTH_ROWS = 256  # replay rows the training-health signals of a progress row are measured on
 
 
 @dataclass(frozen=True)
@@ -504,7 +503,7 @@ class HPAMoEC(RunAgent):
                 "train/updates": float(self.num_updates), "train/critic_lr": lr["critic"],
                 "train/actor_lr": lr["actor"], **{f"health/{k}": v for k, v in self.health().items()}}
 
-    def health(self, rows: int = HEALTH_ROWS) -> dict[str, float]:
+    def health(self, rows: int = core.HEALTH_ROWS) -> dict[str, float]:
         """:func:`core.training_health` on the newest ``rows`` observations of the replay buffer (no
         random draw, so logging leaves the run's RNG streams alone); {} while the buffer is empty."""
         n = len(self.buffer)
