@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "report": ("hpamoec.experiments.report", "tables and figures from a sweep's runs"),
     "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
+    "zoo": ("hpamoec.experiments.zoo", "the trained models shipped with the package (list; add for maintainers)"),
     "bench": ("hpamoec.bench", "benchmarks: sim, env, update, train"),
     "highd": ("hpamoec.data.cli", "HighD-format tools: synthesise recordings from the simulator, validate them (info)"),
 }

@@ -9,6 +9,7 @@ _LAZY_EXPORTS = {
     "VARIANTS": "config", "PRESETS": "config",
     "SB3Agent": "baselines", "make_sb3_config": "baselines", "RuleBasedDriver": "rule_based",
     "RuleConfig": "rule_based", "make_agent": "registry", "load_agent": "registry",
+    "load_pretrained": "pretrained", "pretrained_methods": "pretrained", "model_card": "pretrained",
 }
 __all__ = list(_LAZY_EXPORTS)
 

@@ -303,6 +303,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "  hpamoec evaluate runs/dqn-seed0/checkpoints/step_00100000.pt --episodes 50\n"
         "  hpamoec evaluate runs/dqn-seed0/checkpoints/best.pt  # the best validation (eval/sim_best_...)\n"
         "  hpamoec evaluate --algo rule --episodes 200        # the IDM+MOBIL reference driver\n"
+        "  hpamoec evaluate --pretrained hpa-moec --episodes 20  # a shipped model (hpamoec zoo list)\n"
         "Episode k starts from seed SEED + k whatever --num-envs is, so results are reproducible."
     )
     p.add_argument("checkpoint", nargs="?", default=None,
@@ -310,6 +311,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "checkpoint file; omit with --algo rule")
     p.add_argument("--algo", default=None,
                    help="method name; needed only without a checkpoint (--algo rule); with one it must match")
+    p.add_argument("--pretrained", default=None, metavar="METHOD",
+                   help="evaluate the model of METHOD that ships with the package instead of a checkpoint "
+                        "(hpamoec zoo list; docs/zoo.md); writes eval/<method>_<scenario>_pretrained_...")
     add_shared(p, ["--episodes", "--seed", "--engine", "--num-envs", "--out"], {
         "--seed": {"default": DEFAULT_EVAL_SEED,
                    "help": "episode k uses seed SEED + k (default: %(default)s, far from the training seeds)"},
@@ -351,9 +355,11 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.out)
     run_dir = None
     env_config: dict[str, Any] = {}
-    if args.checkpoint is None:
+    if args.checkpoint is not None and args.pretrained is not None:
+        raise ValueError("give a checkpoint or --pretrained METHOD, not both")
+    if args.checkpoint is None and args.pretrained is None:
         if args.algo is None:
-            raise ValueError("give a run folder / checkpoint, or --algo rule for the rule-based driver")
+            raise ValueError("give a run folder / checkpoint, --pretrained METHOD, or --algo rule for the rule-based driver")
         spec = method_spec(args.algo)
         if spec.learns:
             raise ValueError(f"method {args.algo!r} needs a checkpoint or run folder to evaluate")
@@ -363,9 +369,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         from hpamoec.agents.registry import load_agent, resolve_checkpoint, run_env_config
 
-        ckpt = resolve_checkpoint(args.checkpoint)
+        if args.pretrained is not None:
+            from hpamoec.agents.pretrained import load_pretrained, pretrained_checkpoint
+
+            ckpt, agent = pretrained_checkpoint(args.pretrained), load_pretrained(args.pretrained, device=args.device)
+        else:
+            ckpt = resolve_checkpoint(args.checkpoint)
+            agent = load_agent(ckpt, env=None, device=args.device)
         run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else None
-        agent = load_agent(ckpt, env=None, device=args.device)
         method = getattr(agent.config, "variant", None)
         method_spec(method)
         env_config, note = run_env_config(ckpt, agent)
@@ -388,7 +399,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         out = Path(args.out)
     else:
-        which = "" if ckpt is None or Path(ckpt).name == "latest.pt" else f"_{Path(ckpt).stem}"  # best, step_...
+        which = ("_pretrained" if args.pretrained is not None
+                 else "" if ckpt is None or Path(ckpt).name == "latest.pt" else f"_{Path(ckpt).stem}")  # best, step_...
         name = f"{args.scenario}{which}_seed{args.seed}_n{args.episodes}.csv"
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,

@@ -36,16 +36,26 @@ class RandomPolicy:
         return self.space.sample(), None
 
 
-def load_policy(source: str | None, algo: str | None, random: bool, seed: int, device: str = "cpu"):
+def load_policy(source: str | None, algo: str | None, random: bool, seed: int, device: str = "cpu",
+                pretrained: str | None = None):
     """``(policy or None, method, env_config)``; the rule driver and the random policy are built
-    once the env exists (``policy`` None)."""
+    once the env exists (``policy`` None). ``pretrained``: a method of the model zoo (docs/zoo.md)."""
     if random:
-        if source is not None or algo not in (None, "random"):
-            raise ValueError("--random takes no checkpoint and no --algo")
+        if source is not None or pretrained is not None or algo not in (None, "random"):
+            raise ValueError("--random takes no checkpoint, no --pretrained and no --algo")
         return None, "random", {}
+    if pretrained is not None:
+        if source is not None:
+            raise ValueError("give a checkpoint or --pretrained METHOD, not both")
+        from hpamoec.agents.pretrained import load_pretrained
+
+        agent = load_pretrained(pretrained, device=device)
+        if algo is not None and algo != pretrained:
+            raise ValueError(f"--algo {algo!r} but --pretrained names {pretrained!r}")
+        return agent, pretrained, dict(agent.env_config)
     if source is None:
         if algo is None:
-            raise ValueError("give a checkpoint / run folder, --algo rule, or --random")
+            raise ValueError("give a checkpoint / run folder, --pretrained METHOD, --algo rule, or --random")
         if method_spec(algo).learns:
             raise ValueError(f"method {algo!r} needs a checkpoint or run folder to render")
         return None, "rule", {}
@@ -97,7 +107,8 @@ def record_episode(policy: Any, env: Any, seed: int = 0, on_decision: Callable[[
 
 def render_episode(source: str | None = None, out: str | Path = "episode.gif", *, algo: str | None = None,
                    random: bool = False, seconds: float = 30.0, seed: int = 0, fps: float | None = None,
-                   env_overrides: Mapping[str, Any] | None = None, device: str = "cpu") -> dict[str, Any]:
+                   env_overrides: Mapping[str, Any] | None = None, device: str = "cpu",
+                   pretrained: str | None = None) -> dict[str, Any]:
     """Record one episode and write it; returns the episode's info with ``path``."""
     import gymnasium as gym
 
@@ -113,7 +124,7 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
     if out.is_dir():
         raise ValueError(f"--out {out} is a folder; give a .gif or .mp4 file path")
     check_video_writer(out)
-    policy, method, env_config = load_policy(source, algo, random, seed, device)
+    policy, method, env_config = load_policy(source, algo, random, seed, device, pretrained)
     env_config = merge_env_overrides(env_config, {**dict(env_overrides or {}), "duration": float(seconds)})
     if method != "random":
         env_config = env_config_for(method, env_config)
@@ -141,12 +152,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "examples:\n"
         "  hpamoec render runs/paper/hpa-moec/seed0 --out hpa-moec.gif\n"
         "  hpamoec render --algo rule --seconds 20 --out rule.gif\n"
+        "  hpamoec render --pretrained hpa-moec --out hpa-moec.gif  # a shipped model (hpamoec zoo list)\n"
         "  hpamoec render --random --seed 3 --out random.mp4      # MP4 needs imageio-ffmpeg\n"
         "One frame per simulation tick: --fps 15 (the default tick rate) plays in real time."
     )
     p.add_argument("checkpoint", nargs="?", default=None,
                    help="run folder (its checkpoints/latest.pt and config.json's env) or checkpoint file")
     p.add_argument("--algo", default=None, help="'rule' for the IDM+MOBIL driver (without a checkpoint)")
+    p.add_argument("--pretrained", default=None, metavar="METHOD",
+                   help="the model of METHOD that ships with the package (hpamoec zoo list; docs/zoo.md)")
     p.add_argument("--random", action="store_true", help="uniform random actions (hybrid action mode by default)")
     p.add_argument("--out", default="episode.gif", help="output .gif or .mp4 (default: %(default)s)")
     p.add_argument("--seconds", type=float, default=30.0, help="episode length [s] (default: %(default)s)")
@@ -169,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
 
     res = render_episode(args.checkpoint, args.out, algo=args.algo, random=args.random, seconds=args.seconds,
                          seed=args.seed, fps=args.fps, env_overrides=parse_env_overrides(args.env_set),
-                         device=args.device)
+                         device=args.device, pretrained=args.pretrained)
     end = "collision" if res["crashed"] else ("road departure" if res["offroad"] else "time limit")
     print(f"{res['method']}: {res['decisions']} decisions, {res['seconds_simulated']:.1f} s simulated "
           f"(ended by {end}); wrote {res['frames']} frames at {res['fps']:g} fps to {res['path']}")

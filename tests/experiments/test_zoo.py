@@ -1,0 +1,129 @@
+"""The model zoo (docs/zoo.md): ``hpamoec zoo add`` strips a sweep run's best checkpoint and writes
+its card from the run's own files; ``load_pretrained`` / ``--pretrained`` load it and refuse bad
+input in one line. The models that really ship are tested in tests/agents/test_shipped_models.py."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+import torch
+
+from _cli import one_line_error
+from hpamoec.agents.pretrained import load_pretrained, model_card, pretrained_checkpoint, pretrained_methods
+from hpamoec.agents.registry import load_agent
+from hpamoec.cli import main
+from hpamoec.experiments.zoo import add_model
+
+TINY = ["--num-envs", "2", "--episodes", "2", "--env-set", "duration=5", "--eval-num-envs", "2",
+        "--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer_size=64", "--set", "learning_starts=8",
+        "--set", "hpa-moec:num_critics=2", "--set", "hpa-moec:num_candidates=2", "--device", "cpu", "--workers", "1"]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("zoo") / "sw"
+    args = ["sweep", "--methods", "hpa-moec,sac-h", "--seeds", "0", "--steps", "48", "--preset", "cpu",
+            "--eval-every", "24", "--val-episodes", "2", *TINY, "--out", str(out)]
+    assert main(args) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def zoo(sweep, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("zoo") / "models"
+    for m in ("hpa-moec", "sac-h"):
+        add_model(sweep / m / "seed0", "0123abc", "results/tiny", folder)
+    return folder
+
+
+def test_a_card_is_the_runs_own_numbers(sweep, zoo):
+    assert pretrained_methods(zoo) == ["hpa-moec", "sac-h"]
+    for m in ("hpa-moec", "sac-h"):
+        run = sweep / m / "seed0"
+        card = model_card(m, zoo)
+        config = json.loads((run / "config.json").read_text())
+        assert (card["method"], card["recipe"], card["preset"], card["steps"], card["seed"]) == \
+            (m, "paper", "cpu", 48, 0)
+        assert card["trained_by"] == {"commit": "0123abc", "sweep": "results/tiny", "run": f"{m}/seed0"}
+        assert card["obs_shape"] == [42] and config["train"]["eval_every"] == 24
+        sim = json.loads((run / "eval" / "sim_best.json").read_text())
+        assert card["best_step"] == sim["num_timesteps"] and card["test"]["sim"]["AS"] == sim["summary"]["AS"]
+        assert card["test"]["sim"]["episodes"] == 2 and "highd" not in card["test"]  # the sweep tested sim only
+        rows = [r for r in (run / "progress.csv").read_text().splitlines()]
+        header = rows[0].split(",")
+        chosen = next(dict(zip(header, r.split(","))) for r in rows[1:]
+                      if dict(zip(header, r.split(","))).get("val/best_step") not in ("", None)
+                      and int(float(dict(zip(header, r.split(",")))["val/best_step"])) == card["best_step"])
+        assert card["validation"]["return_base"] == pytest.approx(float(chosen["val/return_base"]))
+        assert card["bytes"] == (zoo / f"{m}.pt").stat().st_size
+
+
+def _parts(action):
+    """An action as a list of arrays (HPA family: (option, params); SB3: one array)."""
+    return [np.asarray(p) for p in action] if isinstance(action, tuple) else [np.asarray(action)]
+
+
+def test_a_shipped_model_holds_only_networks_and_predicts_as_the_best_checkpoint(sweep, zoo):
+    obs = np.random.default_rng(0).uniform(-1, 1, (6, 42)).astype(np.float32)
+    for m in ("hpa-moec", "sac-h"):
+        state = torch.load(zoo / f"{m}.pt", map_location="cpu", weights_only=False)
+        assert not {"buffer", "optimizers", "rng"} & set(state)
+        if "model_zip" in state:  # SB3: every optimiser's state emptied, the networks kept
+            with zipfile.ZipFile(io.BytesIO(state["model_zip"])) as zf:
+                for name in (n for n in zf.namelist() if n.endswith("optimizer.pth")):
+                    assert torch.load(io.BytesIO(zf.read(name)), weights_only=False)["state"] == {}
+        best = load_agent(sweep / m / "seed0" / "checkpoints" / "best.pt", device="cpu")
+        shipped = load_pretrained(m, device="cpu", zoo_dir=zoo)
+        for got, want in zip(_parts(shipped.predict(obs)[0]), _parts(best.predict(obs)[0]), strict=True):
+            np.testing.assert_array_equal(got, want)
+        assert shipped.env_config == best.env_config
+    assert (zoo / "sac-h.pt").stat().st_size < (sweep / "sac-h" / "seed0" / "checkpoints" / "best.pt").stat().st_size
+
+
+def test_bad_input_is_one_clear_line(zoo, tmp_path):
+    with pytest.raises(ValueError, match="unknown pretrained model 'nope': the zoo ships hpa-moec, sac-h"):
+        model_card("nope", zoo)
+    with pytest.raises(ValueError, match=r"no pretrained dqn in this install \(.*dqn.json is missing\)"):
+        model_card("dqn", zoo)
+    with pytest.raises(ValueError, match="'rule' is not trained"):
+        model_card("rule", zoo)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for f in zoo.iterdir():
+        (bad / f.name).write_bytes(f.read_bytes())
+    (bad / "sac-h.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"sac-h.json: damaged model card"):
+        load_pretrained("sac-h", zoo_dir=bad)
+    data = bytearray((bad / "hpa-moec.pt").read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (bad / "hpa-moec.pt").write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"hpa-moec.pt: damaged model file \(its size or SHA-256 differs"):
+        pretrained_checkpoint("hpa-moec", bad)
+    (bad / "hpa-moec.pt").unlink()
+    with pytest.raises(ValueError, match=r"hpa-moec.pt: the model file of pretrained hpa-moec is missing"):
+        load_pretrained("hpa-moec", zoo_dir=bad)
+    # an env whose observations mean something else: refused, naming the key
+    from hpamoec.envs import HighwayVectorEnv
+
+    agent = load_pretrained("hpa-moec", zoo_dir=zoo)
+    same = HighwayVectorEnv(2, config=agent.env_config, seed=0)
+    assert load_pretrained("hpa-moec", env=same, zoo_dir=zoo) is not None
+    other = HighwayVectorEnv(2, config={**agent.env_config, "observation": {"front_range": 100.0, "rear_range": 80.0}},
+                             seed=0)
+    with pytest.raises(ValueError, match=r"observation layout differs .*observation.front_range: 100.0 != the model's 160.0"):
+        load_pretrained("hpa-moec", env=other, zoo_dir=zoo)
+
+
+def test_the_cli_refuses_in_one_line(capsys):
+    assert main(["evaluate", "--pretrained", "nope", "--episodes", "1"]) == 2
+    one_line_error(capsys, "unknown pretrained model 'nope'")
+    assert main(["evaluate", "some/run", "--pretrained", "hpa-moec"]) == 2
+    one_line_error(capsys, "not both")
+    assert main(["render", "--pretrained", "nope", "--out", "x.gif"]) == 2
+    one_line_error(capsys, "unknown pretrained model 'nope'")
+    assert main(["zoo", "add", "nowhere", "--commit", "xyz", "--sweep", "s"]) == 2
+    one_line_error(capsys, "--commit 'xyz'")
