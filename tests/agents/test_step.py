@@ -142,3 +142,36 @@ def test_compiled_exploration_equals_the_eager_one(traced):
         torch.testing.assert_close(getattr(comp, name), getattr(eager, name), rtol=1e-5, atol=1e-7, msg=name)
     # the candidates moved away from mu(s) along the uncertainty gradient
     assert not torch.equal(eager.params, mu)
+
+
+def test_the_traced_adam_is_torchs_adam():
+    """adam_traced_ (the compiled step's Adam, scalars from adam_scalars) = torch.optim.Adam."""
+    torch.manual_seed(0)
+    ref = [torch.randn(4, 3), torch.randn(5)]
+    ours = [p.clone() for p in ref]
+    opt = torch.optim.Adam(ref, lr=0.01, foreach=False)
+    mine = torch.optim.Adam(ours, lr=0.01)
+    for _ in range(6):
+        grads = [torch.randn_like(p) for p in ref]
+        for p, g in zip(ref, grads):
+            p.grad = g.clone()
+        opt.step()
+        state = train_step.adam_state(mine, ours)
+        group = mine.param_groups[0]
+        scalars = torch.tensor(train_step.adam_scalars(0.01, float(state[2][0]) + 1.0, group))
+        with torch.no_grad():
+            train_step.adam_traced_(ours, grads, state, scalars, group)
+    for a, b in zip(ours, ref):
+        torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-7)
+    assert float(mine.state[ours[0]]["step"]) == 6.0  # the optimizer's own step count moves too
+
+
+def test_the_compiled_tanh_is_within_2e_7_of_torchs(monkeypatch):
+    """The inductor step compiles tanh as 2 / (1 + exp(-2x)) - 1 (agents/step.py): that formula's
+    float32 error over the whole range, and that compile_step asks for it."""
+    x = torch.linspace(-30.0, 30.0, 200_001)
+    assert float((2 / (1 + torch.exp(-2 * x)) - 1 - torch.tanh(x)).abs().max()) < 2e-7
+    seen = {}
+    monkeypatch.setattr(torch, "compile", lambda fn, **kw: seen.update(kw) or fn)
+    train_step.compile_step(lambda: None)
+    assert seen["backend"] == "inductor" and seen["options"] == {"cpp.use_decompose_tanh": True}

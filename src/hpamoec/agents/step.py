@@ -12,14 +12,20 @@ member); ``compile_step`` wraps the same function in ``torch.compile`` (docs/per
 - **Adam** is torch's own: the functional ``torch.optim.adam.adam`` that ``Adam.step`` calls, on the
   state held by the agent's ``torch.optim.Adam`` (``opt.state[p]``: step, exp_avg, exp_avg_sq).
   Checkpoints therefore keep ``Adam.state_dict()``'s format, and a run saved before this module
-  resumes unchanged. Eagerly it uses the configured implementation (``HPAMoECConfig.adam``); under
-  ``torch.compile`` the multi-tensor one with tensor-valued step counts (``capturable``), which
-  inductor fuses (the fused CPU kernel is opaque to the compiler). Same maths to float32 rounding.
+  resumes unchanged. Eagerly it uses the configured implementation (``HPAMoECConfig.adam``). Under
+  ``torch.compile`` it is the update of torch's single-tensor Adam written out (:func:`adam_traced_`),
+  with the step-dependent scalars (lr / (1 - beta1^t), sqrt(1 - beta2^t)) computed once per step
+  outside the graph: inductor inlines scalar producers into every element's loop, and torch's
+  capturable Adam then costs two scalar ``pow`` per 8 floats (about 60 % of the step's Adam time).
+  The fused CPU kernel is opaque to the compiler. Same maths to float32 rounding (tested).
 - **Step sizes** arrive as 0-dim tensors (a decaying schedule then does not recompile the step).
+- **tanh** is compiled as 2 / (1 + exp(-2x)) - 1 (inductor's ``cpp.use_decompose_tanh``): 4-5x faster
+  than the Sleef tanh inductor emits on a CPU, within 2e-7 of torch's tanh (tested).
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any, Callable, Sequence
 
@@ -43,15 +49,35 @@ def adam_state(opt: torch.optim.Optimizer, params: Sequence[torch.Tensor]) -> tu
     return [s["exp_avg"] for s in states], [s["exp_avg_sq"] for s in states], [s["step"] for s in states]
 
 
+def adam_scalars(lr: float, step: float, group: dict[str, Any]) -> tuple[float, float, float]:
+    """``(lr, lr / (1 - beta1^t), sqrt(1 - beta2^t))`` for the step ``t`` about to be taken."""
+    beta1, beta2 = group["betas"]
+    return lr, lr / (1.0 - beta1 ** step), math.sqrt(1.0 - beta2 ** step)
+
+
+def adam_traced_(params: list[torch.Tensor], grads: list[torch.Tensor], state: tuple[list, list, list],
+                 scalars: torch.Tensor, group: dict[str, Any]) -> None:
+    """torch's single-tensor Adam update (``torch.optim.adam._single_tensor_adam``, no weight decay,
+    no amsgrad), for a traced graph: ``scalars`` = :func:`adam_scalars` as a tensor input."""
+    beta1, beta2 = group["betas"]
+    step_size, bias_correction2_sqrt = scalars[1], scalars[2]
+    for p, g, m, v, t in zip(params, grads, *state):
+        t.add_(1)
+        m.lerp_(g, 1 - beta1)
+        v.mul_(beta2).addcmul_(g, g, value=1 - beta2)
+        p.sub_(step_size * m / (v.sqrt() / bias_correction2_sqrt + group["eps"]))
+
+
 def adam_(params: list[torch.Tensor], grads: list[torch.Tensor], state: tuple[list, list, list],
-          lr: torch.Tensor, group: dict[str, Any], impl: str) -> None:
-    """One Adam step in place (``torch.optim.adam.adam``; ``group``: the optimizer's betas, eps)."""
-    compiling = torch.compiler.is_compiling()
-    kw = ({"foreach": True, "capturable": True} if compiling else
-          {"fused": True} if impl == "fused" else {"foreach": impl == "foreach"})
+          scalars: torch.Tensor, group: dict[str, Any], impl: str) -> None:
+    """One Adam step in place (``group``: the optimizer's betas, eps; ``scalars``: :func:`adam_scalars`)."""
+    if torch.compiler.is_compiling():
+        adam_traced_(params, grads, state, scalars, group)
+        return
+    kw = {"fused": True} if impl == "fused" else {"foreach": impl == "foreach"}
     beta1, beta2 = group["betas"]
     adam_functional(params, grads, *state[:2], [], state[2], amsgrad=False, beta1=beta1, beta2=beta2,
-                    lr=lr if compiling else float(lr), weight_decay=0.0, eps=group["eps"], maximize=False, **kw)
+                    lr=float(scalars[0]), weight_decay=0.0, eps=group["eps"], maximize=False, **kw)
 
 
 def clip_grads_(grads: list[torch.Tensor], max_norm: float, members: int) -> None:
@@ -63,7 +89,7 @@ def clip_grads_(grads: list[torch.Tensor], max_norm: float, members: int) -> Non
         g.mul_(coef.view(-1, *([1] * (g.dim() - 1))))
 
 
-def descend_(loss: torch.Tensor, params: list[torch.Tensor], state: tuple[list, list, list], lr: torch.Tensor,
+def descend_(loss: torch.Tensor, params: list[torch.Tensor], state: tuple[list, list, list], sizes: torch.Tensor,
              group: dict[str, Any], impl: str, max_grad_norm: float, members: int) -> None:
     """One gradient step on ``loss`` (summed over members): gradient, optional clip, Adam."""
     # contiguous as .grad would be (autograd's layout contract): the fused kernel assumes the param's strides
@@ -71,24 +97,25 @@ def descend_(loss: torch.Tensor, params: list[torch.Tensor], state: tuple[list, 
     with torch.no_grad():
         if max_grad_norm > 0:
             clip_grads_(grads, max_grad_norm, members)
-        adam_(params, grads, state, lr, group, impl)
+        adam_(params, grads, state, sizes, group, impl)
 
 
 def update_step(critic_loss: Callable[..., tuple[torch.Tensor, torch.Tensor]],
                 actor_loss: Callable[[torch.Tensor], torch.Tensor], batch: tuple[torch.Tensor, ...],
                 nets: dict[str, list[torch.Tensor]], adam: dict[str, tuple[list, list, list]],
-                lr: dict[str, torch.Tensor], groups: dict[str, dict[str, Any]], impl: str, tau: float,
+                sizes: dict[str, torch.Tensor], groups: dict[str, dict[str, Any]], impl: str, tau: float,
                 max_grad_norm: float, members: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Algorithm 1 lines 12-21 on a sampled ``batch`` (obs, option, params, reward, next_obs,
     not_terminal). ``nets``: the parameter lists "critic", "actor", "critic_target",
-    "actor_target"; ``adam``, ``lr``, ``groups``: per "critic" and "actor". Returns the critic
+    "actor_target"; ``adam`` (state), ``sizes`` (:func:`adam_scalars`), ``groups``: per "critic" and
+    "actor". Returns the critic
     diagnostics (``critic_objective``'s) and the actor loss, detached."""
     # line 12: targets and the critic objective; lines 13-14: critic step (Adam, alpha)
     total, diag = critic_loss(*batch)
-    descend_(total, nets["critic"], adam["critic"], lr["critic"], groups["critic"], impl, max_grad_norm, members)
+    descend_(total, nets["critic"], adam["critic"], sizes["critic"], groups["critic"], impl, max_grad_norm, members)
     # line 15: actor loss L_mu at mu(s_t) through the updated critics; lines 16-17: actor step (Adam, beta)
     a_loss = actor_loss(batch[0])
-    descend_(a_loss, nets["actor"], adam["actor"], lr["actor"], groups["actor"], impl, max_grad_norm, members)
+    descend_(a_loss, nets["actor"], adam["actor"], sizes["actor"], groups["actor"], impl, max_grad_norm, members)
     # lines 18-21: soft-update every target network
     with torch.no_grad():
         torch._foreach_lerp_(nets["critic_target"], nets["critic"], tau)
@@ -99,7 +126,8 @@ def update_step(critic_loss: Callable[..., tuple[torch.Tensor, torch.Tensor]],
 def compile_step(fn: Callable[..., Any] = update_step) -> Callable[..., Any]:
     """``fn`` under ``torch.compile`` as one graph (``fullgraph``: a graph break is an error, not a
     silent slowdown). Compiles on the first call per process and input shapes (docs/performance.md)."""
-    compiled = torch.compile(fn, fullgraph=True, dynamic=False, backend=COMPILE_BACKEND)
+    options = {"cpp.use_decompose_tanh": True} if COMPILE_BACKEND == "inductor" else None
+    compiled = torch.compile(fn, fullgraph=True, dynamic=False, backend=COMPILE_BACKEND, options=options)
 
     def call(*args: Any, **kwargs: Any) -> Any:
         # dynamo traces torch.autograd.grad only with this flag; scoped to our calls. Inductor's own
@@ -125,8 +153,11 @@ def run_step(step_fn: Callable[..., Any], critic_loss: Callable[..., Any], actor
     """``step_fn`` (:func:`choose_step`) with the optimizers ``opts`` ("critic", "actor") at the step
     sizes ``lr``: their Adam state, their betas/eps, and ``lr`` recorded in their param groups."""
     device = nets["critic"][0].device
+    state = {k: adam_state(opt, nets[k]) for k, opt in opts.items()}
+    scalars = {}
     for k, opt in opts.items():
-        opt.param_groups[0]["lr"] = float(lr[k])
-    return step_fn(critic_loss, actor_loss, batch, nets, {k: adam_state(opt, nets[k]) for k, opt in opts.items()},
-                   {k: torch.tensor(v, device=device) for k, v in lr.items()},
+        group = opt.param_groups[0]
+        group["lr"] = float(lr[k])
+        scalars[k] = torch.tensor(adam_scalars(float(lr[k]), float(state[k][2][0]) + 1.0, group), device=device)
+    return step_fn(critic_loss, actor_loss, batch, nets, state, scalars,
                    {k: opt.param_groups[0] for k, opt in opts.items()}, impl, tau, max_grad_norm, members)
