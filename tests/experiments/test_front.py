@@ -123,6 +123,9 @@ def test_front_folders_points_and_report(fronted):
                     assert cfg["agent"]["omega"] == pytest.approx([w, 1 - w])
                 done = json.loads((run / "done.json").read_text())
                 assert done["num_timesteps"] >= 200 and done["members"] == (1 if m == "sac-h" else len(OMEGAS))
+                # validation is on by default (once, at the end: 200 < 10,000), under the paper's recipe
+                assert (cfg["train"]["recipe"], cfg["train"]["eval_every"]) == ("paper", 10_000)
+                assert (run / "checkpoints" / "best.pt").is_file()
                 eps = pd.read_csv(run / "eval" / "sim.csv")
                 assert list(eps["seed"]) == [fr.DEFAULT_EVAL_SEED + k for k in range(3)]  # the same test episodes
                 row = points[(points.method == m) & np.isclose(points.omega_safe, w) & (points.seed == s)]
@@ -192,6 +195,28 @@ def test_front_resumes_skips_and_reports_again(fronted, capsys):
     # a member's folder is an ordinary run folder: hpamoec evaluate works on it
     assert main(["evaluate", str(redo[0]), "--episodes", "1", "--out", str(out / "one.csv"), "--no-progress"]) == 0
     assert math.isfinite(pd.read_csv(out / "one.csv")["return_safe"].iloc[0])
+
+
+def test_front_trains_under_a_recipe_with_validation_and_keeps_both_in_its_identity(tmp_path, capsys):
+    out = tmp_path / "f"
+    args = ["--methods", "hpa-moec", "--seeds", "0", "--omegas", "0.8,0.2", "--steps", "96", "--num-envs", "4",
+            "--episodes", "2", "--eval-num-envs", "2", "--env-set", "duration=5", "--set", "learning_starts=16",
+            "--set", "batch_size=8", "--set", "num_critics=2", "--set", "hidden_sizes=8", "--no-progress",
+            "--recipe", "authors", "--eval-every", "48", "--val-episodes", "2"]
+    assert main(["front", "--out", str(out), *args]) == 0
+    settings = json.loads((out / "front.json").read_text())
+    assert (settings["recipe"], settings["eval_every"], settings["val_episodes"]) == ("authors", 48, 2)
+    for w in (0.2, 0.8):
+        run = out / "hpa-moec" / fr.omega_name(w) / "seed0"
+        cfg = json.loads((run / "config.json").read_text())
+        assert (cfg["agent"]["recipe"], cfg["agent"]["critic_lr"], cfg["agent"]["activation"]) == \
+            ("authors", 1e-4, "leaky_relu")
+        progress = pd.read_csv(run / "progress.csv")
+        assert progress["val/return_base"].notna().sum() == 2  # at 48 and at the end (96)
+        assert (run / "checkpoints" / "best.pt").is_file()
+    capsys.readouterr()
+    assert main(["front", "--out", str(out), *args[:-6], "--recipe", "paper", "--eval-every", "48"]) == 2
+    assert "recipe" in capsys.readouterr().err
 
 
 def test_report_out_regenerates_a_committed_front_elsewhere(tmp_path, capsys, monkeypatch):

@@ -61,8 +61,10 @@ DEFAULT_OMEGAS = tuple(sorted({*(round(float(w), 4) for w in np.linspace(0.1, 0.
 DEFAULT_REF_POINT = (0.0, 0.0)  # (R_safe, R_gen) returns; the worst attainable with normalised rewards
 EU_WEIGHTS = 101  # omega_safe ~ U[0, 1], on a grid of 101 points (0, 0.01, ..., 1)
 # settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "overrides",
-                 "checkpoint_every", "engine")
+IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num_envs", "episodes", "eval_seed",
+                 "env_overrides", "overrides", "checkpoint_every", "engine")
+# what a front.json written before these keys existed ran with
+OLD_FRONT_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -126,6 +128,11 @@ class FrontConfig:
                                     DEFAULT_OMEGAS)
     steps: int = doc("Training transitions per run, i.e. per population member (docs/results.md: 50,000).", 0)
     preset: str = doc("Agent preset of every method: paper or cpu.", "cpu")
+    recipe: str = doc("Training recipe of every method: 'paper' (its table) or 'authors' (docs/paper-notes.md, "
+                      "'Training recipes').", "paper")
+    eval_every: int = doc("Transitions between validations of every run (0: none; checkpoints/best.pt, "
+                          "docs/experiments.md). The front's report uses the final checkpoint.", 10_000)
+    val_episodes: int = doc("Validation episodes per validation (seeds 2,000,000 + k).", 20)
     num_envs: int = doc("Roads per run (per member), B.", 16)
     episodes: int = doc("Test episodes per run, the same seeded ones for all (paper: 200).", 200)
     eval_seed: int = doc("Test episode k starts from seed eval_seed + k.", DEFAULT_EVAL_SEED)
@@ -148,6 +155,7 @@ class FrontConfig:
         methods = parse_methods(args.methods)
         return cls(out=args.out, methods=tuple(methods), seeds=tuple(parse_seeds(args.seeds)),
                    omegas=tuple(parse_omegas(args.omegas)), steps=args.steps or 0, preset=args.preset,
+                   recipe=args.recipe, eval_every=args.eval_every, val_episodes=args.val_episodes,
                    num_envs=args.num_envs, episodes=args.episodes, eval_seed=args.eval_seed,
                    eval_num_envs=args.eval_num_envs, overrides=parse_overrides(args.set_),
                    env_overrides=parse_env_overrides(args.env_set), checkpoint_every=args.checkpoint_every,
@@ -182,6 +190,9 @@ def _check(cfg: FrontConfig) -> None:
             raise ValueError(f"{name} must be >= 1, got {v}")
     if cfg.eval_seed < 0:
         raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
+    from hpamoec.experiments.train import check_validation_flags
+
+    check_validation_flags(cfg.eval_every, cfg.val_episodes)
     if cfg.checkpoint_every is not None and cfg.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every must be >= 0 (0 = only at the end of training), got {cfg.checkpoint_every}")
     if not cfg.methods:
@@ -207,7 +218,8 @@ def _check(cfg: FrontConfig) -> None:
     for m in cfg.methods:
         try:
             method_spec(m).resolve(cfg.preset, dict(cfg.overrides or {}),
-                                   merge_env_overrides(env, {"reward": {"weights": weights_of(cfg.omegas[0])}}))
+                                   merge_env_overrides(env, {"reward": {"weights": weights_of(cfg.omegas[0])}}),
+                                   cfg.recipe)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{m}: {exc}") from None
 
@@ -219,7 +231,7 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
 
     path = out / FRONT_FILE
     if path.exists():
-        old = load_settings(out)
+        old = {**OLD_FRONT_DEFAULTS, **load_settings(out)}
         diff = settings_diff(old, new, IDENTITY_KEYS)
         if diff:
             detail = describe_diff(diff)
@@ -257,7 +269,9 @@ def _say(msg: str) -> None:
 def _train_kwargs(settings: Mapping[str, Any], progress: bool) -> dict[str, Any]:
     """What ``train``/``train_population`` get for a fresh run: a run with no checkpoint starts
     clean (``overwrite``: the front owns its run folders, as a sweep does)."""
-    return {"preset": settings["preset"], "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
+    return {"preset": settings["preset"], "recipe": settings.get("recipe", "paper"),
+            "eval_every": int(settings.get("eval_every", 0)), "val_episodes": int(settings.get("val_episodes", 20)),
+            "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
             "overrides": dict(settings.get("overrides") or {}), "env_overrides": settings.get("env_overrides") or {},
             "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
             "progress": progress, "engine": settings.get("engine", "ours"), "overwrite": True}
@@ -626,7 +640,8 @@ def front(cfg: FrontConfig) -> dict[str, Any]:
 
     check_device(cfg.device)
     new = {"methods": list(cfg.methods), "seeds": [int(s) for s in cfg.seeds], "omegas": [float(w) for w in cfg.omegas],
-           "steps": int(cfg.steps), "preset": cfg.preset, "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes),
+           "steps": int(cfg.steps), "preset": cfg.preset, "recipe": cfg.recipe, "eval_every": int(cfg.eval_every),
+           "val_episodes": int(cfg.val_episodes), "num_envs": int(cfg.num_envs), "episodes": int(cfg.episodes),
            "eval_seed": int(cfg.eval_seed), "eval_num_envs": int(cfg.eval_num_envs),
            "overrides": {k: str(v) for k, v in dict(cfg.overrides or {}).items()},
            "env_overrides": dict(cfg.env_overrides or {}), "checkpoint_every": cfg.checkpoint_every,
@@ -663,7 +678,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--omegas", default=None,
                    help="omega_safe values, omega = (w, 1 - w) on (R_safe, R_gen) (default: 7 values from 0.1 to 0.9 "
                         "plus the paper's 0.4: " + ",".join(f"{w:g}" for w in DEFAULT_OMEGAS) + ")")
-    add_shared(p, ["--steps", "--out", "--preset", "--num-envs", "--episodes"], {
+    add_shared(p, ["--steps", "--out", "--preset", "--recipe", "--num-envs", "--episodes", "--eval-every",
+                   "--val-episodes"], {
         "--steps": {"help": "training transitions per run / population member (docs/results.md's "
                             "front: 50000), " + STEPS_ROUNDING + "; required unless --report"},
         "--out": {"required": True, "help": "front folder OUT"},
