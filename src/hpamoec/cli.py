@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "front": ("hpamoec.experiments.front", "the Pareto front over omega: HPA-MoEC vs scalarised baselines, "
                                            "hypervolume, expected utility"),
     "report": ("hpamoec.experiments.report", "tables and figures from a sweep's runs"),
+    "diagnose": ("hpamoec.experiments.diagnose", "post-hoc diagnostics of HPA-family checkpoints: options, saturation"),
     "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
     "zoo": ("hpamoec.experiments.zoo", "the trained models shipped with the package (list; add for maintainers)"),

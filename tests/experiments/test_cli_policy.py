@@ -81,6 +81,7 @@ COMMANDS = {
     "sweep": (["sweep", "--steps", "8", "--out", "x"], "hpamoec.experiments.sweep"),
     "front": (["front", "--out", "x"], "hpamoec.experiments.front"),
     "render": (["render"], "hpamoec.experiments.render"),
+    "diagnose": (["diagnose", "runs", "--what", "options", "--out", "x.csv"], "hpamoec.experiments.diagnose"),
     "bench update": (["bench", "update"], "hpamoec.bench"),
     "bench train": (["bench", "train"], "hpamoec.bench"),
 }
