@@ -127,3 +127,15 @@ def test_the_cli_refuses_in_one_line(capsys):
     one_line_error(capsys, "unknown pretrained model 'nope'")
     assert main(["zoo", "add", "nowhere", "--commit", "xyz", "--sweep", "s"]) == 2
     one_line_error(capsys, "--commit 'xyz'")
+
+
+def test_an_sb3_model_without_stable_baselines3_is_one_line(zoo, monkeypatch):
+    import hpamoec.agents.registry as registry
+
+    def no_sb3(*args, **kwargs):
+        raise ModuleNotFoundError("No module named 'stable_baselines3'")
+
+    monkeypatch.setattr(registry, "load_agent", no_sb3)
+    with pytest.raises(ValueError, match=r"pretrained sac-h needs Stable-Baselines3, the baselines extra "
+                                         r"\(pip install 'hpamoec\[baselines\]'\)"):
+        load_pretrained("sac-h", zoo_dir=zoo)

@@ -114,7 +114,8 @@ def load_pretrained(method: str, env: Any = None, device: str | None = "cpu", zo
     try:
         agent = load_agent(path, env=None, device=device)
     except ImportError as exc:  # an SB3 model without the extra
-        raise ValueError(f"pretrained {method} needs Stable-Baselines3: {exc}") from None
+        raise ValueError(f"pretrained {method} needs Stable-Baselines3, the baselines extra (pip install 'hpamoec[baselines]'): "
+                         f"{exc}") from None
     except Exception as exc:  # noqa: BLE001 - a file that passed its checksum but does not load
         raise ValueError(f"{path}: pretrained {method} does not load ({type(exc).__name__}: {exc}); "
                          "reinstall hpamoec") from None
