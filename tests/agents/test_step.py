@@ -129,7 +129,9 @@ def test_every_committed_run_config_still_loads():
     assert len(hpa) >= 15, [str(p) for p in paths[:5]]
     for path, d in hpa:
         cfg = config_from_dict(d)  # a field added since then takes its default, which is the old behaviour
-        assert cfg.lr_schedule == "constant" and cfg.compile == {True: "on", False: "off"}.get(d.get("compile"), "auto")
+        assert cfg.lr_schedule == d.get("lr_schedule", "constant"), path
+        assert cfg.compile == {True: "on", False: "off"}.get(d.get("compile"), d.get("compile", "auto")), path
+    assert any(d.get("recipe") == "authors" for _, d in hpa)  # the recipe sweep's runs are among them
 
 
 def test_compiled_exploration_equals_the_eager_one(traced):
