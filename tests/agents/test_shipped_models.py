@@ -17,8 +17,8 @@ SHIPPED = pretrained_methods()
 LEARNERS = [m for m, spec in METHODS.items() if spec.learns]
 
 
-def test_the_zoo_ships_learning_methods_in_under_5_mib():
-    assert "hpa-moec" in SHIPPED and set(SHIPPED) <= set(LEARNERS)
+def test_the_zoo_ships_every_learning_method_in_under_5_mib():
+    assert SHIPPED == LEARNERS
     files = [p for p in ZOO_DIR.iterdir() if p.is_file()]
     assert {p.name for p in files} == {f"{m}.{ext}" for m in SHIPPED for ext in ("pt", "json")}
     assert sum(p.stat().st_size for p in files) <= 5 * 2**20
