@@ -14,8 +14,8 @@ from hpamoec.experiments import report
 
 
 @pytest.mark.parametrize("value, needle", [
-    ("1e300", "line 2: column 'AS' = 1e+300 is outside [0, 100] (a speed in m/s)"),
-    ("-50", "line 2: column 'AS' = -50.0 is outside [0, 100] (a speed in m/s)"),
+    ("1e300", "line 2: column 'AS' = 1e+300 is outside [-100, 100] (a signed speed in m/s)"),
+    ("-150", "line 2: column 'AS' = -150.0 is outside [-100, 100] (a signed speed in m/s)"),
     ("abc", "line 2: column 'AS' = abc is not a number"),
     ("inf", "line 2: column 'AS' = inf is not finite"),
 ])

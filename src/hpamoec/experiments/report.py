@@ -106,12 +106,13 @@ EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_M
 
 # Physical ranges of the numbers the report reads, (low, high, what): a value outside is a damaged
 # or edited file, refused naming the file, line and column (docs/experiments.md, "Where errors go").
-# AR is R_base mapped onto [0, 1]; AS a speed (100 m/s = 360 km/h, beyond any vehicle in the sim or
-# HighD); VS the variance of a steering angle within [-pi/2, pi/2]; VA of an acceleration within
+# AR is R_base mapped onto [0, 1]; AS a mean speed, signed: a vehicle of the sim moves within
+# highway-env's [-40, 40] m/s, so an ego that brakes through 0 reverses and an episode's mean can be
+# below 0 (seen: SAC-C on the HighD replay); +-100 m/s (360 km/h) is beyond any; VS the variance of a steering angle within [-pi/2, pi/2]; VA of an acceleration within
 # [-100, 100] m/s^2; CR in %; collision, offroad and the exploration share are shares.
 EVAL_RANGES: dict[str, tuple[float, float, str]] = {
     "episode": (0, math.inf, "an episode index"), "AR": (0, 1, "R_base mapped onto [0, 1]"),
-    "AS": (0, 100, "a speed in m/s"), "NL": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
+    "AS": (-100, 100, "a signed speed in m/s"), "NL": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
     "VA": (0, 1e4, "m^2/s^4"), "CR_step": (0, 100, "a rate in %"), "CR_episode": (0, 100, "a rate in %"),
     "collision": (0, 1, "a share"), "offroad": (0, 1, "a share"), "steps": (0, math.inf, "a count"),
 }
