@@ -9,6 +9,7 @@ import json
 import zipfile
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -53,11 +54,8 @@ def test_a_card_is_the_runs_own_numbers(sweep, zoo):
         sim = json.loads((run / "eval" / "sim_best.json").read_text())
         assert card["best_step"] == sim["num_timesteps"] and card["test"]["sim"]["AS"] == sim["summary"]["AS"]
         assert card["test"]["sim"]["episodes"] == 2 and "highd" not in card["test"]  # the sweep tested sim only
-        rows = [r for r in (run / "progress.csv").read_text().splitlines()]
-        header = rows[0].split(",")
-        chosen = next(dict(zip(header, r.split(","))) for r in rows[1:]
-                      if dict(zip(header, r.split(","))).get("val/best_step") not in ("", None)
-                      and int(float(dict(zip(header, r.split(",")))["val/best_step"])) == card["best_step"])
+        progress = pd.read_csv(run / "progress.csv")
+        chosen = progress[progress["val/best_step"] == card["best_step"]].iloc[0]  # the validation that chose it
         assert card["validation"]["return_base"] == pytest.approx(float(chosen["val/return_base"]))
         assert card["bytes"] == (zoo / f"{m}.pt").stat().st_size
 

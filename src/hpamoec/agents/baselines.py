@@ -415,10 +415,12 @@ def newest_observations(model: Any, rows: int) -> np.ndarray:
         n = buf.buffer_size if buf.full else buf.pos
         steps = np.arange(n)[::-1] if not buf.full else (buf.pos - 1 - np.arange(n)) % n
         obs = buf.observations[steps[: -(-rows // buf.n_envs)]]
+    elif model.rollout_buffer.pos > 0:
+        obs = model.rollout_buffer.observations[: model.rollout_buffer.pos][::-1]
+    elif getattr(model, "_last_obs", None) is not None:
+        obs = np.asarray(model._last_obs)[None]
     else:
-        ro = model.rollout_buffer
-        last = getattr(model, "_last_obs", None)
-        obs = ro.observations[: ro.pos][::-1] if ro.pos > 0 else np.asarray(last if last is not None else [])[None]
+        obs = np.zeros((0, 0))
     if obs.size == 0:
         return np.zeros((0, model.observation_space.shape[-1]), dtype=np.float32)
     return np.asarray(obs, dtype=np.float32).reshape(-1, obs.shape[-1])[:rows]

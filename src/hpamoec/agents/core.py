@@ -219,6 +219,11 @@ PINNED_BOUND = 0.99
 HEALTH_ROWS = 256  # the newest buffer rows the training-health signals of a progress row are measured on
 
 
+def first_layer_inputs(critic: MultiPassCritic, obs: torch.Tensor, mu: torch.Tensor) -> torch.Tensor:
+    """Every critic's first-layer inputs z [E, K*B, H] on ``obs`` with the parameters ``mu``."""
+    return torch.matmul(critic.pass_inputs(obs, mu), critic.net.weights[0]) + critic.net.biases[0]
+
+
 def first_layer_health(z: torch.Tensor) -> dict[str, float]:
     """``critic_saturated`` and ``critic_dead_units`` of first-layer inputs ``z`` [..., rows, units]."""
     return {"critic_saturated": float((z.abs() > SATURATION_BOUND).float().mean()),
@@ -242,8 +247,7 @@ def training_health(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, om
     - ``pinned_params``: share of mu(s) entries beyond +-0.99 (parameters at their bounds).
     """
     mu = actor(obs)
-    w0, b0 = critic.net.weights[0], critic.net.biases[0]
-    z = torch.matmul(critic.pass_inputs(obs, mu), w0) + b0  # [E, K*B, H]
+    w0, z = critic.net.weights[0], first_layer_inputs(critic, obs, mu)
     greedy = q_all(critic.q_all_options(obs, mu), omega).argmax(dim=-1)  # [B]
     return {"critic_w1_abs": float(w0.abs().mean()), "actor_w1_abs": float(actor.body[0].weight.abs().mean()),
             **first_layer_health(z), "top_option_share": option_share(greedy, critic.num_options),

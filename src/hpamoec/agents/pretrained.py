@@ -108,7 +108,11 @@ def load_pretrained(method: str, env: Any = None, device: str | None = "cpu", zo
     """The shipped model of ``method`` as an agent (prediction only). ``agent.env_config`` is the
     env it was trained on; an ``env`` given must have the same observation layout (ValueError
     otherwise) and is only checked, never stepped."""
-    path = pretrained_checkpoint(method, zoo_dir)
+    return load_checked(method, pretrained_checkpoint(method, zoo_dir), env, device)
+
+
+def load_checked(method: str, path: Path, env: Any = None, device: str | None = "cpu"):
+    """:func:`load_pretrained` of the file ``path`` that :func:`pretrained_checkpoint` returned."""
     from hpamoec.agents.registry import load_agent
 
     try:

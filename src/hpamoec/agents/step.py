@@ -9,10 +9,10 @@ member); ``compile_step`` wraps the same function in ``torch.compile`` (docs/per
 
 - **Gradients** come from ``torch.autograd.grad`` of the (summed) loss with respect to the given
   parameter lists, so a population's members keep their own gradients.
-- **Adam** is torch's own: the functional ``torch.optim.adam.adam`` that ``Adam.step`` calls, on the
-  state held by the agent's ``torch.optim.Adam`` (``opt.state[p]``: step, exp_avg, exp_avg_sq).
-  Checkpoints therefore keep ``Adam.state_dict()``'s format, and a run saved before this module
-  resumes unchanged. Eagerly it uses the configured implementation (``HPAMoECConfig.adam``). Under
+- **Adam** runs on the state held by the agent's ``torch.optim.Adam`` (``opt.state[p]``: step,
+  exp_avg, exp_avg_sq). Checkpoints therefore keep ``Adam.state_dict()``'s format, and a run saved
+  before this module resumes unchanged. Eagerly it is torch's functional ``torch.optim.adam.adam``
+  (what ``Adam.step`` calls) in the configured implementation (``HPAMoECConfig.adam``). Under
   ``torch.compile`` it is the update of torch's single-tensor Adam written out (:func:`adam_traced_`),
   with the step-dependent scalars (lr / (1 - beta1^t), sqrt(1 - beta2^t)) computed once per step
   outside the graph: inductor inlines scalar producers into every element's loop, and torch's
@@ -108,8 +108,7 @@ def update_step(critic_loss: Callable[..., tuple[torch.Tensor, torch.Tensor]],
     """Algorithm 1 lines 12-21 on a sampled ``batch`` (obs, option, params, reward, next_obs,
     not_terminal). ``nets``: the parameter lists "critic", "actor", "critic_target",
     "actor_target"; ``adam`` (state), ``sizes`` (:func:`adam_scalars`), ``groups``: per "critic" and
-    "actor". Returns the critic
-    diagnostics (``critic_objective``'s) and the actor loss, detached."""
+    "actor". Returns the critic diagnostics (``critic_objective``'s) and the actor loss, detached."""
     # line 12: targets and the critic objective; lines 13-14: critic step (Adam, alpha)
     total, diag = critic_loss(*batch)
     descend_(total, nets["critic"], adam["critic"], sizes["critic"], groups["critic"], impl, max_grad_norm, members)

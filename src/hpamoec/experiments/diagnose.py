@@ -101,10 +101,9 @@ def critic_saturation(agent: Any, method: str, env_config: Any) -> dict[str, flo
     critic = agent.critic
     with torch.no_grad():
         mu = agent.actor(s)
-        w0, b0 = critic.net.weights[0], critic.net.biases[0]
-        z = torch.matmul(critic.pass_inputs(s, mu), w0) + b0  # [E, K*B, H]: every critic's first layer
+        z = core.first_layer_inputs(critic, s, mu)  # [E, K*B, H]: every critic's first layer
         q = core.q_all(critic.q_all_options(s, mu), agent.omega).numpy()  # [B, K]
-        w0_abs = float(w0.abs().mean())
+        w0_abs = float(critic.net.weights[0].abs().mean())
     bound = core.SATURATION_BOUND
     constant = ((z > bound).all(dim=1) | (z < -bound).all(dim=1)).float().mean()  # dim 1: the states
     return {"w0_abs_mean": w0_abs, "saturated": core.first_layer_health(z)["critic_saturated"],

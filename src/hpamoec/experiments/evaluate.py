@@ -370,9 +370,10 @@ def run(args: argparse.Namespace) -> int:
         from hpamoec.agents.registry import load_agent, resolve_checkpoint, run_env_config
 
         if args.pretrained is not None:
-            from hpamoec.agents.pretrained import load_pretrained, pretrained_checkpoint
+            from hpamoec.agents.pretrained import load_checked, pretrained_checkpoint
 
-            ckpt, agent = pretrained_checkpoint(args.pretrained), load_pretrained(args.pretrained, device=args.device)
+            ckpt = pretrained_checkpoint(args.pretrained)
+            agent = load_checked(args.pretrained, ckpt, device=args.device)
         else:
             ckpt = resolve_checkpoint(args.checkpoint)
             agent = load_agent(ckpt, env=None, device=args.device)

@@ -44,16 +44,21 @@ def _strip_sb3_zip(model_zip: bytes) -> bytes:
     return out.getvalue()
 
 
-NETWORK_KEYS = {"hpamoec.agents.HPAMoEC/1": {"format", "config", "counters", "spaces", "actor", "critic", "env_config"},
-                "hpamoec.agents.SB3Agent/1": {"format", "config", "counters", "algorithm", "model_zip", "env_config"}}
+def network_keys() -> dict[str, set[str]]:
+    """Per checkpoint format, the keys of a networks-only checkpoint (a step or best checkpoint)."""
+    from hpamoec.agents import baselines, hpamoec
+
+    return {hpamoec.CHECKPOINT_FORMAT: {"format", "config", "counters", "spaces", "actor", "critic", "env_config"},
+            baselines.CHECKPOINT_FORMAT: {"format", "config", "counters", "algorithm", "model_zip", "env_config"}}
 
 
 def stripped_state(best: dict[str, Any], path: Path) -> dict[str, Any]:
     """``best``'s networks only (ValueError naming ``path`` for anything else)."""
+    keys = network_keys()
     fmt = best.get("format")
-    if fmt not in NETWORK_KEYS:
-        raise ValueError(f"{path}: checkpoint format {fmt!r} is not a zoo model's ({', '.join(NETWORK_KEYS)})")
-    extra = set(best) - NETWORK_KEYS[fmt]
+    if fmt not in keys:
+        raise ValueError(f"{path}: checkpoint format {fmt!r} is not a zoo model's ({', '.join(keys)})")
+    extra = set(best) - keys[fmt]
     if extra:
         raise ValueError(f"{path}: holds {', '.join(sorted(extra))} besides the networks; give checkpoints/best.pt")
     state = dict(best)
