@@ -22,6 +22,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "front": ("hpamoec.experiments.front", "the Pareto front over omega: HPA-MoEC vs scalarised baselines, "
                                            "hypervolume, expected utility"),
     "report": ("hpamoec.experiments.report", "tables and figures from a sweep's runs"),
+    "compare": ("hpamoec.experiments.compare", "the paper's claims under several reports, side by side "
+                                               "(e.g. two training recipes)"),
     "diagnose": ("hpamoec.experiments.diagnose", "post-hoc diagnostics of HPA-family checkpoints: options, saturation"),
     "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),

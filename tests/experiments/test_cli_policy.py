@@ -87,6 +87,7 @@ COMMANDS = {
 }
 WITHOUT_A_MODEL = {  # no --torch-threads: they run at the default
     "report": (["report", "runs"], "hpamoec.experiments.report"),
+    "compare": (["compare", "a=rep", "--out", "x"], "hpamoec.experiments.compare"),
     "export": (["export", "runs", "dest"], "hpamoec.experiments.export"),
     "highd": (["highd"], "hpamoec.data.cli"),
 }

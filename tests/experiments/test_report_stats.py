@@ -9,45 +9,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from _sweeps import write_eval_csv
 from hpamoec.experiments import report as rp
 from hpamoec.experiments.stats import mean_ci, paired_difference
 
 
-def _eval_csv(path: Path, method: str, episodes: int, ar: np.ndarray, cr: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    df = pd.DataFrame({"method": method, "seed": 1_000_000 + np.arange(episodes), "episode": np.arange(episodes),
-                       "collision": cr, "offroad": 0.0, "steps": 200.0, "AR": ar, "AS": 10.0 * ar, "NL": 2.0,
-                       "VS": 0.001, "VA": 1.0, "CR_episode": 100.0 * cr})
-    df.to_csv(path, index=False)
-    path.with_suffix(".json").write_text(json.dumps({"episodes": episodes}))
-
-
-@pytest.fixture()
-def sweep_dir(tmp_path: Path) -> Path:
-    """hpa-moec and sac-h x seeds 0-2 (200 final episodes, milestones 20 and 50 of 100 episodes), rule."""
-    out = tmp_path / "runs"
-    out.mkdir()
-    (out / "sweep.json").write_text(json.dumps({"methods": ["hpa-moec", "sac-h", "rule"], "seeds": [0, 1, 2],
-                                                "steps": 100, "episodes": 200, "eval_at": [20, 50],
-                                                "eval_at_episodes": 100, "scenarios": ["sim"]}))
-    rng = np.random.default_rng(0)
-    for method, base in (("hpa-moec", 0.9), ("sac-h", 0.8)):
-        for seed in range(3):
-            run = out / method / f"seed{seed}"
-            ar = base + 0.01 * seed + 0.001 * rng.standard_normal(200)
-            cr = (rng.random(200) < (0.2 if method == "hpa-moec" else 0.1)).astype(float)
-            _eval_csv(run / "eval" / "sim.csv", method, 200, ar, cr)
-            for m, shift in ((20, -0.2), (50, -0.1)):
-                _eval_csv(run / "eval" / "steps" / f"sim_{m:08d}.csv", method, 100, ar[:100] + shift, cr[:100])
-            pd.DataFrame({"step": [10, 20, 30], "return_base": [1.0 + seed, 2.0, 3.0 + (method == "hpa-moec")],
-                          "collision": 0.0, "offroad": 0.0}).to_csv(run / "episodes.csv", index=False)
-    _eval_csv(out / "rule" / "seed0" / "eval" / "sim.csv", "rule", 200, np.full(200, 0.95), np.zeros(200))
-    return out
-
-
-def test_budget_table_uses_milestones_and_the_final_runs_first_episodes(sweep_dir):
-    runs = rp.discover_runs(sweep_dir)
-    eps = rp.load_budget_episodes(sweep_dir, runs)
+def test_budget_table_uses_milestones_and_the_final_runs_first_episodes(stats_sweep):
+    runs, settings = rp.discover_sweeps(stats_sweep)
+    eps = rp.load_budget_episodes(settings, runs)
     learned = eps[eps["method"] != "rule"]
     assert sorted(learned["budget"].unique()) == [20.0, 50.0, 100.0]
     assert (learned.groupby(["method", "run_seed", "budget"]).size() == 100).all()  # the final: its first 100
@@ -55,7 +24,7 @@ def test_budget_table_uses_milestones_and_the_final_runs_first_episodes(sweep_di
     for method in ("hpa-moec", "sac-h"):
         per_seed = []
         for seed in range(3):
-            df = pd.read_csv(sweep_dir / method / f"seed{seed}" / "eval" / "sim.csv")
+            df = pd.read_csv(stats_sweep / method / f"seed{seed}" / "eval" / "sim.csv")
             per_seed.append(df["AR"].iloc[:100].mean())
         row = tab[(tab["method"] == method) & (tab["budget"] == 100) & (tab["metric"] == "AR")].iloc[0]
         assert (row["mean"], row["ci_lo"], row["ci_hi"]) == pytest.approx(mean_ci(per_seed))
@@ -72,28 +41,29 @@ def test_budget_table_uses_milestones_and_the_final_runs_first_episodes(sweep_di
     assert rp.late_window_per_seed(eps, 100).empty  # only the final checkpoint lies in [90, 100]
 
 
-def test_late_window_averages_the_checkpoints_of_the_last_tenth(sweep_dir, tmp_path):
+def test_late_window_averages_the_checkpoints_of_the_last_tenth(stats_sweep, tmp_path):
     """A milestone at 90 of 100 steps: each seed's late value is the mean of its 90 and 100 checkpoints'
     values, and the report writes the sensitivity table and claims from them."""
-    s = json.loads((sweep_dir / "sweep.json").read_text())
+    s = json.loads((stats_sweep / "sweep.json").read_text())
     s["eval_at"] = [20, 50, 90]
-    (sweep_dir / "sweep.json").write_text(json.dumps(s))
+    (stats_sweep / "sweep.json").write_text(json.dumps(s))
     want = {}
     for method in ("hpa-moec", "sac-h"):
         for seed in range(3):
-            run = sweep_dir / method / f"seed{seed}"
+            run = stats_sweep / method / f"seed{seed}"
             final = pd.read_csv(run / "eval" / "sim.csv").iloc[:100]
             shift = -0.3 if method == "hpa-moec" else 0.0  # HPA-MoEC's checkpoint at 90 is much worse
-            _eval_csv(run / "eval" / "steps" / "sim_00000090.csv", method, 100, final["AR"].to_numpy() + shift,
+            write_eval_csv(run / "eval" / "steps" / "sim_00000090.csv", method, 100, final["AR"].to_numpy() + shift,
                       final["collision"].to_numpy())
             want[(method, seed)] = final["AR"].mean() + shift / 2
-    late = rp.late_window_per_seed(rp.load_budget_episodes(sweep_dir, rp.discover_runs(sweep_dir)), 100)
+    runs, settings = rp.discover_sweeps(stats_sweep)
+    late = rp.late_window_per_seed(rp.load_budget_episodes(settings, runs), 100)
     for (method, seed), ar in want.items():
         row = late[(late["method"] == method) & (late["run_seed"] == seed)].iloc[0]
         assert row["AR"] == pytest.approx(ar) and row["checkpoints"] == 2 and row["episodes"] == 200
     rule = late[late["method"] == "rule"].iloc[0]
     assert rule["checkpoints"] == 1 and rule["AR"] == pytest.approx(0.95)
-    res = rp.make_report(sweep_dir, tmp_path / "rep", figures=False)
+    res = rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
     assert {"late_per_seed.csv", "claims_late.csv", "claims_late_sim.md"} <= {Path(f).name for f in res["files"]}
     claims = pd.read_csv(tmp_path / "rep" / "claims_late.csv")
     ar = claims[claims["claim"] == "AR_best"].iloc[0]
@@ -106,23 +76,24 @@ def test_late_window_averages_the_checkpoints_of_the_last_tenth(sweep_dir, tmp_p
     assert "each seed's metrics averaged over its 2 step checkpoints" in text
 
 
-def test_no_eval_at_means_no_budget_rows(sweep_dir):
-    s = json.loads((sweep_dir / "sweep.json").read_text())
+def test_no_eval_at_means_no_budget_rows(stats_sweep):
+    s = json.loads((stats_sweep / "sweep.json").read_text())
     s["eval_at"] = []
-    (sweep_dir / "sweep.json").write_text(json.dumps(s))
-    assert rp.load_budget_episodes(sweep_dir, rp.discover_runs(sweep_dir)).empty
+    (stats_sweep / "sweep.json").write_text(json.dumps(s))
+    runs, settings = rp.discover_sweeps(stats_sweep)
+    assert rp.load_budget_episodes(settings, runs).empty
 
 
-def test_report_writes_intervals_claims_and_budget(sweep_dir, tmp_path):
-    res = rp.make_report(sweep_dir, tmp_path / "rep")
+def test_report_writes_intervals_claims_and_budget(stats_sweep, tmp_path):
+    res = rp.make_report(stats_sweep, tmp_path / "rep")
     names = {Path(f).name for f in res["files"]}
     assert {"intervals.csv", "claims.csv", "claims_sim.md", "budget.csv", "table_budget.md",
             "fig_budget_comparison.png", "fig_budget_ablation.png"} <= names
     claims = pd.read_csv(tmp_path / "rep" / "claims.csv")
     ar = claims[(claims["claim"] == "AR_best")]
     assert list(ar["other"]) == ["sac-h"]  # the only baseline in this sweep
-    a = {s: pd.read_csv(sweep_dir / "hpa-moec" / f"seed{s}" / "eval" / "sim.csv")["AR"].mean() for s in range(3)}
-    b = {s: pd.read_csv(sweep_dir / "sac-h" / f"seed{s}" / "eval" / "sim.csv")["AR"].mean() for s in range(3)}
+    a = {s: pd.read_csv(stats_sweep / "hpa-moec" / f"seed{s}" / "eval" / "sim.csv")["AR"].mean() for s in range(3)}
+    b = {s: pd.read_csv(stats_sweep / "sac-h" / f"seed{s}" / "eval" / "sim.csv")["AR"].mean() for s in range(3)}
     want = paired_difference(a, b)
     row = ar.iloc[0]
     assert (row["delta"], row["ci_lo"], row["ci_hi"]) == pytest.approx((want["delta"], want["lo"], want["hi"]))
@@ -138,8 +109,79 @@ def test_report_writes_intervals_claims_and_budget(sweep_dir, tmp_path):
     assert np.isnan(r["iqm"])  # 3 seeds: no IQM
 
 
-def test_training_returns_are_the_mean_training_episode_reward(sweep_dir):
-    tr = rp.training_returns(rp.discover_runs(sweep_dir))
+def test_training_returns_are_the_mean_training_episode_reward(stats_sweep):
+    tr = rp.training_returns(rp.discover_runs(stats_sweep))
     assert tr["hpa-moec"][1] == pytest.approx(np.mean([2.0, 2.0, 4.0]))
     assert tr["sac-h"][0] == pytest.approx(2.0)
     assert "rule" not in tr
+
+
+# ---------------------------------------------------------------------------------------------
+# one report of several sweep folders (seeds 0-2 in one, 3-5 in another)
+# ---------------------------------------------------------------------------------------------
+def _split(stats_sweep: Path, tmp_path: Path) -> tuple[Path, Path]:
+    """The fixture's sweep moved into two folders: seeds 0-1 and the rule driver in ``a``, seed 2 in
+    ``b``, each with its own sweep.json (``b``'s names only its seed and the two learners; both
+    ran the cpu preset)."""
+    import shutil
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    shutil.copytree(stats_sweep, a)
+    settings = {**json.loads((stats_sweep / "sweep.json").read_text()), "preset": "cpu"}
+    (a / "sweep.json").write_text(json.dumps(settings))
+    b.mkdir()
+    (b / "sweep.json").write_text(json.dumps({**settings, "methods": ["hpa-moec", "sac-h"], "seeds": [2],
+                                              "created": "later"}))
+    for method in ("hpa-moec", "sac-h"):
+        (b / method).mkdir()
+        shutil.move(str(a / method / "seed2"), str(b / method / "seed2"))
+    return a, b
+
+
+def test_a_report_of_two_folders_is_the_report_of_the_whole_sweep(stats_sweep, tmp_path):
+    a, b = _split(stats_sweep, tmp_path)
+    runs, settings = rp.discover_sweeps([a, b])
+    assert {m: sorted(s) for m, s in runs.items()} == {"hpa-moec": [0, 1, 2], "sac-h": [0, 1, 2], "rule": [0]}
+    assert runs["sac-h"][2] == b / "sac-h" / "seed2" and settings["seeds"] == [0, 1, 2]
+    whole = rp.make_report(stats_sweep, tmp_path / "whole", figures=False)
+    merged = rp.make_report([a, b], tmp_path / "merged", figures=False)
+    pd.testing.assert_frame_equal(whole["per_seed"], merged["per_seed"])
+    for name in ("claims.csv", "intervals.csv", "budget.csv", "summary.csv"):
+        assert (tmp_path / "whole" / name).read_text() == (tmp_path / "merged" / name).read_text(), name
+    assert (tmp_path / "merged" / "report.md").read_text().startswith(f"# Report of `{a}` + `{b}`")
+
+
+@pytest.mark.parametrize("change, needle", [
+    ({"preset": "paper"}, "preset: 'cpu' in"),
+    ({"recipe": "authors"}, "recipe: 'paper' in"),  # a folder from before --recipe ran the paper's
+    ({"eval_at": [20]}, "eval_at: [20, 50] in"),
+    ({"episodes": 100}, "episodes: 200 in"),
+])
+def test_folders_of_other_settings_are_not_merged(stats_sweep, tmp_path, capsys, change, needle):
+    from hpamoec.cli import main
+
+    a, b = _split(stats_sweep, tmp_path)
+    s = json.loads((b / "sweep.json").read_text())
+    (b / "sweep.json").write_text(json.dumps({**s, **change}))
+    assert main(["report", str(a), str(b), "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert needle in err and f"{b} ran other settings than {a}" in err and "same sweep" in err
+    assert not (tmp_path / "rep").exists()  # refused before anything is written
+
+
+def test_a_run_in_two_folders_or_a_missing_out_is_refused(stats_sweep, tmp_path, capsys):
+    from hpamoec.cli import main
+
+    a, b = _split(stats_sweep, tmp_path)
+    import shutil
+    shutil.copytree(b / "sac-h" / "seed2", a / "sac-h" / "seed2")
+    assert main(["report", str(a), str(b), "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err
+    assert "sac-h seed 2 is in two folders" in err and str(a / "sac-h" / "seed2") in err
+    shutil.rmtree(a / "sac-h" / "seed2")
+    assert main(["report", str(a), str(b)]) == 2
+    assert "needs --out" in capsys.readouterr().err
+    (b / "sweep.json").unlink()
+    assert main(["report", str(a), str(b), "--out", str(tmp_path / "rep")]) == 2
+    assert f"{b} has no sweep.json" in capsys.readouterr().err

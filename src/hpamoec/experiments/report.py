@@ -101,6 +101,53 @@ def discover_runs(runs_dir: str | Path) -> dict[str, dict[int, Path]]:
     return out
 
 
+def discover_sweeps(runs_dirs: str | Path | Sequence[str | Path]) -> tuple[dict[str, dict[int, Path]], dict[str, Any]]:
+    """The runs of one or more sweep folders as one sweep: ``({method: {seed: run_dir}}, settings)``.
+
+    One folder: its runs and its sweep.json (``{}`` without one). Several (e.g. seeds 0-2 in one
+    folder and 3-5 in another): each must have a sweep.json, and they must agree on
+    ``sweep.COMPARABLE_KEYS``, what trains a run and what tests it; a method's seed may come from one
+    folder only. The settings returned are the first folder's, with ``methods`` and ``seeds``
+    merged. ``highd_dir`` is not compared: it is a path relative to where each sweep ran."""
+    from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, SWEEP_FILE, load_settings
+    from hpamoec.utils.runlog import settings_diff
+
+    dirs = [Path(runs_dirs)] if isinstance(runs_dirs, (str, Path)) else [Path(d) for d in runs_dirs]
+    if not dirs:
+        raise ValueError("no sweep folder given")
+    if len(dirs) == 1:
+        d = dirs[0]
+        runs = discover_runs(d)
+        return runs, (load_settings(d) if (d / SWEEP_FILE).is_file() else {})
+    runs: dict[str, dict[int, Path]] = {}
+    settings: dict[str, Any] = {}
+    for d in dirs:
+        found = discover_runs(d)  # FileNotFoundError naming a missing folder
+        if not (d / SWEEP_FILE).is_file():
+            raise FileNotFoundError(f"{d} has no {SWEEP_FILE}: a report of several folders needs each one's "
+                                    f"settings to check that they ran the same sweep")
+        mine = {**OLD_SWEEP_DEFAULTS, **load_settings(d)}
+        if not settings:
+            settings = dict(mine)
+        else:
+            diff = settings_diff(settings, mine, COMPARABLE_KEYS)
+            if diff:
+                detail = "; ".join(f"{k}: {a!r} in {dirs[0]}, {b!r} in {d}" for k, a, b in diff)
+                raise ValueError(f"{d} ran other settings than {dirs[0]} ({detail}); a report merges only "
+                                 f"folders of the same sweep")
+            settings["methods"] = [m for m in METHODS if m in set(settings["methods"]) | set(mine["methods"])]
+            settings["seeds"] = sorted(set(settings["seeds"]) | set(mine["seeds"]))
+        for method, seeds in found.items():
+            for seed, run_dir in seeds.items():
+                other = runs.get(method, {}).get(seed)
+                if other is not None:
+                    raise ValueError(f"{method} seed {seed} is in two folders ({other} and {run_dir}); "
+                                     f"a report takes each run once: leave one folder out or remove one copy")
+                runs.setdefault(method, {})[seed] = run_dir
+    runs = {m: dict(sorted(runs[m].items())) for m in METHODS if m in runs}
+    return runs, settings
+
+
 EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_METRICS if m != "CR_step"))
 
 
@@ -719,17 +766,16 @@ def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence
 BUDGET_METRICS = (("AR", "AR"), ("AS", "AS [m/s]"), ("CR_episode", "CR per episode [%]"), ("VA", "VA [m²/s⁴]"))
 
 
-def load_budget_episodes(runs_dir: Path, runs: Mapping[str, Mapping[int, Path]]):
+def load_budget_episodes(settings: Mapping[str, Any], runs: Mapping[str, Mapping[int, Path]]):
     """Test episodes per (method, seed, budget): every ``eval/steps/sim_XXXXXXXX.csv`` (budget
     XXXXXXXX), and for the final budget (sweep.json ``steps``) the first ``eval_at_episodes``
     episodes of ``eval/sim.csv`` (the same seeded episodes; evaluation is batch-invariant,
     docs/experiments.md). The rule driver's rows (budget NaN) are its first N ``sim`` episodes.
-    Empty when the sweep has no ``eval_at``."""
+    ``settings``: the sweep's (:func:`discover_sweeps`). Empty when the sweep has no ``eval_at``."""
     import pandas as pd
 
-    from hpamoec.experiments.sweep import SWEEP_FILE, STEP_EVAL_DIR, eval_at_episodes, load_settings
+    from hpamoec.experiments.sweep import STEP_EVAL_DIR, eval_at_episodes
 
-    settings = load_settings(runs_dir) if (Path(runs_dir) / SWEEP_FILE).is_file() else {}
     if not settings.get("eval_at"):
         return pd.DataFrame()
     n, final = eval_at_episodes(settings), int(settings["steps"])
@@ -858,27 +904,34 @@ def figure_budget(btab, group: str, path: Path) -> Path | None:
 # ---------------------------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------------------------
-def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bool = True) -> dict[str, Any]:
-    """Write every table and figure; returns ``{"files": [...], "summary": DataFrame, ...}``."""
+def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | None = None,
+                figures: bool = True) -> dict[str, Any]:
+    """Write every table and figure of one sweep folder, or of several that ran the same sweep
+    (:func:`discover_sweeps`; then ``out`` is required); returns ``{"files": [...], "summary":
+    DataFrame, ...}``."""
     import pandas as pd
 
-    from hpamoec.experiments.sweep import load_settings
     from hpamoec.utils.io import atomic_write_text
 
-    runs_dir = Path(runs_dir)
-    out = Path(out) if out is not None else runs_dir / "report"
+    dirs = [Path(runs_dirs)] if isinstance(runs_dirs, (str, Path)) else [Path(d) for d in runs_dirs]
+    if out is None and len(dirs) > 1:
+        raise ValueError("a report of several sweep folders needs --out (the default, RUNS_DIR/report, "
+                         "is one folder's)")
+    out = Path(out) if out is not None else dirs[0] / "report"
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; the report writes a folder of tables and figures")
-    runs = discover_runs(runs_dir)
+    runs, settings = discover_sweeps(dirs)
+    title = " + ".join(f"`{d}`" for d in dirs)
     if not runs:
-        raise FileNotFoundError(f"{runs_dir} holds no <method>/seed<S> run folders (methods: {', '.join(METHODS)})")
+        raise FileNotFoundError(f"{dirs[0] if len(dirs) == 1 else ' + '.join(map(str, dirs))} holds no <method>/seed<S> run folders "
+                                f"(methods: {', '.join(METHODS)})")
     episodes = load_test_episodes(runs)
     check_training_logs(runs)  # every input is read and checked before the first file is written
     out.mkdir(parents=True, exist_ok=True)
     per_seed = per_seed_metrics(episodes) if len(episodes) else None
     summary = summarize_seeds(per_seed) if per_seed is not None else None
     files: list[Path] = []
-    md = [f"# Report of `{runs_dir}`", "",
+    md = [f"# Report of {title}", "",
           "Cells: mean ± sample std over seeds of each seed's value over its test episodes (CR per step "
           "pools the episodes); rows *↳ paper*: the paper's published values (one policy, 200 episodes). "
           "Generated by `hpamoec report`.", ""]
@@ -915,7 +968,7 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
             md += [f"## Intervals and claims: {SCENARIO_TITLES.get(scenario, scenario)}", "", text]
         if comparisons:
             files.append(atomic_write_text(out / "claims.csv", pd.DataFrame(comparisons).to_csv(index=False)))
-        budget_episodes = load_budget_episodes(runs_dir, runs)
+        budget_episodes = load_budget_episodes(settings, runs)
         if len(budget_episodes):
             btab = budget_table(budget_episodes)
             files.append(atomic_write_text(out / "budget.csv", btab.to_csv(index=False)))
@@ -923,7 +976,7 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
                     f"test episodes per point, mean over seeds [95 % bootstrap CI])\n\n{budget_markdown(btab)}\n")
             files.append(atomic_write_text(out / "table_budget.md", text))
             md += ["## Test metrics against the training budget", "", text]
-            late = late_window_per_seed(budget_episodes, int(load_settings(runs_dir)["steps"]))
+            late = late_window_per_seed(budget_episodes, int(settings["steps"]))
             if len(late):
                 comp, claims = claims_for(late, train_ret, "sim")
                 files.append(atomic_write_text(out / "late_per_seed.csv", late.to_csv(index=False)))
@@ -965,14 +1018,16 @@ def make_report(runs_dir: str | Path, out: str | Path | None = None, figures: bo
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("runs_dir", metavar="RUNS_DIR", help="a sweep folder (hpamoec sweep --out)")
-    p.add_argument("--out", default=None, help="report folder (default: RUNS_DIR/report)")
+    p.add_argument("runs_dirs", metavar="RUNS_DIR", nargs="+",
+                   help="a sweep folder (hpamoec sweep --out), or several that ran the same sweep with other "
+                        "seeds or methods (their settings are checked), reported as one")
+    p.add_argument("--out", default=None, help="report folder (default: RUNS_DIR/report; required with several)")
     p.add_argument("--no-figures", action="store_true", help="tables only")
     p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
 
 
 def run(args: argparse.Namespace) -> int:
-    res = make_report(args.runs_dir, args.out, figures=not args.no_figures)
+    res = make_report(args.runs_dirs, args.out, figures=not args.no_figures)
     for f in res["files"]:
         print(f"wrote {f}")
     if res["summary"] is None:

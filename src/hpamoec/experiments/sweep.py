@@ -66,6 +66,11 @@ STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json
 # settings that define the runs' contents: a re-run into the same folder must agree on them
 IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every",
                  "engine")
+# what two sweep folders must share for `hpamoec report` to merge them: the identity keys and the
+# evaluation-only settings that decide which test episodes a run's numbers come from
+COMPARABLE_KEYS = (*IDENTITY_KEYS, "eval_at", "eval_at_episodes", "highd_speed_scale")
+# what a sweep.json written before --recipe and validation existed ran with
+OLD_SWEEP_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -322,8 +327,7 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
     path = runs_dir / SWEEP_FILE
     reset: tuple[dict[str, Any], set[str], str] | None = None
     if path.exists():
-        # folders from before --recipe and validation ran the paper's recipe without validation
-        old = {"recipe": "paper", "eval_every": 0, "val_episodes": 20, **load_settings(runs_dir)}
+        old = {**OLD_SWEEP_DEFAULTS, **load_settings(runs_dir)}
         diff = settings_diff(old, new, IDENTITY_KEYS)
         old_over = old.get("overrides", {})
         changed = set(old.get("methods", [])) | set(new["methods"]) if diff else set()

@@ -1,0 +1,86 @@
+"""`hpamoec compare`: the claims of several reports side by side, from their claims.csv."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from hpamoec.cli import main
+from hpamoec.experiments import report as rp
+from hpamoec.experiments.stats import CLAIMS
+
+
+@pytest.fixture()
+def two_reports(stats_sweep, tmp_path):
+    """``paper``: the fixture sweep's report. ``authors``: the same runs, whose best checkpoint's
+    test (``sim_best``) is the final one's with SAC-H and HPA-MoEC swapped, so HPA-MoEC's AR lead
+    over SAC-H turns into a deficit on the best checkpoint only."""
+    rp.make_report(stats_sweep, tmp_path / "paper", figures=False)
+    other = tmp_path / "authors_runs"
+    shutil.copytree(stats_sweep, other)
+    for seed in range(3):
+        for mine, theirs in (("hpa-moec", "sac-h"), ("sac-h", "hpa-moec")):
+            src = stats_sweep / theirs / f"seed{seed}" / "eval"
+            shutil.copy(src / "sim.csv", other / mine / f"seed{seed}" / "eval" / "sim_best.csv")
+            shutil.copy(src / "sim.json", other / mine / f"seed{seed}" / "eval" / "sim_best.json")
+    rp.make_report(other, tmp_path / "authors", figures=False)
+    return tmp_path / "paper", tmp_path / "authors"
+
+
+def test_compare_puts_each_reports_verdicts_side_by_side(two_reports, tmp_path, capsys):
+    paper, authors = two_reports
+    out = tmp_path / "cmp"
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(out)]) == 0
+    df = pd.read_csv(out / "verdicts.csv")
+    assert list(dict.fromkeys(zip(df["label"], df["checkpoint"]))) == [
+        ("paper", "final"), ("authors", "final"), ("authors", "best")]
+    assert len(df) == 3 * len(CLAIMS) and set(df["scenario"]) == {"sim"}
+    ar = df[df["claim"] == "AR_best"].set_index(["label", "checkpoint"])
+    assert ar.loc[("paper", "final"), "verdict"] == "reproduced"  # +0.1 AR on every seed, as the report says
+    assert ar.loc[("authors", "final"), "verdict"] == "reproduced"
+    assert ar.loc[("authors", "best"), "verdict"] == "not reproduced"  # swapped: -0.1 on every seed
+    assert (ar["contradicts"].to_list(), ar["seeds"].to_list()) == ([0, 0, 1], [3, 3, 3])
+    # the cells are the reports' own: every claim's verdict as claims.csv's comparisons give it
+    claims = pd.read_csv(paper / "claims.csv")
+    for c in CLAIMS:
+        got = df[(df["label"] == "paper") & (df["claim"] == c.key)].iloc[0]
+        rows = claims[(claims["scenario"] == "sim") & (claims["claim"] == c.key)]
+        assert got["supports"] == (rows["verdict"] == "supports").sum(), c.key
+        assert got["contradicts"] + got["inconclusive"] + got["supports"] == len(rows), c.key
+    md = (out / "verdicts.md").read_text()
+    assert "| claim | metric | paper, final (3 seeds) | authors, final (3 seeds) | authors, best (3 seeds) |" in md
+    assert ("| HPA-MoEC has the highest AR | AR | **reproduced** ✓1 | **reproduced** ✓1 | **not reproduced** ✗1 |"
+            in md)
+    assert "| each ablation has a lower AR than the full method | AR | not tested | not tested | not tested |" in md
+    assert "Test in the HighD" not in md  # no highd rows in these reports
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["paper"], "expected LABEL=REPORT_DIR"),
+    (["=x"], "expected LABEL=REPORT_DIR"),
+    (["a={paper}", "a={authors}"], "label 'a' is given twice"),
+    (["a={tmp}/nothing"], "claims.csv does not exist; make it with `hpamoec report"),
+])
+def test_bad_input_is_one_line(two_reports, tmp_path, capsys, argv, needle):
+    paper, authors = two_reports
+    argv = [a.format(paper=paper, authors=authors, tmp=tmp_path) for a in argv]
+    assert main(["compare", *argv, "--out", str(tmp_path / "cmp")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err and needle in err, err
+    assert not (tmp_path / "cmp").exists()
+
+
+def test_a_damaged_claims_csv_is_refused_naming_it(two_reports, tmp_path, capsys):
+    paper, _ = two_reports
+    df = pd.read_csv(paper / "claims.csv")
+    df.loc[0, "verdict"] = "maybe"
+    df.to_csv(paper / "claims.csv", index=False)
+    assert main(["compare", f"p={paper}", "--out", str(tmp_path / "cmp")]) == 2
+    err = capsys.readouterr().err
+    assert f"{paper / 'claims.csv'}: verdict 'maybe' is none of supports, contradicts, inconclusive" in err
+    df.drop(columns=["seeds"]).to_csv(paper / "claims.csv", index=False)
+    assert main(["compare", f"p={paper}", "--out", str(tmp_path / "cmp")]) == 2
+    assert "has no column 'seeds'" in capsys.readouterr().err
