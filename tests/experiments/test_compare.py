@@ -10,7 +10,7 @@ import pytest
 
 from hpamoec.cli import main
 from hpamoec.experiments import report as rp
-from hpamoec.experiments.stats import CLAIMS
+from hpamoec.experiments.stats import CLAIMS, mean_ci, paired_difference
 
 
 @pytest.fixture()
@@ -58,6 +58,30 @@ def test_compare_puts_each_reports_verdicts_side_by_side(two_reports, tmp_path, 
     assert "Test in the HighD" not in md  # no highd rows in these reports
 
 
+def test_compare_puts_each_methods_metrics_and_paired_differences_side_by_side(two_reports, tmp_path):
+    paper, authors = two_reports
+    out = tmp_path / "cmp"
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(out)]) == 0
+    df = pd.read_csv(out / "metrics.csv")
+    ps = pd.read_csv(paper / "per_seed.csv").set_index(["method", "run_seed"])
+    ar = lambda m: {s: ps.loc[(m, s), "AR"] for s in range(3)}  # noqa: E731  the final checkpoint's AR per seed
+    rows = df[(df["metric"] == "AR") & (df["method"] == "hpa-moec")].set_index(["label", "checkpoint"])
+    first = rows.loc[("paper", "final")]
+    assert (first["mean"], first["ci_lo"], first["ci_hi"]) == pytest.approx(mean_ci(list(ar("hpa-moec").values())))
+    assert first["vs"] != first["vs"] and first["pairs"] == 0  # the reference column: no difference (NaN vs)
+    same = rows.loc[("authors", "final")]  # the same runs: a zero difference
+    assert (same["delta"], same["delta_lo"], same["delta_hi"], same["pairs"]) == (0.0, 0.0, 0.0, 3)
+    best = rows.loc[("authors", "best")]  # HPA-MoEC's best checkpoint is tested as SAC-H's final one
+    want = paired_difference(ar("sac-h"), ar("hpa-moec"))
+    assert (best["delta"], best["delta_lo"], best["delta_hi"], best["p_paired_t"]) == pytest.approx(
+        (want["delta"], want["lo"], want["hi"], want["p"]))
+    assert best["vs"] == "paper, final" and best["delta"] == pytest.approx(-0.1, abs=1e-3)
+    md = (out / "metrics.md").read_text()
+    assert "| method | paper, final | authors, final | authors, best | Δ authors, final | Δ authors, best |" in md
+    hpa = next(line for line in md.split("**AR**")[1].splitlines() if line.startswith("| HPA-MoEC |"))
+    assert hpa.endswith(f"| -0.100 [{want['lo']:.3f}, {want['hi']:.3f}] (p = {want['p']:.2g}, 3 pairs) |")
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["paper"], "expected LABEL=REPORT_DIR"),
     (["=x"], "expected LABEL=REPORT_DIR"),
@@ -84,3 +108,11 @@ def test_a_damaged_claims_csv_is_refused_naming_it(two_reports, tmp_path, capsys
     df.drop(columns=["seeds"]).to_csv(paper / "claims.csv", index=False)
     assert main(["compare", f"p={paper}", "--out", str(tmp_path / "cmp")]) == 2
     assert "has no column 'seeds'" in capsys.readouterr().err
+
+
+def test_a_missing_per_seed_csv_is_refused_before_anything_is_written(two_reports, tmp_path, capsys):
+    paper, _ = two_reports
+    (paper / "per_seed.csv").unlink()
+    assert main(["compare", f"p={paper}", "--out", str(tmp_path / "cmp")]) == 2
+    assert f"{paper / 'per_seed.csv'} does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "cmp").exists()

@@ -365,7 +365,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     head = ["Method", *[c[1] for c in TABLE_COLUMNS], "seeds"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":---:"] * (len(head) - 1)) + "|"]
     for r in rows:
-        name = _plain_label(r["method"])
+        name = plain_label(r["method"])
         if r["kind"] == PAPER_LABEL:
             name = f"*↳ {name} ({PAPER_LABEL})*"
         cells = [_cell(*r["stats"].get(k, (math.nan, math.nan)), _fmt_of(r, k, fmt), tex=False)
@@ -696,9 +696,9 @@ def interval_markdown(intervals, scenario: str) -> str:
         for k in CI_METRICS:
             r = df[(df["method"] == m) & (df["metric"] == k)].iloc[0]
             n = int(r["seeds"])
-            ci = f" [{_num(r['ci_lo'], k)}, {_num(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
-            cells.append(_num(r["mean"], k) + ci)
-        lines.append(f"| {_plain_label(m)} | " + " | ".join(cells) + f" | {n} |")
+            ci = f" [{fmt_metric(r['ci_lo'], k)}, {fmt_metric(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
+            cells.append(fmt_metric(r["mean"], k) + ci)
+        lines.append(f"| {plain_label(m)} | " + " | ".join(cells) + f" | {n} |")
     return "\n".join(lines)
 
 
@@ -733,12 +733,12 @@ def claims_for(per_seed, train_ret: Mapping[str, Mapping[int, float]], scenario:
     return evaluate_claims(values)
 
 
-def _plain_label(method: str) -> str:
+def plain_label(method: str) -> str:
     """:func:`short_label` without TeX (for Markdown)."""
     return short_label(method).replace("$\\mathcal{E}$", "E")
 
 
-def _num(x: float, metric: str) -> str:
+def fmt_metric(x: float, metric: str) -> str:
     """``x`` in ``metric``'s table format ("{:.3f}" for others, e.g. train_return); NaN as "–"."""
     fmt = {k: f for k, _, _, f in TABLE_COLUMNS}.get(metric, "{:.3f}")
     return fmt.format(x) if math.isfinite(x) else "–"
@@ -753,9 +753,9 @@ def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence
         for r in (r for r in comp_rows if r["claim"] == c["claim"]):
             p = f"p = {r['p_paired_t']:.2g}" if math.isfinite(r["p_paired_t"]) else "p –"
             mark = {"supports": "✓", "contradicts": "✗", "inconclusive": "?"}[r["verdict"]]
-            parts.append(f"{mark} vs {_plain_label(r['other'])}: "
-                         f"{_num(r['delta'], r['metric'])} [{_num(r['ci_lo'], r['metric'])}, "
-                         f"{_num(r['ci_hi'], r['metric'])}] ({p})")
+            parts.append(f"{mark} vs {plain_label(r['other'])}: "
+                         f"{fmt_metric(r['delta'], r['metric'])} [{fmt_metric(r['ci_lo'], r['metric'])}, "
+                         f"{fmt_metric(r['ci_hi'], r['metric'])}] ({p})")
         lines.append(f"| {c['text']} | {c['metric']} | **{c['verdict']}** | {'; '.join(parts) or '–'} |")
     return "\n".join(lines)
 
@@ -835,9 +835,9 @@ def budget_markdown(btab, metrics: Sequence[str] = ("AR", "CR_episode")) -> str:
                     cells.append("–")
                     continue
                 r = r.iloc[0]
-                ci = f" [{_num(r['ci_lo'], k)}, {_num(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
-                cells.append(_num(r["mean"], k) + ci)
-            lines.append(f"| {_plain_label(m)} | " + " | ".join(cells) + f" | {int(sel['seeds'].max())} |")
+                ci = f" [{fmt_metric(r['ci_lo'], k)}, {fmt_metric(r['ci_hi'], k)}]" if math.isfinite(r["ci_lo"]) else ""
+                cells.append(fmt_metric(r["mean"], k) + ci)
+            lines.append(f"| {plain_label(m)} | " + " | ".join(cells) + f" | {int(sel['seeds'].max())} |")
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks)
 
