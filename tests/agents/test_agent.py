@@ -215,3 +215,19 @@ def test_batched_update_equals_per_critic_reference():
 def test_env_snapshot_is_picklable_for_exact_resume():
     agent = HPAMoEC(ToyParamEnv(), cfg())
     assert pickle.loads(pickle.dumps(agent.env)).num_envs == 1
+
+
+def test_an_env_that_cannot_be_pickled_is_said_once_and_kept_in_the_checkpoint(tmp_path, capsys):
+    env = ToyParamEnv()
+    env.unpicklable = lambda: None  # a local lambda: pickle refuses it
+    agent = HPAMoEC(env, cfg(seed=5), run_dir=tmp_path / "run")
+    agent.learn(300)  # checkpoints at 100, 200, 300
+    err = capsys.readouterr().err
+    assert err.count("note: HPA-MoEC: the env cannot be pickled (") == 1 and "not bit for bit" in err
+    latest = tmp_path / "run" / "checkpoints" / "latest.pt"
+    loaded = HPAMoEC.load(latest)
+    assert loaded.env is None and loaded.env_snapshot_note.startswith("the env cannot be pickled (")
+    assert HPAMoEC.load(latest, env=ToyParamEnv()).env_snapshot_note == loaded.env_snapshot_note
+    exact = HPAMoEC(ToyParamEnv(), cfg(seed=5), run_dir=tmp_path / "ok")
+    exact.learn(100)
+    assert HPAMoEC.load(tmp_path / "ok" / "checkpoints" / "latest.pt").env_snapshot_note is None

@@ -169,6 +169,29 @@ def test_resume_finishes_an_interrupted_run(tmp_path, method):
         assert agent.num_timesteps == 192
 
 
+def test_a_resume_without_an_env_snapshot_says_it_is_not_bit_identical(tmp_path, monkeypatch, capsys):
+    """An env that cannot be pickled: one note while training, the reason in the checkpoint, and a
+    note naming it when the resume falls back to a fresh env (never a silent inexact resume)."""
+    from hpamoec.agents import runloop
+
+    monkeypatch.setattr(runloop, "snapshot_env", lambda env: (None, "the env cannot be pickled (test)"))
+    out = tmp_path / "run"
+    train("hpa-moec", preset="cpu", steps=64, num_envs=4, seed=1, out=out, env_overrides={"duration": 10},
+          overrides={"learning_starts": 16, "batch_size": 16, "hidden_sizes": (8,)}, checkpoint_every=32)
+    err = capsys.readouterr().err
+    assert err.count("the env cannot be pickled (test)") == 1 and "not bit for bit" in err  # once, not per save
+    latest = out / "checkpoints" / "latest.pt"
+    ckpt = torch.load(latest, weights_only=False)
+    assert ckpt["env_pickle"] is None and ckpt["env_snapshot_missing"] == "the env cannot be pickled (test)"
+    monkeypatch.undo()
+    agent, _ = resume(out, steps=96)
+    err = capsys.readouterr().err
+    assert f"{latest} holds no env snapshot (the env cannot be pickled (test))" in err
+    assert "seeded with seed + 64, so it is not bit-identical" in err and agent.num_timesteps == 96
+    assert "holds no env snapshot" not in err.split("seed + 64")[1]  # the resumed run pickles its env again
+    assert torch.load(latest, weights_only=False)["env_pickle"] is not None
+
+
 def test_env_set_parsing_and_errors(tmp_path, capsys):
     over = parse_env_overrides(["action.acc_max=2", "duration=60", "sim.sv_target_speed_range=[0.9,1.1]",
                                 "reward.normalize=true", "road_length=None"])

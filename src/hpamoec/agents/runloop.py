@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pickle
+import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -37,15 +38,20 @@ import torch
 # ---------------------------------------------------------------------------------------------
 # snapshots: the env and the global RNGs
 # ---------------------------------------------------------------------------------------------
-def snapshot_env(env: Any) -> bytes | None:
-    """The env pickled for exact resume; None when it cannot be pickled (it then resumes from a
-    fresh reset seeded with ``seed + num_timesteps``)."""
+def snapshot_env(env: Any) -> tuple[bytes | None, str | None]:
+    """``(the env pickled, None)`` for exact resume, or ``(None, why not)`` when it cannot be
+    pickled (a resume then continues from a fresh reset seeded with ``seed + num_timesteps``, and
+    says so). No env: ``(None, None)``."""
     if env is None:
-        return None
+        return None, None
     try:
-        return pickle.dumps(env)
-    except Exception:
-        return None
+        return pickle.dumps(env), None
+    except Exception as exc:  # pickle raises PicklingError, TypeError, AttributeError, ... by object
+        return None, f"the env cannot be pickled ({type(exc).__name__}: {' '.join(str(exc).split())})"
+
+
+#: why a checkpoint saved by a stop inside a rollout holds no env snapshot
+MID_ROLLOUT = "the run stopped inside a rollout, so the env was ahead of the stored transitions"
 
 
 def restore_env(blob: bytes) -> Any:
@@ -256,6 +262,10 @@ class RunAgent:
     num_timesteps: int
     loop: RunLoop
     env_config: Mapping[str, Any] | None = None  # the env it trains on, stored in checkpoints (else env.config)
+    # why the full checkpoint this agent was loaded from holds no env snapshot (None: it holds one);
+    # a resume then continues on a fresh env, not bit for bit, and experiments/train.py says so
+    env_snapshot_note: str | None = None
+    _told_no_snapshot = False  # the note that checkpoints go without an env snapshot was printed
 
     def _init_loop(self, defer_checkpoints: bool = False) -> None:
         cfg = self.config
@@ -326,7 +336,12 @@ class RunAgent:
         if full:
             state["loop"] = self.loop.state_dict()
             state["rng_global"] = global_rng_state()
-            state["env_pickle"] = snapshot_env(self._snapshot_target()) if consistent else None
+            blob, why = snapshot_env(self._snapshot_target()) if consistent else (None, MID_ROLLOUT)
+            state["env_pickle"], state["env_snapshot_missing"] = blob, why
+            if why is not None and consistent and not self._told_no_snapshot:
+                self._told_no_snapshot = True
+                print(f"note: {self.LABEL}: {why}; a resume from this run's checkpoints continues from a fresh "
+                      f"reset of its env, not bit for bit", file=sys.stderr, flush=True)
         return state
 
     def _save_best(self) -> None:
@@ -376,6 +391,8 @@ class RunAgent:
         if "loop" in ckpt:
             agent.loop.load_state_dict(ckpt["loop"])
             set_global_rng_state(ckpt["rng_global"])
+            if ckpt.get("env_pickle") is None:
+                agent.env_snapshot_note = ckpt.get("env_snapshot_missing") or "the checkpoint holds none"
         agent.loop.last_ckpt_step = agent.loop.last_log_step = agent.num_timesteps
         return agent
 

@@ -282,6 +282,7 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
             member = PopulationMember.load(ckpt, env=None, device=device, run_dir=d)
             if member.env is None:  # no env snapshot: a fresh env, seeded by the agent
                 member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
+                _say_no_snapshot(ckpt, member)
             member.env_config = ours["env_config"]
             members.append(member)
         total = int(steps if steps is not None else saved[0][0]["train"]["steps"])
@@ -292,6 +293,13 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
         pop = HPAMoECPopulation(members)
         _learn_population(pop, total, views, progress, callback)
     return pop, dirs
+
+
+def _say_no_snapshot(ckpt: Path, agent: Any) -> None:
+    """The note that a resume continues on a fresh env (its checkpoint holds no env snapshot)."""
+    print(f"hpamoec train: note: {ckpt} holds no env snapshot ({agent.env_snapshot_note}); the run continues "
+          f"from a fresh reset of its env seeded with seed + {agent.num_timesteps}, so it is not bit-identical "
+          f"to an uninterrupted run", file=sys.stderr, flush=True)
 
 
 def _fresh_env(ours: Mapping[str, Any]) -> Any:
@@ -342,6 +350,7 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
         if getattr(agent, "env", None) is None and spec.learns:
             # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
             agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
+            _say_no_snapshot(ckpt, agent)
         agent.env_config = ours["env_config"]
         ours["train"]["steps"] = total
         _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
