@@ -39,8 +39,9 @@ def test_compare_puts_each_reports_verdicts_side_by_side(two_reports, tmp_path, 
         ("paper", "final"), ("authors", "final"), ("authors", "best")]
     assert len(df) == 3 * len(CLAIMS) and set(df["scenario"]) == {"sim"}
     ar = df[df["claim"] == "AR_best"].set_index(["label", "checkpoint"])
-    assert ar.loc[("paper", "final"), "verdict"] == "reproduced"  # +0.1 AR on every seed, as the report says
-    assert ar.loc[("authors", "final"), "verdict"] == "reproduced"
+    # +0.1 AR over SAC-H on every seed, but the other three baselines are not in the sweep
+    assert ar.loc[("paper", "final"), "verdict"] == "incomplete"
+    assert ar.loc[("authors", "final"), "verdict"] == "incomplete" and ar["not_compared"].to_list() == [3, 3, 3]
     assert ar.loc[("authors", "best"), "verdict"] == "not reproduced"  # swapped: -0.1 on every seed
     assert (ar["contradicts"].to_list(), ar["seeds"].to_list()) == ([0, 0, 1], [3, 3, 3])
     # the cells are the reports' own: every claim's verdict as claims.csv's comparisons give it
@@ -52,8 +53,8 @@ def test_compare_puts_each_reports_verdicts_side_by_side(two_reports, tmp_path, 
         assert got["contradicts"] + got["inconclusive"] + got["supports"] == len(rows), c.key
     md = (out / "verdicts.md").read_text()
     assert "| claim | metric | paper, final (3 seeds) | authors, final (3 seeds) | authors, best (3 seeds) |" in md
-    assert ("| HPA-MoEC has the highest AR | AR | **reproduced** ✓1 | **reproduced** ✓1 | **not reproduced** ✗1 |"
-            in md)
+    assert ("| HPA-MoEC has the highest AR | AR | **incomplete** ✓1 (3 not compared) | **incomplete** ✓1 (3 not "
+            "compared) | **not reproduced** ✗1 (3 not compared) |" in md)
     assert "| each ablation has a lower AR than the full method | AR | not tested | not tested | not tested |" in md
     assert "Test in the HighD" not in md  # no highd rows in these reports
 

@@ -101,7 +101,9 @@ def test_report_writes_intervals_claims_and_budget(stats_sweep, tmp_path):
     cr = claims[claims["claim"] == "CR_low"].iloc[0]
     assert cr["verdict"] in ("contradicts", "inconclusive") and cr["delta"] > 0  # HPA-MoEC crashes more here
     text = (tmp_path / "rep" / "claims_sim.md").read_text()
-    assert "HPA-MoEC has the highest AR | AR | **reproduced**" in text
+    # only SAC-H of the four baselines is in this sweep: supported, but not a reproduction
+    assert ("HPA-MoEC has the highest AR | AR | **incomplete** | ✓ vs SAC-H: " in text
+            and "vs DQN: not compared (fewer than 2 shared seeds)" in text)
     assert "| HPA-MoEC has the smallest VS | VS | **inconclusive** |" in text  # equal VS: zero-width CI at 0
     iv = pd.read_csv(tmp_path / "rep" / "intervals.csv")
     r = iv[(iv["method"] == "hpa-moec") & (iv["metric"] == "AR")].iloc[0]

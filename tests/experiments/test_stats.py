@@ -63,6 +63,20 @@ def test_comparison_and_claim_verdicts():
     assert st.claim_verdict(["supports", "inconclusive"]) == "inconclusive"
     assert st.claim_verdict(["supports", "contradicts", "inconclusive"]) == "not reproduced"
     assert st.claim_verdict([]) == "not tested"
+    assert st.claim_verdict(["supports"], expected=4) == "incomplete"  # 3 of the 4 named never compared
+    assert st.claim_verdict(["contradicts"], expected=4) == "not reproduced"  # one is enough
+    assert st.claim_verdict(["supports", "supports"], expected=2) == "reproduced"
+
+
+def test_a_claim_with_a_comparison_it_could_not_make_is_not_reproduced():
+    """DQN (higher AR) shares one seed with HPA-MoEC: that comparison cannot be made, so beating
+    SAC-H alone makes "the highest AR of the four baselines" incomplete, never reproduced."""
+    values = {("hpa-moec", "AR"): {0: 0.80, 1: 0.82, 2: 0.81}, ("sac-h", "AR"): {0: 0.70, 1: 0.71, 2: 0.69},
+              ("dqn", "AR"): {0: 0.9}}
+    comps, claims = st.evaluate_claims(values)
+    ar = next(c for c in claims if c["claim"] == "AR_best")
+    assert ar["verdict"] == "incomplete" and ar["missing"] == ["dqn", "sac-c", "ppo-h"]
+    assert [r["other"] for r in comps if r["claim"] == "AR_best"] == ["sac-h"]
 
 
 def test_evaluate_claims_on_made_up_seeds():
@@ -76,7 +90,7 @@ def test_evaluate_claims_on_made_up_seeds():
     assert comp[0]["delta"] == pytest.approx(np.mean([-20.0, -19.0, -18.5]))
     assert comp[0]["mean_method"] == pytest.approx(11.0) and comp[0]["mean_other"] == pytest.approx(30.1666667)
     assert claims == [{"claim": "c", "text": "A has the lowest CR", "metric": "CR_episode", "comparisons": 2,
-                       "supports": 1, "contradicts": 0, "verdict": "inconclusive"}]
+                       "supports": 1, "contradicts": 0, "missing": ["absent"], "verdict": "inconclusive"}]
     _, none = st.evaluate_claims({}, [claim])
     assert none[0]["verdict"] == "not tested"
 

@@ -756,6 +756,7 @@ def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence
             parts.append(f"{mark} vs {plain_label(r['other'])}: "
                          f"{fmt_metric(r['delta'], r['metric'])} [{fmt_metric(r['ci_lo'], r['metric'])}, "
                          f"{fmt_metric(r['ci_hi'], r['metric'])}] ({p})")
+        parts += [f"vs {plain_label(m)}: not compared (fewer than 2 shared seeds)" for m in c.get("missing", ())]
         lines.append(f"| {c['text']} | {c['metric']} | **{c['verdict']}** | {'; '.join(parts) or '–'} |")
     return "\n".join(lines)
 

@@ -19,7 +19,8 @@ test episodes. The rules are fixed before any full-budget result was seen (docs/
   comparison **supports** the claim when the CI lies entirely on the claimed side of 0,
   **contradicts** it when it lies entirely on the other side, and is **inconclusive** otherwise.
   A claim is *reproduced* when every one of its comparisons supports it, *not reproduced* when any
-  contradicts it, *inconclusive* otherwise.
+  contradicts it, *inconclusive* otherwise; *incomplete* when some of the comparisons it names
+  could not be made (a method missing, or fewer than 2 shared seeds) and the others all support it.
 - **Why the t interval for verdicts, not the bootstrap**: with 3 seeds the percentile bootstrap
   of a mean of three values spans exactly their range (each extreme is resampled three times with
   probability 1/27 > 2.5 %), so it would call a claim supported whenever three differences share
@@ -155,28 +156,35 @@ def comparison_verdict(delta_lo: float, delta_hi: float, direction: str) -> str:
     return "inconclusive"
 
 
-def claim_verdict(verdicts: Sequence[str]) -> str:
+def claim_verdict(verdicts: Sequence[str], expected: int | None = None) -> str:
+    """A claim's verdict from its comparisons' (``expected``: how many the claim names; None: as
+    many as given). *reproduced* needs every named comparison made and supporting: when some could
+    not be made (a method missing, or fewer than 2 shared seeds) and the rest support, the claim is
+    *incomplete*; one contradiction is enough for *not reproduced* either way."""
     if not verdicts:
         return "not tested"
     if any(v == "contradicts" for v in verdicts):
         return "not reproduced"
     if all(v == "supports" for v in verdicts):
-        return "reproduced"
+        return "reproduced" if expected is None or len(verdicts) >= expected else "incomplete"
     return "inconclusive"
 
 
 def evaluate_claims(values: Mapping[tuple[str, str], Mapping[int, float]], claims: Sequence[Claim] = CLAIMS):
     """``values[(method, metric)] = {seed: value}`` -> (rows per comparison, rows per claim).
 
-    A comparison needs at least 2 seeds that both methods ran; a claim with none is "not tested".
+    A comparison needs at least 2 seeds that both methods ran; a claim with none is "not tested",
+    and one whose other comparisons all support it is "incomplete" (:func:`claim_verdict`); its
+    row names the others it could not compare (``missing``).
     """
     comp_rows, claim_rows = [], []
     for c in claims:
-        verdicts = []
+        verdicts, missing = [], []
         a = values.get((c.method, c.metric), {})
         for other in c.others:
             b = values.get((other, c.metric), {})
             if len(set(a) & set(b)) < 2:
+                missing.append(other)
                 continue
             r = paired_difference(a, b)
             v = comparison_verdict(r["lo"], r["hi"], c.direction)
@@ -188,5 +196,5 @@ def evaluate_claims(values: Mapping[tuple[str, str], Mapping[int, float]], claim
                               "verdict": v})
         claim_rows.append({"claim": c.key, "text": c.text, "metric": c.metric, "comparisons": len(verdicts),
                            "supports": verdicts.count("supports"), "contradicts": verdicts.count("contradicts"),
-                           "verdict": claim_verdict(verdicts)})
+                           "missing": missing, "verdict": claim_verdict(verdicts, len(c.others))})
     return comp_rows, claim_rows
