@@ -39,3 +39,20 @@ def test_sweep_refuses_bad_settings_before_writing(tmp_path):
         sweep(SweepConfig(out=str(tmp_path / "s"), methods=("hpa-moec",), steps=8,
                           overrides={"hpa-moec": {"omega": "0.5,0.5"}}, env_overrides={"reward": {"weights": [0.2, 0.8]}}))
     assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["train", "--algo", "hpa-moec", "--set", "seed=7"], "use --seed"),
+    (["sweep", "--methods", "hpa-moec", "--seeds", "0-5", "--steps", "8", "--set", "seed=7"], "use --seed"),
+    (["sweep", "--methods", "hpa-moec", "--steps", "8", "--set", "hpa-moec:device=cpu"], "use --device"),
+    (["train", "--algo", "dqn", "--set", "total_timesteps=5000", "--steps", "3000"], "use --steps"),
+    (["front", "--methods", "hpa-moec", "--steps", "8", "--set", "checkpoint_every=10"], "use --checkpoint-every"),
+])
+def test_a_set_of_a_key_with_its_own_flag_is_refused(tmp_path, capsys, argv, flag):
+    """--set seed=7 over --seeds 0-5 trained six identical runs reported as six seeds."""
+    from hpamoec.cli import main
+
+    assert main([*argv, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and flag in err and "has its own flag" in err, err
+    assert not (tmp_path / "x").exists()

@@ -156,13 +156,13 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path, capsys):
 
 def test_failed_runs_are_listed_with_their_logs(tmp_path, capsys):
     out = tmp_path / "runs"
-    # passes config validation, fails when the agent is built (no such CUDA device)
-    rc = _sweep(out, "--methods", "hpa-moec,rule", "--seeds", "0", "--steps", "8", "--set", "device=cuda:99")
+    # passes config validation, fails in the worker (a 10^12-transition buffer does not fit in memory)
+    rc = _sweep(out, "--methods", "hpa-moec,rule", "--seeds", "0", "--steps", "8", "--set", "buffer_size=1000000000000")
     assert rc == 1
     err = capsys.readouterr().err
     log = out / "hpa-moec" / "seed0" / "train.log"
     assert "1 of 2 runs failed" in err and f"hpa-moec/seed0: see {log}" in err
-    assert "Traceback" in log.read_text()
+    assert "Traceback" in log.read_text() and "but this machine has" in log.read_text()
     assert not (out / "hpa-moec" / "seed0" / "done.json").exists()
     assert (out / "rule" / "seed0" / "eval" / "sim.csv").exists()  # the other run was not affected
 
@@ -338,7 +338,7 @@ def test_population_sweep_gives_the_folders_of_one_process_per_run(tmp_path, cap
 
 def test_population_task_failure_lists_every_seed(tmp_path, capsys):
     out = tmp_path / "runs"
-    rc = _sweep(out, "--methods", "hpa-moec", "--seeds", "0-1", "--steps", "8", "--set", "device=cuda:99")
+    rc = _sweep(out, "--methods", "hpa-moec", "--seeds", "0-1", "--steps", "8", "--set", "buffer_size=1000000000000")
     assert rc == 1
     err = capsys.readouterr().err
     assert "2 of 2 runs failed" in err

@@ -21,6 +21,21 @@ def _field(name: str, extra: str = "") -> str:
     return f"{_DOCS[name].rstrip('.')}{extra}"
 
 
+# --set keys that have a flag of their own. The flag sets them, and config.json, the run folder's
+# name and sweep.json record the flag's value, so a --set of one would silently win or lose
+# (--set seed=7 over --seeds 0-5 gave six identical "seeds"): refused, naming the flag.
+FLAG_KEYS = {"seed": "--seed (sweep and front: --seeds)", "device": "--device",
+             "checkpoint_every": "--checkpoint-every", "total_timesteps": "--steps"}
+
+
+def refuse_flag_keys(overrides: Mapping[str, Any]) -> None:
+    """A one-line ValueError for a ``--set`` key in :data:`FLAG_KEYS` (its flag sets it)."""
+    for key in overrides:
+        if key in FLAG_KEYS:
+            raise ValueError(f"--set {key}=...: use {FLAG_KEYS[key]}; a --set of a key that has its own flag is "
+                             f"refused, so the run folder and config.json say what ran")
+
+
 # every road steps at once, so a run ends at the first whole vector step at or past --steps
 STEPS_ROUNDING = "rounded up to a multiple of --num-envs (3000 with 16 roads gives 3008)"
 

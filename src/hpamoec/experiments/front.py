@@ -46,7 +46,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
-from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared
+from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
@@ -153,6 +153,7 @@ class FrontConfig:
         from hpamoec.experiments.sweep import parse_methods, parse_seeds
 
         methods = parse_methods(args.methods)
+        refuse_flag_keys(parse_overrides(args.set_))
         return cls(out=args.out, methods=tuple(methods), seeds=tuple(parse_seeds(args.seeds)),
                    omegas=tuple(parse_omegas(args.omegas)), steps=args.steps or 0, preset=args.preset,
                    recipe=args.recipe, eval_every=args.eval_every, val_episodes=args.val_episodes,

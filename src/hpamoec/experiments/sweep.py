@@ -46,7 +46,7 @@ from typing import Any, Iterator, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
-from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared
+from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
 from hpamoec.utils.progress import fmt_time, is_progress_line
@@ -173,6 +173,7 @@ def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str,
     """Resolve every method's config and env config now (one omega included), so an unknown key or a
     bad value fails before any run starts."""
     for method, over in overrides.items():
+        refuse_flag_keys(over)
         try:
             method_spec(method).resolve(preset, dict(over), env_overrides, recipe)
         except (ValueError, TypeError) as exc:

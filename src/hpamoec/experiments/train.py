@@ -27,7 +27,7 @@ from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS, check_fits, estimate_memory
-from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.experiments.cli_args import ARGUMENTS, add_shared, refuse_flag_keys
 from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
                                   to_dict)
 
@@ -142,6 +142,7 @@ def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: i
     if seed < 0:
         raise ValueError(f"--seed {seed}: expected an integer >= 0")
     check_device(device)
+    refuse_flag_keys(overrides or {})
     run_dir = Path(out) if out is not None else Path("runs") / f"{method}-seed{seed}"
     over = dict(overrides or {})
     fields = {f.name for f in dataclasses.fields(spec.config_class)}
