@@ -127,6 +127,32 @@ def test_the_cli_refuses_in_one_line(capsys):
     one_line_error(capsys, "--commit 'xyz'")
 
 
+def test_env_set_that_changes_a_shipped_models_observation_layout_is_refused(tmp_path, capsys):
+    """The CLI builds the env from the model's own config plus --env-set: a key of the observation
+    layout refuses (docs/zoo.md); traffic keys do not."""
+    for argv in (["evaluate", "--pretrained", "hpa-moec", "--episodes", "1"],
+                 ["render", "--pretrained", "hpa-moec", "--out", str(tmp_path / "x.gif")]):
+        assert main([*argv, "--env-set", "observation.front_range=100"]) == 2
+        one_line_error(capsys, "--pretrained hpa-moec: --env-set changes the observation layout",
+                       "observation.front_range: 100")
+    assert not list(tmp_path.iterdir())
+    out = tmp_path / "ok.csv"
+    assert main(["evaluate", "--pretrained", "hpa-moec", "--episodes", "1", "--num-envs", "1", "--env-set", "duration=5",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert out.exists() and "observation layout" not in capsys.readouterr().err
+
+
+def test_an_own_checkpoint_under_another_layout_is_evaluated_with_a_note(tmp_path, capsys):
+    from hpamoec.agents.pretrained import pretrained_checkpoint
+
+    out = tmp_path / "e.csv"
+    assert main(["evaluate", str(pretrained_checkpoint("hpa-moec")), "--episodes", "1", "--num-envs", "1",
+                 "--env-set", "duration=5", "--env-set", "speed_limit=20", "--out", str(out), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "hpamoec evaluate: note: --env-set changes the observation layout" in err and "speed_limit: 20" in err
+    assert out.exists()
+
+
 def test_an_sb3_model_without_stable_baselines3_is_one_line(zoo, monkeypatch):
     import hpamoec.agents.registry as registry
 

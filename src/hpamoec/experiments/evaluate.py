@@ -246,6 +246,24 @@ def checkpoint_field(ckpt: str | Path | None, run_dir: str | Path | None = None)
     return str(ckpt)
 
 
+def check_observation_layout(trained: Mapping[str, Any] | None, used: Mapping[str, Any], pretrained: str | None,
+                             command: str) -> None:
+    """``--env-set`` over a model's own env config may change what its observation numbers mean
+    (``observation.*``, ``lanes_count``, ``lane_width``, ``speed_limit``: agents/pretrained.py
+    ``layout_difference``). A shipped model (``pretrained``) is refused, as docs/zoo.md says; a
+    checkpoint of one's own is evaluated (a test of generalisation may want it) with a note."""
+    from hpamoec.agents.pretrained import layout_difference
+
+    diff = layout_difference(trained, used) if isinstance(trained, Mapping) else None
+    if diff is None:
+        return
+    if pretrained is not None:
+        raise ValueError(f"--pretrained {pretrained}: --env-set changes the observation layout the model was "
+                         f"trained on ({diff}); a shipped model is only used on its own layout")
+    print(f"hpamoec {command}: note: --env-set changes the observation layout the model was trained on ({diff}); "
+          f"its inputs now mean something else than in training", file=sys.stderr)
+
+
 def check_output_file(path: str | Path, what: str = "--out") -> Path:
     """An output CSV path: not an existing folder, and its parent not a file (one-line ValueError)."""
     path = Path(path)
@@ -385,7 +403,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"hpamoec evaluate: note: {note}", file=sys.stderr)
         if args.algo is not None and args.algo != method:
             raise ValueError(f"--algo {args.algo!r} but the checkpoint holds method {method!r}")
+    trained_env = env_config
     env_config = merge_env_overrides(env_config, env_over)
+    if agent is not None and method != "rule":
+        check_observation_layout(trained_env, env_config, args.pretrained, "evaluate")
     highd = {}
     if args.highd_dir is not None:
         highd["highd_dir"] = args.highd_dir

@@ -125,7 +125,12 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
         raise ValueError(f"--out {out} is a folder; give a .gif or .mp4 file path")
     check_video_writer(out)
     policy, method, env_config = load_policy(source, algo, random, seed, device, pretrained)
+    trained_env = env_config
     env_config = merge_env_overrides(env_config, {**dict(env_overrides or {}), "duration": float(seconds)})
+    if policy is not None:
+        from hpamoec.experiments.evaluate import check_observation_layout
+
+        check_observation_layout(trained_env, env_config, pretrained, "render")
     if method != "random":
         env_config = env_config_for(method, env_config)
     env = gym.make("hpamoec/Highway-v0", config=env_config, render_mode="rgb_array")
