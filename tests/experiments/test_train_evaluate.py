@@ -192,6 +192,24 @@ def test_a_resume_without_an_env_snapshot_says_it_is_not_bit_identical(tmp_path,
     assert torch.load(latest, weights_only=False)["env_pickle"] is not None
 
 
+def test_resume_refuses_flags_that_would_not_apply_and_fewer_steps(tmp_path, capsys):
+    """--seed, --num-envs and --preset other than the run's own were silently ignored, and a smaller
+    --steps rewrote config.json's target; each is one line now, and config.json is untouched."""
+    out = tmp_path / "run"
+    train("hpa-moec", preset="cpu", steps=64, num_envs=4, seed=1, out=out, env_overrides={"duration": 10},
+          overrides={"learning_starts": 16, "batch_size": 16, "hidden_sizes": (8,)})
+    before = (out / "config.json").read_text()
+    base = ["train", "--resume", "--out", str(out), "--no-progress"]
+    for extra, needle in ((["--seed", "5"], "--seed 5 but"), (["--num-envs", "3"], "--num-envs 3 but"),
+                          (["--preset", "paper"], "--preset paper but"), (["--steps", "32"], "--steps 32 is below the 64")):
+        assert main([*base, *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and needle in err, err
+    assert (out / "config.json").read_text() == before
+    assert main([*base, "--seed", "1", "--num-envs", "4"]) == 0  # the run's own values are fine
+    assert "already finished at 64 transitions" in capsys.readouterr().out
+
+
 def test_env_set_parsing_and_errors(tmp_path, capsys):
     over = parse_env_overrides(["action.acc_max=2", "duration=60", "sim.sv_target_speed_range=[0.9,1.1]",
                                 "reward.normalize=true", "road_length=None"])

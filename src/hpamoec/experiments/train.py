@@ -281,6 +281,7 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
         members = []
         for d, (ours, ckpt) in zip(dirs, saved):
             member = PopulationMember.load(ckpt, env=None, device=device, run_dir=d)
+            _refuse_fewer_steps(steps, member, d)
             if member.env is None:  # no env snapshot: a fresh env, seeded by the agent
                 member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
                 _say_no_snapshot(ckpt, member)
@@ -294,6 +295,15 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
         pop = HPAMoECPopulation(members)
         _learn_population(pop, total, views, progress, callback)
     return pop, dirs
+
+
+def _refuse_fewer_steps(steps: int | None, agent: Any, run_dir: Path) -> None:
+    """A resume continues a run: a --steps below what it has trained is refused (it would only
+    have rewritten config.json's train.steps, the target of every later resume)."""
+    done = int(getattr(agent, "num_timesteps", 0))
+    if steps is not None and int(steps) < done:
+        raise ValueError(f"--steps {steps} is below the {done} transitions {run_dir} has trained; a resume only "
+                         f"continues a run (give a larger --steps, or none for its own)")
 
 
 def _say_no_snapshot(ckpt: Path, agent: Any) -> None:
@@ -348,6 +358,7 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     total = int(steps if steps is not None else ours["train"]["steps"])
     with claim_run_dir(run_dir):
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
+        _refuse_fewer_steps(steps, agent, run_dir)
         if getattr(agent, "env", None) is None and spec.learns:
             # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
             agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
@@ -468,6 +479,13 @@ def _run(args: argparse.Namespace) -> int:
 
         cfg_path = Path(args.out) / "config.json"
         saved = read_run_config(cfg_path) if cfg_path.exists() else {}
+        for flag, given, key in (("--seed", args.seed, ("train", "seed")), ("--num-envs", args.num_envs,
+                                                                          ("train", "num_envs")),
+                                 ("--preset", args.preset, ("preset",))):
+            was = saved.get(key[0], {}).get(key[1]) if len(key) == 2 else saved.get(key[0])
+            if given != ARGUMENTS[flag]["default"] and was is not None and given != was:
+                raise ValueError(f"{flag} {given} but {args.out} was trained with {was}; --resume continues a run "
+                                 f"with its saved configs (leave {flag} out)")
         if args.algo is not None and saved.get("method") not in (None, args.algo):
             raise ValueError(f"--algo {args.algo!r} but {args.out} holds a {saved.get('method')!r} run")
         start = _checkpoint_step(Path(args.out))
