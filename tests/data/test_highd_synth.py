@@ -67,6 +67,15 @@ def test_cli_synth_and_info(tmp_path, capsys):
     assert '"recording": 1' in capsys.readouterr().out
     assert main(["highd", "info", str(out), "--recording", "9"]) == 2
     assert "recording 09 does not exist" in capsys.readouterr().err
+    # the same ids again (e.g. a folder of real HighD data): refused before anything is written
+    tracks = (out / "01_tracks.csv").read_bytes()
+    again = ["highd", "synth", str(out), "--seconds", "4", "--warmup", "1", "--seed", "6"]
+    assert main(again) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "01_recordingMeta.csv exists; synth would overwrite 3 recording" in err
+    assert (out / "01_tracks.csv").read_bytes() == tracks
+    assert main([*again, "--first-id", "2"]) == 0 and (out / "02_tracks.csv").exists()
+    assert main([*again, "--overwrite"]) == 0 and (out / "01_tracks.csv").read_bytes() != tracks
 
 
 def test_synth_is_deterministic(tmp_path):

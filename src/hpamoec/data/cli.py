@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--section-length", type=float, default=420.0, help="observed window length in m (default 420)")
     p.add_argument("--set", dest="sim_set", action="append", metavar="KEY=VALUE",
                    help="hpamoec.sim.SimConfig override, repeatable (e.g. --set vc_ratio=0.8)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace recordings of the same ids already in OUT_DIR (refused without it)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(_highd=_run_synth)
 
@@ -56,7 +58,7 @@ def _run_synth(args: argparse.Namespace) -> int:
         sim[key] = value
     cfg = SynthConfig(seconds=args.seconds, recordings=args.recordings, seed=args.seed, first_id=args.first_id,
                       warmup=args.warmup, section_length=args.section_length, sim=sim or None)
-    for w in synthesise(args.out_dir, cfg):
+    for w in synthesise(args.out_dir, cfg, overwrite=args.overwrite):
         print(f"wrote {w.paths['tracks'].parent}/{w.paths['tracks'].name[:2]}_* (synthetic, not HighD)")
     return 0
 

@@ -68,9 +68,20 @@ class SynthConfig:
                              f"got {self.section_length!r}")
 
 
-def synthesise(out_dir: str | Path, config: SynthConfig | None = None, **overrides) -> list[WrittenRecording]:
-    """Simulate and write ``config.recordings`` HighD-format recordings to ``out_dir``."""
+def synthesise(out_dir: str | Path, config: SynthConfig | None = None, overwrite: bool = False,
+               **overrides) -> list[WrittenRecording]:
+    """Simulate and write ``config.recordings`` HighD-format recordings to ``out_dir``. A recording
+    id whose files already exist there (real HighD data, say) is refused before anything is
+    simulated, unless ``overwrite``."""
+    from hpamoec.data.highd import recording_paths
+
     cfg = replace_checked(config or SynthConfig(), overrides)
+    if not overwrite:
+        taken = [p for r in range(cfg.recordings) for p in recording_paths(out_dir, cfg.first_id + r).values()
+                 if p.exists()]
+        if taken:
+            raise ValueError(f"{taken[0]} exists; synth would overwrite {len(taken)} recording file(s) in {out_dir} "
+                             f"(give another folder or --first-id, or --overwrite)")
     sim = simulate(cfg)
     return [
         write_recording(out_dir, cfg.first_id + r, tracks, sim.layout, frame_rate=cfg.frame_rate,
