@@ -9,6 +9,7 @@ driver (and, where a run's training must stay untouched, a 16-transition hpa-moe
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -145,3 +146,15 @@ def test_report_and_export_read_a_folder_made_with_the_flag(slow, tmp_path):
     for method in ("hpa-moec", "rule"):
         assert _json(dest / method / "seed0" / "eval" / "highd.json")["speed_scale"] == 0.5
     assert main(["report", str(dest)]) == 0
+
+
+def test_another_highd_dir_for_a_folder_is_refused(real, tmp_path, highd_dir, capsys):
+    """Its runs were tested on the folder's recordings: new seeds on other data would mix two data
+    sets in one table (a re-run took the new --highd-dir silently)."""
+    out = copy_sweep(real, tmp_path)
+    other = tmp_path / "other"
+    shutil.copytree(highd_dir, other)
+    stamps = _stamps(out)
+    assert _sweep(out, other, "--seeds", "0-1") == 2
+    one_line_error(capsys, f"--highd-dir {other}: ", "HighD evaluations replay", "repeat it, or use another --out")
+    assert _stamps(out) == stamps and sw.load_settings(out)["highd_dir"] == str(highd_dir)

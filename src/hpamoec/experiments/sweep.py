@@ -350,6 +350,11 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
         merged["created"] = old.get("created", new["created"])
         if old.get("highd_dir") and not new.get("highd_dir"):
             merged["highd_dir"] = old["highd_dir"]
+        elif old.get("highd_dir") and Path(old["highd_dir"]).resolve() != Path(new["highd_dir"]).resolve():
+            # the finished runs' HighD evaluations replayed the folder's recordings: another folder
+            # would test the new runs on other data, with nothing to tell the two apart
+            raise ValueError(f"--highd-dir {new['highd_dir']}: {runs_dir}'s HighD evaluations replay "
+                             f"{old['highd_dir']} (sweep.json highd_dir); repeat it, or use another --out")
     else:
         merged, old = dict(new), {}
     for key, default in (("eval_at", []), ("eval_at_episodes", EVAL_AT_EPISODES),
