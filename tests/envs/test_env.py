@@ -276,10 +276,15 @@ def test_scenario_presets_default_free_flow_and_user_keys_on_top():
     assert resolve_config(None)["preset"] == "paper" and PRESETS["paper"] == {}
     assert (paper.sv_target_speed_range, paper.sv_initial_speed_range, paper.lane_speed_limit,
             paper.ego_initial_speed_range, paper.lane_change_share) == ((0.3, 0.9), (1.0, 1.0), 18.0, (10.0, 10.0), 0.25)
-    free = sim_config_from(resolve_config({"preset": "free-flow", "sim": {"vc_ratio": 0.75}}))
+    free = sim_config_from(resolve_config({"preset": "free-flow", "sim": {"lane_change_share": 0.5}}))
     assert (free.sv_target_speed_range, free.sv_initial_speed_range, free.lane_speed_limit,
-            free.ego_initial_speed_range, free.lane_change_share) == ((0.8, 1.2), (0.8, 1.0), 30.0, (15.0, 20.0), 1.0)
-    assert free.vc_ratio == 0.75  # a user's sim key lands on top of the preset's, the rest kept
+            free.ego_initial_speed_range) == ((0.8, 1.2), (0.8, 1.0), 30.0, (15.0, 20.0))
+    assert free.lane_change_share == 0.5  # a user's sim key lands on top of the preset's, the rest kept
+    # a key the env and the simulator share belongs at the top level: under 'sim' only the simulator saw it
+    for key, value in (("lanes_count", 4), ("speed_limit", 30.0), ("simulation_frequency", 30), ("vc_ratio", 0.75)):
+        with pytest.raises(ValueError, match=rf"config key 'sim.{key}': set '{key}' instead; the env and the simulator"):
+            resolve_config({"sim": {key: value}})
+    assert sim_config_from(resolve_config({"vc_ratio": 0.75})).vc_ratio == 0.75
     env = gym.make("hpamoec/Highway-v0", config={"preset": "free-flow"})
     assert env.unwrapped.core.sim.config.lane_speed_limit == 30.0
     with pytest.raises(ValueError, match=r"config key 'sim': unknown config key 'lanes_cout' for SimConfig"):

@@ -192,6 +192,10 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(rew["normalize"] or not rew["on_road_factor"], "reward.on_road_factor",
            "False with reward.normalize = False (the factor scales normalised rewards)", rew["on_road_factor"])
     _check(isinstance(cfg["sim"], Mapping), "sim", "a dict of SimConfig fields", cfg["sim"])
+    for key in cfg["sim"]:  # one key, one place: the MDP reads the top-level ones, sim_config_from passes them on
+        if key in SHARED_SIM_KEYS:
+            raise ValueError(f"config key 'sim.{key}': set '{key}' instead; the env and the simulator share it, and "
+                             f"a value under 'sim' would reach only the simulator")
     ren = cfg["render"]
     for side in ("width", "height"):  # what render_frame draws (at least 16 px; 8192 px bounds the image's memory)
         _check(isinstance(ren[side], int) and 16 <= ren[side] <= 8192, f"render.{side}", "an integer in [16, 8192] px",
@@ -205,6 +209,12 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     except ValueError as exc:
         raise ValueError(f"config key 'sim': {exc}") from None
     return cfg
+
+
+#: env keys that :func:`sim_config_from` passes to the simulator (the MDP reads most of them too:
+#: observation scaling, rewards, the tick length), so they are refused under ``sim``
+SHARED_SIM_KEYS = ("lanes_count", "lane_width", "vc_ratio", "lane_capacity", "speed_limit", "simulation_frequency",
+                   "road_length")
 
 
 def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
