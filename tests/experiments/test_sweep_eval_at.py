@@ -3,8 +3,10 @@ training budgets is evaluated on sim into RUN/eval/steps/sim_{m:08d}.csv / .json
 
 One tiny sweep (hpa-moec as a population of 2 seeds, sac-h as 2 single runs; 64 transitions on
 B = 2 roads with a checkpoint every 16, so step checkpoints at 16, 32, 48, 64; 5 s episodes; 4
-final and 2 milestone test episodes) with --eval-at 20,40,64: milestone 20 evaluates
-step_00000032.pt, 40 step_00000048.pt, and 64 (the final budget) has no file of its own.
+final and 2 milestone test episodes) with --eval-at 16,48,64: milestone 16 evaluates
+step_00000016.pt, 48 step_00000048.pt, and 64 (the final budget) has no file of its own. A
+milestone off the checkpoint grid (20 with a checkpoint every 16) is refused: it would be tested
+on step 32 under the label 20.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ TINY = ["--num-envs", "2", "--episodes", "4", "--env-set", "duration=5", "--eval
         "--set", "log_interval=16", "--set", "hpa-moec:num_critics=2", "--set", "hpa-moec:num_candidates=2",
         "--device", "cpu", "--workers", "1"]
 RUNS = [(m, s) for m in ("hpa-moec", "sac-h") for s in (0, 1)]
-EXPECTED_STEP = {20: 32, 40: 48}  # smallest kept step >= milestone on the grid 16, 32, 48, 64
+EXPECTED_STEP = {16: 16, 48: 48}  # the kept step at each milestone on the grid 16, 32, 48, 64
 
 
 def _tiny(methods: str) -> list[str]:
@@ -44,7 +46,7 @@ def _sweep(out: Path, *extra: str, methods: str = "hpa-moec,sac-h", seeds: str =
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("evalat") / "s"
-    assert _sweep(out, "--eval-at", "20,40,64", "--eval-at-episodes", "2") == 0
+    assert _sweep(out, "--eval-at", "16,48,64", "--eval-at-episodes", "2") == 0
     return out
 
 
@@ -60,13 +62,13 @@ def _metrics(rows: pd.DataFrame) -> pd.DataFrame:
 @pytest.mark.slow  # the tiny sweep: ~25 s on 1 core
 def test_milestone_files_name_the_checkpoint_they_evaluated(swept):
     settings = json.loads((swept / "sweep.json").read_text())
-    assert settings["eval_at"] == [20, 40, 64] and settings["eval_at_episodes"] == 2
+    assert settings["eval_at"] == [16, 48, 64] and settings["eval_at_episodes"] == 2
     for method, seed in RUNS:
         run = swept / method / f"seed{seed}"
         assert json.loads((run / "done.json").read_text())["num_timesteps"] == 64
         assert sorted(sw.step_checkpoints(run)) == [16, 32, 48, 64]
         assert sorted(p.name for p in (run / "eval" / "steps").iterdir()) == [
-            "sim_00000020.csv", "sim_00000020.json", "sim_00000040.csv", "sim_00000040.json"]  # none for 64
+            "sim_00000016.csv", "sim_00000016.json", "sim_00000048.csv", "sim_00000048.json"]  # none for 64
         for m, step in EXPECTED_STEP.items():
             info = json.loads((run / "eval" / "steps" / f"sim_{m:08d}.json").read_text())
             assert (info["milestone"], info["num_timesteps"], info["episodes"]) == (m, step, 2)
@@ -103,7 +105,7 @@ def test_first_n_episodes_of_a_longer_evaluation_equal_an_n_episode_one(swept, m
     buffer = step.buffer if method == "hpa-moec" else step.model.replay_buffer
     assert (len(buffer) if method == "hpa-moec" else buffer.size()) == 0  # networks only
     longer = pd.DataFrame(evaluate(step, method, env_config, episodes=4, num_envs=3)["rows"])
-    milestone = pd.read_csv(run / "eval" / "steps" / "sim_00000040.csv")
+    milestone = pd.read_csv(run / "eval" / "steps" / "sim_00000048.csv")
     pd.testing.assert_frame_equal(_metrics(milestone), _metrics(longer.head(2)), check_exact=True, check_like=True)
     assert not _metrics(milestone).equals(_metrics(full.head(2)))  # another checkpoint, other episodes
 
@@ -112,10 +114,10 @@ def test_first_n_episodes_of_a_longer_evaluation_equal_an_n_episode_one(swept, m
 def test_rerun_skips_milestones_and_a_deleted_one_is_made_again(swept, tmp_path, capsys):
     out = copy_sweep(swept, tmp_path)
     stamps = _stamps(out)
-    assert _sweep(out, "--eval-at", "20,40,64", "--eval-at-episodes", "2") == 0
+    assert _sweep(out, "--eval-at", "16,48,64", "--eval-at-episodes", "2") == 0
     assert "4 of 4 runs already finished" in capsys.readouterr().out
     assert _stamps(out) == stamps
-    gone = out / "sac-h" / "seed0" / "eval" / "steps" / "sim_00000020.csv"
+    gone = out / "sac-h" / "seed0" / "eval" / "steps" / "sim_00000016.csv"
     before = gone.read_text()
     gone.unlink()
     settings = sw.load_settings(out)
@@ -128,7 +130,7 @@ def test_rerun_skips_milestones_and_a_deleted_one_is_made_again(swept, tmp_path,
     assert now[gone.with_suffix(".json")] != stamps[gone.with_suffix(".json")]
     log = (out / "sac-h" / "seed0" / "train.log").read_text()
     assert "trained already (done.json), skipping training" in log
-    assert "eval/steps/sim_00000040.csv exists, skipping" in log and "eval/sim.csv exists, skipping" in log
+    assert "eval/steps/sim_00000048.csv exists, skipping" in log and "eval/sim.csv exists, skipping" in log
 
 
 @pytest.mark.slow  # the tiny sweep: ~25 s on 1 core
@@ -138,16 +140,16 @@ def test_changed_milestones_evaluate_without_retraining(swept, tmp_path, capsys)
     out = copy_sweep(swept, tmp_path)
     run = out / "sac-h" / "seed0"
     done = (run / "done.json").stat().st_mtime_ns
-    assert _sweep(out, "--eval-at", "8,40", methods="sac-h", seeds="0") == 0
+    assert _sweep(out, "--eval-at", "32,48", methods="sac-h", seeds="0") == 0
     settings = sw.load_settings(out)
-    assert settings["eval_at"] == [8, 40] and settings["eval_at_episodes"] == 2  # given: replaced; omitted: kept
-    info = json.loads((run / "eval" / "steps" / "sim_00000008.json").read_text())
-    assert (info["num_timesteps"], info["milestone"]) == (16, 8)
+    assert settings["eval_at"] == [32, 48] and settings["eval_at_episodes"] == 2  # given: replaced; omitted: kept
+    info = json.loads((run / "eval" / "steps" / "sim_00000032.json").read_text())
+    assert (info["num_timesteps"], info["milestone"]) == (32, 32)
     assert (run / "done.json").stat().st_mtime_ns == done
-    assert not sw.is_finished(out / "hpa-moec" / "seed0", "hpa-moec", settings)  # lacks milestone 8
+    assert not sw.is_finished(out / "hpa-moec" / "seed0", "hpa-moec", settings)  # lacks milestone 32
     capsys.readouterr()
     assert _sweep(out, "--eval-at-episodes", "3", methods="sac-h", seeds="0") == 0
-    for m in (8, 40):
+    for m in (32, 48):
         assert len(pd.read_csv(run / "eval" / "steps" / f"sim_{m:08d}.csv")) == 3
     assert (run / "done.json").stat().st_mtime_ns == done
     assert _sweep(out, "--eval-at", "none", methods="sac-h", seeds="0") == 0
@@ -162,12 +164,14 @@ def test_changed_milestones_evaluate_without_retraining(swept, tmp_path, capsys)
     (["--eval-at", "40,20"], ["--eval-at 40,20", "sorted and unique"]),
     (["--eval-at", "20,20"], ["--eval-at 20,20", "sorted and unique"]),
     (["--eval-at", ","], ["--eval-at ','", "no budget given"]),
+    (["--eval-at", "20,32", "--eval-at-episodes", "2"],
+     ["--eval-at 20 is not a multiple of hpa-moec's checkpoint_every 16", "near 32 and labelled 20"]),
     (["--eval-at", "20", "--eval-at-episodes", "0"], ["--eval-at-episodes must be >= 1 and <= --episodes 4", "got 0"]),
     (["--eval-at", "20", "--eval-at-episodes", "5"], ["--eval-at-episodes must be >= 1 and <= --episodes 4", "got 5"]),
     (["--eval-at", "20"], ["--eval-at-episodes 100 must be <= --episodes 4", "default is 100"]),
     (["--eval-at", "20", "--eval-at-episodes", "2", "--checkpoint-every", "0"],
      ["--eval-at needs step checkpoints", "hpa-moec keeps none", "checkpoint_every = 0", "--checkpoint-every N > 0"]),
-    (["--eval-at", "20", "--eval-at-episodes", "2", "--set", "sac-h:save_step_checkpoints=false"],
+    (["--eval-at", "32", "--eval-at-episodes", "2", "--set", "sac-h:save_step_checkpoints=false"],
      ["--eval-at needs step checkpoints", "sac-h keeps none", "save_step_checkpoints = False"]),
 ])
 def test_bad_eval_at_flags_are_one_line_errors(tmp_path, capsys, argv, needles):

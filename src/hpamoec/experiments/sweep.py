@@ -374,7 +374,8 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
 
 def _check_eval_at(settings: Mapping[str, Any]) -> None:
     """A sweep with --eval-at milestones: --eval-at-episodes fits in --episodes, and every learning
-    method keeps step checkpoints along training (checkpoint_every > 0, save_step_checkpoints)."""
+    method keeps step checkpoints along training (checkpoint_every > 0, save_step_checkpoints)
+    with one at each milestone (a multiple of checkpoint_every)."""
     if not settings["eval_at"]:
         return
     n, episodes = int(settings["eval_at_episodes"]), int(settings["episodes"])
@@ -394,6 +395,13 @@ def _check_eval_at(settings: Mapping[str, Any]) -> None:
                              f"(checkpoint_every = {cfg.checkpoint_every}, save_step_checkpoints = "
                              f"{cfg.save_step_checkpoints}): give --checkpoint-every N > 0 (at most "
                              f"the milestones' spacing) and keep save_step_checkpoints=true, or drop --eval-at")
+        every = int(cfg.checkpoint_every)
+        off = [ms for ms in settings["eval_at"] if ms < int(settings["steps"]) and ms % every]
+        if off:  # tested on the next checkpoint, up to checkpoint_every later, under M's label
+            ms = off[0]
+            raise ValueError(f"--eval-at {ms} is not a multiple of {m}'s checkpoint_every {every}: it would be tested "
+                             f"on the checkpoint near {(ms // every + 1) * every} and labelled {ms}; give milestones "
+                             f"on the checkpoint grid, or a --checkpoint-every that divides them")
 
 
 def _reset_unfinished(runs_dir: Path, old: Mapping[str, Any], methods: set[str], detail: str) -> None:
