@@ -210,6 +210,25 @@ def test_resume_refuses_flags_that_would_not_apply_and_fewer_steps(tmp_path, cap
     assert "already finished at 64 transitions" in capsys.readouterr().out
 
 
+def test_evaluate_never_overwrites_an_evaluation_under_other_settings(tmp_path, monkeypatch, capsys):
+    """The default file name says scenario, checkpoint, seed and episodes only: another --env-set
+    (or engine, HighD data, batch invariance) is refused there instead of replacing the file."""
+    monkeypatch.chdir(tmp_path)
+    base = ["evaluate", "--pretrained", "hpa-moec", "--episodes", "1", "--num-envs", "1", "--no-progress"]
+    assert main([*base, "--env-set", "duration=5"]) == 0
+    csv = tmp_path / "eval" / "hpa-moec_sim_pretrained_seed1000000_n1.csv"
+    first = csv.read_text()
+    assert json.loads(csv.with_suffix(".json").read_text())["env_set"] == ["duration=5"]
+    assert main([*base, "--env-set", "duration=6"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "holds an evaluation under other settings" in err
+    assert "env_set: ['duration=5'] there, ['duration=6'] now" in err and csv.read_text() == first
+    assert main([*base, "--env-set", "duration=5"]) == 0  # the same settings: redone in place
+    assert main([*base, "--env-set", "duration=6", "--out", str(tmp_path / "other.csv")]) == 0
+    assert main([*base, "--scenario", "highd", "--highd-dir", str(tmp_path), "--engine", "highway-env"]) == 2
+    assert "--engine highway-env applies to --scenario sim" in capsys.readouterr().err
+
+
 def test_env_set_parsing_and_errors(tmp_path, capsys):
     over = parse_env_overrides(["action.acc_max=2", "duration=60", "sim.sv_target_speed_range=[0.9,1.1]",
                                 "reward.normalize=true", "road_length=None"])

@@ -358,6 +358,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                {"--device": {"default": "cpu", "help": "torch device for the policy (default: %(default)s)"}})
 
 
+def _refuse_other_settings(out: Path, new: Mapping[str, Any]) -> None:
+    """The default output file of ``hpamoec evaluate`` is named by scenario, checkpoint, seed and
+    episode count only: one that holds an evaluation under other settings (``new``'s keys as its
+    JSON records them; a JSON without ``env_set`` had none) is refused rather than overwritten."""
+    from hpamoec.utils.io import read_json
+
+    old = read_json(out.with_suffix(".json"), None)
+    if not isinstance(old, Mapping):
+        return
+    diff = [(k, old.get(k, [] if k == "env_set" else None), v) for k, v in new.items()
+            if old.get(k, [] if k == "env_set" else None) != v]
+    if diff:
+        detail = "; ".join(f"{k}: {a!r} there, {b!r} now" for k, a, b in diff)
+        raise ValueError(f"{out} holds an evaluation under other settings ({detail}); give --out FILE to keep "
+                         f"both, or delete it to redo it")
+
+
 def run(args: argparse.Namespace) -> int:
     from hpamoec.agents.resources import MAX_ROADS
     from hpamoec.utils.config import merge_env_overrides, parse_env_overrides, require_at_least
@@ -418,6 +435,8 @@ def run(args: argparse.Namespace) -> int:
         highd["replay"] = replay_config(args.speed_scale, "--speed-scale")
     if args.scenario == "highd" and "highd_dir" not in highd:
         raise ValueError("--scenario highd needs --highd-dir DIR (a folder of HighD-format recordings)")
+    if args.scenario == "highd" and args.engine != "ours":
+        raise ValueError(f"--engine {args.engine} applies to --scenario sim; the highd scenario replays recordings")
     if args.out is not None:
         out = Path(args.out)
     else:
@@ -425,11 +444,15 @@ def run(args: argparse.Namespace) -> int:
                  else "" if ckpt is None or Path(ckpt).name == "latest.pt" else f"_{Path(ckpt).stem}")  # best, step_...
         name = f"{args.scenario}{which}_seed{args.seed}_n{args.episodes}.csv"
         out = (run_dir / "eval" / name) if run_dir is not None else Path("eval") / f"{method}_{name}"
+    identity = {"engine": args.engine, "batch_invariant": bool(args.batch_invariant),
+                "highd": {k: str(v) for k, v in highd.items()} or None, "env_set": sorted(args.env_set or [])}
+    if args.out is None:
+        _refuse_other_settings(out, identity)
     res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                    scenario=args.scenario, progress=args.progress, out=out,
                    batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
                    extra={"checkpoint": checkpoint_field(ckpt, run_dir),
-                          "num_timesteps": int(getattr(agent, "num_timesteps", 0))})
+                          "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "env_set": identity["env_set"]})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "
              f"{args.seed}..{args.seed + args.episodes - 1} ({res['seconds']:.1f} s)")
     print(format_summary(res["summary"], title))
