@@ -98,3 +98,14 @@ def test_issue_cases_name_field_and_rule(cls, field, value, rule):
 def test_render_width_refused_at_resolve(value):
     with pytest.raises(ValueError, match=r"'render.width' .* expected an integer in \[16, 8192\] px"):
         resolve_config({"render": {"width": value}})
+
+
+@pytest.mark.parametrize("text", ["[64,64.9]", "[64,true]", "[0.5,0.5]"])
+def test_a_list_for_an_int_tuple_is_refused_not_truncated(text):
+    """--set hidden_sizes=[64,64.9] became (64, 64) and [64,true] (64, 1)."""
+    from hpamoec.agents import make_config
+
+    with pytest.raises(ValueError, match=r"config key 'hidden_sizes': cannot read .* as tuple"):
+        make_config("hpa-moec", "cpu", {"hidden_sizes": text})
+    assert make_config("hpa-moec", "cpu", {"hidden_sizes": "[32, 16]"}).hidden_sizes == (32, 16)
+    assert make_config("hpa-moec", "cpu", {"omega": "[1, 0]"}).omega == (1.0, 0.0)  # ints for a float tuple

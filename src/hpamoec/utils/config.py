@@ -103,7 +103,8 @@ def _coerce(value: Any, tp: Any, name: str) -> Any:
         parsed = json.loads(value) if value.strip().startswith("[") else [v for v in value.split(",") if v]
         args = typing.get_args(tp)
         inner = args[0] if args else float
-        return tuple(_coerce(str(v), inner, name) if not isinstance(v, (int, float)) else inner(v) for v in parsed)
+        # each element as its own text, so [64, 64.9] or [64, true] for an int tuple is refused, not truncated
+        return tuple(_coerce(v if isinstance(v, str) else json.dumps(v), inner, name) for v in parsed)
     if origin is typing.Union or str(origin) == "types.UnionType":
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         if value.lower() in ("none", "null"):
