@@ -76,3 +76,28 @@ def test_export_rewrites_the_machine_paths_of_older_json_and_keeps_the_rest(tmp_
     export(runs, tmp_path / "dest")
     assert json.loads((tmp_path / "dest" / "sweep.json").read_text())["highd_dir"] == "h"
 
+
+
+def _fake_sweep(root: Path, **settings) -> Path:
+    """A one-run sweep folder (hpa seed 0, finished) with ``settings`` in its sweep.json."""
+    (root / "hpa" / "seed0" / "eval").mkdir(parents=True)
+    (root / "sweep.json").write_text(json.dumps({"methods": ["hpa"], "seeds": [0], "steps": 1, "scenarios": ["sim"],
+                                                 "preset": "cpu", **settings}))
+    (root / "hpa" / "seed0" / "eval" / "sim.csv").write_text("episode,AR\n0,0.5\n")
+    (root / "hpa" / "seed0" / "done.json").write_text('{"num_timesteps": 1}')
+    return root
+
+
+def test_export_into_an_earlier_export_needs_the_same_sweep_and_lists_what_it_kept(tmp_path, capsys):
+    dest = tmp_path / "results"
+    export(_fake_sweep(tmp_path / "a"), dest)
+    (dest / "hpa" / "seed7").mkdir()  # a run of an earlier chunk that RUNS_DIR no longer has finished
+    (dest / "hpa" / "seed7" / "done.json").write_text("{}")
+    assert main(["export", str(tmp_path / "a"), str(dest)]) == 0
+    assert "kept 1 runs in DEST from an earlier export, not finished in RUNS_DIR now" in capsys.readouterr().out
+    other = _fake_sweep(tmp_path / "b", preset="paper")
+    assert main(["export", str(other), str(dest)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "holds an export of a sweep with other settings" in err
+    assert "preset: 'cpu' in DEST, 'paper' in RUNS_DIR" in err
+    assert json.loads((dest / "sweep.json").read_text())["preset"] == "cpu"  # nothing was written

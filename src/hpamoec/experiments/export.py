@@ -77,9 +77,12 @@ def _copy(src: Path, dst: Path, digits: int) -> None:
 
 def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str, Any]:
     """Copy the finished runs' small files of ``runs_dir`` into ``dest``; returns
-    ``{"runs": [...], "skipped": [...], "files": n}``."""
+    ``{"runs": [...], "skipped": [...], "files": n, "kept": [...]}``. A DEST holding an earlier
+    export must be of the same sweep (``sweep.COMPARABLE_KEYS``); its runs this export does not
+    write are kept and listed (``kept``), never silently mixed in."""
     from hpamoec.experiments.report import discover_runs
-    from hpamoec.experiments.sweep import SWEEP_FILE, is_finished, load_settings
+    from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, SWEEP_FILE, is_finished, load_settings
+    from hpamoec.utils.runlog import settings_diff
 
     runs_dir, dest = Path(runs_dir), Path(dest)
     if not 1 <= int(digits) <= 17:
@@ -87,6 +90,15 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
     if dest.resolve() == runs_dir.resolve():
         raise ValueError(f"DEST {dest} is the sweep folder itself; export into another folder")
     settings = load_settings(runs_dir)
+    before: set[str] = set()
+    if (dest / SWEEP_FILE).is_file():  # an earlier export (chunks of one sweep): the same sweep only
+        diff = settings_diff({**OLD_SWEEP_DEFAULTS, **load_settings(dest)}, {**OLD_SWEEP_DEFAULTS, **settings},
+                             COMPARABLE_KEYS)
+        if diff:
+            detail = "; ".join(f"{k}: {a!r} in DEST, {b!r} in RUNS_DIR" for k, a, b in diff)
+            raise ValueError(f"DEST {dest} holds an export of a sweep with other settings ({detail}); export into "
+                             f"another folder")
+        before = {str(r.relative_to(dest)) for seeds in discover_runs(dest).values() for r in seeds.values()}
     done, skipped, n = [], [], 1
     _copy(runs_dir / SWEEP_FILE, dest / SWEEP_FILE, digits)
     for method, seeds in discover_runs(runs_dir).items():
@@ -101,7 +113,7 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
                 _copy(f, dest / f.relative_to(runs_dir), digits)
             n += len(files)
             done.append(str(rel))
-    return {"runs": done, "skipped": skipped, "files": n}
+    return {"runs": done, "skipped": skipped, "files": n, "kept": sorted(before - set(done))}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -116,4 +128,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"exported {len(res['runs'])} finished runs ({res['files']} files) to {args.dest}")
     if res["skipped"]:
         print(f"left out {len(res['skipped'])} unfinished runs: {', '.join(res['skipped'])}")
+    if res["kept"]:
+        print(f"kept {len(res['kept'])} runs in DEST from an earlier export, not finished in RUNS_DIR now (reset "
+              f"or removed there?): {', '.join(res['kept'])}")
     return 0
