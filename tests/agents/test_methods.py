@@ -48,8 +48,10 @@ def test_omega_mismatch_is_refused_naming_both_keys(capsys, tmp_path):
 def test_train_with_env_weights_trains_the_same_omega(tmp_path):
     from hpamoec.experiments.train import train
 
+    own_flags = ("device", "checkpoint_every")  # train takes these as arguments (a --set of them is refused)
     agent, run = train("hpa-moec", preset="cpu", steps=16, num_envs=2, out=tmp_path / "r",
-                       overrides=SMALL, env_overrides={"reward": {"weights": [0.7, 0.3]}}, device="cpu")
+                       overrides={k: v for k, v in SMALL.items() if k not in own_flags},
+                       env_overrides={"reward": {"weights": [0.7, 0.3]}}, device="cpu", checkpoint_every=0)
     saved = json.loads((run / "config.json").read_text())
     assert saved["agent"]["omega"] == [0.7, 0.3] and saved["env_config"]["reward"]["weights"] == [0.7, 0.3]
     assert agent.env.reward_weights == (0.7, 0.3) and tuple(agent.omega.tolist()) == pytest.approx((0.7, 0.3))

@@ -26,7 +26,7 @@ from hpamoec.utils.runlog import KILL_AFTER_CHECKPOINT
 
 STEPS, EVERY = 480, 240
 TINY = ["--preset", "cpu", "--steps", str(STEPS), "--num-envs", "4", "--seed", "3",
-        "--set", f"checkpoint_every={EVERY}", "--set", "log_interval=40", "--no-progress"]
+        "--checkpoint-every", str(EVERY), "--set", "log_interval=40", "--no-progress"]
 OFF_POLICY = ["--set", "learning_starts=64", "--set", "batch_size=32"]  # updates well before the cut
 SIZES = {"hpa-moec": OFF_POLICY, "sac-h": OFF_POLICY, "dqn": OFF_POLICY,
          "ppo-h": ["--set", "rollout_steps=30", "--set", "batch_size=40"]}  # 4 rollouts, one across the cut
