@@ -99,5 +99,5 @@ def test_export_into_an_earlier_export_needs_the_same_sweep_and_lists_what_it_ke
     assert main(["export", str(other), str(dest)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "holds an export of a sweep with other settings" in err
-    assert "preset: 'cpu' in DEST, 'paper' in RUNS_DIR" in err
+    assert "preset: 'cpu' in DEST vs 'paper' in RUNS_DIR" in err
     assert json.loads((dest / "sweep.json").read_text())["preset"] == "cpu"  # nothing was written

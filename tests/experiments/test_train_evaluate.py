@@ -222,7 +222,7 @@ def test_evaluate_never_overwrites_an_evaluation_under_other_settings(tmp_path, 
     assert main([*base, "--env-set", "duration=6"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "holds an evaluation under other settings" in err
-    assert "env_set: ['duration=5'] there, ['duration=6'] now" in err and csv.read_text() == first
+    assert "env_set: ['duration=5'] there vs ['duration=6'] now" in err and csv.read_text() == first
     assert main([*base, "--env-set", "duration=5"]) == 0  # the same settings: redone in place
     assert main([*base, "--env-set", "duration=6", "--out", str(tmp_path / "other.csv")]) == 0
     assert main([*base, "--scenario", "highd", "--highd-dir", str(tmp_path), "--engine", "highway-env"]) == 2

@@ -220,16 +220,8 @@ SHARED_SIM_KEYS = ("lanes_count", "lane_width", "vc_ratio", "lane_capacity", "sp
 def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
     """The simulator configuration implied by a resolved env config (its road and traffic keys,
     then the ``sim`` dict of extra :class:`~hpamoec.sim.SimConfig` fields)."""
-    fields = {
-        "lanes_count": cfg["lanes_count"],
-        "lane_width": cfg["lane_width"],
-        "vc_ratio": cfg["vc_ratio"],
-        "lane_capacity": cfg["lane_capacity"],
-        "speed_limit": cfg["speed_limit"],
-        "simulation_frequency": float(cfg["simulation_frequency"]),
-    }
-    if cfg["road_length"] is not None:
-        fields["road_length"] = cfg["road_length"]
+    fields = {k: cfg[k] for k in SHARED_SIM_KEYS if cfg[k] is not None}  # road_length None: the simulator's own
+    fields["simulation_frequency"] = float(fields["simulation_frequency"])
     fields.update(cfg["sim"])
     return SimConfig.from_dict(fields)
 

@@ -33,6 +33,12 @@ from typing import Any, Sequence
 #: the tested scenarios (their final checkpoint) and the suffix of their best-checkpoint rows
 BASE_SCENARIOS = ("sim", "highd")
 BEST_SUFFIX = "_best"
+
+
+def checkpoints_of(scenario: str) -> tuple[tuple[str, str], ...]:
+    """``(checkpoint, the report's scenario name)`` of a tested scenario: its final checkpoint's
+    rows and its best validation checkpoint's (``<scenario>_best``)."""
+    return ("final", scenario), ("best", scenario + BEST_SUFFIX)
 MARKS = {"supports": "✓", "contradicts": "✗", "inconclusive": "?"}
 
 
@@ -75,7 +81,7 @@ def verdict_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
     for label, report_dir in reports:
         df = read_claims(report_dir)
         for scenario in BASE_SCENARIOS:
-            for checkpoint, name in (("final", scenario), ("best", scenario + BEST_SUFFIX)):
+            for checkpoint, name in checkpoints_of(scenario):
                 part = df[df["scenario"] == name]
                 if part.empty:
                     continue
@@ -151,8 +157,8 @@ def metric_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
     tables = [(label, read_per_seed(d)) for label, d in reports]
     rows = []
     for scenario in BASE_SCENARIOS:
-        cols = [(label, ckpt, df[df["scenario"] == scenario + ("" if ckpt == "final" else BEST_SUFFIX)])
-                for label, df in tables for ckpt in ("final", "best")]
+        cols = [(label, ckpt, df[df["scenario"] == name]) for label, df in tables
+                for ckpt, name in checkpoints_of(scenario)]
         cols = [c for c in cols if not c[2].empty]
         if not cols:
             continue

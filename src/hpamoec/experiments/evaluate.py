@@ -363,16 +363,15 @@ def _refuse_other_settings(out: Path, new: Mapping[str, Any]) -> None:
     episode count only: one that holds an evaluation under other settings (``new``'s keys as its
     JSON records them; a JSON without ``env_set`` had none) is refused rather than overwritten."""
     from hpamoec.utils.io import read_json
+    from hpamoec.utils.runlog import describe_diff, settings_diff
 
     old = read_json(out.with_suffix(".json"), None)
     if not isinstance(old, Mapping):
         return
-    diff = [(k, old.get(k, [] if k == "env_set" else None), v) for k, v in new.items()
-            if old.get(k, [] if k == "env_set" else None) != v]
+    diff = settings_diff({"env_set": [], **old}, new, list(new))
     if diff:
-        detail = "; ".join(f"{k}: {a!r} there, {b!r} now" for k, a, b in diff)
-        raise ValueError(f"{out} holds an evaluation under other settings ({detail}); give --out FILE to keep "
-                         f"both, or delete it to redo it")
+        raise ValueError(f"{out} holds an evaluation under other settings ({describe_diff(diff, 'there')}); give "
+                         f"--out FILE to keep both, or delete it to redo it")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -422,7 +421,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--algo {args.algo!r} but the checkpoint holds method {method!r}")
     trained_env = env_config
     env_config = merge_env_overrides(env_config, env_over)
-    if agent is not None and method != "rule":
+    if method != "rule":
         check_observation_layout(trained_env, env_config, args.pretrained, "evaluate")
     highd = {}
     if args.highd_dir is not None:

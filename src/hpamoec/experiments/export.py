@@ -81,8 +81,8 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
     export must be of the same sweep (``sweep.COMPARABLE_KEYS``); its runs this export does not
     write are kept and listed (``kept``), never silently mixed in."""
     from hpamoec.experiments.report import discover_runs
-    from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, SWEEP_FILE, is_finished, load_settings
-    from hpamoec.utils.runlog import settings_diff
+    from hpamoec.experiments.sweep import SWEEP_FILE, comparable_diff, is_finished, load_settings
+    from hpamoec.utils.runlog import describe_diff
 
     runs_dir, dest = Path(runs_dir), Path(dest)
     if not 1 <= int(digits) <= 17:
@@ -92,12 +92,10 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
     settings = load_settings(runs_dir)
     before: set[str] = set()
     if (dest / SWEEP_FILE).is_file():  # an earlier export (chunks of one sweep): the same sweep only
-        diff = settings_diff({**OLD_SWEEP_DEFAULTS, **load_settings(dest)}, {**OLD_SWEEP_DEFAULTS, **settings},
-                             COMPARABLE_KEYS)
+        diff = comparable_diff(load_settings(dest), settings)
         if diff:
-            detail = "; ".join(f"{k}: {a!r} in DEST, {b!r} in RUNS_DIR" for k, a, b in diff)
-            raise ValueError(f"DEST {dest} holds an export of a sweep with other settings ({detail}); export into "
-                             f"another folder")
+            raise ValueError(f"DEST {dest} holds an export of a sweep with other settings "
+                             f"({describe_diff(diff, 'in DEST', 'in RUNS_DIR')}); export into another folder")
         before = {str(r.relative_to(dest)) for seeds in discover_runs(dest).values() for r in seeds.values()}
     done, skipped, n = [], [], 1
     _copy(runs_dir / SWEEP_FILE, dest / SWEEP_FILE, digits)

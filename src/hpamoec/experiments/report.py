@@ -109,8 +109,8 @@ def discover_sweeps(runs_dirs: str | Path | Sequence[str | Path]) -> tuple[dict[
     ``sweep.COMPARABLE_KEYS``, what trains a run and what tests it; a method's seed may come from one
     folder only. The settings returned are the first folder's, with ``methods`` and ``seeds``
     merged. ``highd_dir`` is not compared: it is a path relative to where each sweep ran."""
-    from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, SWEEP_FILE, load_settings
-    from hpamoec.utils.runlog import settings_diff
+    from hpamoec.experiments.sweep import SWEEP_FILE, comparable_diff, load_settings
+    from hpamoec.utils.runlog import describe_diff
 
     dirs = [Path(runs_dirs)] if isinstance(runs_dirs, (str, Path)) else [Path(d) for d in runs_dirs]
     if not dirs:
@@ -126,15 +126,14 @@ def discover_sweeps(runs_dirs: str | Path | Sequence[str | Path]) -> tuple[dict[
         if not (d / SWEEP_FILE).is_file():
             raise FileNotFoundError(f"{d} has no {SWEEP_FILE}: a report of several folders needs each one's "
                                     f"settings to check that they ran the same sweep")
-        mine = {**OLD_SWEEP_DEFAULTS, **load_settings(d)}
+        mine = load_settings(d)
         if not settings:
             settings = dict(mine)
         else:
-            diff = settings_diff(settings, mine, COMPARABLE_KEYS)
+            diff = comparable_diff(settings, mine)
             if diff:
-                detail = "; ".join(f"{k}: {a!r} in {dirs[0]}, {b!r} in {d}" for k, a, b in diff)
-                raise ValueError(f"{d} ran other settings than {dirs[0]} ({detail}); a report merges only "
-                                 f"folders of the same sweep")
+                raise ValueError(f"{d} ran other settings than {dirs[0]} ({describe_diff(diff, f'in {dirs[0]}', f'in {d}')}"
+                                 f"); a report merges only folders of the same sweep")
             settings["methods"] = [m for m in METHODS if m in set(settings["methods"]) | set(mine["methods"])]
             settings["seeds"] = sorted(set(settings["seeds"]) | set(mine["seeds"]))
         for method, seeds in found.items():

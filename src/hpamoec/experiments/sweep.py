@@ -73,6 +73,13 @@ COMPARABLE_KEYS = (*IDENTITY_KEYS, "eval_at", "eval_at_episodes", "highd_speed_s
 OLD_SWEEP_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
 
 
+def comparable_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+    """``(key, a's, b's)`` for each of :data:`COMPARABLE_KEYS` on which two sweeps' settings
+    differ (an old sweep.json counts with :data:`OLD_SWEEP_DEFAULTS`): empty when their runs may be
+    reported together (``hpamoec report A B``) or exported into one folder."""
+    return settings_diff({**OLD_SWEEP_DEFAULTS, **a}, {**OLD_SWEEP_DEFAULTS, **b}, COMPARABLE_KEYS)
+
+
 # ---------------------------------------------------------------------------------------------
 # parsing
 # ---------------------------------------------------------------------------------------------

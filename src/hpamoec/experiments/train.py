@@ -479,10 +479,10 @@ def _run(args: argparse.Namespace) -> int:
 
         cfg_path = Path(args.out) / "config.json"
         saved = read_run_config(cfg_path) if cfg_path.exists() else {}
-        for flag, given, key in (("--seed", args.seed, ("train", "seed")), ("--num-envs", args.num_envs,
-                                                                          ("train", "num_envs")),
-                                 ("--preset", args.preset, ("preset",))):
-            was = saved.get(key[0], {}).get(key[1]) if len(key) == 2 else saved.get(key[0])
+        trained = saved.get("train", {})
+        for flag, given, was in (("--seed", args.seed, trained.get("seed")),
+                                 ("--num-envs", args.num_envs, trained.get("num_envs")),
+                                 ("--preset", args.preset, saved.get("preset"))):
             if given != ARGUMENTS[flag]["default"] and was is not None and given != was:
                 raise ValueError(f"{flag} {given} but {args.out} was trained with {was}; --resume continues a run "
                                  f"with its saved configs (leave {flag} out)")

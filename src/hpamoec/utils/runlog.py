@@ -488,9 +488,10 @@ def settings_diff(old: Mapping[str, Any], new: Mapping[str, Any], keys: Sequence
     return [(k, old.get(k), new.get(k)) for k in keys if not same(old.get(k), new.get(k))]
 
 
-def describe_diff(diff: Sequence[tuple[str, Any, Any]]) -> str:
-    """One line for the errors that refuse other settings: ``key: old in the folder vs new now; ...``."""
-    return "; ".join(f"{k}: {a!r} in the folder vs {b!r} now" for k, a, b in diff)
+def describe_diff(diff: Sequence[tuple[str, Any, Any]], old: str = "in the folder", new: str = "now") -> str:
+    """One line for the errors that refuse other settings: ``key: A in the folder vs B now; ...``
+    (``old`` / ``new``: where each value is)."""
+    return "; ".join(f"{k}: {a!r} {old} vs {b!r} {new}" for k, a, b in diff)
 
 
 def refuse_foreign_folder(folder: Path, settings_file: str, allowed: Iterable[str], what: str) -> None:
