@@ -1,4 +1,4 @@
-"""`hpamoec bench sim|env|update|train` run end to end on tiny settings and report ratios (no timing asserted)."""
+"""`hpamoec bench sim|env|update|train|predict` run end to end on tiny settings and report ratios (no timing asserted)."""
 
 from __future__ import annotations
 
@@ -88,3 +88,17 @@ def test_bench_train_table_compares_population_with_processes(capsys):
 def test_bench_train_refuses_bad_population(capsys):
     assert main(["bench", "train", "--populations", "0"]) == 2
     assert "--populations" in capsys.readouterr().err
+
+
+def test_bench_predict_json(capsys):
+    res = _json_out(capsys, ["bench", "predict", "--json", "--methods", "sac-c", "dqn", "--rows", "8",
+                             "--seconds", "0.05", "--torch-threads", "1"])
+    assert [r["method"] for r in res["rows"]] == ["sac-c", "dqn"]
+    for r in res["rows"]:
+        assert r["identical"] is True and r["rows"] == 8
+        assert r["ratio"] == pytest.approx(r["reference_us_per_row"] / r["ours_us_per_row"])
+
+
+def test_bench_predict_refuses_bad_rows(capsys):
+    assert main(["bench", "predict", "--rows", "0"]) == 2
+    assert "--rows" in capsys.readouterr().err

@@ -20,6 +20,7 @@ from hpamoec.agents.baselines import (
     sb3_config_from_dict,
 )
 from hpamoec.agents.registry import config_class, load_agent, make_agent, make_method_config
+from hpamoec.agents.runloop import predict_each_row
 from hpamoec.envs import HighwayVectorEnv
 from hpamoec.experiments.methods import METHODS, env_config_for
 from hpamoec.utils.config import field_docs
@@ -168,6 +169,10 @@ def test_train_save_load_predict(tmp_path, method):
         assert isinstance(back, SB3Agent) and back.num_timesteps == n
         assert dataclasses.replace(back.config, device="auto") == agent.config
         np.testing.assert_array_equal(back.predict(obs)[0], a0)
+    # evaluation's road-by-road prediction (SB3's per-call set-up done once) gives model.predict's
+    # bits on each row alone, also where SB3 rescales (SAC) or clips (PPO) the raw output
+    wide = np.random.default_rng(1).uniform(-3, 3, (64, 42)).astype(np.float32)
+    np.testing.assert_array_equal(agent.predict_rows(wide), predict_each_row(agent.predict, wide))
     one, _ = agent.predict(obs[0])  # a single observation: same action up to batch-size rounding
     np.testing.assert_allclose(np.asarray(one, dtype=np.float64), np.asarray(a0[0], dtype=np.float64), atol=1e-6)
     # save() anywhere, load without an env: prediction only

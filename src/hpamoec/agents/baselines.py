@@ -429,6 +429,18 @@ def newest_observations(model: Any, rows: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # the agent
 # ---------------------------------------------------------------------------------------------
+def _deterministic_forward(policy: Any) -> Any:
+    """The greedy action of one observation tensor, before SB3's rescaling: SAC's actor as its
+    ``forward(obs, deterministic=True)`` computes it, without the distribution object (its mode
+    is tanh of the mean); any other policy's own ``_predict``."""
+    from stable_baselines3.sac.policies import SACPolicy
+
+    if isinstance(policy, SACPolicy) and not policy.actor.use_sde:
+        actor = policy.actor
+        return lambda o: torch.tanh(actor.mu(actor.latent_pi(actor.extract_features(o, actor.features_extractor))))
+    return lambda o: policy._predict(o, deterministic=True)
+
+
 class SB3Agent(RunAgent):
     """A Stable-Baselines3 baseline with HPA-MoEC's interface and run folder.
 
@@ -532,6 +544,28 @@ class SB3Agent(RunAgent):
         action; ``(action, None)`` as SB3."""
         action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=deterministic)
         return action, None
+
+    def predict_rows(self, obs: np.ndarray, deterministic: bool = True) -> Any:
+        """``model.predict`` of each row of ``obs`` alone (as :meth:`RunAgent.predict_rows`), with
+        SB3's per-call set-up done once for the batch: eval mode, the input checks, and for SAC the
+        distribution object whose mode is ``tanh(mu)``. Each row meets the tensor operations of
+        ``model.predict(row)``, so the actions are the same bits (tests/baselines), in a quarter of
+        the time for SAC (``hpamoec bench predict``, docs/performance.md). A stochastic prediction
+        goes through ``model.predict`` row by row (DQN's epsilon lives there)."""
+        if not deterministic:
+            return super().predict_rows(obs, deterministic)
+        policy = self.model.policy
+        policy.set_training_mode(False)
+        obs = np.asarray(obs, dtype=np.float32).reshape((-1, *policy.observation_space.shape))
+        forward = _deterministic_forward(policy)
+        with torch.no_grad():  # np.array: a fresh row, as SB3's obs_to_tensor makes
+            rows = [forward(torch.as_tensor(np.array(obs[i:i + 1])).to(policy.device)) for i in range(len(obs))]
+        actions = torch.cat(rows).cpu().numpy().reshape((-1, *policy.action_space.shape))
+        if isinstance(policy.action_space, gym.spaces.Box):  # as SB3's BasePolicy.predict
+            if policy.squash_output:
+                return policy.unscale_action(actions)
+            return np.clip(actions, policy.action_space.low, policy.action_space.high)
+        return actions
 
     # ------------------------------------------------------------------ training (the loop: agents/runloop.py)
     def _train(self, total: int, callback: Any) -> None:

@@ -36,6 +36,26 @@ import torch
 
 
 # ---------------------------------------------------------------------------------------------
+# acting road by road (batch-invariant evaluation)
+# ---------------------------------------------------------------------------------------------
+def concat_actions(parts: list[Any]) -> Any:
+    """Concatenate batch-format actions along the road axis (tuples leaf by leaf)."""
+    if isinstance(parts[0], tuple):
+        return tuple(concat_actions([p[j] for p in parts]) for j in range(len(parts[0])))
+    return np.concatenate([np.asarray(p).reshape((-1,) + np.shape(p)[1:]) for p in parts], axis=0)
+
+
+def predict_each_row(predict: Callable[..., Any], obs: np.ndarray, deterministic: bool = True) -> Any:
+    """``predict`` one road at a time (batches of 1), concatenated into a batch action.
+
+    A network's output for a row can differ in the last bits with the batch size (the matrix
+    kernels change with the shape); predicting every road alone makes an episode's actions, and
+    so its metrics, independent of how many roads run beside it.
+    """
+    return concat_actions([predict(obs[i:i + 1], deterministic=deterministic)[0] for i in range(len(obs))])
+
+
+# ---------------------------------------------------------------------------------------------
 # snapshots: the env and the global RNGs
 # ---------------------------------------------------------------------------------------------
 def snapshot_env(env: Any) -> tuple[bytes | None, str | None]:
@@ -279,6 +299,13 @@ class RunAgent:
     @property
     def last_log(self) -> dict[str, float]:
         return self.loop.last_log
+
+    # -------------------------------------------------------------- acting
+    def predict_rows(self, obs: np.ndarray, deterministic: bool = True) -> Any:
+        """The batch action of ``predict`` on each row of ``obs`` alone (:func:`predict_each_row`),
+        for evaluation whose numbers must not depend on the number of roads. A subclass may do it
+        faster if it gives the same bits."""
+        return predict_each_row(self.predict, obs, deterministic)
 
     # -------------------------------------------------------------- training
     def learn(self, total_timesteps: int | None = None, callback: Callable[[Any], Any] | None = None,

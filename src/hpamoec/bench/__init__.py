@@ -1,4 +1,4 @@
-"""``hpamoec bench {sim,env,update,train}``: benchmarks that time ours against a reference in the same run.
+"""``hpamoec bench {sim,env,update,train,predict}``: benchmarks that time ours against a reference in the same run.
 
 Each benchmark module exposes ``add_arguments(parser)`` and ``run(args) -> int`` and prints a
 table (or one JSON object with ``--json``) including the ratio to its reference.
@@ -16,6 +16,7 @@ BENCHES = {
     "env": ("hpamoec.bench.env", "env steps/s of our env (each action mode) vs highway-env"),
     "update": ("hpamoec.bench.update", "HPA-MoEC update: batched ensemble vs per-critic loop, GFLOP/s"),
     "train": ("hpamoec.bench.train", "transitions/s of whole learn loops: HPA-MoEC alone, populations, SB3 SAC-H"),
+    "predict": ("hpamoec.bench.predict", "evaluation's road-by-road prediction: predict_rows vs predict per row"),
 }
 
 

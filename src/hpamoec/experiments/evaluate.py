@@ -89,21 +89,15 @@ def _reset_roads(env: Any, roads: np.ndarray, seeds: list[int], obs: np.ndarray)
     return obs
 
 
-def _concat_actions(parts: list[Any]) -> Any:
-    """Concatenate batch-format actions along the road axis (tuples leaf by leaf)."""
-    if isinstance(parts[0], tuple):
-        return tuple(_concat_actions([p[j] for p in parts]) for j in range(len(parts[0])))
-    return np.concatenate([np.asarray(p).reshape((-1,) + np.shape(p)[1:]) for p in parts], axis=0)
-
-
 def predict_rows(agent: Any, obs: np.ndarray, deterministic: bool = True) -> Any:
-    """``agent.predict`` one road at a time (batches of 1), concatenated into a batch action.
+    """The agent's action for each road predicted alone (batch-invariant; see
+    :func:`hpamoec.agents.runloop.predict_each_row`): a learning agent's own ``predict_rows``
+    (the SB3 baselines skip SB3's per-call set-up), any other agent's ``predict`` row by row."""
+    from hpamoec.agents.runloop import RunAgent, predict_each_row  # (torch; not at this module's import)
 
-    A network's output for a row can differ in the last bits with the batch size (the matrix
-    kernels change with the shape); predicting every road alone makes an episode's actions, and
-    so its metrics, independent of how many roads run beside it.
-    """
-    return _concat_actions([agent.predict(obs[i:i + 1], deterministic=deterministic)[0] for i in range(len(obs))])
+    if isinstance(agent, RunAgent):
+        return agent.predict_rows(obs, deterministic)
+    return predict_each_row(agent.predict, obs, deterministic)
 
 
 def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str = "",
