@@ -28,7 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
     "zoo": ("hpamoec.experiments.zoo", "the trained models shipped with the package (list; add for maintainers)"),
-    "bench": ("hpamoec.bench", "benchmarks: sim, env, update, train"),
+    "bench": ("hpamoec.bench", "benchmarks: sim, env, update, train, predict"),
     "highd": ("hpamoec.data.cli", "HighD-format tools: synthesise recordings from the simulator, validate them (info)"),
 }
 
