@@ -30,6 +30,15 @@ def two_reports(stats_sweep, tmp_path):
     return tmp_path / "paper", tmp_path / "authors"
 
 
+@pytest.fixture()
+def compared(two_reports, tmp_path):
+    """``(paper, authors, out)``: the two reports compared into ``out``."""
+    paper, authors = two_reports
+    out = tmp_path / "cmp"
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(out)]) == 0
+    return paper, authors, out
+
+
 def test_compare_puts_each_reports_verdicts_side_by_side(two_reports, tmp_path, capsys):
     paper, authors = two_reports
     out = tmp_path / "cmp"
@@ -59,10 +68,8 @@ def test_compare_puts_each_reports_verdicts_side_by_side(two_reports, tmp_path, 
     assert "Test in the HighD" not in md  # no highd rows in these reports
 
 
-def test_compare_puts_each_methods_metrics_and_paired_differences_side_by_side(two_reports, tmp_path):
-    paper, authors = two_reports
-    out = tmp_path / "cmp"
-    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(out)]) == 0
+def test_compare_puts_each_methods_metrics_and_paired_differences_side_by_side(compared):
+    paper, authors, out = compared
     df = pd.read_csv(out / "metrics.csv")
     ps = pd.read_csv(paper / "per_seed.csv").set_index(["method", "run_seed"])
     ar = lambda m: {s: ps.loc[(m, s), "AR"] for s in range(3)}  # noqa: E731  the final checkpoint's AR per seed
@@ -81,6 +88,30 @@ def test_compare_puts_each_methods_metrics_and_paired_differences_side_by_side(t
     assert "| method | paper, final | authors, final | authors, best | Δ authors, final | Δ authors, best |" in md
     hpa = next(line for line in md.split("**AR**")[1].splitlines() if line.startswith("| HPA-MoEC |"))
     assert hpa.endswith(f"| -0.100 [{want['lo']:.3f}, {want['hi']:.3f}] (p = {want['p']:.2g}, 3 pairs) |")
+
+
+def test_compare_reports_every_seeds_pair(compared):
+    paper, authors, out = compared
+    df = pd.read_csv(out / "pairs.csv")
+    ps = pd.read_csv(paper / "per_seed.csv").set_index(["method", "run_seed"])
+    ar = df[(df["metric"] == "AR") & (df["method"] == "hpa-moec")].set_index(["run_seed", "label", "checkpoint"])
+    assert len(ar) == 3 * 3  # 3 seeds x (paper final, authors final, authors best)
+    for seed in range(3):
+        mine, theirs = ps.loc[("hpa-moec", seed), "AR"], ps.loc[("sac-h", seed), "AR"]
+        first = ar.loc[(seed, "paper", "final")]
+        assert first["value"] == pytest.approx(mine) and first["delta"] != first["delta"] and first["vs"] != first["vs"]
+        assert ar.loc[(seed, "authors", "final"), "delta"] == 0.0
+        best = ar.loc[(seed, "authors", "best")]  # tested as SAC-H's final checkpoint of the same seed
+        assert (best["value"], best["delta"]) == pytest.approx((theirs, theirs - mine))
+        assert best["vs"] == "paper, final"
+    rule = df[df["method"] == "rule"]  # the rule driver has no best checkpoint: its two final columns only
+    assert set(zip(rule["label"], rule["checkpoint"])) == {("paper", "final"), ("authors", "final")}
+    md = (out / "pairs.md").read_text()
+    assert "| method | seed | paper, final | authors, final | authors, best | Δ authors, final | Δ authors, best |" in md
+    section = md.split("**AR**")[1]
+    row = next(line for line in section.splitlines() if line.startswith("| HPA-MoEC | 1 |"))
+    d = ps.loc[("sac-h", 1), "AR"] - ps.loc[("hpa-moec", 1), "AR"]
+    assert row.endswith(f"| 0.000 | {d:.3f} |")
 
 
 @pytest.mark.parametrize("argv, needle", [

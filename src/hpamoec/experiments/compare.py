@@ -20,7 +20,10 @@ the best validation checkpoint too (``sim_best``, ``highd_best``) gets a *best* 
   intervals), and each column's paired difference from the first column (the first report's final
   checkpoint) over the seeds both have, with its 95 % Student-t CI and p-value. Seed s trains on
   the same roads and is tested on the same episodes under every recipe or preset, so the pairs
-  share their random numbers (experiments/stats.py).
+  share their random numbers (experiments/stats.py);
+- ``pairs.md`` and ``pairs.csv``: every seed's value under every column and its difference from
+  the same seed's first column (every seed reported; a check on few seeds, such as docs/results.md's
+  size check, is decided on these pairs).
 """
 
 from __future__ import annotations
@@ -147,6 +150,87 @@ def read_per_seed(report_dir: Path):
     return df
 
 
+def seed_columns(tables, scenario: str) -> list[tuple[str, str, Any]]:
+    """``(label, checkpoint, that column's per_seed rows)`` of ``scenario``, the columns that have any."""
+    cols = [(label, ckpt, df[df["scenario"] == name]) for label, df in tables for ckpt, name in checkpoints_of(scenario)]
+    return [c for c in cols if not c[2].empty]
+
+
+def values_by_seed(df, method: str, metric: str) -> dict[int, float]:
+    mine = df[df["method"] == method]
+    return {int(s): float(v) for s, v in zip(mine["run_seed"], mine[metric])}
+
+
+def pair_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
+    """One row per (scenario, metric, method, seed, label, checkpoint): the seed's value and its
+    difference from the same seed's first column (NaN in the first column, or where that seed
+    has no first-column value)."""
+    from hpamoec.agents.methods import METHODS
+    from hpamoec.experiments.report import CI_METRICS
+
+    tables = [(label, read_per_seed(d)) for label, d in reports]
+    rows = []
+    for scenario in BASE_SCENARIOS:
+        cols = seed_columns(tables, scenario)
+        methods = [m for m in METHODS if any((c[2]["method"] == m).any() for c in cols)]
+        for metric in CI_METRICS:
+            for method in methods:
+                values = [(label, ckpt, values_by_seed(df, method, metric)) for label, ckpt, df in cols]
+                ref = next((v for v in values if v[2]), None)
+                for seed in sorted(set().union(*(v[2] for v in values))):
+                    for label, ckpt, by_seed in values:
+                        if seed not in by_seed:
+                            continue
+                        first = (label, ckpt) == ref[:2]
+                        delta = by_seed[seed] - ref[2][seed] if not first and seed in ref[2] else math.nan
+                        rows.append({"scenario": scenario, "metric": metric, "method": method, "run_seed": seed,
+                                     "label": label, "checkpoint": ckpt, "value": by_seed[seed],
+                                     "vs": "" if first else f"{ref[0]}, {ref[1]}", "delta": delta})
+    return rows
+
+
+def _tables(rows: Sequence[dict[str, Any]], intro: str, keys: tuple[str, ...], render: Any) -> str:
+    """Per scenario and metric, a table: a row per key (the row fields ``keys``, a method first), a
+    column per (label, checkpoint), then a Δ column per later one. ``render(metric, got)`` gives a
+    row's cells from its row per column (None where that column has none)."""
+    from hpamoec.experiments.report import CI_METRICS, SCENARIO_TITLES, TABLE_COLUMNS, plain_label
+
+    heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
+    key_heads = {"method": "method", "run_seed": "seed"}
+    blocks = [intro]
+    for scenario in BASE_SCENARIOS:
+        mine = [r for r in rows if r["scenario"] == scenario]
+        if not mine:
+            continue
+        cols = list(dict.fromkeys((r["label"], r["checkpoint"]) for r in mine))
+        blocks.append(f"### {SCENARIO_TITLES.get(scenario, scenario)}")
+        for metric in CI_METRICS:
+            of_metric = [r for r in mine if r["metric"] == metric]
+            cell = {(*(r[k] for k in keys), r["label"], r["checkpoint"]): r for r in of_metric}
+            names = list(dict.fromkeys(tuple(r[k] for k in keys) for r in of_metric))
+            head = [key_heads[k] for k in keys] + [f"{a}, {b}" for a, b in cols] + [f"Δ {a}, {b}" for a, b in cols[1:]]
+            lines = [f"**{heads[metric]}**", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            for name in names:
+                got = [cell.get((*name, label, ckpt)) for label, ckpt in cols]
+                lines.append("| " + " | ".join([plain_label(name[0]), *map(str, name[1:]), *render(metric, got)]) + " |")
+            blocks.append("\n".join(lines))
+    return "\n\n".join(blocks) + "\n"
+
+
+def pairs_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """Per scenario and metric: a row per method and seed, the value per column, then each
+    column's difference from the first."""
+    from hpamoec.experiments.report import fmt_metric
+
+    def cells(metric: str, got: list[Any]) -> list[str]:
+        values = ["–" if r is None else fmt_metric(r["value"], metric) for r in got]
+        return values + ["–" if r is None or not math.isfinite(r["delta"]) else fmt_metric(r["delta"], metric)
+                         for r in got[1:]]
+
+    return _tables(rows, "Cells: each seed's value; Δ: its difference from the same seed's first column. Generated "
+                         "by `hpamoec compare` from each report's per_seed.csv.", ("method", "run_seed"), cells)
+
+
 def metric_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
     """One row per (scenario, metric, method, label, checkpoint): mean [bootstrap CI] over seeds,
     and the paired difference from the first column (NaN in the first column itself)."""
@@ -157,9 +241,7 @@ def metric_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
     tables = [(label, read_per_seed(d)) for label, d in reports]
     rows = []
     for scenario in BASE_SCENARIOS:
-        cols = [(label, ckpt, df[df["scenario"] == name]) for label, df in tables
-                for ckpt, name in checkpoints_of(scenario)]
-        cols = [c for c in cols if not c[2].empty]
+        cols = seed_columns(tables, scenario)
         if not cols:
             continue
         methods = [m for m in METHODS if any((c[2]["method"] == m).any() for c in cols)]
@@ -167,10 +249,9 @@ def metric_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
             for method in methods:
                 ref = None
                 for label, ckpt, df in cols:
-                    mine = df[df["method"] == method]
-                    if mine.empty:
+                    by_seed = values_by_seed(df, method, metric)
+                    if not by_seed:
                         continue
-                    by_seed = {int(s): float(v) for s, v in zip(mine["run_seed"], mine[metric])}
                     mean, lo, hi = mean_ci([by_seed[s] for s in sorted(by_seed)])
                     row = {"scenario": scenario, "metric": metric, "method": method, "label": label,
                            "checkpoint": ckpt, "mean": mean, "ci_lo": lo, "ci_hi": hi, "seeds": len(by_seed),
@@ -189,48 +270,33 @@ def metric_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
 def metrics_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """Per scenario and metric: a row per method, mean [CI] per column, then each column's
     paired difference from the first."""
-    from hpamoec.experiments.report import CI_METRICS, SCENARIO_TITLES, TABLE_COLUMNS, fmt_metric, plain_label
+    from hpamoec.experiments.report import fmt_metric
 
-    heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
-    blocks = [("Cells: mean over seeds [95 % percentile-bootstrap CI]; Δ: the paired difference from the first "
-               "column over the seeds both have, mean [95 % Student-t CI] (p, paired t). Generated by "
-               "`hpamoec compare` from each report's per_seed.csv.")]
-    for scenario in BASE_SCENARIOS:
-        mine = [r for r in rows if r["scenario"] == scenario]
-        if not mine:
-            continue
-        cols = list(dict.fromkeys((r["label"], r["checkpoint"]) for r in mine))
-        blocks.append(f"### {SCENARIO_TITLES.get(scenario, scenario)}")
-        for metric in CI_METRICS:
-            cell = {(r["method"], r["label"], r["checkpoint"]): r for r in mine if r["metric"] == metric}
-            methods = list(dict.fromkeys(r["method"] for r in mine if r["metric"] == metric))
-            head = [f"{a}, {b}" for a, b in cols] + [f"Δ {a}, {b}" for a, b in cols[1:]]
-            lines = [f"**{heads[metric]}**", "", "| method | " + " | ".join(head) + " |",
-                     "|---|" + "---|" * len(head)]
-            for method in methods:
-                means, deltas = [], []
-                for i, (label, ckpt) in enumerate(cols):
-                    r = cell.get((method, label, ckpt))
-                    if r is None:
-                        means.append("–")
-                        deltas += ["–"] if i else []
-                        continue
-                    ci = f" [{fmt_metric(r['ci_lo'], metric)}, {fmt_metric(r['ci_hi'], metric)}]" if math.isfinite(r["ci_lo"]) else ""
-                    means.append(f"{fmt_metric(r['mean'], metric)}{ci} ({r['seeds']})")
-                    if i:
-                        p = f"p = {r['p_paired_t']:.2g}" if math.isfinite(r["p_paired_t"]) else "p –"
-                        deltas.append(f"{fmt_metric(r['delta'], metric)} [{fmt_metric(r['delta_lo'], metric)}, "
-                                      f"{fmt_metric(r['delta_hi'], metric)}] ({p}, {r['pairs']} pairs)")
-                lines.append(f"| {plain_label(method)} | " + " | ".join(means + deltas) + " |")
-            blocks.append("\n".join(lines))
-    return "\n\n".join(blocks) + "\n"
+    def cells(metric: str, got: list[Any]) -> list[str]:
+        means, deltas = [], []
+        for i, r in enumerate(got):
+            if r is None:
+                means.append("–")
+                deltas += ["–"] if i else []
+                continue
+            ci = f" [{fmt_metric(r['ci_lo'], metric)}, {fmt_metric(r['ci_hi'], metric)}]" if math.isfinite(r["ci_lo"]) else ""
+            means.append(f"{fmt_metric(r['mean'], metric)}{ci} ({r['seeds']})")
+            if i:
+                p = f"p = {r['p_paired_t']:.2g}" if math.isfinite(r["p_paired_t"]) else "p –"
+                deltas.append(f"{fmt_metric(r['delta'], metric)} [{fmt_metric(r['delta_lo'], metric)}, "
+                              f"{fmt_metric(r['delta_hi'], metric)}] ({p}, {r['pairs']} pairs)")
+        return means + deltas
+
+    return _tables(rows, "Cells: mean over seeds [95 % percentile-bootstrap CI]; Δ: the paired difference from the "
+                         "first column over the seeds both have, mean [95 % Student-t CI] (p, paired t). Generated by "
+                         "`hpamoec compare` from each report's per_seed.csv.", ("method",), cells)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("reports", metavar="LABEL=REPORT_DIR", nargs="+",
                    help="a column label and a folder written by `hpamoec report` (its claims.csv), e.g. "
                         "paper=docs/results/full200k")
-    p.add_argument("--out", required=True, help="folder for verdicts.md/.csv and metrics.md/.csv")
+    p.add_argument("--out", required=True, help="folder for verdicts.md/.csv, metrics.md/.csv and pairs.md/.csv")
     p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
 
 
@@ -242,16 +308,20 @@ def run(args: argparse.Namespace) -> int:
     reports = parse_labelled(args.reports)
     rows = verdict_rows(reports)  # every input read and checked before anything is written
     mrows = metric_rows(reports)
+    prows = pair_rows(reports)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is a file; compare writes a folder (verdicts.md/.csv, metrics.md/.csv)")
+        raise ValueError(f"--out {out} is a file; compare writes a folder (verdicts.md/.csv, metrics.md/.csv, pairs.md/.csv)")
     out.mkdir(parents=True, exist_ok=True)
     cols = ["label", "checkpoint", "scenario", "claim", "metric", "verdict", *MARKS, "not_compared", "seeds"]
     mcols = ["scenario", "metric", "method", "label", "checkpoint", "mean", "ci_lo", "ci_hi", "seeds", "vs", "delta",
              "delta_lo", "delta_hi", "p_paired_t", "pairs"]
+    pcols = ["scenario", "metric", "method", "run_seed", "label", "checkpoint", "value", "vs", "delta"]
     for f in (atomic_write_text(out / "verdicts.md", verdicts_markdown(rows)),
               atomic_write_text(out / "verdicts.csv", pd.DataFrame(rows, columns=cols).to_csv(index=False)),
               atomic_write_text(out / "metrics.md", metrics_markdown(mrows)),
-              atomic_write_text(out / "metrics.csv", pd.DataFrame(mrows, columns=mcols).to_csv(index=False))):
+              atomic_write_text(out / "metrics.csv", pd.DataFrame(mrows, columns=mcols).to_csv(index=False)),
+              atomic_write_text(out / "pairs.md", pairs_markdown(prows)),
+              atomic_write_text(out / "pairs.csv", pd.DataFrame(prows, columns=pcols).to_csv(index=False))):
         print(f"wrote {f}")
     return 0
