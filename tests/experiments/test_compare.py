@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -112,6 +113,34 @@ def test_compare_reports_every_seeds_pair(compared):
     row = next(line for line in section.splitlines() if line.startswith("| HPA-MoEC | 1 |"))
     d = ps.loc[("sac-h", 1), "AR"] - ps.loc[("hpa-moec", 1), "AR"]
     assert row.endswith(f"| 0.000 | {d:.3f} |")
+
+
+def test_compare_heads_the_verdicts_with_the_settings_the_sweeps_differ_in(two_reports, tmp_path, capsys):
+    paper, authors = two_reports
+    st = json.loads((authors / "settings.json").read_text())  # what the report wrote: its sweep.json
+    assert st["sweeps"] == [str(Path(st["sweeps"][0]))] and st["seeds"] == [0, 1, 2] and st["episodes"] == 200
+    (authors / "settings.json").write_text(json.dumps({**st, "recipe": "authors", "eval_every": 10000}))
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(tmp_path / "cmp")]) == 0
+    md = (tmp_path / "cmp" / "verdicts.md").read_text()
+    # the fixture's sweep.json predates --recipe: it counts as the paper recipe without validation
+    assert ("The columns' sweeps differ in: recipe: \"paper\" (paper), \"authors\" (authors); eval_every: 0 (paper), "
+            "10000 (authors).") in md
+    assert "Settings not known" not in md and "note" not in capsys.readouterr().err
+    (paper / "settings.json").unlink()  # a report made before settings.json: compared, with a note
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(tmp_path / "cmp2")]) == 0
+    assert "paper's report has no settings.json" in capsys.readouterr().err
+    assert "Settings not known for paper" in (tmp_path / "cmp2" / "verdicts.md").read_text()
+
+
+@pytest.mark.parametrize("key, value", [("eval_seed", 5), ("episodes", 100), ("env_overrides", {"duration": 40.0})])
+def test_reports_of_other_test_episodes_are_not_paired(two_reports, tmp_path, capsys, key, value):
+    paper, authors = two_reports
+    st = json.loads((authors / "settings.json").read_text())
+    (authors / "settings.json").write_text(json.dumps({**st, key: value}))
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(tmp_path / "cmp")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{authors} tested other episodes than {paper} ({key}: " in err, err
+    assert err.endswith("their seeds cannot be paired") and not (tmp_path / "cmp").exists()
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -5,6 +5,8 @@ for the tables and box plots, ``episodes.csv`` for the training curves, ``progre
 epistemic uncertainty) and writes to ``REPORT_DIR`` (default ``RUNS_DIR/report``):
 
 - ``report.md``: every table and figure on one page;
+- ``settings.json``: the sweep settings reported on (the folders' sweep.json, merged) and the
+  folders (``sweeps``); ``hpamoec compare`` reads it to check that columns may be paired;
 - ``table_<scenario>_<group>.md`` / ``.tex``: the paper's table layout (group ``comparison``:
   DQN, SAC-C, PPO-H, SAC-H, HPA-MoEC; ``ablation``: HPA-MoEC, HPA-Mo, HPA, DA-Mo, w/o EU-E; both
   end with the rule-based driver), cells ``mean ± std`` over seeds, and the paper's published
@@ -49,6 +51,7 @@ SCENARIO_TITLES = {"sim": "Test with rule-based SVs (simulated highway)", "highd
 # the "scenarios" of the tables: an eval/<name>.csv per run; *_best test checkpoints/best.pt
 # (sweeps with validation; docs/experiments.md), the others the final checkpoint
 REPORT_SCENARIOS = ("sim", "highd", "sim_best", "highd_best")
+SETTINGS_FILE = "settings.json"  # REPORT/settings.json: the settings of the sweep(s) reported on
 
 # (metric key, Markdown header, LaTeX header, format)
 TABLE_COLUMNS = (
@@ -911,7 +914,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
     DataFrame, ...}``."""
     import pandas as pd
 
-    from hpamoec.utils.io import atomic_write_text
+    from hpamoec.utils.io import atomic_write_json, atomic_write_text
 
     dirs = [Path(runs_dirs)] if isinstance(runs_dirs, (str, Path)) else [Path(d) for d in runs_dirs]
     if out is None and len(dirs) > 1:
@@ -928,9 +931,9 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
     episodes = load_test_episodes(runs)
     check_training_logs(runs)  # every input is read and checked before the first file is written
     out.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = [atomic_write_json(out / SETTINGS_FILE, {"sweeps": [str(d) for d in dirs], **settings})]
     per_seed = per_seed_metrics(episodes) if len(episodes) else None
     summary = summarize_seeds(per_seed) if per_seed is not None else None
-    files: list[Path] = []
     md = [f"# Report of {title}", "",
           "Cells: mean ± sample std over seeds of each seed's value over its test episodes (CR per step "
           "pools the episodes); rows *↳ paper*: the paper's published values (one policy, 200 episodes). "

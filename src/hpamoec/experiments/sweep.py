@@ -69,15 +69,21 @@ IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num
 # what two sweep folders must share for `hpamoec report` to merge them: the identity keys and the
 # evaluation-only settings that decide which test episodes a run's numbers come from
 COMPARABLE_KEYS = (*IDENTITY_KEYS, "eval_at", "eval_at_episodes", "highd_speed_scale")
+# what decides which test episodes a run's final numbers come from: sweeps compared seed by seed
+# (`hpamoec compare`, paired differences) must share them (the highd recordings' folder too, which
+# compare cannot check: its path is spelled as each sweep was given it)
+PAIRED_KEYS = ("episodes", "eval_seed", "env_overrides", "engine", "highd_speed_scale")
 # what a sweep.json written before --recipe and validation existed ran with
 OLD_SWEEP_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
 
 
-def comparable_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
-    """``(key, a's, b's)`` for each of :data:`COMPARABLE_KEYS` on which two sweeps' settings
-    differ (an old sweep.json counts with :data:`OLD_SWEEP_DEFAULTS`): empty when their runs may be
-    reported together (``hpamoec report A B``) or exported into one folder."""
-    return settings_diff({**OLD_SWEEP_DEFAULTS, **a}, {**OLD_SWEEP_DEFAULTS, **b}, COMPARABLE_KEYS)
+def comparable_diff(a: Mapping[str, Any], b: Mapping[str, Any],
+                    keys: Sequence[str] = COMPARABLE_KEYS) -> list[tuple[str, Any, Any]]:
+    """``(key, a's, b's)`` for each of ``keys`` on which two sweeps' settings differ (an old
+    sweep.json counts with :data:`OLD_SWEEP_DEFAULTS`). With :data:`COMPARABLE_KEYS`: empty when
+    their runs may be reported together (``hpamoec report A B``) or exported into one folder; with
+    :data:`PAIRED_KEYS`: empty when their seeds may be paired (``hpamoec compare``)."""
+    return settings_diff({**OLD_SWEEP_DEFAULTS, **a}, {**OLD_SWEEP_DEFAULTS, **b}, keys)
 
 
 # ---------------------------------------------------------------------------------------------
