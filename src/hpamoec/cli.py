@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("hpamoec.experiments.compare", "the paper's claims under several reports, side by side "
                                                "(e.g. two training recipes)"),
     "diagnose": ("hpamoec.experiments.diagnose", "post-hoc diagnostics of HPA-family checkpoints: options, saturation"),
+    "status": ("hpamoec.experiments.status", "where a sweep stands: each run finished, testing, training or pending"),
     "export": ("hpamoec.experiments.export", "copy a sweep's finished runs' small files (no checkpoints) for commit"),
     "render": ("hpamoec.experiments.render", "write an episode to GIF/MP4"),
     "zoo": ("hpamoec.experiments.zoo", "the trained models shipped with the package (list; add for maintainers)"),

@@ -84,11 +84,13 @@ COMMANDS = {
     "diagnose": (["diagnose", "runs", "--what", "options", "--out", "x.csv"], "hpamoec.experiments.diagnose"),
     "bench update": (["bench", "update"], "hpamoec.bench"),
     "bench train": (["bench", "train"], "hpamoec.bench"),
+    "bench predict": (["bench", "predict"], "hpamoec.bench"),
 }
 WITHOUT_A_MODEL = {  # no --torch-threads: they run at the default
     "report": (["report", "runs"], "hpamoec.experiments.report"),
     "compare": (["compare", "a=rep", "--out", "x"], "hpamoec.experiments.compare"),
     "export": (["export", "runs", "dest"], "hpamoec.experiments.export"),
+    "status": (["status", "runs"], "hpamoec.experiments.status"),
     "highd": (["highd"], "hpamoec.data.cli"),
 }
 

@@ -304,19 +304,27 @@ def _final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any], wh
         return False
 
 
+def missing_tests(run_dir: Path, method: str, settings: Mapping[str, Any]) -> list[str]:
+    """The tests a run still lacks for the sweep: ``sim@M`` (an --eval-at milestone below its
+    final step count, for a learning method), ``<scenario>`` (its final checkpoint's) and
+    ``<scenario>_best`` (its best validation checkpoint's)."""
+    run_dir = Path(run_dir)
+    missing = []
+    if method_spec(method).learns:
+        n = eval_at_episodes(settings)
+        missing += [f"sim@{m}" for m in milestones_to_evaluate(settings, trained_steps(run_dir) or 0)
+                    if not _milestone_current(milestone_csv(run_dir, m), n)]
+    missing += [sc if which == "latest" else f"{sc}_{which}" for sc in settings["scenarios"]
+                for which in tested_checkpoints(settings, method) if not _final_current(run_dir, sc, settings, which)]
+    return missing
+
+
 def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool:
     """Trained (or the rule driver), every scenario's evaluation CSV present and, for a learning
-    method, every --eval-at milestone below its final step count evaluated."""
-    run_dir = Path(run_dir)
-    if method_spec(method).learns:
-        if not is_trained(run_dir, settings["steps"]):
-            return False
-        n = eval_at_episodes(settings)
-        if not all(_milestone_current(milestone_csv(run_dir, m), n)
-                   for m in milestones_to_evaluate(settings, trained_steps(run_dir) or 0)):
-            return False
-    return all(_final_current(run_dir, sc, settings, which) for sc in settings["scenarios"]
-               for which in tested_checkpoints(settings, method))
+    method, every --eval-at milestone below its final step count evaluated (:func:`missing_tests`)."""
+    if method_spec(method).learns and not is_trained(Path(run_dir), settings["steps"]):
+        return False
+    return not missing_tests(run_dir, method, settings)
 
 
 def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = False) -> dict[str, Any]:

@@ -1,0 +1,98 @@
+"""``hpamoec status RUNS_DIR``: where a sweep stands, run by run, without starting anything.
+
+For every (method, seed) of the folder's sweep.json, one of:
+
+- *finished*: trained to the budget and every test the sweep asks for written (what ``hpamoec
+  sweep`` skips and ``hpamoec export`` copies);
+- *testing*: trained; the tests still missing are named (``sim@M``: an --eval-at milestone,
+  ``<scenario>``: the final checkpoint's, ``<scenario>_best``: the best validation checkpoint's);
+- *training*: the transitions of the run's newest progress row, of the budget;
+- *pending*: nothing written yet.
+
+Each row also gives how long ago the run folder was last written: seconds or a few minutes for a
+run being written now, longer for one whose sweep was stopped (re-running the sweep's command
+resumes it from its last checkpoint; docs/experiments.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+
+def last_step(progress_csv: Path) -> int | None:
+    """The ``step`` of a progress.csv's newest row; None without one."""
+    try:
+        with open(progress_csv, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        return int(float(rows[-1]["step"])) if rows else None
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def last_written(run_dir: Path) -> float | None:
+    """The newest modification time of the files in ``run_dir`` (any depth); None for no file."""
+    times = [p.stat().st_mtime for p in run_dir.rglob("*") if p.is_file()] if run_dir.is_dir() else []
+    return max(times) if times else None
+
+
+def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, Any]) -> dict[str, Any]:
+    """One run's state (see the module doc) as a row."""
+    from hpamoec.agents.methods import method_spec
+    from hpamoec.experiments.sweep import is_trained, missing_tests, run_dir_of
+
+    run = run_dir_of(runs_dir, method, seed)
+    row: dict[str, Any] = {"method": method, "seed": int(seed), "state": "pending", "steps": None,
+                           "budget": int(settings["steps"]) if method_spec(method).learns else None,
+                           "missing": [], "last_written": last_written(run)}
+    learns = method_spec(method).learns
+    if not learns or is_trained(run, settings["steps"]):
+        missing = missing_tests(run, method, settings)
+        row.update(state="testing" if missing else "finished", missing=missing, steps=row["budget"])
+        if not learns and missing and row["last_written"] is None:
+            row["state"] = "pending"
+    elif row["last_written"] is not None and any(run.iterdir()):
+        row.update(state="training", steps=last_step(run / "progress.csv") or 0)
+    return row
+
+
+def status_rows(runs_dir: str | Path) -> list[dict[str, Any]]:
+    from hpamoec.experiments.sweep import load_settings, runs_of
+
+    settings = load_settings(runs_dir)
+    return [run_status(Path(runs_dir), m, s, settings) for m, s in runs_of(settings)]
+
+
+def _ago(t: float | None, now: float) -> str:
+    if t is None:
+        return "–"
+    from hpamoec.utils.progress import fmt_time
+
+    return f"{fmt_time(max(0.0, now - t))} ago"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("runs_dir", metavar="RUNS_DIR", help="a sweep folder (hpamoec sweep --out)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the rows) instead of a table")
+    p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    rows = status_rows(args.runs_dir)
+    if args.json:
+        print(json.dumps({"runs_dir": str(args.runs_dir), "runs": rows}))
+        return 0
+    now = time.time()
+    print(f"| method | seed | state | transitions | last written | tests missing |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        steps = "" if r["budget"] is None else f"{r['steps'] or 0:,} / {r['budget']:,}"
+        print(f"| {r['method']} | {r['seed']} | {r['state']} | {steps} | {_ago(r['last_written'], now)} | "
+              f"{', '.join(r['missing'])} |")
+    counts = {s: sum(r["state"] == s for r in rows) for s in ("finished", "testing", "training", "pending")}
+    print(f"sweep {args.runs_dir}: {len(rows)} runs: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    return 0
