@@ -35,7 +35,9 @@ def _sweep(out: Path) -> Path:
     old = time.time() - 3 * 3600  # seed 1 stopped three hours ago
     for p in (out / "hpa-moec" / "seed1").rglob("*"):
         os.utime(p, (old, old))
-    (out / "rule" / "seed0").mkdir(parents=True)  # an empty run folder: nothing written yet
+    (out / "rule" / "seed0").mkdir(parents=True)  # a claimed run folder (marker and lock only): nothing written yet
+    (out / "rule" / "seed0" / ".hpamoec-run").write_text("{}")
+    (out / "rule" / "seed0" / ".hpamoec.lock").write_text("")
     return out
 
 

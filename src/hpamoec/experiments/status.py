@@ -35,9 +35,12 @@ def last_step(progress_csv: Path) -> int | None:
 
 
 def last_written(run_dir: Path) -> float | None:
-    """The newest modification time of the files in ``run_dir`` (any depth); None for no file."""
-    times = [p.stat().st_mtime for p in run_dir.rglob("*") if p.is_file()] if run_dir.is_dir() else []
-    return max(times) if times else None
+    """The newest modification time of the files in ``run_dir`` (any depth) but its marker and
+    lock (a sweep claims a folder before its run starts); None for no such file."""
+    from hpamoec.utils.runlog import LOCK_FILE, RUN_MARKER
+
+    files = [p for p in run_dir.rglob("*") if p.is_file() and p.name not in (RUN_MARKER, LOCK_FILE)] if run_dir.is_dir() else []
+    return max(p.stat().st_mtime for p in files) if files else None
 
 
 def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, Any]) -> dict[str, Any]:
@@ -55,7 +58,7 @@ def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, An
         row.update(state="testing" if missing else "finished", missing=missing, steps=row["budget"])
         if not learns and missing and row["last_written"] is None:
             row["state"] = "pending"
-    elif row["last_written"] is not None and any(run.iterdir()):
+    elif row["last_written"] is not None:
         row.update(state="training", steps=last_step(run / "progress.csv") or 0)
     return row
 
