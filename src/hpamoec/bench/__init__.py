@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import time
 
 from hpamoec.experiments.cli_args import ARGUMENTS
 
@@ -37,6 +38,17 @@ def add_arguments(parser: argparse.ArgumentParser, argv: list[str] | None = None
             continue
         mod.add_arguments(p)
         p.set_defaults(_bench_run=mod.run)
+
+
+def time_loop(step, seconds: float, min_calls: int = 3) -> tuple[int, float]:
+    """Call ``step`` until ``seconds`` have passed and at least ``min_calls`` calls: ``(calls, seconds taken)``."""
+    calls, t0 = 0, time.perf_counter()
+    while True:
+        step()
+        calls += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds and calls >= min_calls:
+            return calls, dt
 
 
 def add_torch_threads(parser: argparse.ArgumentParser) -> None:

@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import time
 
 import numpy as np
 
+from hpamoec.bench import time_loop
 from hpamoec.envs.config import ACTION_TYPES
 
 
@@ -24,16 +24,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=3.0, help="wall time per measurement [s] (default 3)")
     parser.add_argument("--reference-seconds", type=float, default=8.0, help="wall time for highway-env [s] (default 8)")
     parser.add_argument("--no-reference", action="store_true", help="skip highway-env (no ratios)")
-
-
-def _time_loop(step, seconds: float, min_calls: int = 3) -> tuple[int, float]:
-    calls, t0 = 0, time.perf_counter()
-    while True:
-        step()
-        calls += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds and calls >= min_calls:
-            return calls, dt
 
 
 def highway_env_steps_per_second(seconds: float, seed: int = 0) -> float:
@@ -61,7 +51,7 @@ def highway_env_steps_per_second(seconds: float, seed: int = 0) -> float:
             env.reset()
 
     step()  # warm-up
-    calls, dt = _time_loop(step, seconds)
+    calls, dt = time_loop(step, seconds)
     env.close()
     return calls / dt
 
@@ -81,7 +71,7 @@ def ours_steps_per_second(mode: str, num_roads: int, seconds: float, seed: int =
 
     for _ in range(3):  # warm-up (numba kernels are compiled / loaded from cache)
         step()
-    calls, dt = _time_loop(step, seconds)
+    calls, dt = time_loop(step, seconds)
     return calls * num_roads / dt
 
 

@@ -15,12 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 from typing import Any
 
 import numpy as np
 
-from hpamoec.bench import add_torch_threads
+from hpamoec.bench import add_torch_threads, time_loop
 
 METHODS = ("sac-c", "sac-h", "dqn", "ppo-h", "hpa-moec")
 
@@ -48,13 +47,8 @@ def observations(env: Any, rows: int, seed: int = 0) -> np.ndarray:
 def _rate(fn: Any, seconds: float) -> float:
     """Calls of ``fn`` per second over at least ``seconds`` (one untimed call first)."""
     fn()
-    calls, t0 = 0, time.perf_counter()
-    while True:
-        fn()
-        calls += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds:
-            return calls / dt
+    calls, dt = time_loop(fn, seconds, min_calls=1)
+    return calls / dt
 
 
 def time_method(method: str, preset: str, rows: int, seconds: float) -> dict[str, Any]:

@@ -104,19 +104,18 @@ def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list
     from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, PAIRED_KEYS, comparable_diff
     from hpamoec.utils.runlog import describe_diff
 
-    known = [(label, d, st) for label, d in reports if (st := read_settings(d)) is not None]
+    got = [(label, d, read_settings(d)) for label, d in reports]
+    known = [g for g in got if g[2] is not None]
+    differ_keys: dict[str, None] = {}
     for label, d, st in known[1:]:
-        first = known[0]
-        diff = comparable_diff(first[2], st, PAIRED_KEYS)
+        (_, first_dir, first), diff = known[0], comparable_diff(known[0][2], st, PAIRED_KEYS)
         if diff:
-            raise ValueError(f"{d} tested other episodes than {first[1]} ({describe_diff(diff, f'in {first[1]}', f'in {d}')}): "
+            raise ValueError(f"{d} tested other episodes than {first_dir} ({describe_diff(diff, f'in {first_dir}', f'in {d}')}): "
                              f"their seeds cannot be paired")
-    differ = []
-    for key in COMPARABLE_KEYS:
-        values = [(label, {**OLD_SWEEP_DEFAULTS, **st}.get(key)) for label, _, st in known]
-        if len({json.dumps(v, sort_keys=True) for _, v in values}) > 1:
-            differ.append(f"{key}: " + ", ".join(f"{json.dumps(v)} ({label})" for label, v in values))
-    unknown = [label for label, d in reports if not any(d == k for _, k, _ in known)]
+        differ_keys.update((k, None) for k, _, _ in comparable_diff(first, st))
+    differ = [f"{key}: " + ", ".join(f"{json.dumps({**OLD_SWEEP_DEFAULTS, **st}.get(key))} ({label})" for label, _, st in known)
+              for key in COMPARABLE_KEYS if key in differ_keys]
+    unknown = [label for label, _, st in got if st is None]
     return differ, unknown
 
 
@@ -211,14 +210,13 @@ def values_by_seed(df, method: str, metric: str) -> dict[int, float]:
     return {int(s): float(v) for s, v in zip(mine["run_seed"], mine[metric])}
 
 
-def pair_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
+def pair_rows(tables: Sequence[tuple[str, Any]]) -> list[dict[str, Any]]:
     """One row per (scenario, metric, method, seed, label, checkpoint): the seed's value and its
     difference from the same seed's first column (NaN in the first column, or where that seed
-    has no first-column value)."""
+    has no first-column value). ``tables``: ``(label, its report's per_seed.csv)`` per column."""
     from hpamoec.agents.methods import METHODS
     from hpamoec.experiments.report import CI_METRICS
 
-    tables = [(label, read_per_seed(d)) for label, d in reports]
     rows = []
     for scenario in BASE_SCENARIOS:
         cols = seed_columns(tables, scenario)
@@ -281,14 +279,14 @@ def pairs_markdown(rows: Sequence[dict[str, Any]]) -> str:
                          "by `hpamoec compare` from each report's per_seed.csv.", ("method", "run_seed"), cells)
 
 
-def metric_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
+def metric_rows(tables: Sequence[tuple[str, Any]]) -> list[dict[str, Any]]:
     """One row per (scenario, metric, method, label, checkpoint): mean [bootstrap CI] over seeds,
-    and the paired difference from the first column (NaN in the first column itself)."""
+    and the paired difference from the first column (NaN in the first column itself); ``tables``
+    as :func:`pair_rows`'s."""
     from hpamoec.agents.methods import METHODS
     from hpamoec.experiments.report import CI_METRICS
     from hpamoec.experiments.stats import mean_ci, paired_difference
 
-    tables = [(label, read_per_seed(d)) for label, d in reports]
     rows = []
     for scenario in BASE_SCENARIOS:
         cols = seed_columns(tables, scenario)
@@ -358,8 +356,8 @@ def run(args: argparse.Namespace) -> int:
     reports = parse_labelled(args.reports)
     differ, unknown = check_settings(reports)  # every input read and checked before anything is written
     rows = verdict_rows(reports)
-    mrows = metric_rows(reports)
-    prows = pair_rows(reports)
+    tables = [(label, read_per_seed(d)) for label, d in reports]
+    mrows, prows = metric_rows(tables), pair_rows(tables)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; compare writes a folder (verdicts.md/.csv, metrics.md/.csv, pairs.md/.csv)")

@@ -48,11 +48,10 @@ def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, An
     from hpamoec.agents.methods import method_spec
     from hpamoec.experiments.sweep import is_trained, missing_tests, run_dir_of
 
-    run = run_dir_of(runs_dir, method, seed)
+    run, learns = run_dir_of(runs_dir, method, seed), method_spec(method).learns
     row: dict[str, Any] = {"method": method, "seed": int(seed), "state": "pending", "steps": None,
-                           "budget": int(settings["steps"]) if method_spec(method).learns else None,
+                           "budget": int(settings["steps"]) if learns else None,
                            "missing": [], "last_written": last_written(run)}
-    learns = method_spec(method).learns
     if not learns or is_trained(run, settings["steps"]):
         missing = missing_tests(run, method, settings)
         row.update(state="testing" if missing else "finished", missing=missing, steps=row["budget"])
