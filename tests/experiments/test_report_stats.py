@@ -187,3 +187,36 @@ def test_a_run_in_two_folders_or_a_missing_out_is_refused(stats_sweep, tmp_path,
     (b / "sweep.json").unlink()
     assert main(["report", str(a), str(b), "--out", str(tmp_path / "rep")]) == 2
     assert f"{b} has no sweep.json" in capsys.readouterr().err
+
+
+def test_trend_is_the_final_minus_the_first_milestone_paired_by_seed(stats_sweep, tmp_path):
+    """The fixture's first milestone (20) has AR 0.2 below the final's first 100 episodes on every seed
+    and the same collisions: AR and AS (= 10 AR) improve by exactly 0.2 and 2.0, CR does not move.
+    Then HPA-MoEC's milestone at 20 is made collision-free: its CR per episode worsens with training
+    by each seed's final collision share."""
+    runs, settings = rp.discover_sweeps(stats_sweep)
+    rows = {(r["method"], r["metric"]): r for r in rp.trend_rows(rp.load_budget_episodes(settings, runs))}
+    assert {m for m, _ in rows} == {"hpa-moec", "sac-h"}  # the rule driver has one evaluation, no trend
+    for method in ("hpa-moec", "sac-h"):
+        ar, as_, cr = rows[(method, "AR")], rows[(method, "AS")], rows[(method, "CR_episode")]
+        assert (ar["first"], ar["final"], ar["seeds"]) == (20, 100, 3)
+        assert (ar["delta"], ar["ci_lo"], ar["ci_hi"]) == pytest.approx((0.2, 0.2, 0.2))
+        assert ar["verdict"] == as_["verdict"] == "improves" and as_["delta"] == pytest.approx(2.0)
+        assert (cr["delta"], cr["verdict"]) == (0.0, "inconclusive")
+    for seed in range(3):
+        run = stats_sweep / "hpa-moec" / f"seed{seed}"
+        df = pd.read_csv(run / "eval" / "steps" / "sim_00000020.csv")
+        write_eval_csv(run / "eval" / "steps" / "sim_00000020.csv", "hpa-moec", 100, df["AR"].to_numpy(), np.zeros(100))
+    res = rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    assert {"trend.csv", "trend.md"} <= {Path(f).name for f in res["files"]}
+    trend = pd.read_csv(tmp_path / "rep" / "trend.csv")
+    cr = trend[(trend["method"] == "hpa-moec") & (trend["metric"] == "CR_episode")].iloc[0]
+    final = {s: 100.0 * pd.read_csv(stats_sweep / "hpa-moec" / f"seed{s}" / "eval" / "sim.csv")["collision"].iloc[:100].mean()
+             for s in range(3)}
+    want = paired_difference(final, {s: 0.0 for s in range(3)})
+    assert (cr["delta"], cr["ci_lo"], cr["ci_hi"], cr["p_paired_t"]) == pytest.approx((want["delta"], want["lo"], want["hi"], want["p"]))
+    assert want["lo"] > 0 and cr["verdict"] == "worsens"
+    md = (tmp_path / "rep" / "trend.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| HPA-MoEC |"))
+    assert row.startswith("| HPA-MoEC | 20 → 100 | 0.200 [0.200, 0.200] improves | 2.00 [2.00, 2.00] improves |")
+    assert row.endswith(" worsens | 3 |")

@@ -18,6 +18,9 @@ epistemic uncertainty) and writes to ``REPORT_DIR`` (default ``RUNS_DIR/report``
 - ``fig_test_<scenario>_<group>.png``: box plots of AR, AS, VS, VA over all test episodes;
 - ``fig_eu.png``: epistemic uncertainty during training, (a) average and (b-d) per lane decision
   (LLC, LK, RLC), HPA-MoEC vs w/o EU-E.
+- with ``--eval-at`` milestones: ``budget.csv`` / ``table_budget.md`` (test metrics against the
+  training budget) and ``trend.csv`` / ``trend.md`` ("does training help?": each method's final
+  budget minus its first milestone, paired by seed, :func:`trend_rows`).
 
 How a table cell is computed: for every seed, the metric over that seed's test episodes (the
 mean; for CR per step the pooled rate ``100 * unsafe episodes / decision steps``, as
@@ -870,6 +873,63 @@ def late_window_per_seed(budget_episodes, steps: int, fraction: float = LATE_FRA
     return pd.DataFrame(rows)
 
 
+# (metric, the direction in which it is better): what "does training help?" is asked of
+TREND_METRICS = (("AR", "higher"), ("AS", "higher"), ("CR_episode", "lower"))
+TREND_WORDS = {"supports": "improves", "contradicts": "worsens", "inconclusive": "inconclusive"}
+
+
+def trend_rows(budget_episodes) -> list[dict[str, Any]]:
+    """Does training help? For each learning method with 2+ evaluated budgets and each metric of
+    :data:`TREND_METRICS` (scenario ``sim``): the paired-by-seed difference final budget − first
+    milestone, both on the same first ``eval_at_episodes`` test episodes (:func:`load_budget_episodes`),
+    with its Student-t 95 % CI and paired-t p (stats.paired_difference). ``verdict``: *improves* when
+    the CI lies on the metric's better side of 0, *worsens* on the other, else *inconclusive*."""
+    from hpamoec.experiments.stats import comparison_verdict, paired_difference
+
+    if not len(budget_episodes):
+        return []
+    per = per_seed_metrics(budget_episodes[budget_episodes["budget"].notna()],
+                           keys=("method", "budget", "run_seed"))
+    rows = []
+    for method in [m for m in METHODS if (per["method"] == m).any()]:
+        g = per[per["method"] == method]
+        budgets = sorted(g["budget"].unique())
+        if len(budgets) < 2:
+            continue
+        first, last = g[g["budget"] == budgets[0]], g[g["budget"] == budgets[-1]]
+        for metric, better in TREND_METRICS:
+            a = dict(zip(last["run_seed"].astype(int), last[metric].astype(float)))
+            b = dict(zip(first["run_seed"].astype(int), first[metric].astype(float)))
+            r = paired_difference(a, b)
+            rows.append({"method": method, "metric": metric, "first": int(budgets[0]), "final": int(budgets[-1]),
+                         "mean_first": float(np.mean([b[s] for s in r["seeds"]])) if r["seeds"] else math.nan,
+                         "mean_final": float(np.mean([a[s] for s in r["seeds"]])) if r["seeds"] else math.nan,
+                         "delta": r["delta"], "ci_lo": r["lo"], "ci_hi": r["hi"], "p_paired_t": r["p"],
+                         "seeds": len(r["seeds"]),
+                         "verdict": TREND_WORDS[comparison_verdict(r["lo"], r["hi"], better)]})
+    return rows
+
+
+def trend_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """One row per method: first milestone -> final budget, then per metric the mean paired difference
+    final − first [95 % CI] and its verdict."""
+    heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
+    lines = ["| Method | budgets | " + " | ".join(f"{heads[m]}: final − first [95 % CI]" for m, _ in TREND_METRICS)
+             + " | seeds |", "|---|---|" + "---|" * len(TREND_METRICS) + ":---:|"]
+    for method in dict.fromkeys(r["method"] for r in rows):
+        mine = {r["metric"]: r for r in rows if r["method"] == method}
+        r0 = next(iter(mine.values()))
+        cells = []
+        for metric, _ in TREND_METRICS:
+            r = mine[metric]
+            ci = (f" [{fmt_metric(r['ci_lo'], metric)}, {fmt_metric(r['ci_hi'], metric)}]"
+                  if math.isfinite(r["ci_lo"]) else "")
+            cells.append(f"{fmt_metric(r['delta'], metric)}{ci} {r['verdict']}")
+        budgets = f"{r0['first'] / 1000:g}k → {r0['final'] / 1000:g}k" if r0["first"] >= 1000 else f"{r0['first']} → {r0['final']}"
+        lines.append(f"| {plain_label(method)} | {budgets} | " + " | ".join(cells) + f" | {r0['seeds']} |")
+    return "\n".join(lines)
+
+
 def figure_budget(btab, group: str, path: Path) -> Path | None:
     """Test metrics (sim) against training transitions: mean over seeds and its 95 % bootstrap CI;
     the rule driver as a dashed line."""
@@ -979,6 +1039,15 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
                     f"test episodes per point, mean over seeds [95 % bootstrap CI])\n\n{budget_markdown(btab)}\n")
             files.append(atomic_write_text(out / "table_budget.md", text))
             md += ["## Test metrics against the training budget", "", text]
+            trend = trend_rows(budget_episodes)
+            if trend:
+                files.append(atomic_write_text(out / "trend.csv", pd.DataFrame(trend).to_csv(index=False)))
+                text = (f"**Does training help?** (test with rule-based SVs, the {int(btab['episodes'].max())} "
+                        f"test episodes of each point; per seed the final budget's value minus the first "
+                        f"milestone's, then the mean over seeds [95 % paired-t CI]; *improves* / *worsens*: the "
+                        f"CI lies on the metric's better / worse side of 0)\n\n{trend_markdown(trend)}\n")
+                files.append(atomic_write_text(out / "trend.md", text))
+                md += ["## Does training help? First milestone against the final budget", "", text]
             late = late_window_per_seed(budget_episodes, int(settings["steps"]))
             if len(late):
                 comp, claims = claims_for(late, train_ret, "sim")
