@@ -23,7 +23,8 @@ def write_eval_csv(path: Path, method: str, episodes: int, ar: np.ndarray, cr: n
 def make_stats_sweep(out: Path) -> Path:
     """hpa-moec and sac-h x seeds 0-2 (200 final episodes, milestones 20 and 50 of 100 episodes)
     and the rule driver, in ``out``. HPA-MoEC's AR is 0.1 above SAC-H's on every seed; it crashes
-    more (20 % against 10 % of episodes)."""
+    more (20 % against 10 % of episodes). Every run is finished (done.json at the budget, every
+    test written), as `hpamoec status` sees it."""
     out.mkdir()
     (out / "sweep.json").write_text(json.dumps({"methods": ["hpa-moec", "sac-h", "rule"], "seeds": [0, 1, 2],
                                                 "steps": 100, "episodes": 200, "eval_at": [20, 50],
@@ -35,6 +36,7 @@ def make_stats_sweep(out: Path) -> Path:
             ar = base + 0.01 * seed + 0.001 * rng.standard_normal(200)
             cr = (rng.random(200) < (0.2 if method == "hpa-moec" else 0.1)).astype(float)
             write_eval_csv(run / "eval" / "sim.csv", method, 200, ar, cr)
+            (run / "done.json").write_text(json.dumps({"num_timesteps": 100}))
             for m, shift in ((20, -0.2), (50, -0.1)):
                 write_eval_csv(run / "eval" / "steps" / f"sim_{m:08d}.csv", method, 100, ar[:100] + shift, cr[:100])
             pd.DataFrame({"step": [10, 20, 30], "return_base": [1.0 + seed, 2.0, 3.0 + (method == "hpa-moec")],

@@ -132,6 +132,27 @@ def test_compare_heads_the_verdicts_with_the_settings_the_sweeps_differ_in(two_r
     assert "Settings not known for paper" in (tmp_path / "cmp2" / "verdicts.md").read_text()
 
 
+def test_compare_names_a_columns_unfinished_runs(stats_sweep, two_reports, tmp_path, capsys):
+    """A report made while a run was unfinished left it out and said so in settings.json; compare
+    repeats that under the column's label (stderr and verdicts.md), since its seeds are fewer."""
+    paper, _ = two_reports
+    runs = tmp_path / "partial_runs"
+    shutil.copytree(stats_sweep, runs)
+    (runs / "sac-h" / "seed2" / "done.json").unlink()
+    rp.make_report(runs, tmp_path / "partial", figures=False)
+    assert json.loads((tmp_path / "partial" / "settings.json").read_text())["unfinished"] == [
+        "sac-h seed 2 (training, 0 of 100)"]
+    capsys.readouterr()
+    assert main(["compare", f"paper={paper}", f"partial={tmp_path / 'partial'}", "--out", str(tmp_path / "cmp")]) == 0
+    err = capsys.readouterr().err
+    assert "hpamoec compare: note: partial: 1 of its sweep's runs are not finished and not in its column " \
+           "(sac-h seed 2 (training, 0 of 100); all in" in err and "paper:" not in err
+    md = (tmp_path / "cmp" / "verdicts.md").read_text()
+    assert "Unfinished runs, partial: 1 of its sweep's runs are not finished" in md
+    ar = pd.read_csv(tmp_path / "cmp" / "verdicts.csv").set_index(["label", "claim"]).loc[("partial", "AR_best")]
+    assert ar["seeds"] == 2  # SAC-H seed 2 is not paired
+
+
 @pytest.mark.parametrize("key, value", [("eval_seed", 5), ("episodes", 100), ("env_overrides", {"duration": 40.0})])
 def test_reports_of_other_test_episodes_are_not_paired(two_reports, tmp_path, capsys, key, value):
     paper, authors = two_reports

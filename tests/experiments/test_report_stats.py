@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -220,3 +221,37 @@ def test_trend_is_the_final_minus_the_first_milestone_paired_by_seed(stats_sweep
     row = next(line for line in md.splitlines() if line.startswith("| HPA-MoEC |"))
     assert row.startswith("| HPA-MoEC | 20 → 100 | 0.200 [0.200, 0.200] improves | 2.00 [2.00, 2.00] improves |")
     assert row.endswith(" worsens | 3 |")
+
+
+def test_report_names_the_runs_it_leaves_out_because_they_are_not_finished(stats_sweep, tmp_path, capsys):
+    """A finished sweep gives no note; then a run still training, one lacking a test and one never
+    started are each named (stderr, report.md, settings.json), and their seeds are not in the tables."""
+    rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    assert "not finished" not in capsys.readouterr().err
+    assert json.loads((tmp_path / "rep" / "settings.json").read_text())["unfinished"] == []
+    (stats_sweep / "hpa-moec" / "seed1" / "done.json").unlink()  # still training
+    pd.DataFrame({"step": [40], "train/critic_loss": [1.0]}).to_csv(stats_sweep / "hpa-moec" / "seed1" / "progress.csv",
+                                                                    index=False)
+    (stats_sweep / "sac-h" / "seed2" / "eval" / "steps" / "sim_00000050.csv").unlink()  # a milestone's test missing
+    shutil.rmtree(stats_sweep / "hpa-moec" / "seed2")  # never started
+    res = rp.make_report(stats_sweep, tmp_path / "rep2", figures=False)
+    want = ["hpa-moec seed 1 (training, 40 of 100)", "hpa-moec seed 2 (not started)",
+            "sac-h seed 2 (tests missing: sim@50)"]
+    assert json.loads((tmp_path / "rep2" / "settings.json").read_text())["unfinished"] == want
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("hpamoec report: note: 3 of the sweep's 7 runs are not finished")
+    assert "; ".join(want) in err
+    assert f"({len(want)} of the sweep's 7 runs): " + "; ".join(want) + "." in (tmp_path / "rep2" / "report.md").read_text()
+    # left out even where some of their tests exist (seed 1's sim.csv, sac-h seed 2's final test)
+    seeds = res["per_seed"].groupby("method")["run_seed"].apply(lambda x: sorted(set(x))).to_dict()
+    assert seeds == {"hpa-moec": [0], "sac-h": [0, 1], "rule": [0]}
+    assert not (tmp_path / "rep2" / "claims.csv").exists()  # one seed shared by the two methods: nothing to pair
+
+
+def test_a_report_of_no_finished_run_is_refused(stats_sweep, tmp_path):
+    for done in stats_sweep.glob("*/seed*/done.json"):
+        done.unlink()
+    (stats_sweep / "rule" / "seed0" / "eval" / "sim.csv").unlink()
+    with pytest.raises(ValueError, match="holds no finished run yet"):
+        rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    assert not (tmp_path / "rep").exists()

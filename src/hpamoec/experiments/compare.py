@@ -12,7 +12,8 @@ Columns are paired seed by seed, so their sweeps must have tested the same episo
 ``settings.json`` (written by ``hpamoec report``) must agree on ``sweep.PAIRED_KEYS`` (test
 episodes, their seed, the scenario's env settings, the engine, the replay speed), else the command
 is refused; the settings in which they differ (the recipe, the preset, ...) head ``verdicts.md``.
-A report made before settings.json existed is compared with a note that this was not checked.
+A report made before settings.json existed is compared with a note that this was not checked;
+a report that left unfinished runs out (its settings.json ``unfinished``) is named with them.
 
 It reads each report's ``claims.csv`` (one row per comparison) and recomputes nothing but the
 per-claim verdict from those rows, so its cells are the reports' own. A report whose sweep tested
@@ -98,9 +99,10 @@ def read_settings(report_dir: Path) -> dict[str, Any] | None:
     return data
 
 
-def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list[str]]:
+def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list[str], list[str]]:
     """Refuse reports whose seeds cannot be paired (they differ on ``sweep.PAIRED_KEYS``); return
-    ``(the settings the columns differ in, one line each; the labels whose settings are unknown)``."""
+    ``(the settings the columns differ in, one line each; the labels whose settings are unknown;
+    one line per label whose report left unfinished runs out, from its settings.json)``."""
     from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, PAIRED_KEYS, comparable_diff
     from hpamoec.utils.runlog import describe_diff
 
@@ -116,7 +118,10 @@ def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list
     differ = [f"{key}: " + ", ".join(f"{json.dumps({**OLD_SWEEP_DEFAULTS, **st}.get(key))} ({label})" for label, _, st in known)
               for key in COMPARABLE_KEYS if key in differ_keys]
     unknown = [label for label, _, st in got if st is None]
-    return differ, unknown
+    unfinished = [f"{label}: {len(st['unfinished'])} of its sweep's runs are not finished and not in its column "
+                  f"({'; '.join(st['unfinished'][:3])}{'; ...' if len(st['unfinished']) > 3 else ''}; all in {d / 'report.md'})"
+                  for label, d, st in known if st.get("unfinished")]
+    return differ, unknown, unfinished
 
 
 def verdict_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
@@ -141,9 +146,11 @@ def verdict_rows(reports: Sequence[tuple[str, Path]]) -> list[dict[str, Any]]:
     return rows
 
 
-def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = (), unknown: Sequence[str] = ()) -> str:
+def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = (), unknown: Sequence[str] = (),
+                      unfinished: Sequence[str] = ()) -> str:
     """One table per scenario: a row per claim, a column per (label, checkpoint); headed by the
-    settings the columns' sweeps differ in and the labels whose settings are unknown."""
+    settings the columns' sweeps differ in, the labels whose settings are unknown and the labels
+    whose sweeps have unfinished runs."""
     from hpamoec.experiments.report import SCENARIO_TITLES
     from hpamoec.experiments.stats import CLAIMS
 
@@ -180,6 +187,7 @@ def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = ()
     if unknown:
         head.append(f"Settings not known for {', '.join(unknown)} (a report made before settings.json was written): "
                     f"not checked that its test episodes are the others'.")
+    head += [f"Unfinished runs, {line}." for line in unfinished]
     return "\n\n".join([legend, " ".join(head), *blocks]) + "\n"
 
 
@@ -354,7 +362,7 @@ def run(args: argparse.Namespace) -> int:
     from hpamoec.utils.io import atomic_write_text
 
     reports = parse_labelled(args.reports)
-    differ, unknown = check_settings(reports)  # every input read and checked before anything is written
+    differ, unknown, unfinished = check_settings(reports)  # every input read and checked before anything is written
     rows = verdict_rows(reports)
     tables = [(label, read_per_seed(d)) for label, d in reports]
     mrows, prows = metric_rows(tables), pair_rows(tables)
@@ -369,7 +377,9 @@ def run(args: argparse.Namespace) -> int:
     for label in unknown:
         print(f"hpamoec compare: note: {label}'s report has no settings.json (made before it was written): not checked "
               f"that it tested the same episodes as the others", file=sys.stderr)
-    for f in (atomic_write_text(out / "verdicts.md", verdicts_markdown(rows, differ, unknown)),
+    for line in unfinished:
+        print(f"hpamoec compare: note: {line}", file=sys.stderr)
+    for f in (atomic_write_text(out / "verdicts.md", verdicts_markdown(rows, differ, unknown, unfinished)),
               atomic_write_text(out / "verdicts.csv", pd.DataFrame(rows, columns=cols).to_csv(index=False)),
               atomic_write_text(out / "metrics.md", metrics_markdown(mrows)),
               atomic_write_text(out / "metrics.csv", pd.DataFrame(mrows, columns=mcols).to_csv(index=False)),

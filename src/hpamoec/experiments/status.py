@@ -45,11 +45,19 @@ def last_written(run_dir: Path) -> float | None:
 
 def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, Any]) -> dict[str, Any]:
     """One run's state (see the module doc) as a row."""
-    from hpamoec.agents.methods import method_spec
-    from hpamoec.experiments.sweep import is_trained, missing_tests, run_dir_of
+    from hpamoec.experiments.sweep import run_dir_of
 
-    run, learns = run_dir_of(runs_dir, method, seed), method_spec(method).learns
-    row: dict[str, Any] = {"method": method, "seed": int(seed), "state": "pending", "steps": None,
+    return {"method": method, "seed": int(seed), **run_state(run_dir_of(runs_dir, method, seed), method, settings)}
+
+
+def run_state(run: Path, method: str, settings: Mapping[str, Any]) -> dict[str, Any]:
+    """``state`` (see the module doc), ``steps`` of ``budget``, the ``missing`` tests and
+    ``last_written`` of one run folder of a sweep with these settings."""
+    from hpamoec.agents.methods import method_spec
+    from hpamoec.experiments.sweep import is_trained, missing_tests
+
+    run, learns = Path(run), method_spec(method).learns
+    row: dict[str, Any] = {"state": "pending", "steps": None,
                            "budget": int(settings["steps"]) if learns else None,
                            "missing": [], "last_written": last_written(run)}
     if not learns or is_trained(run, settings["steps"]):
