@@ -132,6 +132,15 @@ def test_compare_heads_the_verdicts_with_the_settings_the_sweeps_differ_in(two_r
     assert "Settings not known for paper" in (tmp_path / "cmp2" / "verdicts.md").read_text()
 
 
+def test_compare_heads_the_verdicts_with_a_methods_other_overrides(two_reports, tmp_path):
+    paper, authors = two_reports
+    st = json.loads((authors / "settings.json").read_text())
+    (authors / "settings.json").write_text(json.dumps({**st, "overrides": {"sac-h": {"learning_rate": "3e-4"}}}))
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(tmp_path / "cmp")]) == 0
+    md = (tmp_path / "cmp" / "verdicts.md").read_text()
+    assert 'The columns\' sweeps differ in: overrides.sac-h: {} (paper), {"learning_rate": "3e-4"} (authors).' in md
+
+
 def test_compare_names_a_columns_unfinished_runs(stats_sweep, two_reports, tmp_path, capsys):
     """A report made while a run was unfinished left it out and said so in settings.json; compare
     repeats that under the column's label (stderr and verdicts.md), since its seeds are fewer."""

@@ -159,6 +159,7 @@ def test_a_report_of_two_folders_is_the_report_of_the_whole_sweep(stats_sweep, t
     ({"recipe": "authors"}, "recipe: 'paper' in"),  # a folder from before --recipe ran the paper's
     ({"eval_at": [20]}, "eval_at: [20, 50] in"),
     ({"episodes": 100}, "episodes: 200 in"),
+    ({"overrides": {"sac-h": {"learning_rate": "3e-4"}}}, "overrides.sac-h: {} in"),  # --set per method
 ])
 def test_folders_of_other_settings_are_not_merged(stats_sweep, tmp_path, capsys, change, needle):
     from hpamoec.cli import main
@@ -171,6 +172,14 @@ def test_folders_of_other_settings_are_not_merged(stats_sweep, tmp_path, capsys,
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert needle in err and f"{b} ran other settings than {a}" in err and "same sweep" in err
     assert not (tmp_path / "rep").exists()  # refused before anything is written
+
+
+def test_overrides_of_a_method_one_folder_does_not_plan_do_not_block_a_merge(stats_sweep, tmp_path):
+    a, b = _split(stats_sweep, tmp_path)
+    s = json.loads((b / "sweep.json").read_text())
+    (b / "sweep.json").write_text(json.dumps({**s, "overrides": {"hpa-moec": {}, "sac-h": {}, "dqn": {"learning_rate": "1"}}}))
+    runs, _ = rp.discover_sweeps([a, b])  # dqn is planned in neither folder's methods list of both
+    assert sorted(runs["sac-h"]) == [0, 1, 2]
 
 
 def test_a_run_in_two_folders_or_a_missing_out_is_refused(stats_sweep, tmp_path, capsys):

@@ -115,8 +115,16 @@ def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list
             raise ValueError(f"{d} tested other episodes than {first_dir} ({describe_diff(diff, f'in {first_dir}', f'in {d}')}): "
                              f"their seeds cannot be paired")
         differ_keys.update((k, None) for k, _, _ in comparable_diff(first, st))
-    differ = [f"{key}: " + ", ".join(f"{json.dumps({**OLD_SWEEP_DEFAULTS, **st}.get(key))} ({label})" for label, _, st in known)
-              for key in COMPARABLE_KEYS if key in differ_keys]
+
+    def value(st: dict[str, Any], key: str) -> Any:  # ``overrides.<method>``: that method's --set
+        full = {**OLD_SWEEP_DEFAULTS, **st}
+        if key.startswith("overrides."):
+            method = key.split(".", 1)[1]
+            return (full.get("overrides") or {}).get(method, {}) if method in (full.get("methods") or ()) else "not run"
+        return full.get(key)
+
+    keys = [k for k in COMPARABLE_KEYS if k in differ_keys] + [k for k in differ_keys if k.startswith("overrides.")]
+    differ = [f"{key}: " + ", ".join(f"{json.dumps(value(st, key))} ({label})" for label, _, st in known) for key in keys]
     unknown = [label for label, _, st in got if st is None]
     unfinished = [f"{label}: {len(st['unfinished'])} of its sweep's runs are not finished and not in its column "
                   f"({'; '.join(st['unfinished'][:3])}{'; ...' if len(st['unfinished']) > 3 else ''}; all in {d / 'report.md'})"

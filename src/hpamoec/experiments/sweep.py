@@ -66,9 +66,10 @@ STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json
 # settings that define the runs' contents: a re-run into the same folder must agree on them
 IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num_envs", "episodes", "eval_seed", "env_overrides", "checkpoint_every",
                  "engine")
-# what two sweep folders must share for `hpamoec report` to merge them: the identity keys and the
-# evaluation-only settings that decide which test episodes a run's numbers come from
-COMPARABLE_KEYS = (*IDENTITY_KEYS, "eval_at", "eval_at_episodes", "highd_speed_scale")
+# what two sweep folders must share for `hpamoec report` to merge them: the identity keys, the
+# evaluation-only settings that decide which test episodes a run's numbers come from, and each
+# method's --set overrides (compared for the methods both folders plan: :func:`comparable_diff`)
+COMPARABLE_KEYS = (*IDENTITY_KEYS, "eval_at", "eval_at_episodes", "highd_speed_scale", "overrides")
 # what decides which test episodes a run's final numbers come from: sweeps compared seed by seed
 # (`hpamoec compare`, paired differences) must share them (the highd recordings' folder too, which
 # compare cannot check: its path is spelled as each sweep was given it)
@@ -82,8 +83,17 @@ def comparable_diff(a: Mapping[str, Any], b: Mapping[str, Any],
     """``(key, a's, b's)`` for each of ``keys`` on which two sweeps' settings differ (an old
     sweep.json counts with :data:`OLD_SWEEP_DEFAULTS`). With :data:`COMPARABLE_KEYS`: empty when
     their runs may be reported together (``hpamoec report A B``) or exported into one folder; with
-    :data:`PAIRED_KEYS`: empty when their seeds may be paired (``hpamoec compare``)."""
-    return settings_diff({**OLD_SWEEP_DEFAULTS, **a}, {**OLD_SWEEP_DEFAULTS, **b}, keys)
+    :data:`PAIRED_KEYS`: empty when their seeds may be paired (``hpamoec compare``). ``overrides``
+    (per-method ``--set``) is compared method by method, for the methods both sweeps plan (a folder
+    of the baselines only may join one of every method); its entries are keyed ``overrides.<method>``."""
+    a, b = {**OLD_SWEEP_DEFAULTS, **a}, {**OLD_SWEEP_DEFAULTS, **b}
+    diff = settings_diff(a, b, [k for k in keys if k != "overrides"])
+    if "overrides" in keys:
+        shared = [m for m in METHODS if m in set(a.get("methods") or ()) & set(b.get("methods") or ())]
+        diff += settings_diff({f"overrides.{m}": (a.get("overrides") or {}).get(m, {}) for m in shared},
+                              {f"overrides.{m}": (b.get("overrides") or {}).get(m, {}) for m in shared},
+                              [f"overrides.{m}" for m in shared])
+    return diff
 
 
 # ---------------------------------------------------------------------------------------------
