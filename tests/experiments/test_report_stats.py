@@ -77,6 +77,19 @@ def test_late_window_averages_the_checkpoints_of_the_last_tenth(stats_sweep, tmp
     assert "each seed's metrics averaged over its 2 step checkpoints" in text
 
 
+def test_a_milestone_file_of_an_earlier_eval_at_is_left_out_with_a_note(stats_sweep, capsys):
+    """The folder once ran --eval-at 20,50 and now plans 50 only: its 20 files stay on disk but are
+    not this sweep's, so the budget table and the trend start at 50."""
+    s = json.loads((stats_sweep / "sweep.json").read_text())
+    (stats_sweep / "sweep.json").write_text(json.dumps({**s, "eval_at": [50]}))
+    runs, settings = rp.discover_sweeps(stats_sweep)
+    eps = rp.load_budget_episodes(settings, runs)
+    assert sorted(eps.loc[eps["method"] != "rule", "budget"].unique()) == [50.0, 100.0]
+    err = capsys.readouterr().err
+    assert "note: 6 milestone evaluation(s) not in the sweep's --eval-at [50] are left out" in err
+    assert {r["first"] for r in rp.trend_rows(eps)} == {50}
+
+
 def test_no_eval_at_means_no_budget_rows(stats_sweep):
     s = json.loads((stats_sweep / "sweep.json").read_text())
     s["eval_at"] = []

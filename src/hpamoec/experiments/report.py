@@ -800,6 +800,8 @@ def load_budget_episodes(settings: Mapping[str, Any], runs: Mapping[str, Mapping
     XXXXXXXX), and for the final budget (sweep.json ``steps``) the first ``eval_at_episodes``
     episodes of ``eval/sim.csv`` (the same seeded episodes; evaluation is batch-invariant,
     docs/experiments.md). The rule driver's rows (budget NaN) are its first N ``sim`` episodes.
+    Only the sweep's ``eval_at`` milestones are read; a milestone file of an earlier ``--eval-at``
+    is left out, with a note on stderr.
     ``settings``: the sweep's (:func:`discover_sweeps`). Empty when the sweep has no ``eval_at``."""
     import pandas as pd
 
@@ -807,22 +809,30 @@ def load_budget_episodes(settings: Mapping[str, Any], runs: Mapping[str, Mapping
 
     if not settings.get("eval_at"):
         return pd.DataFrame()
-    n, final = eval_at_episodes(settings), int(settings["steps"])
-    frames = []
+    n, final, planned = eval_at_episodes(settings), int(settings["steps"]), {int(m) for m in settings["eval_at"]}
+    frames, stale = [], []
     for method, seeds in runs.items():
         for seed, run_dir in seeds.items():
             parts: list[tuple[float, Any]] = []
             if method_spec(method).learns:
                 folder = run_dir / STEP_EVAL_DIR
                 for csv in sorted(folder.glob("sim_*.csv")) if folder.is_dir() else []:
-                    if csv.stem[4:].isdigit():
+                    if not csv.stem[4:].isdigit():
+                        continue
+                    if int(csv.stem[4:]) in planned:
                         parts.append((float(int(csv.stem[4:])), read_eval_csv(csv)))
+                    else:  # from an earlier --eval-at of the same folder: not this sweep's milestone
+                        stale.append(csv)
             has_final = any(b == final for b, _ in parts)  # steps not a multiple of B: the sweep wrote it
             if (run_dir / "eval" / "sim.csv").exists() and not has_final and (parts or not method_spec(method).learns):
                 df = read_eval_csv(run_dir / "eval" / "sim.csv")
                 parts.append((float(final) if method_spec(method).learns else math.nan,
                               df[df["episode"] < n]))
             frames += [_tagged(df, method=method, run_seed=seed, budget=budget) for budget, df in parts]
+    if stale:
+        print(f"hpamoec report: note: {len(stale)} milestone evaluation(s) not in the sweep's --eval-at "
+              f"{sorted(planned)} are left out of the budget table and the trend ({stale[0]}"
+              f"{', ...' if len(stale) > 1 else ''})", file=sys.stderr)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
