@@ -43,3 +43,31 @@ def test_sweep_bounds_counts_that_would_hang(tmp_path, capsys, argv, needle):
                  "--out", str(out)]) == 2
     one_line_error(capsys, needle)
     assert not out.exists()
+
+
+def test_test_episodes_that_overlap_the_validation_episodes_are_refused(tmp_path, capsys):
+    """Validation (seeds 2,000,000 + k) chooses best.pt; test episodes on those seeds would score the
+    best checkpoint on the episodes that picked it. Without validation the same seeds are fine."""
+    from hpamoec.experiments.evaluate import VAL_SEED, check_test_apart_from_validation
+
+    out = tmp_path / "sw"
+    assert main(["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", *TINY_SWEEP, "--eval-every", "8",
+                 "--val-episodes", "5", "--eval-seed", str(VAL_SEED - 1), "--out", str(out)]) == 2
+    one_line_error(capsys, f"--eval-seed {VAL_SEED - 1}: test episodes", f"overlap the validation episodes {VAL_SEED}..{VAL_SEED + 4}")
+    assert not out.exists()
+    check_test_apart_from_validation(VAL_SEED + 5, 10, 8, 5)  # just after the validation episodes
+    check_test_apart_from_validation(VAL_SEED - 10, 10, 8, 5)  # just before them
+    check_test_apart_from_validation(VAL_SEED, 10, 0, 5)  # no validation: nothing to overlap
+    with pytest.raises(ValueError, match="overlap"):
+        check_test_apart_from_validation(VAL_SEED + 4, 10, 8, 5)
+
+
+def test_front_bounds_its_counts_before_writing_its_folder(tmp_path, capsys):
+    out = tmp_path / "fr"
+    assert main(["front", "--out", str(out), "--steps", "10", "--num-envs", "100000"]) == 2
+    one_line_error(capsys, "--num-envs must be <= 4096")
+    assert not out.exists()  # nothing written: a corrected re-run is not refused as "other settings"
+    assert main(["front", "--out", str(out), "--steps", "10", "--eval-every", "5", "--val-episodes", "3",
+                 "--eval-seed", "2000002"]) == 2
+    one_line_error(capsys, "--eval-seed 2000002", "overlap the validation episodes")
+    assert not out.exists()

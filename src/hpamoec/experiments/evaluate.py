@@ -167,6 +167,16 @@ VAL_SEED = 2_000_000
 EVAL_EVERY, VAL_EPISODES = 10_000, 20  # the CLI defaults (docs/experiments.md)
 
 
+def check_test_apart_from_validation(eval_seed: int, episodes: int, eval_every: int, val_episodes: int) -> None:
+    """Refuse (one line) test episodes ``eval_seed + k`` that overlap the validation episodes
+    ``VAL_SEED + k`` which choose best.pt, when validation is on (``eval_every > 0``): a best
+    checkpoint tested on its own selection episodes would be scored on what picked it."""
+    if eval_every > 0 and eval_seed < VAL_SEED + val_episodes and VAL_SEED < eval_seed + episodes:
+        raise ValueError(f"--eval-seed {eval_seed}: test episodes {eval_seed}..{eval_seed + episodes - 1} overlap the "
+                         f"validation episodes {VAL_SEED}..{VAL_SEED + val_episodes - 1} that choose best.pt; "
+                         f"pick seeds outside them (default {DEFAULT_EVAL_SEED})")
+
+
 class Validator:
     """``validator(agent)``: the paper's metrics of ``episodes`` greedy episodes (seeds VAL_SEED + k)
     on the run's env, as ``{"val/AR": ..., "val/return_base": ...}`` (RunLoop.set_validation).

@@ -184,13 +184,18 @@ def _normalised(env_overrides: Mapping[str, Any]) -> bool:
 def _check(cfg: FrontConfig) -> None:
     if not cfg.out:
         raise ValueError("--out: no front folder given")
-    if cfg.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {cfg.steps}")
-    for name, v in (("--episodes", cfg.episodes), ("--num-envs", cfg.num_envs), ("--eval-num-envs", cfg.eval_num_envs)):
-        if v < 1:
-            raise ValueError(f"{name} must be >= 1, got {v}")
+    from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
+    from hpamoec.utils.config import require_at_least
+
+    # every bound before front.json is written: a refused value must not leave a folder that holds it
+    for flag, value, most in (("--steps", cfg.steps, MAX_STEPS), ("--episodes", cfg.episodes, None),
+                              ("--num-envs", cfg.num_envs, MAX_ROADS), ("--eval-num-envs", cfg.eval_num_envs, MAX_ROADS)):
+        require_at_least(flag, value, maximum=most)
     if cfg.eval_seed < 0:
         raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
+    from hpamoec.experiments.evaluate import check_test_apart_from_validation
+
+    check_test_apart_from_validation(cfg.eval_seed, cfg.episodes, cfg.eval_every, cfg.val_episodes)
     from hpamoec.experiments.train import check_validation_flags
 
     check_validation_flags(cfg.eval_every, cfg.val_episodes)

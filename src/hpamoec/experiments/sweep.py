@@ -1195,6 +1195,9 @@ def sweep(cfg: SweepConfig) -> Tracker:
     check_validation_flags(cfg.eval_every, cfg.val_episodes)
     if cfg.eval_seed < 0:
         raise ValueError(f"--eval-seed must be >= 0, got {cfg.eval_seed}")
+    from hpamoec.experiments.evaluate import check_test_apart_from_validation
+
+    check_test_apart_from_validation(cfg.eval_seed, cfg.episodes, cfg.eval_every, cfg.val_episodes)
     if cfg.eval_at is not None:
         check_eval_at(cfg.eval_at, cfg.steps)
     if cfg.eval_at_episodes is not None and not 1 <= cfg.eval_at_episodes <= cfg.episodes:
