@@ -47,6 +47,8 @@ def test_sweep_refuses_bad_settings_before_writing(tmp_path):
     (["sweep", "--methods", "hpa-moec", "--steps", "8", "--set", "hpa-moec:device=cpu"], "use --device"),
     (["train", "--algo", "dqn", "--set", "total_timesteps=5000", "--steps", "3000"], "use --steps"),
     (["front", "--methods", "hpa-moec", "--steps", "8", "--set", "checkpoint_every=10"], "use --checkpoint-every"),
+    (["train", "--algo", "hpa-moec", "--set", "recipe=authors"], "use --recipe"),
+    (["sweep", "--methods", "hpa-moec", "--steps", "8", "--set", "hpa-moec:variant=hpa"], "use --algo"),
 ])
 def test_a_set_of_a_key_with_its_own_flag_is_refused(tmp_path, capsys, argv, flag):
     """--set seed=7 over --seeds 0-5 trained six identical runs reported as six seeds."""

@@ -24,8 +24,11 @@ def _field(name: str, extra: str = "") -> str:
 # --set keys that have a flag of their own. The flag sets them, and config.json, the run folder's
 # name and sweep.json record the flag's value, so a --set of one would silently win or lose
 # (--set seed=7 over --seeds 0-5 gave six identical "seeds"): refused, naming the flag.
+# --set recipe=authors labelled the paper table's settings "authors" (the recipe's values are applied
+# by --recipe, not by the label), and --set variant=... an agent of one method as another.
 FLAG_KEYS = {"seed": "--seed (sweep and front: --seeds)", "device": "--device",
-             "checkpoint_every": "--checkpoint-every", "total_timesteps": "--steps"}
+             "checkpoint_every": "--checkpoint-every", "total_timesteps": "--steps", "recipe": "--recipe",
+             "variant": "--algo (sweep and front: --methods)"}
 
 
 def refuse_flag_keys(overrides: Mapping[str, Any]) -> None:
