@@ -72,7 +72,7 @@ def test_parse_overrides(items):
     try:
         out = parse_overrides(items)
     except ValueError as exc:
-        assert_one_line(exc, "override")
+        assert_one_line(exc, "override", "--set")
         return
     assert all(isinstance(k, str) and k for k in out)
 

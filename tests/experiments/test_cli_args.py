@@ -58,3 +58,34 @@ def test_a_set_of_a_key_with_its_own_flag_is_refused(tmp_path, capsys, argv, fla
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and flag in err and "has its own flag" in err, err
     assert not (tmp_path / "x").exists()
+
+
+def test_a_key_given_twice_is_refused_and_a_methods_own_value_wins():
+    """The later of two --set / --env-set values used to win silently; a METHOD: value now wins over a
+    plain one in either order, and the same key twice in one scope is refused."""
+    from hpamoec.experiments.sweep import parse_method_overrides
+    from hpamoec.utils.config import parse_env_overrides, parse_overrides
+
+    for items in (["sac-h:learning_rate=3e-4", "learning_rate=1e-3"], ["learning_rate=1e-3", "sac-h:learning_rate=3e-4"]):
+        got = parse_method_overrides(items, ["sac-h", "dqn", "rule"])
+        assert got == {"sac-h": {"learning_rate": "3e-4"}, "dqn": {"learning_rate": "1e-3"}}
+    for items, needle in ((["learning_rate=1e-3", "learning_rate=3e-4"], "--set learning_rate is given twice"),
+                          (["dqn:gamma=0.9", "dqn:gamma=0.8"], "--set dqn:gamma is given twice")):
+        with pytest.raises(ValueError, match=needle):
+            parse_method_overrides(items, ["sac-h", "dqn"])
+    with pytest.raises(ValueError, match="--set learning_rate is given twice"):
+        parse_overrides(["learning_rate=1e-3", "learning_rate=3e-4"])
+    with pytest.raises(ValueError, match="--env-set duration is given twice"):
+        parse_env_overrides(["duration=60", "duration=80"])
+    with pytest.raises(ValueError, match="--env-set action.acc_max is given twice"):
+        parse_env_overrides(["action.acc_max=2", "action.acc_max=3"])
+    assert parse_env_overrides(["action.acc_max=2", "action.steer_max=0.5"]) == {"action": {"acc_max": 2, "steer_max": 0.5}}
+
+
+def test_render_refuses_a_duration_beside_seconds(tmp_path, capsys):
+    from hpamoec.cli import main
+
+    assert main(["render", "--random", "--out", str(tmp_path / "x.gif"), "--env-set", "duration=5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--env-set duration and --seconds set the same thing" in err, err
+    assert not (tmp_path / "x.gif").exists()

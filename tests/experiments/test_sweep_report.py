@@ -41,10 +41,13 @@ def swept(tmp_path_factory) -> Path:
 # ---------------------------------------------------------------------------------------------
 def test_parse_seeds_and_methods():
     assert sw.parse_seeds("0-5") == [0, 1, 2, 3, 4, 5]
-    assert sw.parse_seeds("3,0-1,3") == [0, 1, 3]
+    assert sw.parse_seeds("3,0-1") == [0, 1, 3]
     for bad in ("", "a", "5-2", "-1"):
         with pytest.raises(ValueError, match="--seeds"):
             sw.parse_seeds(bad)
+    for twice in ("3,0-1,3", "0-2,1", "0,0"):  # a seed given twice would be one run counted once, silently
+        with pytest.raises(ValueError, match=r"--seeds .*: seed \d is given twice"):
+            sw.parse_seeds(twice)
     assert sw.parse_methods("sac-h,hpa-moec") == ["hpa-moec", "sac-h"]  # METHODS order
     with pytest.raises(ValueError, match="unknown method 'nope'"):
         sw.parse_methods("hpa-moec,nope")

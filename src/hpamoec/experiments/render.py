@@ -124,6 +124,8 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
     if out.is_dir():
         raise ValueError(f"--out {out} is a folder; give a .gif or .mp4 file path")
     check_video_writer(out)
+    if "duration" in (env_overrides or {}):
+        raise ValueError("--env-set duration and --seconds set the same thing (the clip's length); give --seconds")
     policy, method, env_config = load_policy(source, algo, random, seed, device, pretrained)
     trained_env = env_config
     env_config = merge_env_overrides(env_config, {**dict(env_overrides or {}), "duration": float(seconds)})

@@ -121,7 +121,10 @@ def parse_seeds(text: str) -> list[int]:
         raise ValueError(f"--seeds {text!r}: no seed given")
     if any(s < 0 for s in seeds):
         raise ValueError(f"--seeds {text!r}: seeds must be >= 0")
-    return sorted(set(seeds))
+    twice = sorted({s for s in seeds if seeds.count(s) > 1})
+    if twice:
+        raise ValueError(f"--seeds {text!r}: seed {twice[0]} is given twice; give each seed once")
+    return sorted(seeds)
 
 
 def parse_eval_at(text: str | None) -> tuple[int, ...] | None:
@@ -168,9 +171,11 @@ def parse_methods(text: str | None) -> list[str]:
 
 def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) -> dict[str, dict[str, str]]:
     """``--set key=value`` (every learning method) or ``--set METHOD:key=value`` (that method only)
-    -> ``{method: {key: value}}`` for the learning methods of the sweep."""
+    -> ``{method: {key: value}}`` for the learning methods of the sweep. A method's own value wins
+    over a plain one, whatever their order; a key given twice in the same scope is refused."""
     learners = [m for m in methods if method_spec(m).learns]
-    out: dict[str, dict[str, str]] = {m: {} for m in learners}
+    plain: dict[str, str] = {}
+    scoped: dict[str, dict[str, str]] = {m: {} for m in learners}
     for item in items or []:
         scope, text = None, item
         head = item.split("=", 1)[0]
@@ -183,12 +188,15 @@ def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) 
         key, value = (s.strip() for s in text.split("=", 1))
         if not key:
             raise ValueError(f"--set {item!r}: empty key")
-        if scope is not None and scope not in out:
+        if scope is not None and scope not in scoped:
             raise ValueError(f"--set {item!r}: method {scope!r} is not a learning method of this sweep "
                              f"({', '.join(learners) or 'none'})")
-        for m in [scope] if scope else learners:
-            out[m][key] = value
-    return out
+        where = scoped[scope] if scope is not None else plain
+        if key in where:
+            raise ValueError(f"--set {(scope + ':') if scope else ''}{key} is given twice ({where[key]!r}, then "
+                             f"{value!r}); give it once")
+        where[key] = value
+    return {m: {**plain, **scoped[m]} for m in learners}
 
 
 def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str,

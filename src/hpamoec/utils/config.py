@@ -231,8 +231,15 @@ def _key_value(item: str, what: str, hint: str = "") -> tuple[str, str]:
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, str]:
-    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}`` (from ``--set`` on the command line)."""
-    return dict(_key_value(item, "override") for item in items or [])
+    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}`` (from ``--set`` on the command line); a key
+    given twice is refused (the later one would silently win)."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, value = _key_value(item, "override")
+        if key in out:
+            raise ValueError(f"--set {key} is given twice ({_short(out[key])!s}, then {_short(value)!s}); give it once")
+        out[key] = value
+    return out
 
 
 def _parse_value(text: str) -> Any:
@@ -278,6 +285,8 @@ def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
             node = nxt
         if isinstance(node.get(parts[-1]), dict):
             raise ValueError(f"--env-set {_short(item)}: {key!r} is a section set by another --env-set; give its keys")
+        if parts[-1] in node:
+            raise ValueError(f"--env-set {key} is given twice; give it once (the later one would silently win)")
         node[parts[-1]] = parsed
     return out
 
