@@ -28,7 +28,8 @@ def make_stats_sweep(out: Path) -> Path:
     out.mkdir()
     (out / "sweep.json").write_text(json.dumps({"methods": ["hpa-moec", "sac-h", "rule"], "seeds": [0, 1, 2],
                                                 "steps": 100, "episodes": 200, "eval_at": [20, 50],
-                                                "eval_at_episodes": 100, "scenarios": ["sim"]}))
+                                                "eval_at_episodes": 100, "scenarios": ["sim"],
+                                                "eval_seed": 1_000_000}))
     rng = np.random.default_rng(0)
     for method, base in (("hpa-moec", 0.9), ("sac-h", 0.8)):
         for seed in range(3):

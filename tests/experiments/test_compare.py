@@ -25,7 +25,8 @@ def two_reports(stats_sweep, tmp_path):
     for seed in range(3):
         for mine, theirs in (("hpa-moec", "sac-h"), ("sac-h", "hpa-moec")):
             src = stats_sweep / theirs / f"seed{seed}" / "eval"
-            shutil.copy(src / "sim.csv", other / mine / f"seed{seed}" / "eval" / "sim_best.csv")
+            pd.read_csv(src / "sim.csv").assign(method=mine).to_csv(other / mine / f"seed{seed}" / "eval" / "sim_best.csv",
+                                                                    index=False)
             shutil.copy(src / "sim.json", other / mine / f"seed{seed}" / "eval" / "sim_best.json")
     rp.make_report(other, tmp_path / "authors", figures=False)
     return tmp_path / "paper", tmp_path / "authors"

@@ -277,3 +277,43 @@ def test_a_report_of_no_finished_run_is_refused(stats_sweep, tmp_path):
     with pytest.raises(ValueError, match="holds no finished run yet"):
         rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
     assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("episodes", "holds 50 test episodes, the sweep's are 200 (sweep.json)"),
+    ("seed", "line 2: episode 0 ran seed 0, the sweep's is 1000000 (eval_seed + episode"),
+    ("method", "holds episodes of 'sac-h', in a hpa-moec run folder"),
+    ("milestone", "sim_00000020.csv line 2: episode 0 ran seed 1000100, the sweep's is 1000000"),
+])
+def test_an_evaluation_not_of_the_sweeps_test_episodes_is_refused(stats_sweep, tmp_path, capsys, damage, needle):
+    """A hand-run `hpamoec evaluate` written into a run's eval/ (fewer episodes, other seeds) or a CSV of
+    another method would be paired with the other runs' episodes: refused in one line, naming it."""
+    from hpamoec.cli import main
+
+    csv = stats_sweep / "hpa-moec" / "seed1" / "eval" / "sim.csv"
+    df = pd.read_csv(csv)
+    if damage == "episodes":
+        write_eval_csv(csv, "hpa-moec", 50, df["AR"].to_numpy()[:50], df["collision"].to_numpy()[:50])
+    elif damage == "seed":
+        df.assign(seed=np.arange(200)).to_csv(csv, index=False)
+    elif damage == "method":
+        df.assign(method="sac-h").to_csv(csv, index=False)
+    else:  # a milestone evaluated on the final test's episodes 100-199
+        m = stats_sweep / "hpa-moec" / "seed1" / "eval" / "steps" / "sim_00000020.csv"
+        steps = pd.read_csv(m)
+        steps.assign(seed=steps["seed"] + 100).to_csv(m, index=False)
+    assert main(["report", str(stats_sweep), "--out", str(tmp_path / "rep"), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err and "Traceback" not in err, err
+    assert not (tmp_path / "rep").exists()
+
+
+def test_a_report_whose_learning_runs_are_all_unfinished_gives_the_rule_driver_alone(stats_sweep, tmp_path, capsys):
+    """Milestones of another --eval-at-episodes are not current: every learning run is unfinished and
+    left out; the report is the rule driver's, with no budget trend (it used to fail on a KeyError)."""
+    s = json.loads((stats_sweep / "sweep.json").read_text())
+    (stats_sweep / "sweep.json").write_text(json.dumps({**s, "eval_at_episodes": 50}))
+    res = rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    assert set(res["per_seed"]["method"]) == {"rule"}
+    assert "6 of the sweep's 7 runs are not finished" in capsys.readouterr().err
+    assert not (tmp_path / "rep" / "trend.md").exists()

@@ -258,6 +258,29 @@ def read_eval_csv(csv: Path):
     return df
 
 
+def check_sweep_episodes(df, csv: Path, method: str, settings: Mapping[str, Any], episodes: int) -> None:
+    """An evaluation CSV of a sweep's run must hold that sweep's test episodes: ``episodes`` rows,
+    episode k run from seed ``eval_seed + k``, by ``method`` (the folder's). One made another way
+    (a hand-run `hpamoec evaluate --episodes 50 --seed 0 --out RUN/eval/sim.csv`) would otherwise be
+    paired with the other runs' episodes. No check without the sweep's settings (no sweep.json)."""
+    import pandas as pd
+
+    if "eval_seed" not in settings:
+        return
+    if len(df) != int(episodes):
+        raise ValueError(f"{csv} holds {len(df)} test episodes, the sweep's are {int(episodes)} (sweep.json); {_REDO}")
+    if "seed" in df.columns:
+        want = int(settings["eval_seed"]) + df["episode"].astype(int)
+        bad = (pd.to_numeric(df["seed"], errors="coerce") != want).to_numpy()
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{csv} line {i + 2}: episode {int(df['episode'].iloc[i])} ran seed {df['seed'].iloc[i]}, the "
+                             f"sweep's is {int(want.iloc[i])} (eval_seed + episode, sweep.json); {_REDO}")
+    if "method" in df.columns and (df["method"].astype(str) != method).any():
+        other = df.loc[df["method"].astype(str) != method, "method"].iloc[0]
+        raise ValueError(f"{csv} holds episodes of {other!r}, in a {method} run folder; {_REDO}")
+
+
 def read_episodes(path: Path):
     """A run's episodes.csv (training curves, training returns), checked as :func:`read_table`
     with :data:`EPISODE_RANGES`; a file with a header and no episode row is refused (truncated)."""
@@ -310,15 +333,19 @@ def _tagged(df, **front):
     return df
 
 
-def load_test_episodes(runs: Mapping[str, Mapping[int, Path]]):
-    """All per-episode test rows: a DataFrame with ``scenario, method, run_seed`` and the CSV columns."""
+def load_test_episodes(runs: Mapping[str, Mapping[int, Path]], settings: Mapping[str, Any] | None = None):
+    """All per-episode test rows: a DataFrame with ``scenario, method, run_seed`` and the CSV columns;
+    each CSV checked against the sweep's ``settings`` (:func:`check_sweep_episodes`)."""
     import pandas as pd
 
     frames = []
     for method, seeds in runs.items():
         for seed, run_dir in seeds.items():
             for csv in sorted((run_dir / "eval").glob("*.csv")) if (run_dir / "eval").is_dir() else []:
-                frames.append(_tagged(read_eval_csv(csv), scenario=csv.stem, method=method, run_seed=seed))
+                df = read_eval_csv(csv)
+                if settings:
+                    check_sweep_episodes(df, csv, method, settings, settings["episodes"])
+                frames.append(_tagged(df, scenario=csv.stem, method=method, run_seed=seed))
     if not frames:
         return pd.DataFrame(columns=["scenario", "method", "run_seed", *TABLE_METRICS])
     return pd.concat(frames, ignore_index=True)
@@ -820,7 +847,9 @@ def load_budget_episodes(settings: Mapping[str, Any], runs: Mapping[str, Mapping
                     if not csv.stem[4:].isdigit():
                         continue
                     if int(csv.stem[4:]) in planned:
-                        parts.append((float(int(csv.stem[4:])), read_eval_csv(csv)))
+                        df = read_eval_csv(csv)
+                        check_sweep_episodes(df, csv, method, settings, n)
+                        parts.append((float(int(csv.stem[4:])), df))
                     else:  # from an earlier --eval-at of the same folder: not this sweep's milestone
                         stale.append(csv)
             has_final = any(b == final for b, _ in parts)  # steps not a multiple of B: the sweep wrote it
@@ -919,10 +948,10 @@ def trend_rows(budget_episodes) -> list[dict[str, Any]]:
     the CI lies on the metric's better side of 0, *worsens* on the other, else *inconclusive*."""
     from hpamoec.experiments.stats import comparison_verdict, paired_difference
 
-    if not len(budget_episodes):
+    learned = budget_episodes[budget_episodes["budget"].notna()] if len(budget_episodes) else budget_episodes
+    if not len(learned):  # none, or only the rule driver's one evaluation
         return []
-    per = per_seed_metrics(budget_episodes[budget_episodes["budget"].notna()],
-                           keys=("method", "budget", "run_seed"))
+    per = per_seed_metrics(learned, keys=("method", "budget", "run_seed"))
     rows = []
     for method in [m for m in METHODS if (per["method"] == m).any()]:
         g = per[per["method"] == method]
@@ -1033,8 +1062,9 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
         if not runs:
             raise ValueError(f"{' + '.join(map(str, dirs))} holds no finished run yet (`hpamoec status` shows where each stands); "
                              f"a report is made from finished runs")
-    episodes = load_test_episodes(runs)
+    episodes = load_test_episodes(runs, settings)
     check_training_logs(runs)  # every input is read and checked before the first file is written
+    budget_episodes = load_budget_episodes(settings, runs) if len(episodes) else None
     out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = [atomic_write_json(out / SETTINGS_FILE, {"sweeps": [str(d) for d in dirs], **settings,
                                                                  "unfinished": unfinished})]
@@ -1080,7 +1110,6 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
             md += [f"## Intervals and claims: {SCENARIO_TITLES.get(scenario, scenario)}", "", text]
         if comparisons:
             files.append(atomic_write_text(out / "claims.csv", pd.DataFrame(comparisons).to_csv(index=False)))
-        budget_episodes = load_budget_episodes(settings, runs)
         if len(budget_episodes):
             btab = budget_table(budget_episodes)
             files.append(atomic_write_text(out / "budget.csv", btab.to_csv(index=False)))
