@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from _highd_hand import write_hand_recording
 
-from hpamoec.data.highd import HighDConfig, highd_lane_id, lane_geometry, list_recordings, load_recording, read_raw
+from hpamoec.data.highd import HighDConfig, HighDFormatError, highd_lane_id, lane_geometry, list_recordings, load_recording, read_raw
 from hpamoec.data.writer import RoadLayout, RoadTracks, write_recording
 
 
@@ -102,8 +102,20 @@ def test_explicit_x_extent(hand_dir):
 
 def test_list_recordings(hand_dir, tmp_path):
     write_hand_recording(hand_dir, rid=12)
-    (hand_dir / "05_tracks.csv").write_text("incomplete")  # no meta files: not a recording
+    (hand_dir / "notes.csv").write_text("not HighD")  # other files are not HighD names: ignored
     assert list_recordings(hand_dir) == [1, 12]
+    (hand_dir / "05_tracks.csv").write_text("incomplete")  # a partly copied recording beside complete ones
+    with pytest.raises(HighDFormatError, match=r"recording 05 lacks 05_recordingMeta.csv, 05_tracksMeta.csv "
+                                               r"\(recordings 01, 12 are complete\)"):
+        list_recordings(hand_dir)
+    (hand_dir / "05_tracks.csv").unlink()
+    (hand_dir / "3_tracks.csv").write_text("x")
+    with pytest.raises(HighDFormatError, match=r"3_tracks.csv: a HighD file name has a two-digit recording id \(03_tracks.csv\)"):
+        list_recordings(hand_dir)
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    (lone / "01_tracks.csv").write_text("x")
+    assert list_recordings(lone) == []  # no recording at all: the callers' "no recordings" error says so
 
 
 def test_resampling_to_10hz_on_hand_recording(hand_dir):

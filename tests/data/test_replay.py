@@ -434,3 +434,30 @@ def test_speed_scale_plays_the_recording_in_slow_motion(hand):
     assert info["metrics"]["AS"] == pytest.approx(20.0 / 3, abs=1e-6)
     with pytest.raises(ValueError, match="speed_scale"):
         ReplayConfig(speed_scale=0.0)
+
+
+def test_a_named_recording_with_no_direction_of_the_envs_lanes_is_refused(hand, tmp_path):
+    """Recording 2 has 3 lanes, recording 7 (the same cars without lane 2) has 2: with the default
+    lanes_count = 3, naming 7 is refused (it used to be dropped without a word), and replaying the
+    whole folder says which directions it leaves out."""
+    import shutil
+    import warnings
+
+    root = tmp_path / "mixed"
+    shutil.copytree(hand, root)
+    t = _hand_tracks()
+    keep = t.id != 4  # C drives in lane 2
+    two = RoadTracks(**{k: getattr(t, k)[keep] for k in ("frame", "id", "direction", "x", "y", "vx", "vy", "ax",
+                                                          "ay", "length", "width")})
+    write_recording(root, 7, two, RoadLayout(lane_widths_upper=WIDTHS[:2], lane_widths_lower=WIDTHS[:2]))
+    with pytest.raises(ValueError, match=r"recording 07 is named in recordings but has no driving direction with "
+                                         r"lanes_count=3 \(dir 1: 2 lanes, dir 2: 2 lanes\)"):
+        make_vector_env(2, config={}, highd_dir=root, recordings=[2, 7])
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        make_vector_env(2, config={}, highd_dir=root)
+    assert [str(w.message) for w in got] == [f"{root}: 2 driving direction(s) without lanes_count=3 are not replayed "
+                                             f"(07/dir 1: 2 lanes, 07/dir 2: 2 lanes)"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make_vector_env(2, config={}, highd_dir=root, recordings=[2])  # nothing skipped: nothing said

@@ -134,16 +134,29 @@ def recording_paths(root: str | Path, recording_id: int | str) -> dict[str, Path
 
 
 def list_recordings(root: str | Path) -> list[int]:
-    """Ids of the recordings in ``root`` that have all three files, ascending."""
+    """Ids of the recordings in ``root``, ascending. A recording whose files are not all there (a
+    partly copied folder), or a file named with a one-digit id (``3_tracks.csv``: HighD writes
+    ``03_tracks.csv``), is refused rather than skipped: the folder would be tested on fewer
+    recordings without a word. A folder with only some files of one recording lists none."""
     root = Path(root)
     if not root.is_dir():
         raise HighDFormatError(f"{root}: not a directory (expected a folder of XX_tracks.csv files)")
-    ids = []
-    for p in root.glob("*_tracks.csv"):
-        m = re.fullmatch(r"(\d{2,})_tracks\.csv", p.name)
-        if m and all(q.is_file() for q in recording_paths(root, int(m.group(1))).values()):
-            ids.append(int(m.group(1)))
-    return sorted(ids)
+    kinds: dict[int, set[str]] = {}
+    for p in root.glob("*.csv"):
+        m = re.fullmatch(r"(\d+)_(recordingMeta|tracksMeta|tracks)\.csv", p.name)
+        if m is None:
+            continue
+        if len(m.group(1)) < 2:
+            raise HighDFormatError(f"{p}: a HighD file name has a two-digit recording id "
+                                   f"({int(m.group(1)):02d}_{m.group(2)}.csv); rename it")
+        kinds.setdefault(int(m.group(1)), set()).add(m.group(2))
+    complete = sorted(rid for rid, got in kinds.items() if len(got) == 3)
+    for rid, got in sorted(kinds.items()):
+        if len(got) < 3 and complete:
+            missing = [path.name for kind, path in recording_paths(root, rid).items() if kind not in got]
+            raise HighDFormatError(f"{root}: recording {rid:02d} lacks {', '.join(missing)} (recordings "
+                                   f"{', '.join(f'{i:02d}' for i in complete)} are complete); copy it whole or remove it")
+    return complete
 
 
 def _show(value: object) -> str:

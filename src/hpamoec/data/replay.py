@@ -305,6 +305,8 @@ class ReplayTraffic(ViewState):
         found = [(r.recording_id, d, r.scenes[d].lanes_count) for r in recordings for d in sorted(r.scenes)]
         scenes = [r.scenes[d] for r in recordings for d in sorted(r.scenes)
                   if lanes_count is None or r.scenes[d].lanes_count == lanes_count]
+        #: (recording id, direction, its lanes) of the driving directions not replayed (another lanes_count)
+        self.skipped: list[tuple[int, int, int]] = [f for f in found if lanes_count is not None and f[2] != lanes_count]
         if not scenes:
             raise ValueError(f"no driving direction with lanes_count={lanes_count}; the recordings have "
                              + ", ".join(f"{rid:02d}/dir {d}: {n} lanes" for rid, d, n in found)
@@ -576,6 +578,19 @@ def _replay_setup(num_roads: int, config: Mapping[str, Any] | None, highd_dir, r
     recs = load_recordings(highd_dir, recordings, float(cfg["simulation_frequency"]) / rcfg.speed_scale)
     traffic = ReplayTraffic(recs, num_roads, seed, rcfg, lanes_count=cfg["lanes_count"], duration=cfg["duration"],
                             decision_ticks=ticks_per_decision(cfg), speed_limit=cfg["speed_limit"], egos=egos)
+    unused = sorted({rid for rid, _, _ in traffic.skipped} - {s.recording_id for s in traffic.scenes})
+    if unused and recordings is not None:  # named, yet not replayed: refused rather than dropped
+        rid = unused[0]
+        dirs = ", ".join(f"dir {d}: {n} lanes" for r, d, n in traffic.skipped if r == rid)
+        raise ValueError(f"recording {rid:02d} is named in recordings but has no driving direction with "
+                         f"lanes_count={cfg['lanes_count']} ({dirs}); leave it out or set the env's lanes_count")
+    if traffic.skipped:  # documented (docs/highd.md), and said: a folder's mix of 2- and 3-lane locations
+        import warnings
+
+        warnings.warn(f"{highd_dir}: {len(traffic.skipped)} driving direction(s) without lanes_count="
+                      f"{cfg['lanes_count']} are not replayed ("
+                      + ", ".join(f"{r:02d}/dir {d}: {n} lanes" for r, d, n in traffic.skipped[:4])
+                      + (", ..." if len(traffic.skipped) > 4 else "") + ")", stacklevel=2)
     # Decision: the env's equal-width lanes use the recordings' mean width (real centres stay real).
     base["lane_width"] = traffic.config.lane_width
     return base, traffic
