@@ -54,6 +54,11 @@ def test_export_rounds_csv_floats(tmp_path):
     assert (tmp_path / "out" / "hpa" / "seed0" / "done.json").read_text() == '{"num_timesteps": 1}'
     with pytest.raises(ValueError, match="sweep folder itself"):
         export(runs, runs)
+    # a file cut mid-line would come out whole from the rewrite through pandas: refused, nothing written
+    (runs / "hpa" / "seed0" / "episodes.csv").write_text("step,return_base\n16,1.23\n32,4.5")
+    with pytest.raises(ValueError, match=r"episodes.csv ends mid-line \(truncated"):
+        export(runs, tmp_path / "out2", digits=4)
+    assert not (tmp_path / "out2").exists()
 
 
 def test_export_rewrites_the_machine_paths_of_older_json_and_keeps_the_rest(tmp_path):

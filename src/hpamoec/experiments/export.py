@@ -80,7 +80,7 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
     ``{"runs": [...], "skipped": [...], "files": n, "kept": [...]}``. A DEST holding an earlier
     export must be of the same sweep (``sweep.COMPARABLE_KEYS``); its runs this export does not
     write are kept and listed (``kept``), never silently mixed in."""
-    from hpamoec.experiments.report import discover_runs
+    from hpamoec.experiments.report import discover_runs, read_table
     from hpamoec.experiments.sweep import SWEEP_FILE, comparable_diff, is_finished, load_settings
     from hpamoec.utils.runlog import describe_diff
 
@@ -97,8 +97,7 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
             raise ValueError(f"DEST {dest} holds an export of a sweep with other settings "
                              f"({describe_diff(diff, 'in DEST', 'in RUNS_DIR')}); export into another folder")
         before = {str(r.relative_to(dest)) for seeds in discover_runs(dest).values() for r in seeds.values()}
-    done, skipped, n = [], [], 1
-    _copy(runs_dir / SWEEP_FILE, dest / SWEEP_FILE, digits)
+    done, skipped, todo = [], [], []
     for method, seeds in discover_runs(runs_dir).items():
         for run in seeds.values():
             rel = run.relative_to(runs_dir)
@@ -107,11 +106,14 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
                 continue
             files = [run / f for f in RUN_FILES if (run / f).is_file()]
             files += sorted(p for p in (run / "eval").rglob("*") if p.suffix in (".csv", ".json"))
-            for f in files:
-                _copy(f, dest / f.relative_to(runs_dir), digits)
-            n += len(files)
+            for f in (f for f in files if f.suffix == ".csv"):  # the rewrite through pandas would hide a cut
+                read_table(f, columns=())                      # file: refused as the report refuses it
+            todo += files
             done.append(str(rel))
-    return {"runs": done, "skipped": skipped, "files": n, "kept": sorted(before - set(done))}
+    _copy(runs_dir / SWEEP_FILE, dest / SWEEP_FILE, digits)  # every file checked before the first is written
+    for f in todo:
+        _copy(f, dest / f.relative_to(runs_dir), digits)
+    return {"runs": done, "skipped": skipped, "files": 1 + len(todo), "kept": sorted(before - set(done))}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
