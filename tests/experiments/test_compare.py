@@ -178,6 +178,7 @@ def test_reports_of_other_test_episodes_are_not_paired(two_reports, tmp_path, ca
     (["paper"], "expected LABEL=REPORT_DIR"),
     (["=x"], "expected LABEL=REPORT_DIR"),
     (["a={paper}", "a={authors}"], "label 'a' is given twice"),
+    (["a={paper}", "b={paper}"], "is given twice ('a' and 'b')"),
     (["a={tmp}/nothing"], "claims.csv does not exist; make it with `hpamoec report"),
 ])
 def test_bad_input_is_one_line(two_reports, tmp_path, capsys, argv, needle):

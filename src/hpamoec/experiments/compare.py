@@ -64,6 +64,10 @@ def parse_labelled(items: Sequence[str]) -> list[tuple[str, Path]]:
             raise ValueError(f"report {item!r}: expected LABEL=REPORT_DIR (e.g. paper=docs/results/full200k)")
         if any(label == seen for seen, _ in out):
             raise ValueError(f"report label {label!r} is given twice; each column needs its own label")
+        twin = next((seen for seen, d in out if d.resolve() == Path(path.strip()).resolve()), None)
+        if twin is not None:
+            raise ValueError(f"report {path.strip()} is given twice ({twin!r} and {label.strip()!r}); a column "
+                             f"compared with itself shows no difference")
         out.append((label.strip(), Path(path.strip())))
     return out
 
