@@ -317,3 +317,12 @@ def test_a_report_whose_learning_runs_are_all_unfinished_gives_the_rule_driver_a
     assert set(res["per_seed"]["method"]) == {"rule"}
     assert "6 of the sweep's 7 runs are not finished" in capsys.readouterr().err
     assert not (tmp_path / "rep" / "trend.md").exists()
+
+
+def test_a_folder_without_sweep_json_is_reported_with_a_note(stats_sweep, tmp_path, capsys):
+    (stats_sweep / "sweep.json").unlink()
+    (stats_sweep / "hpa-moec" / "seed2" / "done.json").unlink()  # not known to be unfinished without the plan
+    res = rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    assert sorted(set(res["per_seed"].loc[res["per_seed"]["method"] == "hpa-moec", "run_seed"])) == [0, 1, 2]
+    err = capsys.readouterr().err
+    assert f"note: {stats_sweep} has no sweep.json: its runs are reported as they are" in err

@@ -1053,6 +1053,9 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
                                 f"(methods: {', '.join(METHODS)})")
     left_out = unfinished_runs(runs, settings)
     unfinished = [phrase for _, _, phrase in left_out]
+    if not settings:
+        print(f"hpamoec report: note: {dirs[0]} has no sweep.json: its runs are reported as they are, not checked "
+              f"to be finished nor their tests to be the same episodes", file=sys.stderr)
     if left_out:
         drop = {(m, s) for m, s, _ in left_out}
         runs = {m: kept for m, seeds in runs.items() if (kept := {s: d for s, d in seeds.items() if (m, s) not in drop})}
