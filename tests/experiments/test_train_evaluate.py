@@ -318,3 +318,25 @@ def test_sac_c_decides_every_tick_and_a_user_key_wins():
     assert parse_env_overrides(["preset=free-flow"]) == {"preset": "free-flow"}
     with pytest.raises(ValueError, match="decide_every_tick"):
         resolve_config({"action": {"type": "hybrid", "decide_every_tick": True}})
+
+
+def test_evaluate_into_a_run_folder_another_process_writes_is_refused(sac_run, capsys):
+    """A run folder has one writer: while another process holds it (a sweep or train still on it),
+    `hpamoec evaluate RUN` fails at once in one line instead of writing into its eval/ beside it."""
+    import subprocess
+    import sys as _sys
+
+    from hpamoec.utils.runlog import LOCK_FILE
+
+    holder = subprocess.Popen([_sys.executable, "-c", "import sys, time; from filelock import FileLock; "
+                               f"lock = FileLock({str(sac_run / LOCK_FILE)!r}); lock.acquire(); print('held', flush=True); "
+                               "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["evaluate", str(sac_run), "--episodes", "1", "--num-envs", "1", "--no-progress"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "is in use by another hpamoec process" in err, err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert main(["evaluate", str(sac_run), "--episodes", "1", "--num-envs", "1", "--no-progress"]) == 0

@@ -451,11 +451,21 @@ def run(args: argparse.Namespace) -> int:
                 "highd": {k: str(v) for k, v in highd.items()} or None, "env_set": sorted(args.env_set or [])}
     if args.out is None:
         _refuse_other_settings(out, identity)
-    res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
-                   scenario=args.scenario, progress=args.progress, out=out,
-                   batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
-                   extra={"checkpoint": checkpoint_field(ckpt, run_dir),
-                          "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "env_set": identity["env_set"]})
+    import contextlib
+
+    from hpamoec.utils.runlog import RUN_MARKER, claim_run_dir
+
+    # a run folder has one writer: an evaluation written into one claims it, so it fails at once (one
+    # line) while a train or sweep process is writing that run, rather than both writing its eval/
+    # (a folder that train or sweep never marked as theirs is not claimed: nothing of ours writes it)
+    inside = (run_dir is not None and (run_dir / RUN_MARKER).is_file()
+              and out.resolve().is_relative_to(run_dir.resolve()))
+    with claim_run_dir(run_dir) if inside else contextlib.nullcontext():
+        res = evaluate(agent, method, env_config, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
+                       scenario=args.scenario, progress=args.progress, out=out,
+                       batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
+                       extra={"checkpoint": checkpoint_field(ckpt, run_dir),
+                              "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "env_set": identity["env_set"]})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "
              f"{args.seed}..{args.seed + args.episodes - 1} ({res['seconds']:.1f} s)")
     print(format_summary(res["summary"], title))
