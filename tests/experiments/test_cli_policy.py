@@ -175,9 +175,12 @@ def test_a_terminal_gets_a_bar_and_a_file_plain_lines(monkeypatch):
 def test_progress_interval_from_the_environment(monkeypatch):
     monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "2.5")
     assert ProgressLines(1).seconds == 2.5
-    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "soon")
-    with pytest.raises(ValueError, match="HPAMOEC_PROGRESS_SECONDS"):
-        ProgressLines(1)
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "0")
+    assert ProgressLines(1).seconds == 0.0  # a line at every update: allowed, as documented
+    for bad in ("soon", "-5", "nan", "inf"):  # -5 and nan became 0 and inf was taken, silently
+        monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", bad)
+        with pytest.raises(ValueError, match=f"HPAMOEC_PROGRESS_SECONDS='{bad}': expected a finite number"):
+            ProgressLines(1)
 
 
 def test_a_bad_progress_interval_is_refused_before_any_work(tmp_path, monkeypatch, capsys):

@@ -14,6 +14,7 @@ Both offer the part of tqdm's interface the callers use: ``n``, ``update(k)``,
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -26,10 +27,15 @@ PROGRESS_TAG = "progress"  # the word after the time stamp: how the sweep finds 
 def progress_seconds() -> float:
     """The plain lines' interval: ``HPAMOEC_PROGRESS_SECONDS`` if set (seconds >= 0), else the default."""
     text = os.environ.get("HPAMOEC_PROGRESS_SECONDS", "")
+    if not text.strip():
+        return PROGRESS_SECONDS
     try:
-        return max(0.0, float(text)) if text.strip() else PROGRESS_SECONDS
+        value = float(text)
     except ValueError:
-        raise ValueError(f"HPAMOEC_PROGRESS_SECONDS={text!r}: expected a number of seconds >= 0") from None
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):  # -5 and nan used to become 0 (a line per step) or inf silently
+        raise ValueError(f"HPAMOEC_PROGRESS_SECONDS={text!r}: expected a finite number of seconds >= 0")
+    return value
 
 
 def is_progress_line(line: str) -> bool:
