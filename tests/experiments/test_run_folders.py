@@ -216,7 +216,11 @@ def test_a_bad_config_json_is_one_line(trained, tmp_path, capsys, text, needle):
     (["--set", "buffer_size=10", "--set", "batch_size=64"], ["buffer_size", "batch_size (64)"]),
 ])
 def test_bad_train_flags_are_one_line(tmp_path, capsys, argv, needles):
-    assert main([*TRAIN, "--steps", "16", "--out", str(tmp_path / "r"), *argv]) == 2
+    # TRAIN's own --set / --env-set of a key that argv sets again are dropped: a key given twice is refused
+    keys = {a.split("=", 1)[0] for a in argv if "=" in a}
+    base = [a for i, a in enumerate(TRAIN) if not (a in ("--set", "--env-set") and TRAIN[i + 1].split("=", 1)[0] in keys)
+            and not (i and TRAIN[i - 1] in ("--set", "--env-set") and a.split("=", 1)[0] in keys)]
+    assert main([*base, "--steps", "16", "--out", str(tmp_path / "r"), *argv]) == 2
     one_line_error(capsys, *needles)
     assert not (tmp_path / "r" / "progress.csv").exists()
 
