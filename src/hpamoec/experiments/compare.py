@@ -107,28 +107,27 @@ def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list
     """Refuse reports whose seeds cannot be paired (they differ on ``sweep.PAIRED_KEYS``); return
     ``(the settings the columns differ in, one line each; the labels whose settings are unknown;
     one line per label whose report left unfinished runs out, from its settings.json)``."""
-    from hpamoec.experiments.sweep import COMPARABLE_KEYS, OLD_SWEEP_DEFAULTS, PAIRED_KEYS, comparable_diff
+    from hpamoec.experiments.sweep import COMPARABLE_KEYS, PAIRED_KEYS, comparable_diff, setting_of
     from hpamoec.utils.runlog import describe_diff
 
     got = [(label, d, read_settings(d)) for label, d in reports]
     known = [g for g in got if g[2] is not None]
     differ_keys: dict[str, None] = {}
-    for label, d, st in known[1:]:
-        (_, first_dir, first), diff = known[0], comparable_diff(known[0][2], st, PAIRED_KEYS)
-        if diff:
-            raise ValueError(f"{d} tested other episodes than {first_dir} ({describe_diff(diff, f'in {first_dir}', f'in {d}')}): "
-                             f"their seeds cannot be paired")
-        differ_keys.update((k, None) for k, _, _ in comparable_diff(first, st))
+    if known:
+        _, first_dir, first = known[0]
+        for label, d, st in known[1:]:
+            diff = comparable_diff(first, st, PAIRED_KEYS)
+            if diff:
+                raise ValueError(f"{d} tested other episodes than {first_dir} ({describe_diff(diff, f'in {first_dir}', f'in {d}')}): "
+                                 f"their seeds cannot be paired")
+            differ_keys.update((k, None) for k, _, _ in comparable_diff(first, st))
 
-    def value(st: dict[str, Any], key: str) -> Any:  # ``overrides.<method>``: that method's --set
-        full = {**OLD_SWEEP_DEFAULTS, **st}
-        if key.startswith("overrides."):
-            method = key.split(".", 1)[1]
-            return (full.get("overrides") or {}).get(method, {}) if method in (full.get("methods") or ()) else "not run"
-        return full.get(key)
+    def shown(st: dict[str, Any], key: str) -> str:  # a method a sweep does not plan has no --set to show
+        v = setting_of(st, key)
+        return "\"not run\"" if v is None and key.startswith("overrides.") else json.dumps(v)
 
     keys = [k for k in COMPARABLE_KEYS if k in differ_keys] + [k for k in differ_keys if k.startswith("overrides.")]
-    differ = [f"{key}: " + ", ".join(f"{json.dumps(value(st, key))} ({label})" for label, _, st in known) for key in keys]
+    differ = [f"{key}: " + ", ".join(f"{shown(st, key)} ({label})" for label, _, st in known) for key in keys]
     unknown = [label for label, _, st in got if st is None]
     unfinished = [f"{label}: {len(st['unfinished'])} of its sweep's runs are not finished and not in its column "
                   f"({'; '.join(st['unfinished'][:3])}{'; ...' if len(st['unfinished']) > 3 else ''}; all in {d / 'report.md'})"

@@ -106,8 +106,8 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
                 continue
             files = [run / f for f in RUN_FILES if (run / f).is_file()]
             files += sorted(p for p in (run / "eval").rglob("*") if p.suffix in (".csv", ".json"))
-            for f in (f for f in files if f.suffix == ".csv"):  # the rewrite through pandas would hide a cut
-                read_table(f, columns=())                      # file: refused as the report refuses it
+            for csv in [f for f in files if f.suffix == ".csv"]:  # the rewrite through pandas would hide a
+                read_table(csv, columns=())                      # cut file: refused as the report refuses it
             todo += files
             done.append(str(rel))
     _copy(runs_dir / SWEEP_FILE, dest / SWEEP_FILE, digits)  # every file checked before the first is written

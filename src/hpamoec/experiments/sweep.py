@@ -78,22 +78,29 @@ PAIRED_KEYS = ("episodes", "eval_seed", "env_overrides", "engine", "highd_speed_
 OLD_SWEEP_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
 
 
+def setting_of(settings: Mapping[str, Any], key: str) -> Any:
+    """One sweep setting by its :func:`comparable_diff` key (an old sweep.json counts with
+    :data:`OLD_SWEEP_DEFAULTS`); ``overrides.<method>``: that method's ``--set`` overrides (``{}``
+    without any), None when the sweep does not plan the method."""
+    full = {**OLD_SWEEP_DEFAULTS, **settings}
+    if key.startswith("overrides."):
+        method = key.split(".", 1)[1]
+        return (full.get("overrides") or {}).get(method, {}) if method in (full.get("methods") or ()) else None
+    return full.get(key)
+
+
 def comparable_diff(a: Mapping[str, Any], b: Mapping[str, Any],
                     keys: Sequence[str] = COMPARABLE_KEYS) -> list[tuple[str, Any, Any]]:
-    """``(key, a's, b's)`` for each of ``keys`` on which two sweeps' settings differ (an old
-    sweep.json counts with :data:`OLD_SWEEP_DEFAULTS`). With :data:`COMPARABLE_KEYS`: empty when
-    their runs may be reported together (``hpamoec report A B``) or exported into one folder; with
+    """``(key, a's, b's)`` for each of ``keys`` on which two sweeps' settings differ (as
+    :func:`setting_of` reads them). With :data:`COMPARABLE_KEYS`: empty when their runs may be
+    reported together (``hpamoec report A B``) or exported into one folder; with
     :data:`PAIRED_KEYS`: empty when their seeds may be paired (``hpamoec compare``). ``overrides``
     (per-method ``--set``) is compared method by method, for the methods both sweeps plan (a folder
     of the baselines only may join one of every method); its entries are keyed ``overrides.<method>``."""
-    a, b = {**OLD_SWEEP_DEFAULTS, **a}, {**OLD_SWEEP_DEFAULTS, **b}
-    diff = settings_diff(a, b, [k for k in keys if k != "overrides"])
+    names = [k for k in keys if k != "overrides"]
     if "overrides" in keys:
-        shared = [m for m in METHODS if m in set(a.get("methods") or ()) & set(b.get("methods") or ())]
-        diff += settings_diff({f"overrides.{m}": (a.get("overrides") or {}).get(m, {}) for m in shared},
-                              {f"overrides.{m}": (b.get("overrides") or {}).get(m, {}) for m in shared},
-                              [f"overrides.{m}" for m in shared])
-    return diff
+        names += [f"overrides.{m}" for m in METHODS if m in set(a.get("methods") or ()) & set(b.get("methods") or ())]
+    return settings_diff({k: setting_of(a, k) for k in names}, {k: setting_of(b, k) for k in names}, names)
 
 
 # ---------------------------------------------------------------------------------------------
