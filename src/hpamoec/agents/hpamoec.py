@@ -186,6 +186,7 @@ class HPAMoEC(RunAgent):
     RECIPES = RECIPES
     CHECKPOINT_FORMAT = CHECKPOINT_FORMAT
     LABEL = "HPA-MoEC"
+    _env_weights: tuple[float, ...] | None = None  # the env's reward.weights, when it declares them
 
     @staticmethod
     def config_class(method: str) -> type:
@@ -250,7 +251,7 @@ class HPAMoEC(RunAgent):
                 f"config.omega has {len(cfg.omega)} weights but the env's reward has {self.env_reward_dim} "
                 f"component(s); give one weight per reward component (e.g. omega=(1.0,) for a scalar reward)"
             )
-        w = getattr(self, "_env_weights", None)
+        w = self._env_weights
         if w is not None and not np.allclose(np.asarray(w, dtype=np.float64), cfg.omega, rtol=0.0, atol=1e-9):
             raise ValueError(f"agent omega {tuple(cfg.omega)} differs from the env's reward.weights {tuple(w)}; "
                              f"they are one setting (set one, e.g. --set omega=... or --env-set reward.weights=...)")

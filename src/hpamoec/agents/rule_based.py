@@ -144,7 +144,7 @@ class RuleBasedDriver:
     # ------------------------------------------------------------------ the rules
     @staticmethod
     def _length(sim) -> float:
-        return float(getattr(sim.config, "road_length", np.inf))
+        return float(sim.config.road_length)
 
     def _idm(self, sim, rows, j, k, delta, ego: bool = False):
         """IDM acceleration of vehicle j [B] behind leader k [B] (-1 = none); 0 where j is none,
@@ -158,7 +158,7 @@ class RuleBasedDriver:
         target = sim.target_speed[rows, jj]
         if ego and self.config.target_speed > 0:
             target = np.full_like(target, self.config.target_speed)
-        acc = idm_acceleration(v, target, gap, dv, delta, float(getattr(sim.config, "lane_speed_limit", np.inf)))
+        acc = idm_acceleration(v, target, gap, dv, delta, float(sim.config.lane_speed_limit))
         return np.where(has_j, acc, 0.0)
 
     def decide(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,7 +173,7 @@ class RuleBasedDriver:
         ego = np.zeros(B, dtype=np.int64)
         lanes, w = mode.lanes, mode.w
         # the whole road on each side (periodic simulator road: half its length; open replay road: all)
-        length = float(getattr(sim.config, "road_length", np.inf))
+        length = float(sim.config.road_length)
         reach = 0.5 * length - 1e-3 if np.isfinite(length) else 1e9
         nb = sim.neighbours(front=reach, rear=reach)  # [B, 6]: ahead/behind in same, left, right lane
         lane = sim.lane[:, 0].astype(np.int64)

@@ -281,6 +281,7 @@ class RunAgent:
     run_dir: Path | None
     num_timesteps: int
     loop: RunLoop
+    env: Any = None  # the vector env it trains on (None: loaded without one)
     env_config: Mapping[str, Any] | None = None  # the env it trains on, stored in checkpoints (else env.config)
     # why the full checkpoint this agent was loaded from holds no env snapshot (None: it holds one);
     # a resume then continues on a fresh env, not bit for bit, and experiments/train.py says so
@@ -326,7 +327,7 @@ class RunAgent:
     def _begin_learn(self, total_timesteps: int | None, callback: Any, progress_bar: bool) -> int:
         """Open this learner's loop (config.json, logger, bar); returns the target step count. A
         population calls this, then :meth:`_end_learn` and ``loop.close()``, for each member."""
-        if getattr(self, "env", None) is None:
+        if self.env is None:
             raise ValueError(f"this agent has no env; load it with {type(self).__name__}.load(path, env=...)")
         total = int(total_timesteps if total_timesteps is not None else self.config.total_timesteps)
         config = {"method": self.config.variant, "agent": dataclasses.asdict(self.config), **self._config_view()}
@@ -355,7 +356,7 @@ class RunAgent:
         state["counters"] = {"num_timesteps": int(self.num_timesteps), "num_episodes": self.loop.num_episodes,
                              **own.pop("counters", {})}
         state.update(own)
-        env_config = self.env_config if self.env_config is not None else getattr(getattr(self, "env", None), "config", None)
+        env_config = self.env_config if self.env_config is not None else getattr(self.env, "config", None)
         if isinstance(env_config, Mapping):
             import json
 

@@ -45,8 +45,9 @@ class TrafficSource(Protocol):
     reads it, as highway-env reads a ControlledVehicle's target lane); a source whose traffic
     cannot see it ignores it. ``neighbours(front, rear)`` gives the int [B, 6] SV slots of
     :func:`hpamoec.sim.kernels.ego_neighbours`. ``config`` has ``lanes_count``, ``lane_width``
-    [m], ``road_length`` [m] (``math.inf`` = open road, no wrap), ``dt`` [s] and
-    ``speed_limit`` [m/s].
+    [m], ``road_length`` [m] (``math.inf`` = open road, no wrap), ``dt`` [s], ``speed_limit``
+    [m/s] and ``lane_speed_limit`` [m/s] (the lane's speed clip of IDM, highway-env's
+    ``Lane.speed_limit``; the rule-based driver reads it).
     """
 
     config: Any
