@@ -88,6 +88,22 @@ def test_every_agent_class_offers_the_table_contract():
         method_spec("hpa-moec").make_config("stable")
 
 
+def test_every_agent_offers_the_instance_contract_and_loads_without_an_env(tmp_path):
+    # the instance side (methods.Agent) that train/evaluate/sweep/render read without getattr defaults
+    from hpamoec.agents.methods import Agent
+
+    pytest.importorskip("stable_baselines3")
+    for name, spec in METHODS.items():
+        env = HighwayVectorEnv(2, config=spec.env_config(), seed=0)
+        agent = spec.build(env, spec.make_config("cpu"), run_dir=tmp_path / name)
+        assert isinstance(agent, Agent), name
+        assert agent.config.variant == name and agent.num_timesteps == 0 and agent.env is not None, name
+        if spec.learns:
+            back = spec.load(agent.save(tmp_path / f"{name}.pt"), device="cpu")
+            assert isinstance(back, Agent) and back.config.variant == name and back.num_timesteps == 0, name
+        env.close()
+
+
 def test_envs_declare_reward_dim_weights_and_action_type():
     import gymnasium as gym
 

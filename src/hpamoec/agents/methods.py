@@ -14,7 +14,8 @@ the rest through four class-level members that every agent class offers:
 - ``load(path, env=None, device=None, run_dir=None)``: restore from a checkpoint;
 
 and its constructor ``Agent(env, config, run_dir=...)``. ``MethodSpec.build`` and
-``MethodSpec.load`` go through them, so no caller dispatches on the family.
+``MethodSpec.load`` go through them, so no caller dispatches on the family. What the experiments
+read from an agent once it exists is :class:`Agent`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,25 @@ import copy
 import dataclasses
 import importlib
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, Protocol, runtime_checkable
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """The instance side of every method's agent, as train, evaluate, sweep, front and render read it.
+
+    ``config``: its frozen config dataclass, whose ``variant`` is the method's name; ``env``: the
+    (vector) env it acts on, None when loaded without one; ``num_timesteps``: the transitions it
+    has trained on (0 for the rule driver); ``predict(obs, deterministic=True)``: the env's action
+    for a batch of observations. HPAMoEC, SB3Agent and RuleBasedDriver implement it
+    (tests/agents/test_methods.py checks each).
+    """
+
+    config: Any
+    env: Any
+    num_timesteps: int
+
+    def predict(self, obs: Any, deterministic: bool = True) -> Any: ...
 
 
 @dataclasses.dataclass(frozen=True)

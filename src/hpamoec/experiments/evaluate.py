@@ -293,8 +293,8 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
     B = max(1, min(int(num_envs), int(episodes)))
     env = make_eval_env(method, env_config, B, scenario, highd, engine)
     rule = not method_spec(method).learns
-    if rule and hasattr(agent, "set_env"):
-        agent.set_env(env)
+    if rule:
+        agent.set_env(env)  # the rule driver reads the simulator of the env it drives
     t0 = time.perf_counter()
     rows = run_episodes(agent, env, episodes, seed=seed, method=method, progress=progress,
                         batch_invariant=batch_invariant and not rule)
@@ -416,7 +416,7 @@ def run(args: argparse.Namespace) -> int:
             ckpt = resolve_checkpoint(args.checkpoint)
             agent = load_agent(ckpt, env=None, device=args.device)
         run_dir = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else None
-        method = getattr(agent.config, "variant", None)
+        method = agent.config.variant
         method_spec(method)
         env_config, note = run_env_config(ckpt, agent)
         if note:
@@ -465,7 +465,7 @@ def run(args: argparse.Namespace) -> int:
                        scenario=args.scenario, progress=args.progress, out=out,
                        batch_invariant=args.batch_invariant, highd=highd, engine=args.engine,
                        extra={"checkpoint": checkpoint_field(ckpt, run_dir),
-                              "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "env_set": identity["env_set"]})
+                              "num_timesteps": int(agent.num_timesteps), "env_set": identity["env_set"]})
     title = (f"{method_spec(method).label} on {args.scenario}: {args.episodes} episodes, seeds "
              f"{args.seed}..{args.seed + args.episodes - 1} ({res['seconds']:.1f} s)")
     print(format_summary(res["summary"], title))

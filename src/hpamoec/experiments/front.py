@@ -365,7 +365,7 @@ def evaluate_run(out: Path, settings: Mapping[str, Any], method: str, w: float, 
         res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),
                        num_envs=int(settings.get("eval_num_envs", 16)), out=csv, engine=settings.get("engine", "ours"),
                        extra={"checkpoint": checkpoint_field(ckpt, d),
-                              "num_timesteps": int(getattr(agent, "num_timesteps", 0)),
+                              "num_timesteps": int(agent.num_timesteps),
                               "run_seed": int(seed), "omega": weights_of(w)})
     s = res["summary"]
     _say(f"{method}/{omega_name(w)}/seed{seed}: R_safe {s['return_safe']:.2f}, R_gen {s['return_gen']:.2f}, "

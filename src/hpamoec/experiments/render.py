@@ -63,7 +63,7 @@ def load_policy(source: str | None, algo: str | None, random: bool, seed: int, d
 
     ckpt = resolve_checkpoint(source)
     agent = load_agent(ckpt, env=None, device=device)
-    method = getattr(agent.config, "variant", None)
+    method = agent.config.variant
     method_spec(method)
     env_config, note = run_env_config(ckpt, agent)
     if note:

@@ -560,7 +560,7 @@ def _run_one(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int
                      f"B = {settings['num_envs']})")
                 agent, _ = train(method, seed=int(seed), out=run_dir, **_train_kwargs(settings, method))
                 did["trained"] = "trained"
-            n = int(getattr(agent, "num_timesteps", 0))
+            n = int(agent.num_timesteps)
             _write_done(run_dir, n, steps, did["trained"], t0)
             _say(f"{method}/seed{seed}: training done ({n} transitions, {time.perf_counter() - t0:.1f} s)")
     did["evaluated"] = _evaluate_run(runs_dir, settings, method, seed)
@@ -680,7 +680,7 @@ def evaluate_milestones(runs_dir: Path, settings: Mapping[str, Any], method: str
         if env_cfg is None:
             env_cfg = _eval_env_config(run_dir, method, settings, agent)
         extra = {"checkpoint": checkpoint_field(ckpt, run_dir),
-                 "num_timesteps": int(getattr(agent, "num_timesteps", step)),
+                 "num_timesteps": int(agent.num_timesteps),
                  "milestone": int(m), "run_seed": int(seed)}
         res = evaluate(agent, method, env_cfg, episodes=episodes, seed=int(settings["eval_seed"]),
                        num_envs=int(settings.get("eval_num_envs", 16)), scenario="sim", progress=True, out=out,
@@ -725,7 +725,7 @@ def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, se
                     agent = load_agent(ckpt, env=None, device="cpu")
             env_cfg = _eval_env_config(run_dir, method, settings, agent)
             extra = {"checkpoint": checkpoint_field(ckpt, run_dir) if spec.learns else None,
-                     "num_timesteps": int(getattr(agent, "num_timesteps", 0)), "run_seed": int(seed)}
+                     "num_timesteps": int(agent.num_timesteps), "run_seed": int(seed)}
             highd = None
             if scenario == "highd":
                 highd = {"highd_dir": settings["highd_dir"], "replay": _highd_replay(settings, "highd_speed_scale")}

@@ -300,7 +300,7 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
 def _refuse_fewer_steps(steps: int | None, agent: Any, run_dir: Path) -> None:
     """A resume continues a run: a --steps below what it has trained is refused (it would only
     have rewritten config.json's train.steps, the target of every later resume)."""
-    done = int(getattr(agent, "num_timesteps", 0))
+    done = int(agent.num_timesteps)
     if steps is not None and int(steps) < done:
         raise ValueError(f"--steps {steps} is below the {done} transitions {run_dir} has trained; a resume only "
                          f"continues a run (give a larger --steps, or none for its own)")
@@ -359,7 +359,7 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     with claim_run_dir(run_dir):
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
         _refuse_fewer_steps(steps, agent, run_dir)
-        if getattr(agent, "env", None) is None and spec.learns:
+        if agent.env is None and spec.learns:
             # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
             agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
             _say_no_snapshot(ckpt, agent)
@@ -378,7 +378,7 @@ def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progr
     try:
         agent.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:
-        raise TrainingInterrupted(int(getattr(agent, "num_timesteps", 0)), run_dir, _checkpoint_step(run_dir)) from None
+        raise TrainingInterrupted(int(agent.num_timesteps), run_dir, _checkpoint_step(run_dir)) from None
     _merge_config(run_dir, ours)
 
 
@@ -491,7 +491,7 @@ def _run(args: argparse.Namespace) -> int:
         start = _checkpoint_step(Path(args.out))
         agent, run_dir = resume(args.out, steps=args.steps, device=None if args.device == "auto" else args.device,
                                 progress=progress)
-        if start is not None and int(getattr(agent, "num_timesteps", 0)) <= start:
+        if start is not None and int(agent.num_timesteps) <= start:
             print(f"run folder {run_dir} was already finished at {start} transitions; nothing to train "
                   f"(give a larger --steps to continue it)")
             return 0
@@ -504,7 +504,7 @@ def _run(args: argparse.Namespace) -> int:
                                checkpoint_every=args.checkpoint_every, device=args.device, progress=progress,
                                engine=args.engine, overwrite=args.overwrite, recipe=args.recipe,
                                eval_every=args.eval_every, val_episodes=args.val_episodes)
-    n = int(getattr(agent, "num_timesteps", 0))
+    n = int(agent.num_timesteps)
     print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
     print(f"evaluate with: hpamoec evaluate {run_dir}")
     return 0
