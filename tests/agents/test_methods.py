@@ -36,6 +36,17 @@ def test_omega_mismatch_is_refused_naming_both_keys(capsys, tmp_path):
     env = HighwayVectorEnv(1, config={"action": {"type": "hybrid"}, "reward": {"weights": (0.5, 0.5)}})
     with pytest.raises(ValueError, match=r"agent omega \(0.4, 0.6\) differs from the env's reward.weights \(0.5, 0.5\)"):
         HPAMoEC(env, method_spec("hpa-moec").make_config("cpu", SMALL))
+    # a single env, bare or wrapped, is checked too (it used to be wrapped into a 1-road vector env
+    # that declared no weights, so any omega passed)
+    import gymnasium as gym
+
+    from hpamoec.envs import HighwayEnv
+
+    single = HighwayEnv(config={"action": {"type": "hybrid"}, "reward": {"weights": (0.7, 0.3)}})
+    for e in (single, gym.wrappers.RecordEpisodeStatistics(single)):
+        with pytest.raises(ValueError, match=r"agent omega \(0.4, 0.6\) differs from the env's reward.weights \(0.7, 0.3\)"):
+            HPAMoEC(e, method_spec("hpa-moec").make_config("cpu", SMALL))
+    HPAMoEC(single, method_spec("hpa-moec").make_config("cpu", {**SMALL, "omega": "0.7,0.3"}))  # agreeing: fine
     from hpamoec.cli import main
 
     rc = main(["train", "--algo", "hpa-moec", "--preset", "cpu", "--steps", "8", "--set", "omega=0.5,0.5",

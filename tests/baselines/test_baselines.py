@@ -22,7 +22,7 @@ from hpamoec.agents.baselines import (
 from hpamoec.agents.registry import config_class, load_agent, make_agent, make_method_config
 from hpamoec.agents.runloop import predict_each_row
 from hpamoec.envs import HighwayVectorEnv
-from hpamoec.experiments.methods import METHODS, env_config_for
+from hpamoec.agents.methods import METHODS, env_config_for
 from hpamoec.utils.config import field_docs
 
 torch.set_num_threads(1)

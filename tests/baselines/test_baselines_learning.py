@@ -28,7 +28,7 @@ import torch
 from hpamoec.agents.baselines import SB3Agent, make_sb3_config
 from hpamoec.envs import HighwayVectorEnv
 from hpamoec.experiments.evaluate import evaluate
-from hpamoec.experiments.methods import env_config_for
+from hpamoec.agents.methods import env_config_for
 
 torch.set_num_threads(1)
 ENV = {"duration": 20.0}

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hpamoec.agents.rule_based import RuleBasedDriver, RuleConfig, make_rule_config
+from hpamoec.agents.rule_based import CONFIG_FORMAT, RuleBasedDriver, RuleConfig, make_rule_config
 from hpamoec.envs import HighwayVectorEnv
 from hpamoec.experiments.evaluate import evaluate
 
@@ -135,6 +135,14 @@ def test_save_load_roundtrip(tmp_path, env):
     (tmp_path / "bad.pt").write_text('{"format": "other"}')
     with pytest.raises(ValueError, match="not a rule-based driver"):
         RuleBasedDriver.load(tmp_path / "bad.pt")
+    # a damaged config is one line naming the file and the key, never a bare KeyError/TypeError
+    for text, needle in (('{"format": "%s"}' % CONFIG_FORMAT, "RuleConfig must be a JSON object"),
+                         ('{"format": "%s", "config": {"lane_change_tim": 2}}' % CONFIG_FORMAT, "unknown RuleConfig keys"),
+                         ("[1, 2]", "format 'list'")):
+        (tmp_path / "bad.pt").write_text(text)
+        with pytest.raises(ValueError, match=needle) as err:
+            RuleBasedDriver.load(tmp_path / "bad.pt")
+        assert str(tmp_path / "bad.pt") in str(err.value)
 
 
 class RandomHybrid:
@@ -157,3 +165,15 @@ def test_rule_driver_beats_random_with_low_collision_rate():
     assert rule["CR_episode"] <= 100.0 / 16 + 1e-9  # at most one of 16 episodes unsafe
     assert rule["CR_step"] < 0.5
     assert rule["AS"] > 8.0  # it drives, not parks (the paper's slow traffic: ~10.5 m/s over 200 s)
+
+
+def test_the_driver_needs_an_hpamoec_env_bare_or_wrapped():
+    import gymnasium as gym
+
+    from hpamoec.envs import HighwayEnv
+
+    with pytest.raises(TypeError, match="the rule-based driver needs an hpamoec env .*got CartPoleEnv"):
+        RuleBasedDriver(gym.make("CartPole-v1").unwrapped)
+    wrapped = gym.wrappers.RecordEpisodeStatistics(HighwayEnv(config={"action": {"type": "hybrid"}}))
+    drv = RuleBasedDriver(wrapped)
+    assert drv.core is wrapped.unwrapped.core

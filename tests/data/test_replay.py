@@ -140,6 +140,9 @@ def test_round_trip_svs_follow_the_simulated_trajectories(synth, frequency):
 def test_ego_starts_at_its_recorded_state(synth):
     root, sim_tracks = synth
     tr = ReplayTraffic(load_recordings(root, [1], 25.0), num_roads=3, seed=1)
+    same = ReplayTraffic.from_dir(root, [1], num_roads=3, seed=1, frequency=25.0)  # the one-call constructor
+    assert [same.episode(b) for b in range(3)] == [tr.episode(b) for b in range(3)]
+    np.testing.assert_array_equal(same.x, tr.x)
     for b in range(3):
         ep = tr.episode(b)
         r = (sim_tracks.id == ep["ego_id"]) & (sim_tracks.frame == ep["first_step"] + 1)

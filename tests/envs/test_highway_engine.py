@@ -484,7 +484,7 @@ def test_cross_engine_rule_driver_metrics_agree():
     from hpamoec.agents.registry import make_agent
     from hpamoec.envs.vector import HighwayVectorEnv
     from hpamoec.experiments.evaluate import run_episodes, summarize
-    from hpamoec.experiments.methods import env_config_for
+    from hpamoec.agents.methods import env_config_for
 
     cfg = env_config_for("rule", {"duration": 30.0})
     results = {}

@@ -47,6 +47,7 @@ def test_export_rounds_csv_floats(tmp_path):
     (runs / "hpa" / "seed0" / "eval").mkdir(parents=True)
     (runs / "sweep.json").write_text('{"methods": ["hpa"], "seeds": [0], "steps": 1, "scenarios": ["sim"]}')
     (runs / "hpa" / "seed0" / "eval" / "sim.csv").write_text("episode,AR\n0,0.5\n")  # finished: evaluated
+    (runs / "hpa" / "seed0" / "eval" / "sim.json").write_text('{"episodes": 1}')  # (its summary, written last)
     (runs / "hpa" / "seed0" / "done.json").write_text('{"num_timesteps": 1}')
     (runs / "hpa" / "seed0" / "episodes.csv").write_text("step,return_base\n16,1.23456789012345\n")
     export(runs, tmp_path / "out", digits=4)
@@ -89,6 +90,7 @@ def _fake_sweep(root: Path, **settings) -> Path:
     (root / "sweep.json").write_text(json.dumps({"methods": ["hpa"], "seeds": [0], "steps": 1, "scenarios": ["sim"],
                                                  "preset": "cpu", **settings}))
     (root / "hpa" / "seed0" / "eval" / "sim.csv").write_text("episode,AR\n0,0.5\n")
+    (root / "hpa" / "seed0" / "eval" / "sim.json").write_text('{"episodes": 1}')
     (root / "hpa" / "seed0" / "done.json").write_text('{"num_timesteps": 1}')
     return root
 

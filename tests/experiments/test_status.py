@@ -60,6 +60,16 @@ def test_status_names_each_runs_state_and_missing_tests(tmp_path, capsys):
     assert table.strip().splitlines()[-1] == f"sweep {out}: 4 runs: 1 finished, 1 testing, 1 training, 1 pending"
 
 
+def test_a_test_csv_without_its_json_summary_is_not_finished(tmp_path, capsys):
+    # evaluate writes the CSV, then the JSON: a kill between the two must not count as tested
+    out = _sweep(tmp_path / "s")
+    (out / "hpa-moec" / "seed0" / "eval" / "sim.json").unlink()
+    assert main(["status", str(out), "--json"]) == 0
+    rows = {(r["method"], r["seed"]): r for r in json.loads(capsys.readouterr().out)["runs"]}
+    assert (rows[("hpa-moec", 0)]["state"], rows[("hpa-moec", 0)]["missing"]) == ("testing", ["sim"])
+    assert not is_finished(out / "hpa-moec" / "seed0", "hpa-moec", load_settings(out))
+
+
 def test_status_of_a_folder_without_sweep_json_is_one_line(tmp_path, capsys):
     assert main(["status", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()

@@ -206,6 +206,7 @@ def test_is_finished_wants_every_milestone_below_the_final_step_count(tmp_path):
     (run / "eval").mkdir(parents=True)
     (run / "done.json").write_text(json.dumps({"num_timesteps": 64}))
     (run / "eval" / "sim.csv").write_text("x\n")
+    (run / "eval" / "sim.json").write_text(json.dumps({"episodes": 200}))
     settings = {"steps": 64, "scenarios": ["sim"], "eval_at": [20, 64], "eval_at_episodes": 2}
     assert not sw.is_finished(run, "sac-h", settings)
     csv = sw.milestone_csv(run, 20)

@@ -186,10 +186,30 @@ def test_a_resume_without_an_env_snapshot_says_it_is_not_bit_identical(tmp_path,
     monkeypatch.undo()
     agent, _ = resume(out, steps=96)
     err = capsys.readouterr().err
-    assert f"{latest} holds no env snapshot (the env cannot be pickled (test))" in err
+    assert f"{latest} holds no usable env snapshot (the env cannot be pickled (test))" in err
     assert "seeded with seed + 64, so it is not bit-identical" in err and agent.num_timesteps == 96
-    assert "holds no env snapshot" not in err.split("seed + 64")[1]  # the resumed run pickles its env again
+    assert "holds no usable env snapshot" not in err.split("seed + 64")[1]  # the resumed run pickles its env again
     assert torch.load(latest, weights_only=False)["env_pickle"] is not None
+
+
+def test_a_resume_from_an_env_snapshot_that_cannot_be_unpickled_continues_on_a_fresh_env(tmp_path, capsys):
+    """A snapshot written by another version of the package (here: bytes pickle cannot read) is the
+    case of a checkpoint without one: a note naming why, then a fresh env, never a traceback."""
+    from hpamoec.utils.runlog import atomic_torch_save, checkpoint_header
+
+    out = tmp_path / "run"
+    train("hpa-moec", preset="cpu", steps=64, num_envs=4, seed=1, out=out, env_overrides={"duration": 10},
+          overrides={"learning_starts": 16, "batch_size": 16, "hidden_sizes": (8,)}, checkpoint_every=32)
+    latest = out / "checkpoints" / "latest.pt"
+    ckpt = torch.load(latest, weights_only=False)
+    ckpt["env_pickle"] = b"\x80\x04not a pickle"
+    atomic_torch_save(ckpt, latest, header={**checkpoint_header(ckpt), "kind": "latest"})
+    capsys.readouterr()
+    agent, _ = resume(out, steps=96)
+    err = capsys.readouterr().err
+    assert f"{latest} holds no usable env snapshot (its env snapshot cannot be unpickled (UnpicklingError" in err
+    assert "seeded with seed + 64, so it is not bit-identical" in err and agent.num_timesteps == 96
+    assert torch.load(latest, weights_only=False)["env_pickle"] is not None  # the resumed run's own snapshot
 
 
 def test_resume_refuses_flags_that_would_not_apply_and_fewer_steps(tmp_path, capsys):
@@ -309,7 +329,7 @@ def test_help_explains_every_option(capsys):
 
 def test_sac_c_decides_every_tick_and_a_user_key_wins():
     from hpamoec.envs.config import resolve_config, ticks_per_decision
-    from hpamoec.experiments.methods import env_config_for
+    from hpamoec.agents.methods import env_config_for
 
     cfg = resolve_config(env_config_for("sac-c", {"preset": "free-flow"}))
     assert cfg["action"]["decide_every_tick"] and ticks_per_decision(cfg) == 1 and cfg["preset"] == "free-flow"

@@ -37,8 +37,10 @@ import numpy as np
 import torch
 
 from hpamoec.agents import core
-from hpamoec.agents.spaces import declared_reward_dim
 from hpamoec.agents.runloop import RunAgent
+from hpamoec.agents.spaces import declared_reward_dim
+from hpamoec.envs.actions import box_option
+from hpamoec.envs.config import resolve_config
 from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
 
 CHECKPOINT_FORMAT = "hpamoec.agents.SB3Agent/1"
@@ -396,8 +398,7 @@ def sb3_training_health(model: Any, variant: str, obs: np.ndarray, box_threshold
         if variant == "sac-c":
             options, num_options, params = None, 0, action
         else:
-            b = action[:, 0]
-            options = torch.where(b < -box_threshold, 0, torch.where(b > box_threshold, 2, 1))
+            options = torch.as_tensor(box_option(action[:, 0].cpu().numpy(), box_threshold))  # as the env decodes it
             num_options, params = 3, action[:, 1:]
     return {"critic_w1_abs": float(first.weight.abs().mean()),
             "actor_w1_abs": float(actor_first.weight.abs().mean()) if actor_first is not None else nan,
@@ -627,7 +628,8 @@ class SB3Agent(RunAgent):
         obs = newest_observations(self.model, rows)
         if len(obs) == 0:
             return {}
-        thr = self._own_env.config["action"]["box_threshold"] if self._own_env is not None else 1.0 / 3.0
+        env_config = self._own_env.config if self._own_env is not None else resolve_config(self.env_config)
+        thr = env_config["action"]["box_threshold"]
         return sb3_training_health(self.model, self.config.variant, obs, thr)
 
     # ------------------------------------------------------------------ persistence (what a checkpoint holds)

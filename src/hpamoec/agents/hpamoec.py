@@ -31,7 +31,7 @@ from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_dict, make_config
 from hpamoec.agents.networks import Actor, MultiPassCritic
 from hpamoec.agents.runloop import RunAgent
-from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, parse_action_space
+from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, declared_reward_weights, parse_action_space
 from hpamoec.utils.device import resolve_device
 
 CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
@@ -242,7 +242,7 @@ class HPAMoEC(RunAgent):
         self.pspace, self.obs_shape = pspace, tuple(obs_space.shape)
         self.env_reward_dim = reward_dim
         self.env, self.num_envs = venv, venv.num_envs
-        self._env_weights = getattr(venv, "reward_weights", None)  # declared by hpamoec's envs
+        self._env_weights = declared_reward_weights(env)  # the env's own, not OneEnvVector's (it has none)
 
     def _check_omega(self) -> None:
         cfg = self.config

@@ -19,11 +19,6 @@ from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.utils.runlog import read_checkpoint_header
 
 
-def presets_for(method: str) -> tuple[str, ...]:
-    """The preset names a method accepts."""
-    return method_spec(method).presets
-
-
 def config_class(method: str) -> type:
     """The frozen config dataclass of a method (for ``--set`` help and validation)."""
     return method_spec(method).config_class

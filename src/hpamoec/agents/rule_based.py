@@ -42,7 +42,8 @@ from hpamoec.sim import (
     wrap_gap_array,
 )
 from hpamoec.envs.actions import LK
-from hpamoec.utils.config import check_ranges, check_types, doc, replace_checked
+from hpamoec.envs.core import mdp_core
+from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
 from hpamoec.utils.io import atomic_write_json
 
 CONFIG_FORMAT = "hpamoec.agents.RuleBasedDriver/1"
@@ -90,18 +91,6 @@ def make_rule_config(overrides: dict | None = None) -> RuleConfig:
     return replace_checked(RuleConfig(), dict(overrides or {}))
 
 
-def mdp_core(env: Any):
-    """The batched MDP core (``HighwayMDP``) an hpamoec env declares as ``core`` (a vector env,
-    a single env, or any Gymnasium wrapper of one through ``unwrapped``)."""
-    core = getattr(getattr(env, "unwrapped", env), "core", None)
-    if core is None or not hasattr(core, "action_mode"):
-        raise TypeError(
-            f"the rule-based driver needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
-            f"to read the simulator state from; got {type(env).__name__}"
-        )
-    return core
-
-
 def _projected_dv(v, psi, vf, psif):
     """``np.dot(ego.velocity - front.velocity, ego.direction)`` (highway-env IDM desired gap)."""
     c, s = np.cos(psi), np.sin(psi)
@@ -133,7 +122,7 @@ class RuleBasedDriver:
             self.set_env(env)
 
     def set_env(self, env: Any) -> None:
-        core = mdp_core(env)
+        core = mdp_core(env, "the rule-based driver")
         if core.action_mode.name != "hybrid":
             raise ValueError(
                 f"the rule-based driver acts through the 'hybrid' action mode; the env has action.type="
@@ -171,7 +160,7 @@ class RuleBasedDriver:
         B = sim.num_roads
         rows = np.arange(B)
         ego = np.zeros(B, dtype=np.int64)
-        lanes, w = mode.lanes, mode.w
+        lanes = mode.lanes
         # the whole road on each side (periodic simulator road: half its length; open replay road: all)
         length = float(sim.config.road_length)
         reach = 0.5 * length - 1e-3 if np.isfinite(length) else 1e9
@@ -181,7 +170,7 @@ class RuleBasedDriver:
         a_self = self._idm(sim, rows, ego, nb[:, 0], delta, ego=True)  # IDM with the leader in the current lane
 
         # --- lane change in progress (highway-env: lane != target lane -> keep it, or abort)
-        target_prev = np.clip(np.rint(mode.y_end / w).astype(np.int64), 0, lanes - 1)
+        target_prev = np.clip(mode.target_lane(), 0, lanes - 1)
         was_changing = target_prev != lane
         changing = was_changing & ~self._abort(sim, rows, target_prev, was_changing) if was_changing.any() \
             else was_changing
@@ -278,9 +267,10 @@ class RuleBasedDriver:
             data = json.loads(path.read_text())
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"{path} is not a rule-based driver file: {exc}") from None
-        if data.get("format") != CONFIG_FORMAT:
-            raise ValueError(f"{path} is not a rule-based driver file (format {data.get('format')!r})")
-        return cls(env, RuleConfig(**data["config"]), run_dir=run_dir)
+        fmt = data.get("format") if isinstance(data, dict) else type(data).__name__
+        if fmt != CONFIG_FORMAT:
+            raise ValueError(f"{path} is not a rule-based driver file (format {fmt!r})")
+        return cls(env, config_from_mapping(RuleConfig, data.get("config"), str(path)), run_dir=run_dir)
 
 
 

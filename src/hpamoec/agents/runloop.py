@@ -74,8 +74,14 @@ def snapshot_env(env: Any) -> tuple[bytes | None, str | None]:
 MID_ROLLOUT = "the run stopped inside a rollout, so the env was ahead of the stored transitions"
 
 
-def restore_env(blob: bytes) -> Any:
-    return pickle.loads(blob)
+def restore_env(blob: bytes) -> tuple[Any, str | None]:
+    """``(the env, None)``, or ``(None, why not)`` when the snapshot cannot be unpickled (e.g. it
+    was written by another version of the package, whose classes moved): the resume then goes on
+    as from a checkpoint without a snapshot, and says so."""
+    try:
+        return pickle.loads(blob), None
+    except Exception as exc:  # AttributeError, ModuleNotFoundError, UnpicklingError, ... by cause
+        return None, f"its env snapshot cannot be unpickled ({type(exc).__name__}: {' '.join(str(exc).split())[:160]})"
 
 
 def global_rng_state() -> dict[str, Any]:
@@ -408,9 +414,10 @@ class RunAgent:
             raise ValueError(f"{path}: the stored agent config is not usable ({exc})") from None
         if device is not None:
             cfg = dataclasses.replace(cfg, device=device)
-        restored = False
+        restored, unreadable = False, None
         if env is None and ckpt.get("env_pickle") is not None:
-            env, restored = restore_env(ckpt["env_pickle"]), True
+            env, unreadable = restore_env(ckpt["env_pickle"])
+            restored = env is not None
         if run_dir is None and path.parent.name == "checkpoints":
             run_dir = path.parent.parent
         agent = cls._restore(ckpt, cfg, env, restored, run_dir)
@@ -421,6 +428,8 @@ class RunAgent:
             set_global_rng_state(ckpt["rng_global"])
             if ckpt.get("env_pickle") is None:
                 agent.env_snapshot_note = ckpt.get("env_snapshot_missing") or "the checkpoint holds none"
+            elif unreadable is not None:
+                agent.env_snapshot_note = unreadable
         agent.loop.last_ckpt_step = agent.loop.last_log_step = agent.num_timesteps
         return agent
 

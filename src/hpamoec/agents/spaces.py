@@ -38,11 +38,6 @@ class ParamSpace:
         x = self.low + (np.clip(params, -1.0, 1.0) + 1.0) * 0.5 * (self.high - self.low)
         return tuple(x[:, sl].astype(dt) for sl, dt in zip(self.slices, self.dtypes))
 
-    def from_env(self, boxes) -> np.ndarray:
-        """One ``[B, dim_k]`` array per Box -> normalised ``[B, D]``."""
-        x = np.concatenate([np.asarray(b, dtype=np.float64).reshape(len(b), -1) for b in boxes], axis=1)
-        return 2.0 * (x - self.low) / (self.high - self.low) - 1.0
-
     def to_dict(self) -> dict:
         return {"num_options": self.num_options, "dims": list(self.dims), "low": self.low.tolist(),
                 "high": self.high.tolist(), "dtypes": [np.dtype(d).str for d in self.dtypes]}
@@ -87,3 +82,13 @@ def declared_reward_dim(env: Any) -> int:
     except AttributeError:
         return 1
     return int(dim)
+
+
+def declared_reward_weights(env: Any) -> tuple[float, ...] | None:
+    """The omega of R_base an env declares (``reward_weights``, hpamoec's envs; found through
+    wrappers with ``get_wrapper_attr``, as :func:`declared_reward_dim`); None: it declares none."""
+    try:
+        w = env.get_wrapper_attr("reward_weights") if isinstance(env, gym.Env) else getattr(env, "reward_weights", None)
+    except AttributeError:
+        return None
+    return None if w is None else tuple(float(x) for x in w)

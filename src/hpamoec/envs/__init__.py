@@ -11,7 +11,7 @@ import importlib
 
 _LAZY = {
     "ACTION_TYPES": "config", "default_config": "config", "resolve_config": "config",
-    "HighwayMDP": "core", "HighwayEnv": "highway", "HighwayVectorEnv": "vector",
+    "HighwayMDP": "core", "mdp_core": "core", "HighwayEnv": "highway", "HighwayVectorEnv": "vector",
     "ScalarizeReward": "wrappers", "ScalarizeVectorReward": "wrappers", "SB3VecEnv": "sb3",
 }
 __all__ = sorted(_LAZY) + ["ENGINES", "make_vector_env"]

@@ -41,6 +41,13 @@ from .config import turning_radius
 LLC, LK, RLC = 0, 1, 2
 
 
+def box_option(b: np.ndarray, threshold: float) -> np.ndarray:
+    """The option a box-hybrid action's first coordinate ``b`` [B] in [-1, 1] selects: LLC below
+    ``-threshold``, RLC above ``+threshold``, else LK (``action.box_threshold``)."""
+    b = np.asarray(b)
+    return np.where(b < -threshold, LLC, np.where(b > threshold, RLC, LK)).astype(np.int64)
+
+
 def periodic_length(sim) -> float | None:
     """The road's period for longitudinal wraps, or None on an open road."""
     length = sim.config.road_length  # declared by every traffic source (hpamoec.sim.source.TrafficSource)
@@ -232,9 +239,7 @@ class BoxHybridAction(HybridAction):
     def parse(self, action: Any, batched: bool) -> dict[str, np.ndarray]:
         B = self.B if batched else 1
         a = _as_float_batch(action, (B, 3) if batched else (3,), "action", self.space).reshape(B, 3)
-        thr = self.cfg["action"]["box_threshold"]
-        option = np.where(a[:, 0] < -thr, LLC, np.where(a[:, 0] > thr, RLC, LK)).astype(np.int64)
-        return {"option": option, "params": a[:, 1:]}
+        return {"option": box_option(a[:, 0], self.cfg["action"]["box_threshold"]), "params": a[:, 1:]}
 
 
 class DiscreteAccAction(_OptionMode):

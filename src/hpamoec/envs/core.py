@@ -183,3 +183,14 @@ class HighwayMDP:
 
     def finish(self, roads: np.ndarray) -> dict[str, np.ndarray]:
         return self.metrics.finish(roads, self.dt)
+
+
+def mdp_core(env: Any, needed_by: str = "this") -> HighwayMDP:
+    """The batched MDP (:class:`HighwayMDP`) an hpamoec env declares as ``core``: a
+    HighwayVectorEnv or HighwayEnv on any engine, or a Gymnasium wrapper of one (through
+    ``unwrapped``). TypeError naming ``needed_by`` and the env's type for any other env."""
+    core = getattr(getattr(env, "unwrapped", env), "core", None)  # Gymnasium wrappers forward unwrapped
+    if not isinstance(core, HighwayMDP):
+        raise TypeError(f"{needed_by} needs an hpamoec env (HighwayVectorEnv, HighwayEnv or a wrapper of one) "
+                        f"to read the simulator state from; got {type(env).__name__}")
+    return core

@@ -30,7 +30,6 @@ import numpy as np
 SAFE_TERMS = ("unsafe", "ttc")
 GEN_TERMS = ("speed", "low_speed", "comfort_steer", "comfort_acc", "interaction")
 TERM_NAMES = SAFE_TERMS + GEN_TERMS
-OBJECTIVES = ("safe", "gen")
 
 SV_ACC_BOUND = 6.0  # [m/s^2] IDM's ACC_MAX: |acc| of an SV never exceeds it
 R_SAFE_RANGE = (-10.0, 0.5)

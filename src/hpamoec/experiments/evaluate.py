@@ -79,11 +79,9 @@ def replay_config(speed_scale: float, flag: str):
 
 def _reset_roads(env: Any, roads: np.ndarray, seeds: list[int], obs: np.ndarray) -> np.ndarray:
     """Re-seed and reset ``roads`` of a vector env in place of its unseeded autoreset."""
-    core = getattr(env, "core", None)
-    if core is None or not hasattr(core, "reset"):
-        raise TypeError(f"the evaluator needs a vector env with a batched core (env.core.reset(roads, seed)); "
-                        f"got {type(env).__name__}")
-    fresh = core.reset(roads=roads, seed=seeds)
+    from hpamoec.envs.core import mdp_core
+
+    fresh = mdp_core(env, "the evaluator").reset(roads=roads, seed=seeds)
     obs = np.array(obs, copy=True)
     obs[roads] = fresh[roads]
     return obs
@@ -293,7 +291,9 @@ def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = Non
     B = max(1, min(int(num_envs), int(episodes)))
     env = make_eval_env(method, env_config, B, scenario, highd, engine)
     rule = not method_spec(method).learns
-    if rule:
+    from hpamoec.agents.rule_based import RuleBasedDriver
+
+    if isinstance(agent, RuleBasedDriver):  # (any other policy of the hybrid mode is evaluated as it is)
         agent.set_env(env)  # the rule driver reads the simulator of the env it drives
     t0 = time.perf_counter()
     rows = run_episodes(agent, env, episodes, seed=seed, method=method, progress=progress,

@@ -50,6 +50,7 @@ from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
+from hpamoec.utils.io import atomic_savefig
 from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
 FRONT_FILE = "front.json"
@@ -515,9 +516,7 @@ def figure_front(points, path: Path) -> Path:
     axes[1].set(xlabel="CR per decision step [%] (lower is safer)", ylabel="AS [m/s]", title="the paper's metrics")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    atomic_savefig(fig, path, dpi=130)
     return path
 
 

@@ -7,7 +7,7 @@ per-episode collision rate.
 
 ``PAPER_RESULTS[scenario][method] = {"AR": ..., "AS": ..., "NL": ..., "VS": ..., "VA": ..., "CR": ...}``
 with scenario ``"sim"`` (testing with rule-based SVs) or ``"highd"`` (testing in the HighD
-dataset) and method names of :mod:`hpamoec.experiments.methods`.
+dataset) and method names of :mod:`hpamoec.agents.methods`.
 """
 
 from __future__ import annotations

@@ -41,6 +41,7 @@ import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.paper_results import PAPER_TABLES, paper_row
+from hpamoec.utils.io import atomic_savefig
 
 #: Table groups: (name, title, methods in the paper's row order). The rule driver closes each.
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -573,8 +574,7 @@ def figure_training(runs, group: str, path: Path) -> Path | None:
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), frameon=False)
     fig.suptitle(f"Training: {GROUPS[group][0].lower()} (mean ± std over seeds, moving average)", fontsize=9)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_savefig(fig, path)
     return path
 
 
@@ -606,8 +606,7 @@ def figure_test_boxes(episodes, scenario: str, group: str, path: Path) -> Path |
     n = df.groupby("method").size()
     fig.suptitle(f"{SCENARIO_SHORT.get(scenario, scenario)}, {group}: {int(n.max())} episodes per method, "
                  f"seeds pooled; ◇ mean", fontsize=9)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_savefig(fig, path)
     return path
 
 
@@ -649,12 +648,8 @@ def figure_eu(runs, path: Path) -> Path | None:
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
     fig.suptitle("Epistemic uncertainty of the chosen parameters during training (mean ± std over seeds)",
                  fontsize=9)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_savefig(fig, path)
     return path
-
-
-EXPLORATION_KEYS = ("train/explore_share", "train/option_entropy", "train/picked_most_uncertain")
 
 
 def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | None = None) -> Path | None:
@@ -708,8 +703,7 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
         ax.legend(fontsize=6, frameon=False)
     for ax in axes[0]:
         ax.set_xlabel("")
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_savefig(fig, path)
     return path
 
 
@@ -1021,8 +1015,7 @@ def figure_budget(btab, group: str, path: Path) -> Path | None:
     n = int(btab["episodes"].max())
     fig.suptitle(f"Test with rule-based SVs against the training budget: {GROUPS[group][0].lower()}\n"
                  f"({n} test episodes per point; mean and 95 % bootstrap CI over seeds)", fontsize=9)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_savefig(fig, path)
     return path
 
 

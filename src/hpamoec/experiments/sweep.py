@@ -316,13 +316,14 @@ def tested_checkpoints(settings: Mapping[str, Any], method: str) -> list[str]:
 
 
 def _final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any], which: str = "latest") -> bool:
-    """The final evaluation's CSV exists and, for ``highd``, its JSON records the sweep's
-    ``highd_speed_scale`` as ``speed_scale`` (another scale, from an earlier
+    """The final evaluation's CSV and its JSON summary exist (evaluate writes the JSON after the
+    CSV, so a test killed between the two is run again) and, for ``highd``, the JSON records the
+    sweep's ``highd_speed_scale`` as ``speed_scale`` (another scale, from an earlier
     --highd-speed-scale, is evaluated again; a JSON without the key is from before the setting,
     when the sweep replayed at real speed, 1.0)."""
     path = final_csv(run_dir, scenario, which)
     if scenario != "highd":
-        return path.exists()
+        return _summary_field(path, "episodes", missing=0) is not None
     try:
         return float(_summary_field(path, "speed_scale", HIGHD_SPEED_SCALE)) == highd_speed_scale(settings)
     except (ValueError, TypeError):

@@ -1,6 +1,6 @@
 """``hpamoec train``: train one method (HPA-MoEC, an ablation, a baseline, or the rule driver).
 
-Builds the method's env (experiments/methods.py: action mode, reward) over B roads, its agent
+Builds the method's env (agents/methods.py: action mode, reward) over B roads, its agent
 (hpamoec.agents.registry) from a preset plus ``--set`` overrides, writes the resolved config to
 ``RUN_DIR/config.json`` and trains with checkpoints; ``--resume`` continues a run folder from
 its ``checkpoints/latest.pt``. config.json keys written here:
@@ -282,9 +282,10 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
         for d, (ours, ckpt) in zip(dirs, saved):
             member = PopulationMember.load(ckpt, env=None, device=device, run_dir=d)
             _refuse_fewer_steps(steps, member, d)
-            if member.env is None:  # no env snapshot: a fresh env, seeded by the agent
+            if member.env is None:  # no usable env snapshot: a fresh env, seeded by the agent
+                why = member.env_snapshot_note
                 member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
-                _say_no_snapshot(ckpt, member)
+                _say_no_snapshot(ckpt, why or member.env_snapshot_note, member.num_timesteps)
             member.env_config = ours["env_config"]
             members.append(member)
         total = int(steps if steps is not None else saved[0][0]["train"]["steps"])
@@ -306,10 +307,10 @@ def _refuse_fewer_steps(steps: int | None, agent: Any, run_dir: Path) -> None:
                          f"continues a run (give a larger --steps, or none for its own)")
 
 
-def _say_no_snapshot(ckpt: Path, agent: Any) -> None:
-    """The note that a resume continues on a fresh env (its checkpoint holds no env snapshot)."""
-    print(f"hpamoec train: note: {ckpt} holds no env snapshot ({agent.env_snapshot_note}); the run continues "
-          f"from a fresh reset of its env seeded with seed + {agent.num_timesteps}, so it is not bit-identical "
+def _say_no_snapshot(ckpt: Path, why: str | None, num_timesteps: int) -> None:
+    """The note that a resume continues on a fresh env (its checkpoint holds no usable env snapshot)."""
+    print(f"hpamoec train: note: {ckpt} holds no usable env snapshot ({why}); the run continues "
+          f"from a fresh reset of its env seeded with seed + {num_timesteps}, so it is not bit-identical "
           f"to an uninterrupted run", file=sys.stderr, flush=True)
 
 
@@ -360,9 +361,10 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
         _refuse_fewer_steps(steps, agent, run_dir)
         if agent.env is None and spec.learns:
-            # no env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
+            # no usable env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
+            why = agent.env_snapshot_note
             agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
-            _say_no_snapshot(ckpt, agent)
+            _say_no_snapshot(ckpt, why or agent.env_snapshot_note, agent.num_timesteps)
         agent.env_config = ours["env_config"]
         ours["train"]["steps"] = total
         _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)

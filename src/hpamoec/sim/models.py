@@ -46,7 +46,6 @@ COMFORT_ACC_MIN = -5.0  # [m/s^2]
 DISTANCE_WANTED = 5.0 + VEHICLE_LENGTH  # [m]
 TIME_WANTED = 1.5  # [s]
 DELTA = 4.0  # []
-DELTA_RANGE = (3.5, 4.5)  # randomize_behavior
 POLITENESS = 0.0
 LANE_CHANGE_MIN_ACC_GAIN = 0.2  # [m/s^2]
 LANE_CHANGE_MAX_BRAKING_IMPOSED = 2.0  # [m/s^2]

@@ -69,6 +69,20 @@ def merge_json(path: str | os.PathLike, updates: dict[str, Any]) -> dict[str, An
     return data
 
 
+def atomic_savefig(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
+    """``fig.savefig`` into ``path`` atomically (the format from its suffix: a crash leaves no
+    truncated image), and the matplotlib figure closed whether or not it was written."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    try:
+        with atomic_path(path, suffix=path.suffix) as tmp:
+            fig.savefig(tmp, **kwargs)
+    finally:
+        plt.close(fig)
+    return path
+
+
 def atomic_torch_save(obj: Any, path: str | os.PathLike, header: dict[str, Any] | None = None) -> Path:
     """``torch.save`` to ``path`` atomically (a crash keeps the previous file).
 
