@@ -61,6 +61,10 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
             mod.add_arguments(p, argv)
         else:
             mod.add_arguments(p)
+        try:  # every command shows tracebacks on request (most declare the flag with their shared ones)
+            p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+        except argparse.ArgumentError:
+            pass  # declared by the command itself
         p.set_defaults(_run=mod.run)
     return parser
 

@@ -89,3 +89,16 @@ def test_render_refuses_a_duration_beside_seconds(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--env-set duration and --seconds set the same thing" in err, err
     assert not (tmp_path / "x.gif").exists()
+
+
+def test_every_command_and_action_offers_debug(capsys):
+    # the one-line errors hide tracebacks; --debug shows them, on every command (zoo's and highd's
+    # actions and each benchmark included)
+    from hpamoec.cli import COMMANDS, main
+
+    words = [[c] for c in COMMANDS if c not in ("zoo", "highd", "bench")]
+    words += [["zoo", "list"], ["zoo", "add"], ["highd", "synth"], ["highd", "info"], ["bench", "sim"]]
+    for w in words:
+        with pytest.raises(SystemExit):
+            main([*w, "--help"])
+        assert "--debug" in capsys.readouterr().out, w
