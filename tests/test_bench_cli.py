@@ -80,8 +80,12 @@ def test_bench_train_table_compares_population_with_processes(capsys):
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| hpa-moec")]
     pop, procs = ([c.strip() for c in ln.strip("|").split("|")] for ln in lines)
     assert pop[2:5] == ["2", "1", "eager"] and procs[2:5] == ["1", "2", "eager"]
-    # the population against its peer of 2 processes (the table's rates are rounded to whole transitions/s)
-    assert pop[8].endswith("x") and float(pop[8][:-1]) == pytest.approx(float(pop[5]) / float(procs[5]), rel=0.05)
+    # the population against its peer of 2 processes; the table's rates are rounded to whole
+    # transitions/s (and the ratio to 0.01), so the printed ratio lies in the rounding interval
+    # of rate / rate, which is wide when a loaded machine gives small rates
+    assert pop[8].endswith("x")
+    ratio, p, q = float(pop[8][:-1]), float(pop[5]), float(procs[5])
+    assert (p - 0.5) / (q + 0.5) - 0.005 <= ratio <= (p + 0.5) / max(q - 0.5, 1e-9) + 0.005, (ratio, p, q)
     assert procs[8] == ""  # a processes row is the reference, not compared with itself
 
 
