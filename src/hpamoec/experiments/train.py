@@ -285,7 +285,7 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
             if member.env is None:  # no usable env snapshot: a fresh env, seeded by the agent
                 why = member.env_snapshot_note
                 member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
-                _say_no_snapshot(ckpt, why or member.env_snapshot_note, member.num_timesteps)
+                _say_no_snapshot(ckpt, why, member.num_timesteps)
             member.env_config = ours["env_config"]
             members.append(member)
         total = int(steps if steps is not None else saved[0][0]["train"]["steps"])
@@ -364,7 +364,7 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
             # no usable env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)
             why = agent.env_snapshot_note
             agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
-            _say_no_snapshot(ckpt, why or agent.env_snapshot_note, agent.num_timesteps)
+            _say_no_snapshot(ckpt, why, agent.num_timesteps)
         agent.env_config = ours["env_config"]
         ours["train"]["steps"] = total
         _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
