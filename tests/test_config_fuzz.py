@@ -1,4 +1,4 @@
-"""Property-based fuzzing (hypothesis) of the config and override parsers (issue 13).
+"""Property-based fuzzing (hypothesis) of the config and override parsers.
 
 The parsers: ``--set`` / ``--env-set`` key=value lists (utils/config.py), ``replace_checked`` on
 every agent config and SimConfig (what ``--set`` and ``SimConfig.from_dict`` go through), the

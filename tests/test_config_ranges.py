@@ -1,4 +1,4 @@
-"""Every agent config field has a documented valid range, checked at construction (issue 27).
+"""Every agent config field has a documented valid range, checked at construction.
 
 The property: a config built from values of each field's type, hostile ones included (0, -1,
 huge, empty or long tuples), either constructs within its documented ranges or raises a

@@ -1,6 +1,6 @@
 """Plausibility: well-formed but physically impossible values are refused, naming file, column, line and rule.
 
-One test per example of issue 13 (item 4), then one per documented range (docs/highd.md,
+One test per kind of impossible value first, then one per documented range (docs/highd.md,
 "Plausibility"), and a check that the documented table and the constants agree.
 """
 
@@ -48,7 +48,7 @@ def _refused(tmp_path, tables) -> str:
     return msg
 
 
-# --- the examples of issue 13 ---------------------------------------------------------------
+# --- one per kind of impossible value -------------------------------------------------------
 
 
 def test_every_driving_direction_swapped_is_refused(base, tmp_path):
@@ -200,7 +200,7 @@ def test_implausible_lane_markings_are_refused(tmp_path, markings, rule):
     ("tracksMeta", "class", "Bus", r"must be one of \['Car', 'Truck'\]"),
     ("tracksMeta", "numLaneChanges", "-1", r"must lie in \[0, numFrames\]"),
     ("tracksMeta", "id", "0", r"is not a vehicle id"),
-    # the statistics columns (issue 27): unused by the replay, still within physical ranges
+    # the statistics columns: unused by the replay, still within physical ranges
     ("tracksMeta", "meanXVelocity", "-9.2e18", r"must lie in \[-100, 100\] m/s \(SPEED_MAX\)"),
     ("tracksMeta", "meanXVelocity", "30", r"must lie between minXVelocity and maxXVelocity"),
     ("tracksMeta", "minDHW", "-inf", r"must lie in \[0, 1000\] m or -1 \(none\)"),
@@ -278,7 +278,7 @@ def test_every_threshold_is_documented_with_its_value():
             assert all(any(abs(n - f) <= 1e-9 * max(1.0, abs(n)) for f in found) for n in numbers), (name, doc)
 
 
-# --- the examples of issue 27: plausibility across columns -------------------------------------
+# --- plausibility across columns -------------------------------------------------------------
 
 
 def _slow_vehicle(sign: float = 1.0) -> tuple[str, str]:

@@ -231,6 +231,25 @@ def test_sb3_vec_env_adapter():
         SB3VecEnv(HighwayVectorEnv(1, config=SHORT))
 
 
+def test_sb3_vecenv_attributes_belong_to_all_roads_at_once():
+    """env_method runs once for the B roads (not B times over the same batched env), and set_attr or
+    env_method for some roads only is one line, never silently applied to every road."""
+    from hpamoec.envs import SB3VecEnv
+
+    venv = SB3VecEnv(HighwayVectorEnv(3, config={"duration": 2.0, "action": {"type": "box-hybrid"}}, seed=0))
+    calls = []
+    venv.env.probe = lambda x: calls.append(x) or x + 1
+    assert venv.env_method("probe", 4) == [5, 5, 5] and calls == [4]
+    assert venv.env_method("probe", 1, indices=[2, 0, 1]) == [2, 2, 2] and calls == [4, 1]
+    venv.set_attr("marker", 7)
+    assert venv.get_attr("marker") == [7, 7, 7] and venv.get_attr("marker", indices=1) == [7]
+    with pytest.raises(ValueError, match=r"set_attr\('marker'\): indices \[1\] name some of the 3 roads"):
+        venv.set_attr("marker", 8, indices=1)
+    with pytest.raises(ValueError, match=r"env_method\('probe'\)"):
+        venv.env_method("probe", 0, indices=[0, 1])
+    assert venv.env.marker == 7 and calls == [4, 1]
+
+
 def test_traffic_stays_around_the_ego_for_200_s():
     """A 200 s episode under a rule-based ego (keep lane, IDM on the leader) keeps traffic in view."""
     from hpamoec.sim import idm_acceleration

@@ -1,4 +1,4 @@
-"""`hpamoec front` (issue 17): the Pareto front over omega, end to end on a tiny budget, and its
+"""`hpamoec front`: the Pareto front over omega, end to end on a tiny budget, and its
 indicators against hand computations.
 
 Tiny settings (200 transitions, B = 4, 10 s episodes, 3 test episodes, 2 omegas, 2 seeds): the

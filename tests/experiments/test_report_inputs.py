@@ -1,4 +1,4 @@
-"""`hpamoec report` validates what it reads (issue 27): numeric columns, physical ranges, whole
+"""`hpamoec report` validates what it reads: numeric columns, physical ranges, whole
 rows; every refusal is one line naming the file, the line and the column, with the rule."""
 
 from __future__ import annotations

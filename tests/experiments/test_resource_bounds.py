@@ -1,4 +1,4 @@
-"""Resource bounds before allocation (issue 27): a run that cannot fit, or a count that would
+"""Resource bounds before allocation: a run that cannot fit, or a count that would
 hang, is one line naming the key and the rule (or the estimate and the machine's memory), and
 nothing is written."""
 

@@ -1,4 +1,4 @@
-"""The run folder is one truth (issue 27): config.json, checkpoints/latest.pt and the logs must
+"""The run folder is one truth: config.json, checkpoints/latest.pt and the logs must
 agree, or the command that reads them refuses in one line naming the files and the rule; stale
 temp files go; a run folder inside another is refused; the small CLI messages are right.
 

@@ -1,4 +1,4 @@
-"""`hpamoec sweep --eval-at` (issue 16 item 2): each learning run's step checkpoint at the chosen
+"""`hpamoec sweep --eval-at`: each learning run's step checkpoint at the chosen
 training budgets is evaluated on sim into RUN/eval/steps/sim_{m:08d}.csv / .json.
 
 One tiny sweep (hpa-moec as a population of 2 seeds, sac-h as 2 single runs; 64 transitions on

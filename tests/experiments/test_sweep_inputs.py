@@ -1,4 +1,4 @@
-"""The sweep's silent cases (issue 27): an empty --methods and a --highd-dir without recordings are
+"""The sweep's silent cases: an empty --methods and a --highd-dir without recordings are
 refused at the start, in one line, with nothing written."""
 
 from __future__ import annotations

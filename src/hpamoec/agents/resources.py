@@ -1,4 +1,4 @@
-"""Memory a run will need, estimated from its configs before anything is allocated (issue 27).
+"""Memory a run will need, estimated from its configs before anything is allocated.
 
 ``hpamoec train`` (and each sweep run through it) calls :func:`check_fits` after the configs are
 resolved and before the run folder is touched, so a ``buffer_size`` of 1e11 or ``hidden_sizes``

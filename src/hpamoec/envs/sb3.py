@@ -81,14 +81,20 @@ class SB3VecEnv(VecEnv):
     def close(self) -> None:
         pass
 
+    # The B roads are one batched env, not B env objects: an attribute or a method belongs to all of
+    # them at once. So a call over every road reads or runs it once (SB3's list, one entry per road,
+    # repeats the answer), and a call that names some roads only is refused in one line: it cannot
+    # be honoured, and setting or running it on every road instead would be a silent wrong.
     def get_attr(self, attr_name: str, indices=None):
         return [getattr(self.env, attr_name)] * len(self._indices(indices))
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        self._all_roads(indices, f"set_attr({attr_name!r})")
         setattr(self.env, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
-        return [getattr(self.env, method_name)(*method_args, **method_kwargs) for _ in self._indices(indices)]
+        n = self._all_roads(indices, f"env_method({method_name!r})")
+        return [getattr(self.env, method_name)(*method_args, **method_kwargs)] * n
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         return [False] * len(self._indices(indices))
@@ -97,3 +103,11 @@ class SB3VecEnv(VecEnv):
         if indices is None:
             return range(self.num_envs)
         return [indices] if isinstance(indices, int) else list(indices)
+
+    def _all_roads(self, indices, what: str) -> int:
+        """The number of roads, after checking that ``indices`` names all of them."""
+        chosen = sorted(set(int(i) % self.num_envs for i in self._indices(indices)))
+        if chosen != list(range(self.num_envs)):
+            raise ValueError(f"SB3VecEnv.{what}: indices {list(self._indices(indices))} name some of the "
+                             f"{self.num_envs} roads, but they are one batched env; call it for all roads (indices=None)")
+        return self.num_envs

@@ -1,5 +1,5 @@
-"""``hpamoec front``: the safety-efficiency trade-off as a Pareto front over omega (issue 17;
-docs/results.md, "Beyond the paper: the Pareto front over omega"; docs/experiments.md, "front").
+"""``hpamoec front``: the safety-efficiency trade-off as a Pareto front over omega
+(docs/results.md, "Beyond the paper: the Pareto front over omega"; docs/experiments.md, "front").
 
 For a grid of weights ``omega = (w, 1 - w)`` on ``(R_safe, R_gen)`` and a set of seeds, every
 method trains one run per (omega, seed) and is evaluated on the same N seeded test episodes:

@@ -59,7 +59,7 @@ SCENARIOS = ("sim", "highd")
 
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
 LOG_PROGRESS_SECONDS = 30  # seconds between a worker's progress lines in its train.log and the sweep's output
-EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given (issue 16: 100)
+EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given
 HIGHD_SPEED_SCALE = 1.0  # the highd scenario's replay speed unless given: real speed (docs/highd.md)
 STEP_EVAL_DIR = Path("eval") / "steps"  # RUN/eval/steps/sim_{m:08d}.csv / .json: --eval-at milestone m
 
