@@ -102,3 +102,13 @@ def test_every_command_and_action_offers_debug(capsys):
         with pytest.raises(SystemExit):
             main([*w, "--help"])
         assert "--debug" in capsys.readouterr().out, w
+
+
+@pytest.mark.parametrize("before, after", [(["zoo"], ["list"]), (["highd"], ["info", "x"]), (["bench"], ["sim"])])
+def test_debug_counts_before_or_after_the_action(before, after):
+    # a sub-action's own --debug default used to overwrite the command's: `zoo --debug list` lost it
+    from hpamoec.cli import build_parser
+
+    for argv, want in [([*before, "--debug", *after], True), ([*before, *after, "--debug"], True),
+                       ([*before, *after], False)]:
+        assert build_parser(argv).parse_args(argv).debug is want, argv

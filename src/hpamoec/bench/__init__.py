@@ -31,7 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser, argv: list[str] | None = None
         if argv is not None and name != wanted:
             continue
         p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-        p.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,  # keeps `bench --debug sim`'s
+                       help="show tracebacks instead of one-line errors")
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:

@@ -29,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="hpamoec.sim.SimConfig override, repeatable (e.g. --set vc_ratio=0.8)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace recordings of the same ids already in OUT_DIR (refused without it)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,  # keeps `highd --debug ACTION`'s
+                   help="show tracebacks")
     p.set_defaults(_highd=_run_synth)
 
     p = sub.add_parser("info", help="validate HighD-format recordings and print a summary",
@@ -37,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("root", metavar="DIR", help="directory holding XX_tracks.csv, XX_tracksMeta.csv, XX_recordingMeta.csv")
     p.add_argument("--recording", type=int, action="append", help="recording id (repeatable; default: all in DIR)")
     p.add_argument("--frequency", type=float, default=15.0, help="resampling frequency in Hz (default 15)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,  # keeps `highd --debug ACTION`'s
+                   help="show tracebacks")
     p.set_defaults(_highd=_run_info)
     parser.set_defaults(_highd_parser=parser)
 

@@ -173,7 +173,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     ls = sub.add_parser("list", help="the shipped models and their cards' headline numbers")
     a = sub.add_parser("add", help="(maintainers) ship a finished sweep run's best checkpoint with its model card")
     for q in (ls, a):
-        q.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+        q.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,  # keeps `zoo --debug list`'s
+                       help="show tracebacks instead of one-line errors")
     a.add_argument("run_dir", help="a finished sweep run folder (checkpoints/best.pt, eval/*_best.json)")
     a.add_argument("--commit", required=True, help="the git commit the run was trained at")
     a.add_argument("--sweep", required=True, help="the committed results folder of the run's sweep")
