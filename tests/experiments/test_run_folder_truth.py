@@ -104,7 +104,8 @@ def test_a_run_folder_inside_a_run_folder_is_refused(trained, tmp_path, capsys):
 
 
 def test_ctrl_c_before_the_first_checkpoint_hint_works_as_given(tmp_path, capsys):
-    """The hint is a whole command: run as printed, it starts the run over and finishes."""
+    """The hint is a whole command: run as printed, it starts the same run over (recipe and
+    validation included) and finishes."""
     from hpamoec.experiments.train import TrainingInterrupted, train
 
     run = tmp_path / "r"
@@ -114,7 +115,8 @@ def test_ctrl_c_before_the_first_checkpoint_hint_works_as_given(tmp_path, capsys
 
     with pytest.raises(TrainingInterrupted) as exc:
         train("hpa-moec", preset="cpu", steps=16, num_envs=2, out=run, device="cpu", callback=ctrl_c,
-              overrides=dict(a.split("=", 1) for a in TINY_SET[1::2]), env_overrides={"duration": 5})
+              overrides=dict(a.split("=", 1) for a in TINY_SET[1::2]), env_overrides={"duration": 5},
+              recipe="authors", eval_every=8, val_episodes=1)
     msg = str(exc.value)
     assert "start again with hpamoec train --algo hpa-moec" in msg and "(no checkpoint was written yet)" in msg
     command = msg.split("start again with ", 1)[1].rsplit(" (no checkpoint", 1)[0]
@@ -122,3 +124,5 @@ def test_ctrl_c_before_the_first_checkpoint_hint_works_as_given(tmp_path, capsys
     assert argv[:2] == ["hpamoec", "train"] and argv[-3:] == ["--overwrite", "--out", str(run)]
     assert main([*argv[1:], "--no-progress"]) == 0
     assert "trained 16 transitions" in capsys.readouterr().out
+    t = json.loads((run / "config.json").read_text())["train"]
+    assert (t["recipe"], t["eval_every"], t["val_episodes"]) == ("authors", 8, 1)

@@ -72,7 +72,8 @@ def _start_again(run_dir: Path) -> str:
     argv = ["hpamoec", "train", "--algo", str(cfg.get("method", "METHOD"))]
     for flag, value in (("--preset", cfg.get("preset")), ("--steps", t.get("steps")), ("--num-envs", t.get("num_envs")),
                         ("--seed", t.get("seed")), ("--checkpoint-every", t.get("checkpoint_every")),
-                        ("--device", t.get("device")), ("--engine", t.get("engine"))):
+                        ("--device", t.get("device")), ("--engine", t.get("engine")), ("--recipe", t.get("recipe")),
+                        ("--eval-every", t.get("eval_every")), ("--val-episodes", t.get("val_episodes"))):
         if value is not None:
             argv += [flag, str(value)]
     argv += [a for k, v in (over.get("set") or {}).items() for a in ("--set", f"{k}={v}")]
