@@ -326,3 +326,21 @@ def test_a_folder_without_sweep_json_is_reported_with_a_note(stats_sweep, tmp_pa
     assert sorted(set(res["per_seed"].loc[res["per_seed"]["method"] == "hpa-moec", "run_seed"])) == [0, 1, 2]
     err = capsys.readouterr().err
     assert f"note: {stats_sweep} has no sweep.json: its runs are reported as they are" in err
+
+
+def test_a_report_again_into_its_folder_removes_what_it_no_longer_writes(stats_sweep, tmp_path, capsys):
+    """A second report into the same folder (here without figures) leaves none of the first one's
+    files behind, nor a file of a report name it does not write; a file of another name stays."""
+    out = tmp_path / "rep"
+    first = {Path(f).name for f in rp.make_report(stats_sweep, out, figures=True)["files"]}
+    assert first <= rp.report_file_names()  # the list of the report's names is complete
+    figures = {n for n in first if n.endswith(".png")}
+    assert len(figures) >= 4
+    other = sorted(rp.report_file_names() - first)[0]  # a report file this sweep never produces
+    (out / other).write_text("an earlier report's table")
+    (out / "notes.md").write_text("mine")
+    capsys.readouterr()
+    second = {Path(f).name for f in rp.make_report(stats_sweep, out, figures=False)["files"]}
+    assert second == first - figures
+    assert {p.name for p in out.iterdir()} == second | {"notes.md"}
+    assert f"removed {len(figures) + 1} file(s) of an earlier report" in capsys.readouterr().err

@@ -1160,7 +1160,27 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
     if missing:
         md += [f"Methods not in this sweep: {', '.join(missing)}.", ""]
     files.append(atomic_write_text(out / "report.md", "\n".join(md)))
+    stale = sorted(n for n in report_file_names() - {Path(f).name for f in files} if (out / n).is_file())
+    for name in stale:  # an earlier report's file this one did not write: its numbers are not these
+        (out / name).unlink()
+    if stale:
+        print(f"hpamoec report: note: removed {len(stale)} file(s) of an earlier report in {out} that this one does "
+              f"not write ({', '.join(stale[:4])}{', ...' if len(stale) > 4 else ''})", file=sys.stderr)
     return {"files": files, "summary": summary, "per_seed": per_seed, "episodes": episodes, "out": out}
+
+
+def report_file_names() -> set[str]:
+    """Every file name :func:`make_report` can write. A re-run into the same folder removes those of
+    them it did not write this time (say ``--no-figures``, or a scenario gone from the sweep), so the
+    folder never mixes two reports; files of other names (notes of one's own) are left alone."""
+    names = {SETTINGS_FILE, "summary.csv", "per_seed.csv", "intervals.csv", "claims.csv", "budget.csv",
+             "table_budget.md", "trend.csv", "trend.md", "late_per_seed.csv", "claims_late.csv",
+             "claims_late_sim.md", "report.md", "fig_eu.png", "fig_exploration.png"}
+    for group in GROUPS:
+        names |= {f"fig_budget_{group}.png", f"fig_train_{group}.png"}
+        for scenario in REPORT_SCENARIOS:
+            names |= {f"table_{scenario}_{group}.md", f"table_{scenario}_{group}.tex", f"fig_test_{scenario}_{group}.png"}
+    return names | {f"claims_{scenario}.md" for scenario in REPORT_SCENARIOS}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
