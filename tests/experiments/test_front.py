@@ -251,3 +251,20 @@ def test_compare_methods_pairs_the_seeds():
     assert (hv["ci_lo"], hv["ci_hi"]) == (pytest.approx(3.5 - half), pytest.approx(3.5 + half))
     eu = comp[comp["indicator"] == "expected_utility"].iloc[0]  # one point: EU = (R_safe + R_gen) / 2
     assert eu["delta"] == pytest.approx(np.mean([2.5 - 1.0, 2.5 - 1.5]))
+
+
+def test_a_call_without_ref_point_keeps_the_folders(tmp_path, capsys):
+    """front.json's hypervolume reference point is a choice of the folder: resuming or extending the
+    front without --ref-point keeps it (it used to be reset to the default 0,0); a new one given is
+    taken, with a note."""
+    new = {"methods": ["hpa-moec"], "seeds": [0], "omegas": [0.5], "steps": 10, "preset": "cpu",
+           "recipe": "paper", "eval_every": 0, "val_episodes": 20, "num_envs": 2, "episodes": 2,
+           "eval_seed": 1_000_000, "eval_num_envs": 2, "overrides": {}, "env_overrides": {},
+           "checkpoint_every": None, "device": "cpu", "engine": "ours", "created": "now"}
+    assert fr._merge_settings(tmp_path, {**new, "ref_point": None})["ref_point"] == [0.0, 0.0]
+    assert fr._merge_settings(tmp_path, {**new, "ref_point": [-1.0, -1.0]})["ref_point"] == [-1.0, -1.0]
+    assert "reference point changes from [0.0, 0.0] to [-1.0, -1.0]" in capsys.readouterr().out
+    assert fr._merge_settings(tmp_path, {**new, "seeds": [1], "ref_point": None})["ref_point"] == [-1.0, -1.0]
+    saved = fr.load_settings(tmp_path)
+    assert saved["ref_point"] == [-1.0, -1.0] and saved["seeds"] == [0, 1]
+    assert "changes" not in capsys.readouterr().out

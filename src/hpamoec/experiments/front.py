@@ -249,9 +249,14 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
         merged["seeds"] = sorted(set(old["seeds"]) | set(new["seeds"]))
         merged["omegas"] = sorted(set(old["omegas"]) | set(new["omegas"]))
         merged["created"] = old.get("created", new["created"])
+        kept = old.get("ref_point", list(DEFAULT_REF_POINT))
+        if new["ref_point"] is None:  # a call without --ref-point keeps the folder's (a report's choice, not a default)
+            merged["ref_point"] = kept
+        elif list(new["ref_point"]) != list(kept):
+            _say(f"note: {path}'s hypervolume reference point changes from {kept} to {new['ref_point']} (--ref-point)")
     else:
         refuse_foreign_folder(out, FRONT_FILE, (*METHODS, REPORT_DIR), "front")
-        merged = new
+        merged = {**new, "ref_point": new["ref_point"] if new["ref_point"] is not None else list(DEFAULT_REF_POINT)}
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(path, merged)
     return merged
@@ -651,7 +656,7 @@ def front(cfg: FrontConfig) -> dict[str, Any]:
            "overrides": {k: str(v) for k, v in dict(cfg.overrides or {}).items()},
            "env_overrides": dict(cfg.env_overrides or {}), "checkpoint_every": cfg.checkpoint_every,
            "device": cfg.device, "engine": cfg.engine,
-           "ref_point": list(cfg.ref_point) if cfg.ref_point is not None else list(DEFAULT_REF_POINT),
+           "ref_point": list(cfg.ref_point) if cfg.ref_point is not None else None,  # None: the folder's, or the default
            "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
     settings = _merge_settings(out, new)
     t0 = time.perf_counter()
