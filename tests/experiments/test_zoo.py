@@ -116,6 +116,22 @@ def test_bad_input_is_one_clear_line(zoo, tmp_path):
         load_pretrained("hpa-moec", env=other, zoo_dir=zoo)
 
 
+def test_a_best_checkpoint_newer_than_its_tests_is_refused(sweep, tmp_path):
+    """best.pt moved on (a run resumed to a larger budget after its tests): the card would pair new
+    weights with old numbers, so zoo add refuses, naming the JSON and both steps."""
+    import shutil
+
+    run = tmp_path / "seed0"
+    shutil.copytree(sweep / "sac-h" / "seed0", run)
+    info = json.loads((run / "eval" / "sim_best.json").read_text())
+    step = int(info["num_timesteps"])
+    (run / "eval" / "sim_best.json").write_text(json.dumps({**info, "num_timesteps": step - 24}))
+    with pytest.raises(ValueError, match=rf"sim_best.json: tests the best checkpoint of step {step - 24:,}, but "
+                                         rf"checkpoints/best.pt is of step {step:,}; test it again"):
+        add_model(run, "0123abc", "results/tiny", tmp_path / "models")
+    assert list((tmp_path / "models").iterdir()) == []  # nothing half-shipped
+
+
 def test_the_cli_refuses_in_one_line(capsys):
     assert main(["evaluate", "--pretrained", "nope", "--episodes", "1"]) == 2
     one_line_error(capsys, "unknown pretrained model 'nope'")

@@ -15,6 +15,7 @@ import argparse
 import csv
 import io
 import math
+import os
 import re
 import zipfile
 from pathlib import Path
@@ -77,8 +78,11 @@ def _validation_at(progress: Path, step: int) -> dict[str, float]:
     raise ValueError(f"{progress}: no validation chose step {step} (the best checkpoint's); is it the run's own?")
 
 
-def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: list[int]) -> dict[str, Any]:
-    """The model card of ``run_dir``'s best checkpoint, copied to ``file``."""
+def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: list[int],
+               checkpoint_step: int) -> dict[str, Any]:
+    """The model card of ``run_dir``'s best checkpoint (trained ``checkpoint_step`` transitions),
+    copied to ``file``. Its test JSONs must be of that checkpoint: a run resumed to a larger budget
+    after its tests can move best.pt past them, and a card of older numbers would ship new weights."""
     from hpamoec.agents.methods import method_spec
     from hpamoec.agents.pretrained import sha256_of
     from hpamoec.utils.io import read_json
@@ -99,7 +103,12 @@ def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: li
         summary = info["summary"]
         test[scenario] = {"episodes": int(info["episodes"]), "seed": int(info["seed"]),
                           **{m: float(summary[m]) for m in CARD_METRICS if m in summary and m != "episodes"}}
-        best_step = int(info["num_timesteps"])
+        if int(info["num_timesteps"]) != checkpoint_step:
+            raise ValueError(f"{run_dir / 'eval' / f'{scenario}_best.json'}: tests the best checkpoint of step "
+                             f"{int(info['num_timesteps']):,}, but checkpoints/best.pt is of step {checkpoint_step:,}; "
+                             f"test it again (hpamoec evaluate {run_dir / 'checkpoints' / 'best.pt'} --out "
+                             f"{run_dir / 'eval' / f'{scenario}_best.csv'}, with the sweep's --episodes)")
+        best_step = checkpoint_step
     validation = _validation_at(run_dir / "progress.csv", best_step)
     return {"method": method, "label": method_spec(method).label, "recipe": train.get("recipe", "paper"),
             "preset": config["preset"], "steps": int(train["steps"]), "seed": int(train["seed"]),
@@ -130,13 +139,18 @@ def add_model(run_dir: str | Path, commit: str, sweep: str, zoo_dir: str | Path 
     folder = Path(zoo_dir) if zoo_dir is not None else ZOO_DIR
     folder.mkdir(parents=True, exist_ok=True)
     method = state["config"]["variant"]
-    file = folder / f"{method}.pt"
-    atomic_torch_save(state, file, header={**checkpoint_header(state), "kind": "pretrained"})
+    file, staged = folder / f"{method}.pt", folder / f".{method}.pt.staged"
     from hpamoec.agents.pretrained import agent_obs_shape
     from hpamoec.agents.registry import load_agent
 
-    loaded = load_agent(file, env=None, device="cpu")  # the shipped file must load as it is
-    card = build_card(run_dir, commit, sweep, file, list(agent_obs_shape(loaded)))
+    try:  # staged beside the zoo until its card is made: a refusal leaves the shipped model and card as they were
+        atomic_torch_save(state, staged, header={**checkpoint_header(state), "kind": "pretrained"})
+        loaded = load_agent(staged, env=None, device="cpu")  # the shipped file must load as it is
+        card = {**build_card(run_dir, commit, sweep, staged, list(agent_obs_shape(loaded)),
+                             int(state["counters"]["num_timesteps"])), "file": file.name}
+        os.replace(staged, file)
+    finally:
+        staged.unlink(missing_ok=True)
     atomic_write_json(folder / f"{method}.json", card)
     return card
 
