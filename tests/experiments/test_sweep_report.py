@@ -378,3 +378,27 @@ def test_resume_population_groups_by_checkpoint_step(tmp_path):
         assert json.loads((run / "done.json").read_text())["how"] == how
         steps = pd.read_csv(run / "progress.csv")["step"]
         assert steps.is_unique and steps.max() == 64
+
+
+def test_a_resumed_run_trains_on_the_sweeps_device(tmp_path, monkeypatch):
+    """The sweep's --device reaches the resume of an interrupted run, as it reaches a fresh run (a
+    resume used to keep the checkpoint's device while sweep.json recorded the new one)."""
+    import hpamoec.experiments.train as tr
+    from hpamoec.experiments import sweep as sw
+
+    class Resumed(Exception):
+        pass
+
+    seen = {}
+
+    def fake_resume(run_dir, **kw):
+        seen.update(kw)
+        raise Resumed
+
+    monkeypatch.setattr(tr, "resume", fake_resume)
+    run = tmp_path / "hpa-moec" / "seed0"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "latest.pt").write_bytes(b"")
+    with pytest.raises(Resumed):
+        sw._run_one(tmp_path, {"steps": 10, "device": "cuda:1", "torch_threads": 1}, "hpa-moec", 0)
+    assert seen["device"] == "cuda:1" and seen["steps"] == 10

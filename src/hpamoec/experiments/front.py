@@ -320,7 +320,8 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                     how = "trained"
                 else:
                     _say(f"{method}/seed{seed}: resuming {names} from step {at} as one population")
-                    pop, _ = resume_population([dirs[w] for w in ws], steps=steps, progress=progress)
+                    pop, _ = resume_population([dirs[w] for w in ws], steps=steps, device=settings.get("device"),
+                                                progress=progress)
                     how = "resumed"
                 for w in ws:
                     _write_done(dirs[w], int(pop.num_timesteps), steps, how, t0, members=len(ws))
@@ -336,7 +337,7 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
             t0 = time.perf_counter()
             if latest_checkpoint_step(d) is not None:
                 _say(f"{key}: resuming from checkpoints/latest.pt")
-                agent, _ = resume(d, steps=steps, progress=progress)
+                agent, _ = resume(d, steps=steps, device=settings.get("device"), progress=progress)
                 did[key] = "resumed"
             else:
                 _say(f"{key}: training {steps} transitions")

@@ -554,7 +554,7 @@ def _run_one(runs_dir: Path, settings: Mapping[str, Any], method: str, seed: int
             t0 = time.perf_counter()
             if (run_dir / "checkpoints" / "latest.pt").exists():
                 _say(f"{method}/seed{seed}: resuming from checkpoints/latest.pt up to {steps} transitions")
-                agent, _ = resume(run_dir, steps=steps, progress=True)
+                agent, _ = resume(run_dir, steps=steps, device=settings.get("device"), progress=True)
                 did["trained"] = "resumed"
             else:  # a run that died before its first checkpoint starts clean (the sweep owns its folders)
                 _say(f"{method}/seed{seed}: training {steps} transitions ({settings['preset']} preset, "
@@ -611,7 +611,8 @@ def _run_group(runs_dir: Path, settings: Mapping[str, Any], method: str, seeds: 
         else:
             _say(f"{method}/{names}: resuming from checkpoints/latest.pt (step {at}) up to {steps} transitions "
                  f"as one population")
-            pop, _ = resume_population([dirs[s] for s in group], steps=steps, progress=True)
+            pop, _ = resume_population([dirs[s] for s in group], steps=steps, device=settings.get("device"),
+                                        progress=True)
             how = "resumed"
         for s in group:
             _write_done(dirs[s], int(pop.num_timesteps), steps, how, t0, members=len(group))
