@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 from PIL import Image
 
+from _cli import one_line_error
 from hpamoec.cli import main
 from hpamoec.experiments import front as fr
 
@@ -268,3 +269,13 @@ def test_a_call_without_ref_point_keeps_the_folders(tmp_path, capsys):
     saved = fr.load_settings(tmp_path)
     assert saved["ref_point"] == [-1.0, -1.0] and saved["seeds"] == [0, 1]
     assert "changes" not in capsys.readouterr().out
+
+
+def test_report_only_refuses_the_flags_it_would_ignore(tmp_path, capsys):
+    out = tmp_path / "f"
+    assert main(["front", "--report", "--out", str(out), "--seeds", "0", "--set", "batch_size=8", "--steps", "10"]) == 2
+    one_line_error(capsys, f"--report writes the report of every run in {out}'s front.json and trains nothing, so "
+                           "--seeds, --steps, --set would be ignored")
+    assert not out.exists()
+    assert main(["front", "--report", "--out", str(out), "--ref-point=-1,-1"]) == 2  # reaches the report
+    assert "has no front.json" in capsys.readouterr().err

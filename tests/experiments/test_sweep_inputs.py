@@ -71,3 +71,27 @@ def test_front_bounds_its_counts_before_writing_its_folder(tmp_path, capsys):
                  "--eval-seed", "2000002"]) == 2
     one_line_error(capsys, "--eval-seed 2000002", "overlap the validation episodes")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, needle, hint", [
+    (["--eval-at-episodes", "2"], "--eval-at-episodes 2 sets the test episodes of the --eval-at milestones, but the "
+     "sweep has none", "add --eval-at STEPS or drop --eval-at-episodes"),
+    (["--highd-dir", "runs/synth-highd"], "--highd-dir runs/synth-highd only applies to the highd scenario, but "
+     "--scenarios is sim", "add highd to --scenarios or drop --highd-dir"),
+    (["--ray-address", "auto"], "--ray-address auto names a Ray cluster, but --backend is local",
+     "add --backend ray or drop --ray-address")])
+def test_a_flag_that_would_have_no_effect_is_refused(tmp_path, capsys, argv, needle, hint):
+    out = tmp_path / "sw"
+    assert main(["sweep", "--methods", "rule", "--seeds", "0", "--steps", "16", *TINY_SWEEP, "--scenarios", "sim",
+                 *argv, "--out", str(out)]) == 2
+    one_line_error(capsys, needle, hint)
+    assert not out.exists()
+
+
+def test_set_in_a_sweep_without_learning_methods_is_said(tmp_path, capsys):
+    """A shared flag set (TINY_SWEEP has --set) given to a rule-only sweep is not silently dropped."""
+    assert main(["sweep", "--methods", "rule", "--seeds", "0", "--steps", "16", *TINY_SWEEP,
+                 "--out", str(tmp_path / "sw")]) == 0
+    err = capsys.readouterr().err
+    assert ("note: --set was not used: it changes the learning methods' configs and this sweep has none "
+            "(rule; the rule driver runs at its defaults)") in err

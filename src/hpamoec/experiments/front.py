@@ -714,8 +714,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--env-set": {"help": "env config override (repeatable; reward.weights is set by --omegas)"}})
 
 
+# what `front --report` reads; any other flag trains or tests, so --report would ignore it
+REPORT_FLAGS = ("out", "report", "report_out", "ref_point", "debug", "torch_threads", "progress", "device")
+
+
+def _flags_report_ignores(args: argparse.Namespace) -> list[str]:
+    """The flags given with --report that only training or testing reads (not their defaults)."""
+    q = argparse.ArgumentParser()
+    add_arguments(q)
+    base = vars(q.parse_args(["--out", str(args.out), "--report"]))
+    return ["--" + k.rstrip("_").replace("_", "-") for k, v in vars(args).items()
+            if k in base and k not in REPORT_FLAGS and v != base[k]]
+
+
 def run(args: argparse.Namespace) -> int:
     if args.report:
+        ignored = _flags_report_ignores(args)
+        if ignored:
+            raise ValueError(f"--report writes the report of every run in {args.out}'s front.json and trains nothing, "
+                             f"so {', '.join(ignored)} would be ignored; drop them (or drop --report to train)")
         res = make_report(args.out, parse_ref_point(args.ref_point), report_dir=args.report_out)
     else:
         if not args.steps:

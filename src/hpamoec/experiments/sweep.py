@@ -409,6 +409,9 @@ def _merge_settings(runs_dir: Path, new: dict[str, Any], retry_failed: bool = Fa
         if merged.get(key) is None:
             merged[key] = old.get(key) if old.get(key) is not None else default
     merged["eval_at"] = [int(m) for m in merged["eval_at"]]
+    if new.get("eval_at_episodes") is not None and not merged["eval_at"]:  # given now, for no milestone
+        raise ValueError(f"--eval-at-episodes {new['eval_at_episodes']} sets the test episodes of the --eval-at "
+                         f"milestones, but the sweep has none: add --eval-at STEPS or drop --eval-at-episodes")
     _highd_replay(merged, f"{path} highd_speed_scale")  # a hand-edited folder value fails here, in one line
     merged["highd_speed_scale"] = float(merged["highd_speed_scale"])
     _check_eval_at(merged)  # before --retry-failed clears anything
@@ -1225,6 +1228,12 @@ def sweep(cfg: SweepConfig) -> Tracker:
             raise ValueError(f"--highd-speed-scale {cfg.highd_speed_scale} only applies to the highd scenario, "
                              f"but --scenarios is {','.join(cfg.scenarios) or 'empty'}: add highd to --scenarios "
                              f"or drop --highd-speed-scale")
+    if cfg.ray_address and cfg.backend != "ray":
+        raise ValueError(f"--ray-address {cfg.ray_address} names a Ray cluster, but --backend is {cfg.backend}: "
+                         f"add --backend ray or drop --ray-address")
+    if cfg.highd_dir is not None and "highd" not in cfg.scenarios:
+        raise ValueError(f"--highd-dir {cfg.highd_dir} only applies to the highd scenario, but --scenarios is "
+                         f"{','.join(cfg.scenarios) or 'empty'}: add highd to --scenarios or drop --highd-dir")
     from hpamoec.utils.device import check_device, check_threads
 
     check_threads(cfg.torch_threads)
@@ -1341,10 +1350,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        tracker = sweep(SweepConfig.from_args(args))
+        cfg = SweepConfig.from_args(args)
+        tracker = sweep(cfg)
     except SweepStopped as stopped:  # SIGTERM / Ctrl-C: the workers are ended; one line, 128 + signal
         print(stopped, file=sys.stderr, flush=True)
         return stopped.exit_code
+    if args.set_ and not any(method_spec(m).learns for m in cfg.methods):  # said, not silently dropped
+        print(f"hpamoec sweep: note: --set was not used: it changes the learning methods' configs and this sweep "
+              f"has none ({', '.join(cfg.methods)}; the rule driver runs at its defaults)", file=sys.stderr)
     if tracker.failed:
         lines = [f"  {m}/seed{s}: see {log}" for m, s, log in tracker.failed]
         print(f"hpamoec sweep: {len(tracker.failed)} of {tracker.total} runs failed:\n" + "\n".join(lines)
