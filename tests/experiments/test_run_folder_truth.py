@@ -126,3 +126,19 @@ def test_ctrl_c_before_the_first_checkpoint_hint_works_as_given(tmp_path, capsys
     assert "trained 16 transitions" in capsys.readouterr().out
     t = json.loads((run / "config.json").read_text())["train"]
     assert (t["recipe"], t["eval_every"], t["val_episodes"]) == ("authors", 8, 1)
+
+
+def test_extending_an_sb3_run_says_its_schedules_follow_the_new_budget(tmp_path, capsys):
+    """SB3 measures its schedules against the new budget on a longer resume (the HPA family keeps
+    its first budget's): a note says so, and a resume to the run's own budget gives none."""
+    pytest.importorskip("stable_baselines3")
+    run = tmp_path / "dqn"
+    base = ["--num-envs", "2", "--env-set", "duration=5", "--device", "cpu", "--no-progress", "--set",
+            "learning_starts=8", "--set", "batch_size=8", "--set", "buffer_size=64", "--set", "hidden_sizes=8"]
+    assert main(["train", "--algo", "dqn", "--preset", "cpu", "--steps", "16", *base, "--out", str(run)]) == 0
+    capsys.readouterr()
+    assert main(["train", "--resume", "--out", str(run), "--steps", "32", "--no-progress"]) == 0
+    assert ("note: dqn continues to 32 transitions; SB3 measures its schedules (the step size under --recipe "
+            "authors, DQN's epsilon) against this new budget, not the run's 16") in capsys.readouterr().err
+    assert main(["train", "--resume", "--out", str(run), "--steps", "32", "--no-progress"]) == 0
+    assert "SB3 measures" not in capsys.readouterr().err

@@ -451,6 +451,7 @@ class SB3Agent(RunAgent):
     None (prediction only, from :meth:`load`). ``run_dir``: where ``learn`` writes the run folder.
     """
 
+    SCHEDULES_FOLLOW_NEW_BUDGET = True  # SB3 measures progress against num_timesteps + the new remainder
     # the method table's contract (hpamoec.agents.methods)
     PRESETS = tuple(SB3_PRESETS)
     RECIPES = SB3_RECIPES

@@ -282,6 +282,9 @@ class RunAgent:
     CHECKPOINT_FORMAT = ""
     LABEL = ""
     LOG_AT_END = False  # a last progress row at the final step when it fell between log intervals
+    # a run resumed to a larger budget: its schedules (step size, exploration) stay on the first
+    # budget's length (False) or are measured against the new one (True: SB3's learn(reset_num_timesteps=False))
+    SCHEDULES_FOLLOW_NEW_BUDGET = False
 
     config: Any
     run_dir: Path | None

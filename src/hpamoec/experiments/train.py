@@ -367,6 +367,11 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
             agent = spec.load(ckpt, env=_fresh_env(ours), device=device, run_dir=run_dir)
             _say_no_snapshot(ckpt, why, agent.num_timesteps)
         agent.env_config = ours["env_config"]
+        if agent.SCHEDULES_FOLLOW_NEW_BUDGET and total > int(ours["train"]["steps"]):
+            print(f"hpamoec train: note: {ours['method']} continues to {total:,} transitions; SB3 measures its "
+                  f"schedules (the step size under --recipe authors, DQN's epsilon) against this new budget, not "
+                  f"the run's {int(ours['train']['steps']):,} (the HPA family keeps its first budget's; "
+                  f"docs/baselines.md)", file=sys.stderr, flush=True)
         ours["train"]["steps"] = total
         _learn(agent, total, run_dir, {k: ours[k] for k in ours if k != "env"}, progress, callback)
     return agent, run_dir
