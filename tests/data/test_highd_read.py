@@ -233,3 +233,11 @@ def test_config_validation():
         HighDConfig(frequency=0.0)
     with pytest.raises(ValueError, match="x_extent"):
         HighDConfig(x_extent=-1.0)
+
+
+def test_a_recording_named_twice_is_refused():
+    from hpamoec.data.replay import parse_recordings
+
+    assert parse_recordings("2,1") == [2, 1]
+    with pytest.raises(ValueError, match=r"recordings: 1 given twice in '1,1,2'; give each id once"):
+        parse_recordings("1,1,2")

@@ -1,6 +1,7 @@
 """``hpamoec highd synth``: simulator traffic written as HighD-format files and read back."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from hpamoec.data.highd import load_recording
@@ -76,6 +77,9 @@ def test_cli_synth_and_info(tmp_path, capsys):
     assert (out / "01_tracks.csv").read_bytes() == tracks
     assert main([*again, "--first-id", "2"]) == 0 and (out / "02_tracks.csv").exists()
     assert main([*again, "--overwrite"]) == 0 and (out / "01_tracks.csv").read_bytes() != tracks
+    # --frame-rate reaches the recording (it was fixed at 25 Hz from the command line)
+    assert main(["highd", "synth", str(tmp_path / "f10"), "--seconds", "2", "--warmup", "1", "--frame-rate", "10"]) == 0
+    assert pd.read_csv(tmp_path / "f10" / "01_recordingMeta.csv")["frameRate"].iloc[0] == 10
 
 
 def test_synth_is_deterministic(tmp_path):
@@ -94,3 +98,6 @@ def test_synth_config_validation():
         simulate(SynthConfig(seconds=1.0, sim={"bogus": 1}))
     with pytest.raises(ValueError, match="section_length"):
         simulate(SynthConfig(seconds=1.0, section_length=5000.0))
+    with pytest.raises(ValueError, match=r"sim simulation_frequency=10: the recordings' simulator steps at their "
+                                         r"frame rate \(25 Hz\); set it with --frame-rate"):
+        simulate(SynthConfig(seconds=1.0, sim={"simulation_frequency": 10}))

@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--first-id", type=int, default=1, help="id of the first recording (default 1 -> 01_*.csv)")
     p.add_argument("--warmup", type=float, default=20.0, help="simulated seconds before recording (default 20)")
     p.add_argument("--section-length", type=float, default=420.0, help="observed window length in m (default 420)")
+    p.add_argument("--frame-rate", type=float, default=25.0,
+                   help="frames per second written, and the simulator's tick rate [Hz] (default 25, HighD's)")
     p.add_argument("--set", dest="sim_set", action="append", metavar="KEY=VALUE",
                    help="hpamoec.sim.SimConfig override, repeatable (e.g. --set vc_ratio=0.8)")
     p.add_argument("--overwrite", action="store_true",
@@ -59,7 +61,8 @@ def _run_synth(args: argparse.Namespace) -> int:
     for key, value in parse_overrides(args.sim_set).items():
         sim[key] = value
     cfg = SynthConfig(seconds=args.seconds, recordings=args.recordings, seed=args.seed, first_id=args.first_id,
-                      warmup=args.warmup, section_length=args.section_length, sim=sim or None)
+                      warmup=args.warmup, section_length=args.section_length, frame_rate=args.frame_rate,
+                      sim=sim or None)
     for w in synthesise(args.out_dir, cfg, overwrite=args.overwrite):
         print(f"wrote {w.paths['tracks'].parent}/{w.paths['tracks'].name[:2]}_* (synthetic, not HighD)")
     return 0

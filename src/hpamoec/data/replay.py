@@ -543,6 +543,9 @@ def parse_recordings(recordings: Sequence[int] | str | int | None) -> list[int] 
         raise ValueError(f"recordings must be ids like 1,2 or [1, 2], got {recordings!r}") from None
     if not ids:
         raise ValueError(f"recordings: no ids in {recordings!r}")
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:  # a recording loaded twice would double its scenes' weight in the test draw
+        raise ValueError(f"recordings: {', '.join(map(str, twice))} given twice in {recordings!r}; give each id once")
     return ids
 
 

@@ -104,6 +104,10 @@ def simulate(config: SynthConfig | None = None, **overrides) -> SimulatedTraffic
     from hpamoec.sim import SimConfig, TrafficSim, idm_acceleration, steering_control, wrap_gap  # lazy: optional part
 
     cfg = replace_checked(config or SynthConfig(), overrides)
+    if "simulation_frequency" in dict(cfg.sim or {}):  # it would be replaced by frame_rate without a word
+        raise ValueError(f"sim simulation_frequency={dict(cfg.sim)['simulation_frequency']}: the recordings' "
+                         f"simulator steps at their frame rate ({cfg.frame_rate:g} Hz); set it with --frame-rate "
+                         f"(SynthConfig.frame_rate) instead")
     sim_cfg = SimConfig.from_dict({**dict(cfg.sim or {}), "simulation_frequency": float(cfg.frame_rate)})
     if cfg.section_length > sim_cfg.road_length:
         raise ValueError(f"section_length {cfg.section_length} m exceeds the simulator's periodic road "
