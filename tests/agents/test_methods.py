@@ -1,5 +1,6 @@
 """The method table (agents/methods.py): one omega, checkpoint headers, agent-class contract."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -109,6 +110,8 @@ def test_every_agent_offers_the_instance_contract_and_loads_without_an_env(tmp_p
         agent = spec.build(env, spec.make_config("cpu"), run_dir=tmp_path / name)
         assert isinstance(agent, Agent), name
         assert agent.config.variant == name and agent.num_timesteps == 0 and agent.env is not None, name
+        fields = {f.name for f in dataclasses.fields(agent.config)}
+        assert set(agent.config.unread_fields()) <= fields, name  # MethodConfig: names its own fields only
         if spec.learns:
             back = spec.load(agent.save(tmp_path / f"{name}.pt"), device="cpu")
             assert isinstance(back, Agent) and back.config.variant == name and back.num_timesteps == 0, name

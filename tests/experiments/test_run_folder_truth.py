@@ -142,3 +142,23 @@ def test_extending_an_sb3_run_says_its_schedules_follow_the_new_budget(tmp_path,
             "authors, DQN's epsilon) against this new budget, not the run's 16") in capsys.readouterr().err
     assert main(["train", "--resume", "--out", str(run), "--steps", "32", "--no-progress"]) == 0
     assert "SB3 measures" not in capsys.readouterr().err
+
+
+def test_a_set_key_the_method_never_reads_is_said(tmp_path, capsys):
+    """--set num_candidates for HPA-Mo (random exploration) changes nothing: train says so; HPA-MoEC,
+    which reads it, gets no note."""
+    from hpamoec.agents.config import HPAMoECConfig
+
+    assert HPAMoECConfig(exploration="random").unread_fields()["num_candidates"] == "exploration='uncertainty'"
+    assert "num_candidates" not in HPAMoECConfig().unread_fields()
+    assert HPAMoECConfig(init="uniform", lr_schedule="linear").unread_fields().keys() == {
+        "epsilon_start", "epsilon_end", "noise_std_start", "noise_std_end"}
+    small = [*TINY_SET, "--num-envs", "2", "--env-set", "duration=5", "--device", "cpu", "--no-progress",
+             "--steps", "16"]
+    assert main(["train", "--algo", "hpa-mo", "--preset", "cpu", *small, "--set", "init_scale=0.2",
+                 "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert ("note: hpa-mo never reads num_candidates (read only with exploration='uncertainty'), init_scale "
+            "(read only with init='uniform') under this config; config.json still records the value") in err
+    assert main(["train", "--algo", "hpa-moec", "--preset", "cpu", *small, "--out", str(tmp_path / "b")]) == 0
+    assert "never reads" not in capsys.readouterr().err

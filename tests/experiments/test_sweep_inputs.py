@@ -95,3 +95,12 @@ def test_set_in_a_sweep_without_learning_methods_is_said(tmp_path, capsys):
     err = capsys.readouterr().err
     assert ("note: --set was not used: it changes the learning methods' configs and this sweep has none "
             "(rule; the rule driver runs at its defaults)") in err
+
+
+def test_validate_overrides_names_the_keys_a_method_never_reads():
+    from hpamoec.experiments.sweep import validate_overrides
+
+    notes = validate_overrides({"hpa-moec": {"num_candidates": "2"}, "hpa-mo": {"num_candidates": "2"}}, "cpu")
+    assert notes == ["note: hpa-mo never reads num_candidates (read only with exploration='uncertainty') under this "
+                     "config; config.json still records the value"]
+    assert validate_overrides({"hpa-moec": {"lr_end_factor": "0.5"}}, "cpu", recipe="authors") == []

@@ -87,6 +87,10 @@ class SB3Config:
         "checkpoint_every": "[0, 1e12]", "lr_end_factor": "(0, 1]",
     }
 
+    def unread_fields(self) -> dict[str, str]:
+        """The fields the agent never reads under this config, each with the setting that reads it."""
+        return {"lr_end_factor": "lr_schedule='linear'"} if self.lr_schedule != "linear" else {}
+
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"{type(self).__name__}.{name} = {getattr(self, name)!r}: expected {expected}")

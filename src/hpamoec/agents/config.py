@@ -138,6 +138,22 @@ class HPAMoECConfig:
         "checkpoint_every": "[0, 1e12]", "lr_end_factor": "(0, 1]", "init_scale": "(0, 10]",
     }
 
+    def unread_fields(self) -> dict[str, str]:
+        """The fields the agent never reads under this config, each with the setting that reads it
+        (a ``--set`` of one changes nothing; train and sweep say so)."""
+        out: dict[str, str] = {}
+        if self.exploration == "uncertainty":
+            out |= dict.fromkeys(("epsilon_start", "epsilon_end", "noise_std_start", "noise_std_end"),
+                                 "exploration='random'")
+        else:
+            out |= dict.fromkeys(("num_candidates", "varsigma_start", "varsigma_end", "sigma_threshold",
+                                  "softmax_temperature", "normalize_gradient"), "exploration='uncertainty'")
+        if self.init != "uniform":
+            out["init_scale"] = "init='uniform'"
+        if self.lr_schedule != "linear":
+            out["lr_end_factor"] = "lr_schedule='linear'"
+        return out
+
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> None:
             raise ValueError(f"HPAMoECConfig.{name} = {getattr(self, name)!r}: expected {expected}")

@@ -27,6 +27,28 @@ import math
 from typing import Any, Mapping, Protocol, runtime_checkable
 
 
+class MethodConfig(Protocol):
+    """What every method's frozen config dataclass declares (HPAMoECConfig, the SB3 configs,
+    RuleConfig): ``variant``, the method's name; ``seed``; ``unread_fields()``, the fields its agent
+    never reads under the config's other settings, each with the setting that reads it (train and
+    sweep say so of a ``--set`` one)."""
+
+    variant: str
+    seed: int
+
+    def unread_fields(self) -> dict[str, str]: ...
+
+
+def unread_note(method: str, config: MethodConfig, keys: Any) -> str | None:
+    """The note for the ``keys`` given (--set) that ``config``'s agent never reads, or None."""
+    unread = config.unread_fields()
+    hit = [k for k in keys if k in unread]
+    if not hit:
+        return None
+    return (f"note: {method} never reads {', '.join(f'{k} (read only with {unread[k]})' for k in hit)} under this "
+            f"config; config.json still records the value")
+
+
 @runtime_checkable
 class Agent(Protocol):
     """The instance side of every method's agent, as train, evaluate, sweep, front and render read it.
@@ -38,7 +60,7 @@ class Agent(Protocol):
     (tests/agents/test_methods.py checks each).
     """
 
-    config: Any
+    config: MethodConfig
     env: Any
     num_timesteps: int
 

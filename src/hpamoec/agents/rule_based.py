@@ -86,6 +86,10 @@ class RuleConfig:
         check_types(self)
         check_ranges(self)
 
+    def unread_fields(self) -> dict[str, str]:
+        """Every field is read (the contract of every method config: agents/methods.py)."""
+        return {}
+
 
 def make_rule_config(overrides: dict | None = None) -> RuleConfig:
     return replace_checked(RuleConfig(), dict(overrides or {}))

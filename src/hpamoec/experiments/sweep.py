@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
-from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.agents.methods import METHODS, method_spec, unread_note
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
 from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
@@ -207,19 +207,22 @@ def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) 
 
 
 def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str,
-                       env_overrides: Mapping[str, Any] | None = None, recipe: str = "paper") -> None:
+                       env_overrides: Mapping[str, Any] | None = None, recipe: str = "paper") -> list[str]:
     """Resolve every method's config and env config now (one omega included), so an unknown key or a
-    bad value fails before any run starts."""
+    bad value fails before any run starts; returns the notes of keys a method never reads."""
+    notes = []
     for method, over in overrides.items():
         refuse_flag_keys(over)
         try:
-            method_spec(method).resolve(preset, dict(over), env_overrides, recipe)
+            agent_cfg, _ = method_spec(method).resolve(preset, dict(over), env_overrides, recipe)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{method}: {exc} (use --set METHOD:key=value for a key only some methods have)") from None
+        notes.append(unread_note(method, agent_cfg, over))
     if env_overrides and not overrides:  # only the rule driver: still check the env keys here
         from hpamoec.experiments.train import resolved_env_config
 
         resolved_env_config("rule", env_overrides)
+    return [n for n in notes if n]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1256,7 +1259,7 @@ def sweep(cfg: SweepConfig) -> Tracker:
         if method_spec(m).learns:
             over.setdefault(m, {})
     env_overrides = dict(cfg.env_overrides or {})
-    validate_overrides(over, preset, env_overrides, cfg.recipe)
+    notes = validate_overrides(over, preset, env_overrides, cfg.recipe)
     workers = max(1, int(cfg.workers or os.cpu_count() or 1))
     threads = 1 if cfg.torch_threads is None else int(cfg.torch_threads)  # 0: torch's default (no env setting)
     new = {"methods": methods, "seeds": [int(s) for s in cfg.seeds], "steps": int(cfg.steps), "preset": preset,
@@ -1277,6 +1280,8 @@ def sweep(cfg: SweepConfig) -> Tracker:
     wanted = runs_of({**settings, "methods": methods, "seeds": list(cfg.seeds)})
     todo = [(m, s) for m, s in wanted if not is_finished(run_dir_of(runs_dir, m, s), m, settings)]
     skipped = len(wanted) - len(todo)
+    for note in notes:  # after every refusal, so that a refusal stays one line
+        print(f"hpamoec sweep: {note}", file=sys.stderr, flush=True)
     if skipped:
         print(f"sweep {runs_dir}: {skipped} of {len(wanted)} runs already finished, skipping them", flush=True)
     return execute(runs_dir, todo, backend=cfg.backend, workers=workers, ray_address=cfg.ray_address, threads=threads,
