@@ -112,6 +112,8 @@ def test_every_agent_offers_the_instance_contract_and_loads_without_an_env(tmp_p
         assert agent.config.variant == name and agent.num_timesteps == 0 and agent.env is not None, name
         fields = {f.name for f in dataclasses.fields(agent.config)}
         assert set(agent.config.unread_fields()) <= fields, name  # MethodConfig: names its own fields only
+        defining = agent.config.variant_fields()
+        assert set(defining) <= fields and all(getattr(agent.config, k) == v for k, v in defining.items()), name
         if spec.learns:
             back = spec.load(agent.save(tmp_path / f"{name}.pt"), device="cpu")
             assert isinstance(back, Agent) and back.config.variant == name and back.num_timesteps == 0, name

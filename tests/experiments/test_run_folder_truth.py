@@ -160,5 +160,7 @@ def test_a_set_key_the_method_never_reads_is_said(tmp_path, capsys):
     err = capsys.readouterr().err
     assert ("note: hpa-mo never reads num_candidates (read only with exploration='uncertainty'), init_scale "
             "(read only with init='uniform') under this config; config.json still records the value") in err
+    assert ("num_critics=2 changes what defines hpa-mo (num_critics=1, agents/config.py VARIANTS): the run is not "
+            "the paper's hpa-mo") in err  # TINY_SET's num_critics=2
     assert main(["train", "--algo", "hpa-moec", "--preset", "cpu", *small, "--out", str(tmp_path / "b")]) == 0
     assert "never reads" not in capsys.readouterr().err

@@ -104,3 +104,7 @@ def test_validate_overrides_names_the_keys_a_method_never_reads():
     assert notes == ["note: hpa-mo never reads num_candidates (read only with exploration='uncertainty') under this "
                      "config; config.json still records the value"]
     assert validate_overrides({"hpa-moec": {"lr_end_factor": "0.5"}}, "cpu", recipe="authors") == []
+    assert validate_overrides({"hpa": {"num_critics": "1"}, "hpa-moec-no-eu": {"num_critics": "2"}}, "cpu") == []
+    assert validate_overrides({"hpa": {"scalarize": "false", "exploration": "random"}}, "cpu") == [
+        "note: scalarize=False changes what defines hpa (scalarize=True, agents/config.py VARIANTS): the run is not "
+        "the paper's hpa"]

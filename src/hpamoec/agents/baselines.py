@@ -87,6 +87,10 @@ class SB3Config:
         "checkpoint_every": "[0, 1e12]", "lr_end_factor": "(0, 1]",
     }
 
+    def variant_fields(self) -> dict[str, Any]:
+        """No field defines the method: the algorithm and action mode are the variant itself."""
+        return {}
+
     def unread_fields(self) -> dict[str, str]:
         """The fields the agent never reads under this config, each with the setting that reads it."""
         return {"lr_end_factor": "lr_schedule='linear'"} if self.lr_schedule != "linear" else {}

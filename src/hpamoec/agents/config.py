@@ -138,6 +138,11 @@ class HPAMoECConfig:
         "checkpoint_every": "[0, 1e12]", "lr_end_factor": "(0, 1]", "init_scale": "(0, 10]",
     }
 
+    def variant_fields(self) -> dict[str, Any]:
+        """The fields whose values define this config's method (VARIANTS): HPA-Mo is the method with
+        one critic and random exploration, so a --set of another value makes it another method."""
+        return dict(VARIANTS.get(self.variant, {}))
+
     def unread_fields(self) -> dict[str, str]:
         """The fields the agent never reads under this config, each with the setting that reads it
         (a ``--set`` of one changes nothing; train and sweep say so)."""

@@ -30,23 +30,33 @@ from typing import Any, Mapping, Protocol, runtime_checkable
 class MethodConfig(Protocol):
     """What every method's frozen config dataclass declares (HPAMoECConfig, the SB3 configs,
     RuleConfig): ``variant``, the method's name; ``seed``; ``unread_fields()``, the fields its agent
-    never reads under the config's other settings, each with the setting that reads it (train and
-    sweep say so of a ``--set`` one)."""
+    never reads under the config's other settings, each with the setting that reads it;
+    ``variant_fields()``, the fields whose values define the method (HPA-Mo: one critic, random
+    exploration). train and sweep say so of a ``--set`` of either kind (:func:`override_note`)."""
 
     variant: str
     seed: int
 
     def unread_fields(self) -> dict[str, str]: ...
 
+    def variant_fields(self) -> dict[str, Any]: ...
 
-def unread_note(method: str, config: MethodConfig, keys: Any) -> str | None:
-    """The note for the ``keys`` given (--set) that ``config``'s agent never reads, or None."""
-    unread = config.unread_fields()
+
+def override_note(method: str, config: MethodConfig, keys: Any) -> str | None:
+    """One note for the ``keys`` given (--set) that ``config``'s agent never reads, or that turn the
+    method into another one (a defining field set to another value); None when there are none."""
+    unread, defining = config.unread_fields(), config.variant_fields()
+    parts = []
     hit = [k for k in keys if k in unread]
-    if not hit:
-        return None
-    return (f"note: {method} never reads {', '.join(f'{k} (read only with {unread[k]})' for k in hit)} under this "
-            f"config; config.json still records the value")
+    if hit:
+        parts.append(f"{method} never reads {', '.join(f'{k} (read only with {unread[k]})' for k in hit)} under this "
+                     f"config; config.json still records the value")
+    changed = [k for k in keys if k in defining and getattr(config, k) != defining[k]]
+    if changed:
+        parts.append(f"{', '.join(f'{k}={getattr(config, k)!r}' for k in changed)} changes what defines {method} "
+                     f"({', '.join(f'{k}={defining[k]!r}' for k in changed)}, agents/config.py VARIANTS): the run "
+                     f"is not the paper's {method}")
+    return f"note: {'; '.join(parts)}" if parts else None
 
 
 @runtime_checkable

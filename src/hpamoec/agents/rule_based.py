@@ -90,6 +90,10 @@ class RuleConfig:
         """Every field is read (the contract of every method config: agents/methods.py)."""
         return {}
 
+    def variant_fields(self) -> dict[str, Any]:
+        """No field defines the method."""
+        return {}
+
 
 def make_rule_config(overrides: dict | None = None) -> RuleConfig:
     return replace_checked(RuleConfig(), dict(overrides or {}))

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
-from hpamoec.agents.methods import METHODS, method_spec, unread_note
+from hpamoec.agents.methods import METHODS, method_spec, override_note
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
 from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
@@ -217,7 +217,7 @@ def validate_overrides(overrides: Mapping[str, Mapping[str, str]], preset: str,
             agent_cfg, _ = method_spec(method).resolve(preset, dict(over), env_overrides, recipe)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{method}: {exc} (use --set METHOD:key=value for a key only some methods have)") from None
-        notes.append(unread_note(method, agent_cfg, over))
+        notes.append(override_note(method, agent_cfg, over))
     if env_overrides and not overrides:  # only the rule driver: still check the env keys here
         from hpamoec.experiments.train import resolved_env_config
 

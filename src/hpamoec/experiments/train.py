@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from hpamoec.agents.methods import METHODS, env_config_for, method_spec, unread_note
+from hpamoec.agents.methods import METHODS, env_config_for, method_spec, override_note
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS, check_fits, estimate_memory
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared, refuse_flag_keys
 from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
@@ -196,7 +196,7 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
                                                               eval_every, val_episodes)
     with claim_run_dir(run_dir, fresh=True, overwrite=overwrite):
         env = _start(run_dir, ours)
-        note = unread_note(method, agent_cfg, overrides or {})  # once the run is under way: refusals stay one line
+        note = override_note(method, agent_cfg, overrides or {})  # once the run is under way: refusals stay one line
         if note:
             print(f"hpamoec train: {note}", file=sys.stderr, flush=True)
         agent = spec.build(env, agent_cfg, run_dir=run_dir)
