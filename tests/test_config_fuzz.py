@@ -268,9 +268,20 @@ def test_sweep_parsers(seeds, methods, sets):
         assert_one_line(exc, "--set", "method")
 
 
+_NO_RULE = typing.TypeVar("_NO_RULE")  # a field type check_types has no rule for
+
+
 def test_check_types_knows_every_field_type():
-    """Every field of every config has a type the checker understands (its default passes)."""
+    """Every field of every config has a type the checker understands (its default passes; a type
+    without a rule raises TypeError, tested with one)."""
     for cls in AGENT_CLASSES:
         hints = typing.get_type_hints(cls)
         assert set(hints) >= set(field_names(cls))
         check_types(cls(variant="sac-h") if cls is sb3_config_class("sac-h") else cls())
+
+    @dataclasses.dataclass
+    class Odd:
+        x: _NO_RULE = 0
+
+    with pytest.raises(TypeError, match="no rule for the field type"):
+        check_types(Odd())

@@ -8,6 +8,7 @@ ValueError whose one-line message names the field; never another exception type.
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 
 import pytest
@@ -16,7 +17,7 @@ from hpamoec.agents.baselines import DQNConfig, PPOConfig, SACConfig
 from hpamoec.agents.config import HPAMoECConfig
 from hpamoec.agents.rule_based import RuleConfig
 from hpamoec.envs.config import resolve_config
-from hpamoec.utils.config import check_ranges, field_docs, in_range, ranges
+from hpamoec.utils.config import field_docs, in_range, ranges
 
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import given, settings  # noqa: E402
@@ -30,6 +31,17 @@ floats = st.one_of(st.sampled_from((0.0, -0.0, -1.0, 1.0, 2.0, 1e-300, 1e300, -1
                    st.floats(-1e3, 1e3))
 strings = st.one_of(st.sampled_from(("", "auto", "cpu", "relu", "tanh", "linear", "fused", "random", "sac-h", "dqn",
                                      "auto_0.1", "auto_-1", "1e400")), st.text(max_size=6))
+
+
+def _within(value, rule: str) -> bool:
+    """``value`` in the interval ``rule`` ("[0, 1]", "(0, inf)", "[1, 1e12]"), read here, apart
+    from utils.config's parser."""
+    lo, hi = (float(t) for t in rule[1:-1].split(","))
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float range
+        v = math.copysign(math.inf, value)
+    return (v >= lo if rule[0] == "[" else v > lo) and (v <= hi if rule[-1] == "]" else v < hi)
 
 
 def strategy(tp):
@@ -59,9 +71,22 @@ def test_hostile_values_construct_or_name_the_field(cls, data):
     except ValueError as exc:
         msg = str(exc)
         assert msg and "\n" not in msg, msg
-        assert any(f"{cls.__name__}.{n}" in msg for n in hints), msg
+        assert f"{cls.__name__}." in msg and any(n in msg for n in chosen), (chosen, msg)  # a drawn field's rule
         return
-    check_ranges(cfg)  # what constructs lies within every documented range
+    for name, rule in ranges(cls).items():  # what constructs lies within every documented range
+        value = getattr(cfg, name)
+        for v in value if isinstance(value, tuple) else () if value is None else (value,):
+            assert _within(v, rule), (name, v, rule)
+
+
+def test_the_cli_help_states_the_shared_fields_ranges(capsys):
+    from hpamoec.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for name in ("total_timesteps", "seed", "checkpoint_every"):
+        assert f"Valid: in {ranges(HPAMoECConfig)[name]}" in out, name
 
 
 @pytest.mark.parametrize("cls", CLASSES)
@@ -70,7 +95,7 @@ def test_every_numeric_field_has_a_documented_range(cls):
     for f in dataclasses.fields(cls):
         if hints[f.name] in NUMERIC:
             assert f.name in rules, f"{cls.__name__}.{f.name} has no documented range"
-            assert f"Valid: in {rules[f.name]}." in docs[f.name]  # the CLI's help states it
+            assert f"Valid: in {rules[f.name]}." in docs[f.name]  # field_docs states it
             assert in_range(0 if f.default == () else max(f.default) if isinstance(f.default, tuple) else f.default,
                             rules[f.name])
 

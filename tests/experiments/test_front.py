@@ -88,6 +88,7 @@ def test_omega_grid_and_refusals(tmp_path, capsys):
                        (["--set", "nope=1"], "nope"),
                        (["--ref-point", "0"], "--ref-point")):
         assert main([*base, *extra]) == 2, extra
+        one_line_error(capsys, msg)  # refused by its own check, not by another one
     assert not (tmp_path / "x").exists()  # refused before anything was written
     mine = tmp_path / "mine"
     mine.mkdir()

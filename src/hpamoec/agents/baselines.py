@@ -80,7 +80,7 @@ class SB3Config:
     checkpoint_every: int = doc("Transitions between checkpoints (0 = only at the end of learn).", 10_000)
     save_step_checkpoints: bool = doc("Also keep checkpoints/step_XXXXXXXX.pt (model only, no replay buffer).", True)
 
-    # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
+    # documented valid ranges (utils/config.py check_ranges; stated by field_docs and the shared flags' help)
     RANGES: ClassVar[dict[str, str]] = {
         "gamma": "[0, 1]", "learning_rate": "(0, inf)", "hidden_sizes": "[1, 8192]", "batch_size": "[1, 1048576]",
         "total_timesteps": "[1, 1e12]", "seed": "[0, 4294967295]", "log_interval": "[1, 1e12]",

@@ -125,7 +125,7 @@ class HPAMoECConfig:
     )
     check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
 
-    # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
+    # documented valid ranges (utils/config.py check_ranges; stated by field_docs and the shared flags' help)
     RANGES: ClassVar[dict[str, str]] = {
         "num_critics": "[1, 100]", "omega": "[0, 1]", "gamma": "[0, 1]", "critic_lr": "(0, inf)", "actor_lr": "(0, inf)",
         "loss_weights": "[0, 1000]", "tau": "(0, 1]", "hidden_sizes": "[1, 8192]", "buffer_size": "[1, 1e12]",

@@ -76,7 +76,7 @@ class RuleConfig:
     )
     seed: int = doc("Unused (the driver is deterministic); kept so every method config has a seed.", 0)
 
-    # documented valid ranges (utils/config.py check_ranges; field_docs and the CLI's help state them)
+    # documented valid ranges (utils/config.py check_ranges; stated by field_docs and the shared flags' help)
     RANGES: ClassVar[dict[str, str]] = {
         "lane_change_time": "(0, 60]", "politeness": "[0, 1]", "min_acc_gain": "[0, 10]", "max_braking_imposed": "[0, 20]",
         "delta": "(0, 100]", "target_speed": "[0, 100]", "seed": "[0, 4294967295]",

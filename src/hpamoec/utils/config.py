@@ -161,8 +161,12 @@ def _type_ok(value: Any, tp: Any) -> bool:
     if tp is int:
         return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     if tp is float:
-        return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-                and math.isfinite(float(value)))
+        if not isinstance(value, (int, float, np.integer, np.floating)) or isinstance(value, (bool, np.bool_)):
+            return False
+        try:
+            return math.isfinite(float(value))
+        except OverflowError:  # an int beyond any float (10**400 in a config.json): not a finite float
+            return False
     if tp is str:
         return isinstance(value, str)
     if origin is tuple or tp is tuple:
@@ -180,7 +184,9 @@ def _type_ok(value: Any, tp: Any) -> bool:
         return value in typing.get_args(tp)
     if origin is not None and isinstance(origin, type):
         return isinstance(value, origin)
-    return isinstance(value, tp) if isinstance(tp, type) else True
+    if isinstance(tp, type):
+        return isinstance(value, tp)
+    raise TypeError(f"check_types has no rule for the field type {tp!r}; add one to utils/config.py _type_ok")
 
 
 def check_types(cfg: Any) -> None:
