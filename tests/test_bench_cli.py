@@ -17,8 +17,11 @@ def _json_out(capsys, argv):
 @pytest.mark.slow
 def test_bench_sim_json(capsys):
     res = _json_out(capsys, ["bench", "sim", "--json", "--roads", "1,4", "--seconds", "0.2", "--serial-only"])
-    text = json.dumps(res)
-    assert "ratio" in text and "highway" in text
+    ref = res["reference"]["highway-env road"]
+    assert set(res["ours"]) == {"1", "4"}  # --serial-only: the serial kernel at each --roads, nothing else
+    for r in res["ours"].values():
+        assert r["ratio"] == pytest.approx(r["vehicle_ticks_per_s"] / ref["vehicle_ticks_per_s"])
+        assert r["ratio_cpu"] == pytest.approx(r["vehicle_ticks_per_cpu_s"] / ref["vehicle_ticks_per_cpu_s"])
 
 
 @pytest.mark.slow

@@ -86,26 +86,32 @@ def test_reward_terms_in_info_and_vector_reward_consistent():
     assert rs == pytest.approx(float(np.dot([0.4, 0.6], info2["vector_reward"])), abs=1e-6)
 
 
-@pytest.mark.parametrize("bad", [
-    (5, (np.zeros(2), np.zeros(2), np.zeros(2))),
-    (1, (np.zeros(2), np.array([0.0, 1.5]), np.zeros(2))),
-    (1, (np.zeros(2), np.array([np.nan, 0.0]), np.zeros(2))),
-    (1, (np.zeros(3), np.zeros(2), np.zeros(2))),
-    (1, (np.zeros(2), np.zeros(2))),
-    "LK",
+@pytest.mark.parametrize("bad, rule", [
+    ((5, (np.zeros(2), np.zeros(2), np.zeros(2))), r"action\[0\]: option \[5\] outside 0..2"),
+    ((1, (np.zeros(2), np.array([0.0, 1.5]), np.zeros(2))), r"action\[1\]\[1\]: \[0.0, 1.5\] outside \[-1, 1\]"),
+    ((1, (np.zeros(2), np.array([np.nan, 0.0]), np.zeros(2))), r"action\[1\]\[1\]: non-finite value"),
+    ((1, (np.zeros(3), np.zeros(2), np.zeros(2))), r"action\[1\]\[0\]: shape \(3,\), expected \(2,\)"),
+    ((1, (np.zeros(2), np.zeros(2))), r"expected three parameter boxes"),
+    ("LK", r"expected a pair \(option, \(params_LLC, params_LK, params_RLC\)\)"),
 ])
-def test_bad_hybrid_action_names_the_space(bad):
+def test_bad_hybrid_action_names_the_space(bad, rule):
+    # each bad action is refused by its own rule, and the message names the action space
     env = HighwayEnv(config=SHORT)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="Tuple"):
+    with pytest.raises(ValueError, match=rf"{rule}.*Tuple\(Discrete\(3\)"):
         env.step(bad)
 
 
-@pytest.mark.parametrize("mode,bad", [("continuous", [0.0, 2.0]), ("continuous", [0.0]), ("meta", 7), ("meta", 1.5), ("box-hybrid", [np.inf, 0, 0])])
-def test_bad_actions_other_modes(mode, bad):
+@pytest.mark.parametrize("mode,bad,rule", [
+    ("continuous", [0.0, 2.0], r"\[0.0, 2.0\] outside \[-1, 1\]; expected an element of Box"),
+    ("continuous", [0.0], r"shape \(1,\), expected \(2,\)"),
+    ("meta", 7, r"option \[7\] outside 0..4; expected an element of Discrete\(5\)"),
+    ("meta", 1.5, r"1.5 is not an integer option"),
+    ("box-hybrid", [np.inf, 0, 0], r"non-finite value in \[inf, 0.0, 0.0\]")])
+def test_bad_actions_other_modes(mode, bad, rule):
     env = HighwayEnv(config={**SHORT, "action": {"type": mode}})
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="expected"):
+    with pytest.raises(ValueError, match=rule):
         env.step(bad)
 
 

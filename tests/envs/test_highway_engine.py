@@ -407,8 +407,10 @@ def test_native_actiontype_and_observationtype_in_highway_v0():
         short = np.array([-1.0, 0.0], np.float32)  # l = l_min: the change is done within the decision step
         for _ in range(3):
             obs, r, term, trunc, info = env.step((option, (short,) * 3))
+            assert not term, "the ego crashed during its lane change (seed 0's scene has room for it)"
             option = 1
-        assert abs(u.vehicle.position[1] - y0) == pytest.approx(4.0, abs=0.5) or term
+        assert abs(u.vehicle.position[1] - y0) == pytest.approx(4.0, abs=0.5)  # one lane width over
+        assert u.vehicle.lane_index[2] == lane0 + (-1 if lane0 > 0 else 1)
         assert np.all(np.abs(obs) <= 1.0)
     finally:
         use_hpamoec_types(False)

@@ -80,7 +80,12 @@ def test_export_rewrites_the_machine_paths_of_older_json_and_keeps_the_rest(tmp_
     sweep_json = '{"methods": ["hpa"], "seeds": [0], "steps": 1, "scenarios": ["sim", "highd"],\n "highd_dir": "/work/h"}'
     (runs / "sweep.json").write_text(sweep_json)
     export(runs, tmp_path / "dest")
-    assert json.loads((tmp_path / "dest" / "sweep.json").read_text())["highd_dir"] == "h"
+    assert json.loads((tmp_path / "dest" / "sweep.json").read_text()) == {**json.loads(sweep_json), "highd_dir": "h"}
+    portable = _fake_sweep(tmp_path / "p")  # its eval JSON names no machine path: copied as it is
+    (portable / "hpa" / "seed0" / "eval" / "sim.json").write_text('{"episodes": 1,   "checkpoint": "checkpoints/latest.pt"}')
+    export(portable, tmp_path / "dest2")
+    for f in ("sweep.json", "hpa/seed0/eval/sim.json", "hpa/seed0/done.json"):
+        assert (tmp_path / "dest2" / f).read_bytes() == (portable / f).read_bytes(), f
 
 
 

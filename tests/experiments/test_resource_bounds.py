@@ -50,5 +50,11 @@ def test_check_fits_names_estimate_and_machine():
 
 
 def test_available_memory_is_known_on_linux():
+    import os
+
+    if not os.path.exists("/proc/meminfo"):
+        pytest.skip("no /proc/meminfo (not Linux)")
+    kib = [int(line.split()[1]) for line in open("/proc/meminfo") if line.startswith("MemAvailable:")]
     mem = available_memory()
-    assert mem is None or mem > 2**20
+    assert mem is not None and mem > 2**20
+    assert abs(mem - kib[0] * 1024) < 2**28  # the same reading, give or take what changed in between

@@ -160,10 +160,13 @@ def test_resume_finishes_an_interrupted_run(tmp_path, method):
     assert ckpt["counters"]["num_timesteps"] >= 160
     conf = json.loads((out / "config.json").read_text())
     assert conf["method"] == method and conf["train"]["steps"] == 160 and conf["env_config"]["duration"] == 10
-    rows = read_csv(out / "episodes.csv") if (out / "episodes.csv").exists() else []
+    rows = read_csv(out / "episodes.csv")
     steps = [int(r["step"]) for r in rows]
-    assert steps == sorted(steps)
+    assert steps and steps == sorted(steps)  # 10 s episodes: several ended in 160 transitions
     # resuming a finished run is a no-op; a larger --steps extends it
+    before = (out / "episodes.csv").read_bytes()
+    assert resume(out)[0].num_timesteps == ckpt["counters"]["num_timesteps"]
+    assert (out / "episodes.csv").read_bytes() == before
     if method == "sac-h":
         agent, _ = resume(out, steps=192)
         assert agent.num_timesteps == 192
