@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import shutil
 import signal
 import subprocess
@@ -180,13 +181,15 @@ def test_evaluation_without_any_env_config_is_an_error(trained, tmp_path, capsys
 # ---------------------------------------------------------------------------------------------
 # item 6: one-line errors
 # ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("damage", ["truncated", "empty", "random"])
+@pytest.mark.parametrize("damage", ["truncated", "empty", "random", "random-454"])
 def test_a_corrupt_latest_checkpoint_is_one_line(trained, tmp_path, capsys, damage):
+    # random-454: bytes whose unpickling runs out of memory and prints a SystemError on its way
+    # (it once made the message two lines)
     run = copy_run(trained, tmp_path)
     ckpt = run / "checkpoints" / "latest.pt"
     data = ckpt.read_bytes()
-    ckpt.write_bytes({"truncated": data[: len(data) // 2], "empty": b"",
-                      "random": os.urandom(4096)}[damage])
+    ckpt.write_bytes({"truncated": data[: len(data) // 2], "empty": b"", "random": os.urandom(4096),
+                      "random-454": random.Random(454).randbytes(4096)}[damage])
     assert main(["evaluate", str(run), "--episodes", "2", "--no-progress"]) == 2
     one_line_error(capsys, str(ckpt))
     assert main(["train", "--resume", "--out", str(run), "--no-progress"]) == 2

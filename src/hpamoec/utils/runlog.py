@@ -37,6 +37,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import threading
 import time
 from pathlib import Path
@@ -362,13 +363,19 @@ def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
     header = read_torch_header(path)
     if header is not None:
         return header
+    import contextlib
+    import io
+
     import torch  # a checkpoint written before headers existed: read it whole
 
+    said = io.StringIO()  # unpickling some random bytes prints a SystemError to sys.stderr before it fails
     try:
-        data = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:
+        with contextlib.redirect_stderr(said):
+            data = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # the one line below says it all; what the unpickler printed is dropped
         detail = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise ValueError(f"{path} is not a readable hpamoec checkpoint (damaged or truncated: {detail})") from None
+    sys.stderr.write(said.getvalue())  # a load that worked: its warnings, as they were
     if not isinstance(data, dict) or "format" not in data:
         raise ValueError(f"{path} is not an hpamoec checkpoint")
     return checkpoint_header(data)
