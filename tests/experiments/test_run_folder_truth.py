@@ -153,14 +153,13 @@ def test_a_set_key_the_method_never_reads_is_said(tmp_path, capsys):
     assert "num_candidates" not in HPAMoECConfig().unread_fields()
     assert HPAMoECConfig(init="uniform", lr_schedule="linear").unread_fields().keys() == {
         "epsilon_start", "epsilon_end", "noise_std_start", "noise_std_end"}
-    small = [*TINY_SET, "--num-envs", "2", "--env-set", "duration=5", "--device", "cpu", "--no-progress",
-             "--steps", "16"]
-    assert main(["train", "--algo", "hpa-mo", "--preset", "cpu", *small, "--set", "init_scale=0.2",
+    assert TRAIN[:3] == ["train", "--algo", "hpa-moec"]
+    assert main(["train", "--algo", "hpa-mo", *TRAIN[3:], "--steps", "16", "--set", "init_scale=0.2",
                  "--out", str(tmp_path / "a")]) == 0
     err = capsys.readouterr().err
     assert ("note: hpa-mo never reads num_candidates (read only with exploration='uncertainty'), init_scale "
             "(read only with init='uniform') under this config; config.json still records the value") in err
     assert ("num_critics=2 changes what defines hpa-mo (num_critics=1, agents/config.py VARIANTS): the run is not "
             "the paper's hpa-mo") in err  # TINY_SET's num_critics=2
-    assert main(["train", "--algo", "hpa-moec", "--preset", "cpu", *small, "--out", str(tmp_path / "b")]) == 0
+    assert main([*TRAIN, "--steps", "16", "--out", str(tmp_path / "b")]) == 0
     assert "never reads" not in capsys.readouterr().err

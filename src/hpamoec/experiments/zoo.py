@@ -91,7 +91,6 @@ def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: li
     config = read_run_config(run_dir / "config.json", required=("method", "preset", "train"))
     train = config["train"]
     method = config["method"]
-    best_step = None
     test: dict[str, Any] = {}
     for scenario in ("sim", "highd"):  # sim is required, highd shown when the sweep tested it
         info = read_json(run_dir / "eval" / f"{scenario}_best.json")
@@ -108,11 +107,10 @@ def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: li
                              f"{int(info['num_timesteps']):,}, but checkpoints/best.pt is of step {checkpoint_step:,}; "
                              f"test it again (hpamoec evaluate {run_dir / 'checkpoints' / 'best.pt'} --out "
                              f"{run_dir / 'eval' / f'{scenario}_best.csv'}, with the sweep's --episodes)")
-        best_step = checkpoint_step
-    validation = _validation_at(run_dir / "progress.csv", best_step)
+    validation = _validation_at(run_dir / "progress.csv", checkpoint_step)
     return {"method": method, "label": method_spec(method).label, "recipe": train.get("recipe", "paper"),
             "preset": config["preset"], "steps": int(train["steps"]), "seed": int(train["seed"]),
-            "checkpoint": "best", "best_step": best_step,
+            "checkpoint": "best", "best_step": checkpoint_step,
             "selection": f"the highest mean validation return_base of {int(train['val_episodes'])} episodes "
                          f"(seeds 2,000,000 + k) every {int(train['eval_every']):,} transitions",
             "validation": validation, "test": test,
