@@ -344,3 +344,44 @@ def test_a_report_again_into_its_folder_removes_what_it_no_longer_writes(stats_s
     assert second == first - figures
     assert {p.name for p in out.iterdir()} == second | {"notes.md"}
     assert f"removed {len(figures) + 1} file(s) of an earlier report" in capsys.readouterr().err
+
+
+def test_health_is_each_seeds_mean_over_its_last_tenth_of_training(stats_sweep, tmp_path):
+    """HPA-MoEC seeds 0-1 log health rows at steps 10..100; each seed's value is the mean of its rows
+    at steps >= 90 (of the last logged 100). Seed 2 trained before the signals existed (no column)
+    and is not in the table; SAC-H logs no actor and so gets a dash there. A share above 1 is a
+    one-line error naming the file, the line and the column."""
+    steps = np.arange(10, 101, 10)
+    want = {}
+    for seed in range(2):
+        sat = 0.01 * steps / 10 + 0.1 * seed  # 0.11 .. 0.2 on seed 1
+        pd.DataFrame({"step": steps, "health/critic_w1_abs": 0.05 + 0.001 * steps, "health/critic_saturated": sat,
+                      "health/top_option_share": 0.5}).to_csv(stats_sweep / "hpa-moec" / f"seed{seed}" / "progress.csv",
+                                                             index=False)
+        want[seed] = (np.mean(0.05 + 0.001 * steps[-2:]), np.mean(sat[-2:]))
+    pd.DataFrame({"step": steps, "train/critic_loss": 1.0}).to_csv(stats_sweep / "hpa-moec" / "seed2" / "progress.csv",
+                                                                  index=False)
+    pd.DataFrame({"step": steps, "health/critic_w1_abs": 0.2, "health/actor_w1_abs": np.nan}).to_csv(
+        stats_sweep / "sac-h" / "seed0" / "progress.csv", index=False)
+    runs, _ = rp.discover_sweeps(stats_sweep)
+    rows = {(r["method"], r["run_seed"], r["signal"]): r for r in rp.health_rows(runs)}
+    assert {(m, s) for m, s, _ in rows} == {("hpa-moec", 0), ("hpa-moec", 1), ("sac-h", 0)}
+    for seed, (w, sat) in want.items():
+        assert rows[("hpa-moec", seed, "critic_w1_abs")]["value"] == pytest.approx(w)
+        r = rows[("hpa-moec", seed, "critic_saturated")]
+        assert (r["value"], r["rows"], r["from_step"], r["to_step"]) == (pytest.approx(sat), 2, 90, 100)
+    assert ("sac-h", 0, "actor_w1_abs") not in rows and ("hpa-moec", 0, "pinned_params") not in rows
+    res = rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    assert {"health.csv", "health.md"} <= {Path(f).name for f in res["files"]}
+    md = (tmp_path / "rep" / "health.md").read_text()
+    hpa = next(line for line in md.splitlines() if line.startswith("| HPA-MoEC |"))
+    sats = [100 * want[s][1] for s in range(2)]
+    assert hpa == (f"| HPA-MoEC | {np.mean([want[s][0] for s in range(2)]):.3f} [{want[0][0]:.3f}, {want[1][0]:.3f}] | – | "
+                   f"{np.mean(sats):.1f} [{sats[0]:.1f}, {sats[1]:.1f}] | – | 50.0 [50.0, 50.0] | – | 2: 0,1 |")
+    assert next(line for line in md.splitlines() if line.startswith("| SAC-H |")) == "| SAC-H | 0.200 | – | – | – | – | – | 1: 0 |"
+    assert "## Training health" in (tmp_path / "rep" / "report.md").read_text()
+    bad = pd.read_csv(stats_sweep / "hpa-moec" / "seed1" / "progress.csv")
+    bad.loc[3, "health/critic_saturated"] = 1.5
+    bad.to_csv(stats_sweep / "hpa-moec" / "seed1" / "progress.csv", index=False)
+    with pytest.raises(ValueError, match=r"seed1/progress.csv line 5: column 'health/critic_saturated' = 1.5 is outside \[0, 1\]"):
+        rp.make_report(stats_sweep, tmp_path / "rep3", figures=False)

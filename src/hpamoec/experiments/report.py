@@ -21,6 +21,8 @@ epistemic uncertainty) and writes to ``REPORT_DIR`` (default ``RUNS_DIR/report``
 - with ``--eval-at`` milestones: ``budget.csv`` / ``table_budget.md`` (test metrics against the
   training budget) and ``trend.csv`` / ``trend.md`` ("does training help?": each method's final
   budget minus its first milestone, paired by seed, :func:`trend_rows`).
+- ``health.csv`` / ``health.md``: each learning run's training-health signals over its last 10 % of
+  training (:func:`health_rows`), where its progress.csv logged them.
 
 How a table cell is computed: for every seed, the metric over that seed's test episodes (the
 mean; for CR per step the pooled rate ``100 * unsafe episodes / decision steps``, as
@@ -175,7 +177,10 @@ EPISODE_RANGES = {"step": (0, math.inf, "a step"), "return_base": (-math.inf, ma
 PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.inf, "a weight >= 0"),
                    "train/explore_share": (0, 1, "a share"),
                    **{k: (0, math.inf, "a variance") for k in ("train/sigma2_e", "train/sigma2_e_o0",
-                                                             "train/sigma2_e_o1", "train/sigma2_e_o2")}}
+                                                             "train/sigma2_e_o1", "train/sigma2_e_o2")},
+                   **{f"health/{k}": (0, math.inf if k.endswith("_abs") else 1, "a mean |w|" if k.endswith("_abs") else "a share")
+                      for k in ("critic_w1_abs", "actor_w1_abs", "critic_saturated", "critic_dead_units",
+                                "top_option_share", "pinned_params")}}
 _REDO = "delete it and re-run the sweep to redo it"
 
 
@@ -986,6 +991,60 @@ def trend_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+# (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
+HEALTH_SIGNALS = (("critic_w1_abs", "critic |w₁|", "abs"), ("actor_w1_abs", "actor |w₁|", "abs"),
+                  ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
+                  ("critic_dead_units", "critic dead units [%]", "share"),
+                  ("top_option_share", "top greedy option [%]", "share"),
+                  ("pinned_params", "parameters beyond ±0.99 [%]", "share"))
+
+
+def health_rows(runs: Mapping[str, Mapping[int, Path]], fraction: float = LATE_FRACTION) -> list[dict[str, Any]]:
+    """The training-health signals (``health/*`` of progress.csv; docs/agent.md, "Training health")
+    at the end of training: per learning method, seed and signal, the mean over the progress rows
+    that logged it at steps >= ``fraction`` x the run's last logged step (one row moves with the
+    newest 256 replay rows; the last 10 % is the window of the checkpoint-sensitivity table).
+    A run whose progress.csv has no ``health/*`` column (trained before the signals were logged)
+    and a signal a method does not have (NaN: DQN's actor, SAC-C's options) give no row."""
+    rows = []
+    for method in [m for m in METHODS if m in runs and method_spec(m).learns]:
+        for seed, run_dir in sorted(runs[method].items()):
+            p = run_dir / "progress.csv"
+            if not p.exists():
+                continue
+            df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
+            for key, _, _ in HEALTH_SIGNALS:
+                col = f"health/{key}"
+                if col not in df:
+                    continue
+                logged = df.dropna(subset=[col])
+                if not len(logged):
+                    continue
+                last = float(logged["step"].max())
+                late = logged[logged["step"] >= fraction * last]
+                rows.append({"method": method, "run_seed": int(seed), "signal": key, "value": float(late[col].mean()),
+                             "rows": len(late), "from_step": int(late["step"].min()), "to_step": int(last)})
+    return rows
+
+
+def health_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
+    """One row per method: each signal's mean over seeds [min, max over seeds] (shares in %), and
+    the seeds that logged them."""
+    heads = " | ".join(h for _, h, _ in HEALTH_SIGNALS)
+    lines = [f"| Method | {heads} | seeds |", "|---|" + ":---:|" * len(HEALTH_SIGNALS) + "---|"]
+    for method in dict.fromkeys(r["method"] for r in rows):
+        mine = [r for r in rows if r["method"] == method]
+        cells = []
+        for key, _, kind in HEALTH_SIGNALS:
+            v = np.array([r["value"] for r in mine if r["signal"] == key]) * (100.0 if kind == "share" else 1.0)
+            fmt = "{:.1f}" if kind == "share" else "{:.3f}"
+            cells.append("–" if not len(v) else fmt.format(v.mean()) + (
+                f" [{fmt.format(v.min())}, {fmt.format(v.max())}]" if len(v) > 1 else ""))
+        seeds = sorted({r["run_seed"] for r in mine})
+        lines.append(f"| {plain_label(method)} | " + " | ".join(cells) + f" | {len(seeds)}: {','.join(map(str, seeds))} |")
+    return "\n".join(lines)
+
+
 def figure_budget(btab, group: str, path: Path) -> Path | None:
     """Test metrics (sim) against training transitions: mean over seeds and its 95 % bootstrap CI;
     the rule driver as a dashed line."""
@@ -1115,13 +1174,12 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
             md += ["## Test metrics against the training budget", "", text]
             trend = trend_rows(budget_episodes)
             if trend:
-                files.append(atomic_write_text(out / "trend.csv", pd.DataFrame(trend).to_csv(index=False)))
                 text = (f"**Does training help?** (test with rule-based SVs, the {int(btab['episodes'].max())} "
                         f"test episodes of each point; per seed the final budget's value minus the first "
                         f"milestone's, then the mean over seeds [95 % paired-t CI]; *improves* / *worsens*: the "
                         f"CI lies on the metric's better / worse side of 0)\n\n{trend_markdown(trend)}\n")
-                files.append(atomic_write_text(out / "trend.md", text))
-                md += ["## Does training help? First milestone against the final budget", "", text]
+                _write_section(out, "trend", trend, text, "Does training help? First milestone against the final budget",
+                               files, md)
             late = late_window_per_seed(budget_episodes, int(settings["steps"]))
             if len(late):
                 comp, claims = claims_for(late, train_ret, "sim")
@@ -1137,6 +1195,14 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
                         f"{interval_markdown(interval_table(late), 'sim')}\n\n{claims_markdown(comp, claims)}\n")
                 files.append(atomic_write_text(out / "claims_late_sim.md", text))
                 md += [f"## Checkpoint sensitivity: the last {100 * (1 - LATE_FRACTION):g} % of training", "", text]
+    health = health_rows(runs)
+    if health:
+        text = (f"**Training health at the end of training** (progress.csv `health/*` on the newest 256 replay rows, "
+                f"docs/agent.md \"Training health\"; per seed the mean over its rows in the last "
+                f"{100 * (1 - LATE_FRACTION):g} % of training, then the mean over seeds [min, max over seeds]; – : not "
+                f"logged for that method; runs trained before the signals existed are not in it)\n\n"
+                f"{health_markdown(health)}\n")
+        _write_section(out, "health", health, text, "Training health", files, md)
     if figures:
         figs: list[tuple[str, Path | None]] = []
         if btab is not None:
@@ -1169,13 +1235,25 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
     return {"files": files, "summary": summary, "per_seed": per_seed, "episodes": episodes, "out": out}
 
 
+def _write_section(out: Path, stem: str, rows: Sequence[Mapping[str, Any]], text: str, heading: str,
+                   files: list[Path], md: list[str]) -> None:
+    """``rows`` to ``out/<stem>.csv``, ``text`` to ``out/<stem>.md`` and under ``heading`` in report.md."""
+    import pandas as pd
+
+    from hpamoec.utils.io import atomic_write_text
+
+    files.append(atomic_write_text(out / f"{stem}.csv", pd.DataFrame(rows).to_csv(index=False)))
+    files.append(atomic_write_text(out / f"{stem}.md", text))
+    md += [f"## {heading}", "", text]
+
+
 def report_file_names() -> set[str]:
     """Every file name :func:`make_report` can write. A re-run into the same folder removes those of
     them it did not write this time (say ``--no-figures``, or a scenario gone from the sweep), so the
     folder never mixes two reports; files of other names (notes of one's own) are left alone."""
     names = {SETTINGS_FILE, "summary.csv", "per_seed.csv", "intervals.csv", "claims.csv", "budget.csv",
              "table_budget.md", "trend.csv", "trend.md", "late_per_seed.csv", "claims_late.csv",
-             "claims_late_sim.md", "report.md", "fig_eu.png", "fig_exploration.png"}
+             "claims_late_sim.md", "health.csv", "health.md", "report.md", "fig_eu.png", "fig_exploration.png"}
     for group in GROUPS:
         names |= {f"fig_budget_{group}.png", f"fig_train_{group}.png"}
         for scenario in REPORT_SCENARIOS:
