@@ -209,3 +209,29 @@ def test_a_missing_per_seed_csv_is_refused_before_anything_is_written(two_report
     assert main(["compare", f"p={paper}", "--out", str(tmp_path / "cmp")]) == 2
     assert f"{paper / 'per_seed.csv'} does not exist" in capsys.readouterr().err
     assert not (tmp_path / "cmp").exists()
+
+
+def test_reports_of_one_method_are_compared_seed_by_seed_with_no_claims(stats_sweep, tmp_path, capsys):
+    """A sweep of HPA-MoEC alone (the size check's shape) has no claim to test: its report still
+    writes claims.csv (the header, no rows), and `compare` of two such reports has no verdict table
+    and pairs the metrics seed by seed. ``big`` is ``small`` with AR 0.05 higher."""
+    small, big = tmp_path / "small", tmp_path / "big"
+    for d, shift in ((small, 0.0), (big, 0.05)):
+        shutil.copytree(stats_sweep / "hpa-moec", d / "hpa-moec")
+        s = json.loads((stats_sweep / "sweep.json").read_text())
+        (d / "sweep.json").write_text(json.dumps({**s, "methods": ["hpa-moec"]}))
+        for seed in range(3):
+            p = d / "hpa-moec" / f"seed{seed}" / "eval" / "sim.csv"
+            df = pd.read_csv(p)
+            df.assign(AR=df["AR"] + shift).to_csv(p, index=False)
+        rp.make_report(d, tmp_path / f"rep_{d.name}", figures=False)
+    claims = pd.read_csv(tmp_path / "rep_small" / "claims.csv")
+    assert claims.empty and list(claims.columns)[:3] == ["scenario", "claim", "metric"]
+    out = tmp_path / "cmp"
+    assert main(["compare", f"cpu={tmp_path / 'rep_small'}", f"paper={tmp_path / 'rep_big'}", "--out", str(out)]) == 0
+    assert pd.read_csv(out / "verdicts.csv").empty  # no claim had anything to compare
+    md = (out / "verdicts.md").read_text()
+    assert "**Test with rule-based SVs" not in md and "No claim could be tested in these reports" in md
+    pairs = pd.read_csv(out / "pairs.csv")
+    ar = pairs[(pairs["metric"] == "AR") & (pairs["label"] == "paper")].set_index("run_seed")
+    assert ar["delta"].to_list() == pytest.approx([0.05, 0.05, 0.05])

@@ -199,6 +199,9 @@ def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = ()
         head.append(f"Settings not known for {', '.join(unknown)} (a report made before settings.json was written): "
                     f"not checked that its test episodes are the others'.")
     head += [f"Unfinished runs, {line}." for line in unfinished]
+    if not blocks:  # e.g. reports of one method each (the size check): their metrics are paired in metrics.md, pairs.md
+        blocks = ["No claim could be tested in these reports (each pairs two methods over 2+ shared seeds); the "
+                  "columns' metrics are side by side in metrics.md, seed by seed in pairs.md."]
     return "\n\n".join([legend, " ".join(head), *blocks]) + "\n"
 
 

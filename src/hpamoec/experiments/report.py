@@ -1163,8 +1163,12 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
                     f"training curve's mean, the same in every scenario)\n\n{claims_markdown(comp, claims)}\n")
             files.append(atomic_write_text(out / f"claims_{scenario}.md", text))
             md += [f"## Intervals and claims: {SCENARIO_TITLES.get(scenario, scenario)}", "", text]
-        if comparisons:
-            files.append(atomic_write_text(out / "claims.csv", pd.DataFrame(comparisons).to_csv(index=False)))
+        if scenarios:  # with its header even when no comparison could be made (a sweep of one method):
+            # `hpamoec compare` then shows "not tested" and still pairs the metrics seed by seed
+            from hpamoec.experiments.stats import COMPARISON_FIELDS
+
+            claims_df = pd.DataFrame(comparisons) if comparisons else pd.DataFrame(columns=["scenario", *COMPARISON_FIELDS])
+            files.append(atomic_write_text(out / "claims.csv", claims_df.to_csv(index=False)))
         if len(budget_episodes):
             btab = budget_table(budget_episodes)
             files.append(atomic_write_text(out / "budget.csv", btab.to_csv(index=False)))

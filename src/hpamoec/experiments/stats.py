@@ -170,6 +170,12 @@ def claim_verdict(verdicts: Sequence[str], expected: int | None = None) -> str:
     return "inconclusive"
 
 
+#: The fields of one paired comparison (:func:`evaluate_claims`'s first result; the report's claims.csv
+#: adds ``scenario`` in front).
+COMPARISON_FIELDS = ("claim", "metric", "method", "other", "direction", "mean_method", "mean_other", "delta",
+                     "ci_lo", "ci_hi", "p_paired_t", "seeds", "verdict")
+
+
 def evaluate_claims(values: Mapping[tuple[str, str], Mapping[int, float]], claims: Sequence[Claim] = CLAIMS):
     """``values[(method, metric)] = {seed: value}`` -> (rows per comparison, rows per claim).
 
