@@ -992,7 +992,7 @@ def trend_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 # (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
-HEALTH_SIGNALS = (("critic_w1_abs", "critic |w₁|", "abs"), ("actor_w1_abs", "actor |w₁|", "abs"),
+HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
                   ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
                   ("critic_dead_units", "critic dead units [%]", "share"),
                   ("top_option_share", "top greedy option [%]", "share"),
