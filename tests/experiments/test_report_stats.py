@@ -267,7 +267,7 @@ def test_report_names_the_runs_it_leaves_out_because_they_are_not_finished(stats
     # left out even where some of their tests exist (seed 1's sim.csv, sac-h seed 2's final test)
     seeds = res["per_seed"].groupby("method")["run_seed"].apply(lambda x: sorted(set(x))).to_dict()
     assert seeds == {"hpa-moec": [0], "sac-h": [0, 1], "rule": [0]}
-    assert not (tmp_path / "rep2" / "claims.csv").exists()  # one seed shared by the two methods: nothing to pair
+    assert pd.read_csv(tmp_path / "rep2" / "claims.csv").empty  # one seed shared by the two methods: nothing to pair
 
 
 def test_a_report_of_no_finished_run_is_refused(stats_sweep, tmp_path):
