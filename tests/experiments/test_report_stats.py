@@ -364,7 +364,7 @@ def test_health_is_each_seeds_mean_over_its_last_tenth_of_training(stats_sweep, 
     pd.DataFrame({"step": steps, "health/critic_w1_abs": 0.2, "health/actor_w1_abs": np.nan}).to_csv(
         stats_sweep / "sac-h" / "seed0" / "progress.csv", index=False)
     runs, _ = rp.discover_sweeps(stats_sweep)
-    rows = {(r["method"], r["run_seed"], r["signal"]): r for r in rp.health_rows(runs)}
+    rows = {(r["method"], r["run_seed"], r["signal"]): r for r in rp.health_rows(rp.check_training_logs(runs))}
     assert {(m, s) for m, s, _ in rows} == {("hpa-moec", 0), ("hpa-moec", 1), ("sac-h", 0)}
     for seed, (w, sat) in want.items():
         assert rows[("hpa-moec", seed, "critic_w1_abs")]["value"] == pytest.approx(w)

@@ -174,13 +174,18 @@ EVAL_RANGES: dict[str, tuple[float, float, str]] = {
 EPISODE_RANGES = {"step": (0, math.inf, "a step"), "return_base": (-math.inf, math.inf, "a return"),
                   "return_total": (-math.inf, math.inf, "a return"),
                   **{k: EVAL_RANGES[k] for k in ("AS", "CR_episode", "collision", "offroad", "steps")}}
+# (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
+HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
+                  ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
+                  ("critic_dead_units", "critic dead units [%]", "share"),
+                  ("top_option_share", "top greedy option [%]", "share"),
+                  ("pinned_params", "parameters beyond ±0.99 [%]", "share"))
 PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.inf, "a weight >= 0"),
                    "train/explore_share": (0, 1, "a share"),
                    **{k: (0, math.inf, "a variance") for k in ("train/sigma2_e", "train/sigma2_e_o0",
                                                              "train/sigma2_e_o1", "train/sigma2_e_o2")},
-                   **{f"health/{k}": (0, math.inf if k.endswith("_abs") else 1, "a mean |w|" if k.endswith("_abs") else "a share")
-                      for k in ("critic_w1_abs", "actor_w1_abs", "critic_saturated", "critic_dead_units",
-                                "top_option_share", "pinned_params")}}
+                   **{f"health/{k}": (0, math.inf, "a mean |w|") if kind == "abs" else (0, 1, "a share")
+                      for k, _, kind in HEALTH_SIGNALS}}
 _REDO = "delete it and re-run the sweep to redo it"
 
 
@@ -319,15 +324,19 @@ def unfinished_runs(runs: Mapping[str, Mapping[int, Path]], settings: Mapping[st
     return out
 
 
-def check_training_logs(runs: Mapping[str, Mapping[int, Path]]) -> None:
+def check_training_logs(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dict[int, Any]]:
     """Read and check every learning run's episodes.csv and progress.csv (what the figures and the
-    training returns use), so a damaged one is refused before the report writes anything."""
+    training returns use), so a damaged one is refused before the report writes anything; returns
+    the progress.csv frames read, ``{method: {seed: DataFrame}}`` (runs without one left out)."""
+    progress: dict[str, dict[int, Any]] = {}
     for method, seeds in runs.items():
-        for run_dir in seeds.values():
+        for seed, run_dir in seeds.items():
             if (run_dir / "episodes.csv").exists() and method_spec(method).learns:
                 read_episodes(run_dir / "episodes.csv")
             if (run_dir / "progress.csv").exists():
-                read_table(run_dir / "progress.csv", ranges=PROGRESS_RANGES, sparse=True)
+                progress.setdefault(method, {})[seed] = read_table(run_dir / "progress.csv", ranges=PROGRESS_RANGES,
+                                                                   sparse=True)
+    return progress
 
 
 def _tagged(df, **front):
@@ -991,28 +1000,17 @@ def trend_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-# (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
-HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
-                  ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
-                  ("critic_dead_units", "critic dead units [%]", "share"),
-                  ("top_option_share", "top greedy option [%]", "share"),
-                  ("pinned_params", "parameters beyond ±0.99 [%]", "share"))
-
-
-def health_rows(runs: Mapping[str, Mapping[int, Path]], fraction: float = LATE_FRACTION) -> list[dict[str, Any]]:
+def health_rows(progress: Mapping[str, Mapping[int, Any]], fraction: float = LATE_FRACTION) -> list[dict[str, Any]]:
     """The training-health signals (``health/*`` of progress.csv; docs/agent.md, "Training health")
     at the end of training: per learning method, seed and signal, the mean over the progress rows
     that logged it at steps >= ``fraction`` x the run's last logged step (one row moves with the
     newest 256 replay rows; the last 10 % is the window of the checkpoint-sensitivity table).
+    ``progress``: the runs' progress.csv frames, as :func:`check_training_logs` returns them.
     A run whose progress.csv has no ``health/*`` column (trained before the signals were logged)
     and a signal a method does not have (NaN: DQN's actor, SAC-C's options) give no row."""
     rows = []
-    for method in [m for m in METHODS if m in runs and method_spec(m).learns]:
-        for seed, run_dir in sorted(runs[method].items()):
-            p = run_dir / "progress.csv"
-            if not p.exists():
-                continue
-            df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
+    for method in [m for m in METHODS if m in progress and method_spec(m).learns]:
+        for seed, df in sorted(progress[method].items()):
             for key, _, _ in HEALTH_SIGNALS:
                 col = f"health/{key}"
                 if col not in df:
@@ -1118,7 +1116,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
             raise ValueError(f"{' + '.join(map(str, dirs))} holds no finished run yet (`hpamoec status` shows where each stands); "
                              f"a report is made from finished runs")
     episodes = load_test_episodes(runs, settings)
-    check_training_logs(runs)  # every input is read and checked before the first file is written
+    progress = check_training_logs(runs)  # every input is read and checked before the first file is written
     budget_episodes = load_budget_episodes(settings, runs) if len(episodes) else None
     out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = [atomic_write_json(out / SETTINGS_FILE, {"sweeps": [str(d) for d in dirs], **settings,
@@ -1164,7 +1162,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
             files.append(atomic_write_text(out / f"claims_{scenario}.md", text))
             md += [f"## Intervals and claims: {SCENARIO_TITLES.get(scenario, scenario)}", "", text]
         if scenarios:  # with its header even when no comparison could be made (a sweep of one method):
-            # `hpamoec compare` then shows "not tested" and still pairs the metrics seed by seed
+            # `hpamoec compare` then says no claim was tested and still pairs the metrics seed by seed
             from hpamoec.experiments.stats import COMPARISON_FIELDS
 
             claims_df = pd.DataFrame(comparisons) if comparisons else pd.DataFrame(columns=["scenario", *COMPARISON_FIELDS])
@@ -1199,7 +1197,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
                         f"{interval_markdown(interval_table(late), 'sim')}\n\n{claims_markdown(comp, claims)}\n")
                 files.append(atomic_write_text(out / "claims_late_sim.md", text))
                 md += [f"## Checkpoint sensitivity: the last {100 * (1 - LATE_FRACTION):g} % of training", "", text]
-    health = health_rows(runs)
+    health = health_rows(progress)
     if health:
         text = (f"**Training health at the end of training** (progress.csv `health/*` on the newest 256 replay rows, "
                 f"docs/agent.md \"Training health\"; per seed the mean over its rows in the last "
