@@ -8,7 +8,8 @@ from hpamoec.utils.runlog import read_checkpoint_header
 
 
 class Member:
-    """The owner protocol of a RunLoop: num_timesteps, run_dir, _log_values, _save_run_checkpoint."""
+    """The owner protocol of a RunLoop: num_timesteps, run_dir, _log_values, _save_run_checkpoint,
+    lane_events (here member b's env asks for a change every 16 decisions and completes every 32nd)."""
 
     def __init__(self, run_dir, name):
         self.num_timesteps, self.run_dir, self.name, self.saved = 0, run_dir, name, []
@@ -16,6 +17,11 @@ class Member:
 
     def _log_values(self):
         return {"train/member_steps": float(self.num_timesteps)}
+
+    def lane_events(self):
+        if self.name != "b":
+            return {}
+        return {"requests": self.num_timesteps // 16, "completed": self.num_timesteps // 32}
 
     def _save_run_checkpoint(self):
         self.saved.append(self.num_timesteps)
@@ -47,6 +53,10 @@ def test_two_members_keep_their_own_folders_and_cadences(tmp_path):
     assert float(a[1]["train/member_steps"]) == 256.0 and float(a[0]["objective/episodes"]) == 0.0
     assert float(b[0]["objective/episodes"]) == 2.0 and float(b[0]["objective/length"]) == 1.5
     assert not (tmp_path / "seed0" / "episodes.csv").exists()
+    # lane-change events per 1,000 decisions between rows: 128/16 = 8 requests in the first 128 decisions
+    assert "lane/requests" not in a[0]
+    assert [float(r["lane/requests"]) for r in b[:2]] == [62.5, 62.5]
+    assert [float(r["lane/completed"]) for r in b[:2]] == [31.25, 31.25]
     ep = rows(tmp_path / "seed1" / "episodes.csv")
     assert [(r["step"], r["env"], r["episode"], r["length"]) for r in ep[:2]] == [("64", "1", "0", "1"), ("128", "1", "1", "2")]
     assert members[0].saved == members[1].saved == [256, 512, 768, 1024]

@@ -216,7 +216,7 @@ class RuleBasedDriver:
 
         # --- path length: l = v_x * lane_change_time within [l_min, l_max]
         vx = sim.speed[:, 0] * np.cos(sim.heading[:, 0])
-        l_min, l_max = mode.path_length_bounds(vx)
+        l_min, l_max = mode.path_length_bounds(vx, target * mode.w - sim.y[:, 0])
         l_want = np.clip(np.abs(vx) * cfg.lane_change_time, l_min, l_max)
         span = l_max - l_min
         l_param = np.where(span > 1e-9, 2.0 * (l_want - l_min) / np.maximum(span, 1e-9) - 1.0, 0.0)

@@ -112,7 +112,7 @@ class RunLoop:
     """Logging, checkpoint cadence, progress bar, episode rows and callback of one learner.
 
     ``owner``: the agent (or a population member's view) with ``num_timesteps``, ``run_dir``,
-    ``_log_values()`` and ``_save_run_checkpoint()``. ``defer_checkpoints``: a due checkpoint
+    ``_log_values()``, ``_save_run_checkpoint()`` and ``lane_events()`` (:meth:`RunAgent.lane_events`). ``defer_checkpoints``: a due checkpoint
     only raises ``checkpoint_due`` and the owner writes it at its next consistent point (SB3:
     the start of a rollout).
     """
@@ -142,6 +142,7 @@ class RunLoop:
         self.logger = None
         self._bar = None
         self._t_interval = (time.perf_counter(), 0)
+        self._lane_mark: tuple[int, dict[str, int]] | None = None  # (step, event totals) at the last row
 
     # -------------------------------------------------------------- lifecycle
     def open(self, config: Mapping[str, Any], total: int, progress_bar: bool, callback=None) -> None:
@@ -157,6 +158,8 @@ class RunLoop:
             self._bar = make_bar(total, initial=step, unit="step", desc=self.desc)
         self.callback, self.stopped, self.total = callback, False, int(total)
         self._t_interval = (time.perf_counter(), step)
+        if self._lane_mark is None:
+            self._lane_mark = (step, dict(self.owner.lane_events()))
 
     def close(self) -> None:
         if self._bar is not None:
@@ -243,6 +246,7 @@ class RunLoop:
         row.update(self.owner._log_values())
         row["train/episodes_total"] = float(self.num_episodes)
         row["train/steps_per_second"] = (n - n0) / max(now - t0, 1e-9)
+        row.update(self._lane_rates(n))
         row.update(self.pending_val)
         self.pending_val = {}
         self._t_interval = (now, n)
@@ -251,6 +255,20 @@ class RunLoop:
         if self.logger is not None:
             self.logger.log(n, row)
         return row
+
+    def _lane_rates(self, n: int) -> dict[str, float]:
+        """``lane/<event>``: the training env's lane-change events (envs/actions.py LANE_EVENTS) per
+        1,000 decisions since the last progress row (docs/agent.md, "Lane-change signals")."""
+        events = self.owner.lane_events()
+        if not events:
+            return {}
+        n0, before = self._lane_mark if self._lane_mark is not None else (0, {})
+        decisions = max(n - n0, 1)
+        # a count below the mark: the env restarted its counters (a resume without an env snapshot)
+        rates = {f"lane/{k}": 1000.0 * (v - (before.get(k, 0) if v >= before.get(k, 0) else 0)) / decisions
+                 for k, v in events.items()}
+        self._lane_mark = (n, dict(events))
+        return rates
 
     def save(self, state: Mapping[str, Any], step_state: Mapping[str, Any] | None) -> None:
         """latest.pt and (``save_step_checkpoints``) step_XXXXXXXX.pt through the run logger."""
@@ -263,10 +281,14 @@ class RunLoop:
     def state_dict(self) -> dict[str, Any]:
         return {"next_log": self.next_log, "next_ckpt": self.next_ckpt, "acc": self.acc,
                 "validation": {"next": self.next_val, "best": self.best_val, "best_step": self.best_step,
-                               "last": self.last_val_step}}
+                               "last": self.last_val_step},
+                "lane_mark": None if self._lane_mark is None else [self._lane_mark[0], dict(self._lane_mark[1])]}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.next_log, self.next_ckpt, self.acc = state["next_log"], state["next_ckpt"], state["acc"]
+        mark = state.get("lane_mark")  # absent in checkpoints from before the lane-change signals
+        if mark is not None:
+            self._lane_mark = (int(mark[0]), {str(k): int(v) for k, v in mark[1].items()})
         val = state.get("validation")  # absent in checkpoints from before validation
         if val is not None:
             self.next_val, self.best_val = int(val["next"]), float(val["best"])
@@ -446,6 +468,18 @@ class RunAgent:
 
     def _log_values(self) -> dict[str, float]:
         return {}
+
+    def lane_events(self) -> dict[str, int]:
+        """The training env's lane-change event totals over its roads since it was built
+        (envs/actions.py ``LANE_EVENTS``), for the progress rows' ``lane/*``; {} without an hpamoec
+        env (the env's declared ``core``, envs/core.py ``mdp_core``)."""
+        from hpamoec.envs.core import mdp_core
+
+        try:
+            mode = mdp_core(self.env, "lane_events").action_mode
+        except TypeError:
+            return {}
+        return {k: int(v.sum()) for k, v in mode.events.items()}
 
     def _state(self, full: bool) -> dict[str, Any]:
         raise NotImplementedError

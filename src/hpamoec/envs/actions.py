@@ -8,6 +8,17 @@ Options are ordered spatially as highway-env's meta actions: ``0 = LLC`` (left, 
 ``1 = LK`` (b = 0), ``2 = RLC`` (right, b = +w_r). A lane change that would leave the road is
 turned into lane keeping.
 
+The manoeuvre (docs/mdp.md, "The lane-change manoeuvre"; docs/paper-notes.md compares it with the
+paper and the authors' code) has two switches of ``action``: ``target_lane`` says what an option is
+relative to, the ego's closest lane at each decision (``"closest"``, the default) or the previous
+decision's target lane (``"persistent"``, highway-env's ``ControlledVehicle`` as the authors use it:
+LK keeps a change going, an option moves the target by one); ``path_length_offset`` says which
+lateral offset bounds the guiding path's length, one lane width (``"lane"``) or the offset that
+remains to the target lane's centre (``"remaining"``, the authors' planner).
+
+Every option mode counts its lane-change events (:data:`LANE_EVENTS`) per road, cumulatively: the
+training loops log them per 1,000 decisions (docs/agent.md, "Lane-change signals").
+
 ==============  ==========================================  ======================================
 mode            space                                       ego command
 ==============  ==========================================  ======================================
@@ -39,6 +50,10 @@ from hpamoec.control import (
 from .config import turning_radius
 
 LLC, LK, RLC = 0, 1, 2
+#: the lane-change events each mode counts: decisions that ask for a change (LLC or RLC), requests
+#: that point off the road (turned into LK), changes whose target lane the ego reached (crossed
+#: into), and pending targets given up before the ego reached them
+LANE_EVENTS = ("requests", "offroad_requests", "completed", "aborted")
 
 
 def box_option(b: np.ndarray, threshold: float) -> np.ndarray:
@@ -108,6 +123,10 @@ class ActionMode:
         self.acc = np.zeros(num_roads)  # [m/s^2] acceleration held over the decision step
         self.space = self.single_space()
         self.option = np.full(num_roads, LK, dtype=np.int64)  # last decided option (LK for meta/continuous)
+        self.persistent = a["target_lane"] == "persistent"
+        self.lane_goal = np.zeros(num_roads, dtype=np.int64)  # the last decision's target lane
+        self.pending = np.full(num_roads, -1, dtype=np.int64)  # target lane of a change not reached yet (-1: none)
+        self.events = {k: np.zeros(num_roads, dtype=np.int64) for k in LANE_EVENTS}  # cumulative, never reset
 
     # --- spaces ---------------------------------------------------------------------------
     def single_space(self) -> spaces.Space:
@@ -121,6 +140,8 @@ class ActionMode:
     def reset(self, roads: np.ndarray, sim) -> None:
         self.acc[roads] = 0.0
         self.option[roads] = LK
+        self.lane_goal[roads] = sim.lane[roads, 0]
+        self.pending[roads] = -1
 
     def decide(self, parsed: Mapping[str, np.ndarray], sim) -> None:
         raise NotImplementedError
@@ -136,10 +157,32 @@ class ActionMode:
         """Lane [B] the ego's controller heads for (-1: none), which SVs' MOBIL reads."""
         return np.full(self.B, -1, dtype=np.int64)
 
+    def track(self, sim) -> None:
+        """After every simulation tick: a pending change whose target lane the ego is now in is
+        completed."""
+        done = (self.pending >= 0) & (sim.lane[:, 0] == self.pending)
+        if done.any():
+            self.events["completed"] += done
+            self.pending[done] = -1
+
     # --- shared helpers -------------------------------------------------------------------
-    def _target_lane(self, option: np.ndarray, sim) -> np.ndarray:
-        """Lane reached by ``option`` from the ego's current lane; off-road changes become LK."""
-        return np.clip(sim.lane[:, 0] + (option - LK), 0, self.lanes - 1)
+    def _target_lane(self, option: np.ndarray, sim, persistent: bool | None = None) -> np.ndarray:
+        """Lane asked for by ``option`` [B] (LLC, LK, RLC): one lane left or right of the ego's
+        closest lane, or of the last target lane when ``persistent`` (default: ``action.target_lane``);
+        a change that would leave the road keeps that lane (LK). Counts the decision's events."""
+        lane = sim.lane[:, 0]
+        base = self.lane_goal if (self.persistent if persistent is None else persistent) else lane
+        wanted = base + (option - LK)
+        offroad = (wanted < 0) | (wanted >= self.lanes)
+        target = np.where(offroad, base, wanted)
+        ev = self.events
+        ev["requests"] += option != LK
+        ev["offroad_requests"] += offroad
+        given_up = (self.pending >= 0) & (target != self.pending)
+        ev["aborted"] += given_up
+        self.pending = np.where(target != lane, target, -1)
+        self.lane_goal = target
+        return target
 
 
 class _OptionMode(ActionMode):
@@ -178,19 +221,24 @@ class HybridAction(_OptionMode):
         self.brake_max = float(a["brake_max"])
         self.l_floor = float(a["path_length_floor"])
         self.l_bound = np.maximum if a["path_length_bound"] == "max" else np.minimum
+        self.remaining_offset = a["path_length_offset"] == "remaining"
         self.stanley = StanleyConfig(gain=a["stanley_gain"], softening=a["stanley_softening"], max_steering=self.steering_max)
         self.x0 = np.zeros(num_roads)
         self.length = np.full(num_roads, 10.0)
         self.y_end = np.zeros(num_roads)
         self.coeffs = np.zeros((num_roads, 6))
 
-    def path_length_bounds(self, vx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def path_length_bounds(self, vx: np.ndarray, offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """[l_min, l_max] of label ``con_action``: l_min = max (authors' code; the paper prints min,
-        ``action.path_length_bound``) of sqrt(4 R0 w - w^2) and v_x^2 / (2 acc_max^-), floored;
-        decision, docs/paper-notes.md: l_max = max(l_min, w_r |v_x|). docs/control.md compares the two bounds."""
-        geometric = math.sqrt(max(4.0 * self.r0 * self.w - self.w**2, 0.0))
+        ``action.path_length_bound``) of sqrt(4 R0 d - d^2) and v_x^2 / (2 acc_max^-), floored;
+        decision, docs/paper-notes.md: l_max = max(l_min, d |v_x|). The lateral offset d is one lane
+        width w_r (``action.path_length_offset = "lane"``) or ``offset`` [B], the |offset| that
+        remains to the target lane's centre (``"remaining"``, the authors' planner; the caller gives
+        it). docs/control.md compares the two bounds."""
+        d = self.w if offset is None or not self.remaining_offset else np.abs(np.asarray(offset, dtype=np.float64))
+        geometric = np.sqrt(np.maximum(4.0 * self.r0 * d - d**2, 0.0))
         l_min = np.maximum(self.l_bound(geometric, vx**2 / (2.0 * self.brake_max)), self.l_floor)
-        return l_min, np.maximum(l_min, self.w * np.abs(vx))
+        return l_min, np.maximum(l_min, d * np.abs(vx))
 
     def reset(self, roads: np.ndarray, sim) -> None:
         super().reset(roads, sim)
@@ -205,7 +253,7 @@ class HybridAction(_OptionMode):
         self.option[:] = o
         target = self._target_lane(o, sim)
         vx = sim.speed[:, 0] * np.cos(sim.heading[:, 0])
-        l_min, l_max = self.path_length_bounds(vx)
+        l_min, l_max = self.path_length_bounds(vx, target * self.w - sim.y[:, 0])
         self.length = l_min + 0.5 * (p[:, 0] + 1.0) * (l_max - l_min)
         self.acc = p[:, -1] * self.acc_max
         self.x0 = sim.x[:, 0].copy()
@@ -248,24 +296,16 @@ class DiscreteAccAction(_OptionMode):
     name = "discrete-acc"
     n_params = 1
 
-    def __init__(self, cfg: Mapping[str, Any], num_roads: int):
-        super().__init__(cfg, num_roads)
-        self.lane_target = np.zeros(num_roads, dtype=np.int64)
-
-    def reset(self, roads: np.ndarray, sim) -> None:
-        super().reset(roads, sim)
-        self.lane_target[roads] = sim.lane[roads, 0]
-
     def decide(self, parsed: Mapping[str, np.ndarray], sim) -> None:
         self.option[:] = parsed["option"]
-        self.lane_target = self._target_lane(parsed["option"], sim)
+        self._target_lane(parsed["option"], sim)
         self.acc = parsed["params"][:, 0] * self.acc_max
 
     def target_lane(self) -> np.ndarray:
-        return self.lane_target
+        return self.lane_goal
 
     def command(self, sim) -> tuple[np.ndarray, np.ndarray]:
-        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.lane_target * self.w)
+        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.lane_goal * self.w)
         return np.clip(steer, -self.steering_max, self.steering_max), self.acc
 
 
@@ -277,7 +317,6 @@ class MetaAction(ActionMode):
     def __init__(self, cfg: Mapping[str, Any], num_roads: int):
         super().__init__(cfg, num_roads)
         self.speeds = np.asarray(cfg["action"]["target_speeds"], dtype=np.float64)
-        self.lane_target = np.zeros(num_roads, dtype=np.int64)
         self.speed_index = np.zeros(num_roads, dtype=np.int64)
 
     def single_space(self) -> spaces.Space:
@@ -293,24 +332,23 @@ class MetaAction(ActionMode):
 
     def reset(self, roads: np.ndarray, sim) -> None:
         super().reset(roads, sim)
-        self.lane_target[roads] = sim.lane[roads, 0]
         self.speed_index[roads] = self.speed_to_index(sim.speed[roads, 0])
 
     def decide(self, parsed: Mapping[str, np.ndarray], sim) -> None:
         a = parsed["option"]
         # highway-env: lane actions move the *target* lane index by one (clipped to the road).
         step = np.where(a == LLC, -1, np.where(a == RLC, 1, 0))
-        self.lane_target = np.clip(self.lane_target + step, 0, self.lanes - 1)
+        self._target_lane(step + LK, sim, persistent=True)
         current = self.speed_to_index(sim.speed[:, 0])
         idx = np.where(a == META_FASTER, current + 1, np.where(a == META_SLOWER, current - 1, self.speed_index))
         self.speed_index = np.clip(idx, 0, self.speeds.size - 1)
         self.option[:] = np.where(step < 0, LLC, np.where(step > 0, RLC, LK))
 
     def target_lane(self) -> np.ndarray:
-        return self.lane_target
+        return self.lane_goal
 
     def command(self, sim) -> tuple[np.ndarray, np.ndarray]:
-        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.lane_target * self.w)
+        steer = lane_follow_steering(sim.y[:, 0], sim.heading[:, 0], sim.speed[:, 0], self.lane_goal * self.w)
         acc = speed_control(sim.speed[:, 0], self.speeds[self.speed_index])
         # Decision: the ego's commands are bounded like every other mode's (|acc| <= acc_max,
         # |steering| <= steering_max) so that VS/VA and R_comf compare across methods.

@@ -16,6 +16,8 @@ from hpamoec.sim.config import FREE_FLOW_TRAFFIC, SimConfig
 ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
 REWARD_MODES = ("vector", "scalar")
 PATH_LENGTH_BOUNDS = ("max", "min")
+TARGET_LANES = ("closest", "persistent")  # action.target_lane (envs/actions.py)
+PATH_LENGTH_OFFSETS = ("lane", "remaining")  # action.path_length_offset (envs/actions.py)
 
 # Scenario presets (docs/simulator.md, "Scenario presets"): env config fragments merged over the
 # defaults before the user's own keys. "paper" is the default operating point (the defaults
@@ -52,6 +54,13 @@ def default_config() -> dict[str, Any]:
             # l_min = "max" (authors' code, default) or "min" (the paper's print) of the geometric
             # bound sqrt(4 R0 w - w^2) and the braking bound v_x^2 / (2 acc_max^-) (docs/control.md)
             "path_length_bound": "max",
+            # the lane-change manoeuvre (docs/mdp.md; docs/paper-notes.md, "The manoeuvre"): an option
+            # moves one lane from the ego's "closest" lane at each decision (default) or from the last
+            # decision's target ("persistent": LK continues a change, as the authors' highway-env code);
+            "target_lane": "closest",
+            # the lateral offset d in the path-length bounds: one lane width ("lane", default) or the
+            # offset that remains to the target lane's centre ("remaining", the authors' planner)
+            "path_length_offset": "lane",
             "stanley_gain": 2.0,  # [-] Stanley cross-track gain k
             "stanley_softening": 1.0,  # [m/s] Stanley speed softening k_soft
             "target_speeds": (0.0, 5.0, 10.0, 15.0, 20.0, 25.0),  # [m/s] meta-action speed list (DQN)
@@ -167,6 +176,9 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(act["path_length_floor"] > 0, "action.path_length_floor", "> 0 m", act["path_length_floor"])
     _check(act["path_length_bound"] in PATH_LENGTH_BOUNDS, "action.path_length_bound", f"one of {PATH_LENGTH_BOUNDS}",
            act["path_length_bound"])
+    _check(act["target_lane"] in TARGET_LANES, "action.target_lane", f"one of {TARGET_LANES}", act["target_lane"])
+    _check(act["path_length_offset"] in PATH_LENGTH_OFFSETS, "action.path_length_offset", f"one of {PATH_LENGTH_OFFSETS}",
+           act["path_length_offset"])
     _check(act["turning_radius"] is None or act["turning_radius"] > 0, "action.turning_radius", "None or > 0 m", act["turning_radius"])
     speeds = tuple(float(v) for v in act["target_speeds"])
     _check(

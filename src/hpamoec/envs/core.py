@@ -14,7 +14,7 @@ from hpamoec.sim.source import TrafficSource, missing_members, road_count
 
 from .actions import make_action_mode
 from .config import resolve_config, sim_config_from, ticks_per_decision  # noqa: F401 (sim_config_from: public here too)
-from .metrics import EpisodeMetrics
+from .metrics import EpisodeMetrics, settled_lane
 from .observation import OBS_DIM, observe
 from .rewards import SV_ACC_BOUND, r_base_range, reward_terms, time_to_collision, vector_reward
 
@@ -103,9 +103,11 @@ class HighwayMDP:
             steer = np.asarray(steer, dtype=np.float64)
             acc = np.asarray(acc, dtype=np.float64)
             sim.step(steer, acc, ego_target_lane=self.action_mode.target_lane())
+            self.action_mode.track(sim)
             lane = sim.lane[:, 0]
             m = alive.astype(np.float64)
-            self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64))
+            self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64),
+                                  settled_lane(lane, sim.y[:, 0], self.cfg["lane_width"]))
             self._prev_lane = lane.copy()
             steer_abs += m * np.abs(steer)
             acc_abs += m * np.abs(acc)

@@ -5,7 +5,12 @@ key         meaning
 ==========  ==========================================================================
 AR          mean per-decision-step R_base, mapped to [0, 1] by R_base's attainable range
 AS          mean ego speed [m/s], sampled every simulation tick
-NL          completed lane changes (the ego's closest lane index changed)
+NL          completed lane changes: lanes between the successive lanes the ego settles in (its centre
+            within :data:`SETTLED_OFFSET` lane widths of a lane's centre line), so a change that is
+            aborted before the ego settles in the new lane counts 0, however often it crosses
+            (docs/mdp.md, "Metrics"; the paper's NL, docs/paper-notes.md)
+NL_crossings  lane-boundary crossings (the ego's closest lane index changed; the NL of the reports
+            before 2026-12-22): an aborted change that oscillates across a boundary counts 2-4
 VS          variance of the applied steering angle over the episode [rad^2], every tick
 VA          variance of the applied acceleration over the episode [m^2/s^4], every tick
 CR_step     collisions per decision step in % (100 * unsafe / steps)
@@ -26,8 +31,12 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
+#: [lane widths] the ego has settled in a lane when its centre is this close to the lane's centre
+#: line (1 m on the paper's 4 m lanes): the end of a completed lane change (Decision, docs/mdp.md)
+SETTLED_OFFSET = 0.25
+
 METRIC_KEYS = (
-    "AR", "AS", "NL", "VS", "VA", "CR_step", "CR_episode", "collision", "offroad",
+    "AR", "AS", "NL", "NL_crossings", "VS", "VA", "CR_step", "CR_episode", "collision", "offroad",
     "steps", "duration", "return_safe", "return_gen", "return_base",
 )
 
@@ -39,19 +48,27 @@ class EpisodeMetrics:
         self.num_roads = num_roads
         self.r_base_lo, self.r_base_hi = r_base_range
         self._fields = (
-            "ticks", "speed_sum", "steer_sum", "steer_sq", "acc_sum", "acc_sq", "lane_changes",
+            "ticks", "speed_sum", "steer_sum", "steer_sq", "acc_sum", "acc_sq", "lane_changes", "completed_changes",
             "steps", "r_safe", "r_gen", "r_base", "collision", "offroad",
         )
         for name in self._fields:
             setattr(self, name, np.zeros(num_roads, dtype=np.float64))
+        self.settled = np.full(num_roads, -1, dtype=np.int64)  # last lane the ego settled in (-1: none yet)
 
     def reset(self, roads: np.ndarray | slice = slice(None)) -> None:
         for name in self._fields:
             getattr(self, name)[roads] = 0.0
+        self.settled[roads] = -1
 
-    def add_tick(self, mask: np.ndarray, speed, steering, acceleration, lane_changed) -> None:
-        """One simulation tick for the roads in ``mask`` (roads already unsafe this step are masked out)."""
+    def add_tick(self, mask: np.ndarray, speed, steering, acceleration, lane_changed, settled) -> None:
+        """One simulation tick for the roads in ``mask`` (roads already unsafe this step are masked
+        out). ``lane_changed``: 1 where the ego's closest lane changed this tick; ``settled`` [B]:
+        the lane the ego is settled in this tick, -1 between lanes (:func:`settled_lane`)."""
         m = mask.astype(np.float64)
+        now = np.where(np.asarray(mask, dtype=bool), np.asarray(settled, dtype=np.int64), -1)
+        seen = (now >= 0) & (self.settled >= 0)
+        self.completed_changes += np.where(seen, np.abs(now - self.settled), 0)
+        self.settled = np.where(now >= 0, now, self.settled)
         self.ticks += m
         self.speed_sum += m * speed
         self.steer_sum += m * steering
@@ -79,7 +96,8 @@ class EpisodeMetrics:
         return {
             "AR": (ar_raw - self.r_base_lo) / (self.r_base_hi - self.r_base_lo),
             "AS": self.speed_sum[roads] / ticks,
-            "NL": self.lane_changes[roads].copy(),
+            "NL": self.completed_changes[roads].copy(),
+            "NL_crossings": self.lane_changes[roads].copy(),
             "VS": np.maximum(self.steer_sq[roads] / ticks - mean_s**2, 0.0),
             "VA": np.maximum(self.acc_sq[roads] / ticks - mean_a**2, 0.0),
             "CR_step": 100.0 * unsafe / steps,
@@ -92,6 +110,14 @@ class EpisodeMetrics:
             "return_gen": self.r_gen[roads].copy(),
             "return_base": self.r_base[roads].copy(),
         }
+
+
+def settled_lane(lane: np.ndarray, y: np.ndarray, lane_width: float) -> np.ndarray:
+    """The lane [B] each ego is settled in: its closest ``lane`` where its lateral position ``y``
+    [m] is within :data:`SETTLED_OFFSET` lane widths of that lane's centre line, else -1."""
+    lane = np.asarray(lane, dtype=np.int64)
+    near = np.abs(np.asarray(y, dtype=np.float64) - lane * lane_width) <= SETTLED_OFFSET * lane_width
+    return np.where(near, lane, -1)
 
 
 def aggregate(episodes: Iterable[Mapping[str, float]]) -> dict[str, float]:

@@ -36,6 +36,7 @@ class SB3VecEnv(VecEnv):
                                     category=UserWarning)
             super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
         self.env = env
+        self.core = env.core  # declared contract (envs/core.py mdp_core): the batched MDP it steps
         self.action_type = env.action_type  # declared contract: the action mode; the reward is scalar
         self.reward_dim = 1
         self.weights = np.asarray(weights if weights is not None else env.config["reward"]["weights"], dtype=np.float64)

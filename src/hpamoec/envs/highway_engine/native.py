@@ -37,7 +37,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from hpamoec.envs.actions import make_action_mode
 from hpamoec.envs.config import default_config as hpamoec_default_config
 from hpamoec.envs.config import resolve_config
-from hpamoec.envs.metrics import EpisodeMetrics
+from hpamoec.envs.metrics import EpisodeMetrics, settled_lane
 from hpamoec.envs.observation import OBS_DIM, observe
 from hpamoec.envs.rewards import SV_ACC_BOUND, r_base_range, reward_ranges, reward_terms, time_to_collision, vector_reward
 
@@ -314,6 +314,7 @@ class PaperHighwayEnv(HighwayEnv):
         frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
         dt = 1 / self.config["simulation_frequency"]
         ego = self.vehicle
+        cfg_lane_width = self.mdp_config["lane_width"]
         alive = not (ego.crashed or not ego.on_road)
         offroad = not ego.on_road  # on ANY tick of the step (docs/mdp.md), as HighwayMDP
         steer_abs = acc_abs = n = 0.0
@@ -323,12 +324,14 @@ class PaperHighwayEnv(HighwayEnv):
             self.road.act()
             steer, acc = float(ego.action["steering"]), float(ego.action["acceleration"])  # the command
             self.road.step(dt)
+            self.action_type.mode.track(ego.view)
             self.steps += 1
             self.scene.maintain()
             lane = ego.lane_index[2]
             m = np.array([alive])
             self.metrics.add_tick(m, np.array([ego.speed]), np.array([steer]), np.array([acc]),
-                                  np.array([float(lane != self._lane)]))
+                                  np.array([float(lane != self._lane)]),
+                                  settled_lane(np.array([lane]), np.array([ego.position[1]]), cfg_lane_width))
             self._lane = lane
             if alive:
                 steer_abs, acc_abs, n = steer_abs + abs(steer), acc_abs + abs(acc), n + 1
