@@ -76,3 +76,29 @@ def test_damaged_progress_csv_is_refused(tmp_path, text, needle):
         report.figure_exploration({0: run}, tmp_path / "fig.png", threshold=0.01)
     assert str(run / "progress.csv") in str(exc.value) and needle in str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+def test_eval_csv_from_before_nl_crossings_is_read_as_crossings(tmp_path):
+    """An eval CSV without NL_crossings (written when NL counted boundary crossings) gives its NL
+    to NL_crossings and leaves the completed-change count NL unmeasured (NaN), never guessed."""
+    import math
+
+    from hpamoec.experiments.report import read_eval_csv
+
+    head = "method,seed,episode,AR,AS,NL,VS,VA,CR_step,CR_episode,collision,offroad,steps,duration\n"
+    old = tmp_path / "old.csv"
+    old.write_text(head + "rule,7,0,0.9,10,3,0,0.1,0,0,0,0,200,200\nrule,8,1,0.9,10,5,0,0.1,0,0,0,0,200,200\n")
+    df = read_eval_csv(old)
+    assert df["NL_crossings"].tolist() == [3, 5] and all(math.isnan(v) for v in df["NL"])
+    new = tmp_path / "new.csv"
+    new.write_text(head.replace("NL,", "NL,NL_crossings,") + "rule,7,0,0.9,10,1,3,0,0.1,0,0,0,0,200,200\n")
+    df = read_eval_csv(new)
+    assert df["NL"].tolist() == [1] and df["NL_crossings"].tolist() == [3]
+
+
+def test_report_checks_every_lane_change_signal_the_env_counts():
+    from hpamoec.envs.actions import LANE_EVENTS
+    from hpamoec.experiments.report import LANE_EVENT_KEYS, PROGRESS_RANGES
+
+    assert LANE_EVENT_KEYS == LANE_EVENTS
+    assert all(f"lane/{k}" in PROGRESS_RANGES for k in LANE_EVENTS)

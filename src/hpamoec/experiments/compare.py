@@ -209,12 +209,13 @@ def read_per_seed(report_dir: Path):
     """A report's ``per_seed.csv``, checked for the columns this command reads."""
     import pandas as pd
 
-    from hpamoec.experiments.report import CI_METRICS
+    from hpamoec.experiments.report import CI_METRICS, legacy_nl
 
     path = report_dir / "per_seed.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist; make it with `hpamoec report RUNS_DIR --out {report_dir}`")
     df = pd.read_csv(path)
+    legacy_nl(df)
     missing = [c for c in ("scenario", "method", "run_seed", *CI_METRICS) if c not in df.columns]
     if missing:
         raise ValueError(f"{path} has no column {missing[0]!r} (not a per_seed.csv written by `hpamoec report`)")
@@ -228,8 +229,9 @@ def seed_columns(tables, scenario: str) -> list[tuple[str, str, Any]]:
 
 
 def values_by_seed(df, method: str, metric: str) -> dict[int, float]:
+    """The seeds' values; NaN (not measured: NL in a report from before NL_crossings) is left out."""
     mine = df[df["method"] == method]
-    return {int(s): float(v) for s, v in zip(mine["run_seed"], mine[metric])}
+    return {int(s): float(v) for s, v in zip(mine["run_seed"], mine[metric]) if math.isfinite(float(v))}
 
 
 def pair_rows(tables: Sequence[tuple[str, Any]]) -> list[dict[str, Any]]:

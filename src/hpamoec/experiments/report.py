@@ -64,6 +64,7 @@ TABLE_COLUMNS = (
     ("AR", "AR", r"\textbf{AR}", "{:.3f}"),
     ("AS", "AS [m/s]", r"\textbf{AS} [m/s]", "{:.2f}"),
     ("NL", "NL", r"\textbf{NL}", "{:.2f}"),
+    ("NL_crossings", "NL crossings", r"\textbf{NL} crossings", "{:.2f}"),
     ("VS", "VS [rad²]", r"\textbf{VS} [rad$^2$]", "{:.4f}"),
     ("VA", "VA [m²/s⁴]", r"\textbf{VA} [m$^2$/s$^4$]", "{:.3f}"),
     ("CR_step", "CR per step [%]", r"\textbf{CR} step [\%]", "{:.3f}"),
@@ -156,7 +157,7 @@ def discover_sweeps(runs_dirs: str | Path | Sequence[str | Path]) -> tuple[dict[
     return runs, settings
 
 
-EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_METRICS if m != "CR_step"))
+EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_METRICS if m not in ("CR_step", "NL_crossings")))
 
 
 # Physical ranges of the numbers the report reads, (low, high, what): a value outside is a damaged
@@ -167,7 +168,7 @@ EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_M
 # [-100, 100] m/s^2; CR in %; collision, offroad and the exploration share are shares.
 EVAL_RANGES: dict[str, tuple[float, float, str]] = {
     "episode": (0, math.inf, "an episode index"), "AR": (0, 1, "R_base mapped onto [0, 1]"),
-    "AS": (-100, 100, "a signed speed in m/s"), "NL": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
+    "AS": (-100, 100, "a signed speed in m/s"), "NL": (0, math.inf, "a count"), "NL_crossings": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
     "VA": (0, 1e4, "m^2/s^4"), "CR_step": (0, 100, "a rate in %"), "CR_episode": (0, 100, "a rate in %"),
     "collision": (0, 1, "a share"), "offroad": (0, 1, "a share"), "steps": (0, math.inf, "a count"),
 }
@@ -180,12 +181,17 @@ HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_
                   ("critic_dead_units", "critic dead units [%]", "share"),
                   ("top_option_share", "top greedy option [%]", "share"),
                   ("pinned_params", "parameters beyond ±0.99 [%]", "share"))
+# envs/actions.py LANE_EVENTS, spelt here so that the report imports no simulator (tests/experiments/
+# test_report_inputs.py checks that the two agree)
+LANE_EVENT_KEYS = ("requests", "offroad_requests", "completed", "aborted")
 PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.inf, "a weight >= 0"),
                    "train/explore_share": (0, 1, "a share"),
                    **{k: (0, math.inf, "a variance") for k in ("train/sigma2_e", "train/sigma2_e_o0",
                                                              "train/sigma2_e_o1", "train/sigma2_e_o2")},
                    **{f"health/{k}": (0, math.inf, "a mean |w|") if kind == "abs" else (0, 1, "a share")
-                      for k, _, kind in HEALTH_SIGNALS}}
+                      for k, _, kind in HEALTH_SIGNALS},
+                   # lane-change events per 1,000 decisions (docs/agent.md)
+                   **{f"lane/{k}": (0, 1000, "events per 1,000 decisions") for k in LANE_EVENT_KEYS}}
 _REDO = "delete it and re-run the sweep to redo it"
 
 
@@ -256,10 +262,19 @@ def _expected_episodes(csv: Path) -> int | None:
     return None
 
 
+def legacy_nl(df) -> None:
+    """A table (an eval CSV, a per_seed.csv) written before 2026-12-22, when NL counted lane-boundary
+    crossings (envs/metrics.py): that count becomes ``NL_crossings`` and ``NL``, the completed lane
+    changes, is NaN (not measured; "–" in the tables). Tables with ``NL_crossings`` are left alone."""
+    if "NL_crossings" not in df.columns and "NL" in df.columns:
+        df["NL_crossings"], df["NL"] = df["NL"], math.nan
+
+
 def read_eval_csv(csv: Path):
     """One run's evaluation CSV, checked whole: every metric column, episodes 0..n-1 once each,
     n as recorded (a truncated file is refused, not averaged)."""
     df = read_table(csv, EVAL_COLUMNS, EVAL_RANGES)
+    legacy_nl(df)
     n = _expected_episodes(csv)
     episodes = sorted(int(e) for e in df["episode"]) if df["episode"].notna().all() else None
     if episodes is None or episodes != list(range(len(df))) or (n is not None and len(df) != n):
@@ -724,7 +739,7 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
 # ---------------------------------------------------------------------------------------------
 # statistics: intervals over seeds and the paper's claims (experiments/stats.py)
 # ---------------------------------------------------------------------------------------------
-CI_METRICS = ("AR", "AS", "NL", "VS", "VA", "CR_episode")
+CI_METRICS = ("AR", "AS", "NL", "NL_crossings", "VS", "VA", "CR_episode")
 
 
 def interval_table(per_seed) -> Any:
