@@ -177,3 +177,21 @@ def test_the_driver_needs_an_hpamoec_env_bare_or_wrapped():
     wrapped = gym.wrappers.RecordEpisodeStatistics(HighwayEnv(config={"action": {"type": "hybrid"}}))
     drv = RuleBasedDriver(wrapped)
     assert drv.core is wrapped.unwrapped.core
+
+
+@pytest.mark.parametrize("manoeuvre", [{}, {"target_lane": "persistent", "path_length_offset": "remaining"}])
+def test_scripted_hybrid_driver_from_the_state_matches_the_rule_driver(manoeuvre):
+    """rule-hybrid reads only the 42-number state and drives through the hybrid action: on the same
+    16 seeded 60-s episodes it is within 0.01 AR of the privileged rule driver and changes lanes
+    about as often (docs/baselines.md gives the 200-episode figures)."""
+    from hpamoec.agents.methods import method_spec
+
+    cfg = {"duration": 60.0, "action": manoeuvre}
+    rule = evaluate(RuleBasedDriver(), "rule", cfg, episodes=16, seed=100, num_envs=16)["summary"]
+    scripted = method_spec("rule-hybrid").build(None)
+    got = evaluate(scripted, "rule-hybrid", cfg, episodes=16, seed=100, num_envs=16)["summary"]
+    assert abs(got["AR"] - rule["AR"]) < 0.01
+    assert got["NL"] >= 1.0 and got["NL"] >= 0.6 * rule["NL"]  # completed changes per 60 s
+    assert got["CR_episode"] <= 100.0 / 16 + 1e-9
+    with pytest.raises(ValueError, match="decides from the observation"):
+        scripted.predict(None)

@@ -203,6 +203,9 @@ METHODS: dict[str, MethodSpec] = {
         MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, "comparison", _SB3),
         MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, "comparison", _SB3),
         MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, "reference", _RULE, learns=False),
+        # the rule driver's rules on the 42-number state alone: the hybrid interface's ceiling (docs/baselines.md)
+        MethodSpec("rule-hybrid", "Rule-based, from the state (hybrid)", "rule", "hybrid", False, "reference",
+                   "hpamoec.agents.rule_hybrid:ObservedRuleDriver", learns=False),
     )
 }
 

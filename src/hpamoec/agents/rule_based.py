@@ -118,7 +118,7 @@ class RuleBasedDriver:
 
     @staticmethod
     def make_config(method: str, preset: str = "paper", overrides: dict | None = None) -> RuleConfig:
-        return make_rule_config(overrides)
+        return make_rule_config({"variant": method, **dict(overrides or {})})
 
     def __init__(self, env: Any = None, config: RuleConfig | None = None, run_dir: str | Path | None = None):
         self.config = config if config is not None else RuleConfig()
@@ -202,7 +202,9 @@ class RuleBasedDriver:
             gain = self_pred_a - a_self + cfg.politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
             take = ok & safe & (gain >= cfg.min_acc_gain)
             target = np.where(take, cand, target)
-        option = (np.clip(target - lane, -1, 1) + LK).astype(np.int64)
+        # an option is relative to the closest lane, or to the last target where it persists (action.target_lane)
+        base = np.clip(mode.target_lane(), 0, lanes - 1) if mode.persistent else lane
+        option = (np.clip(target - base, -1, 1) + LK).astype(np.int64)
 
         # --- acceleration: IDM; while changing lanes the minimum with the target lane's leader
         acc = a_self.copy()
@@ -236,17 +238,22 @@ class RuleBasedDriver:
         return changing & np.any(merging & (d > 0) & (d < d_star), axis=1)
 
     # ------------------------------------------------------------------ agent interface
-    def predict(self, obs: Any = None, deterministic: bool = True):
-        """Hybrid actions ``(o [B], (params [B, 2] x 3))`` for the attached env's roads (SB3-style
-        ``(action, None)``); one road and a single observation give ``(int, (array(2) x 3))``.
-        The parameters of the chosen option are (l, acc); the other options' boxes repeat them."""
-        option, l_param, acc_param = self.decide()
-        B = len(option)
+    def _decide(self, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`decide` for :meth:`predict` (the observation only fixes the batch shape here)."""
+        option = self.decide()
+        B = len(option[0])
         if obs is not None:
             shape = np.shape(obs)
             n = 1 if len(shape) == 1 else shape[0]
             if n != B:
                 raise ValueError(f"observation batch of {n} but the attached env has {B} road(s)")
+        return option
+
+    def predict(self, obs: Any = None, deterministic: bool = True):
+        """Hybrid actions ``(o [B], (params [B, 2] x 3))`` for the attached env's roads (SB3-style
+        ``(action, None)``); one road and a single observation give ``(int, (array(2) x 3))``.
+        The parameters of the chosen option are (l, acc); the other options' boxes repeat them."""
+        option, l_param, acc_param = self._decide(obs)
         params = np.stack([l_param, acc_param], axis=1).astype(np.float32)
         boxes = (params, params.copy(), params.copy())
         if obs is not None and np.ndim(obs) == 1:
@@ -259,7 +266,7 @@ class RuleBasedDriver:
             from hpamoec.utils.runlog import RunLogger
 
             logger = RunLogger(self.run_dir, tensorboard=False, fresh_check=False)
-            logger.write_config({"method": "rule", "agent": dataclasses.asdict(self.config)})
+            logger.write_config({"method": self.config.variant, "agent": dataclasses.asdict(self.config)})
             logger.close()
             self.save(self.run_dir / "checkpoints" / "latest.pt")
         return self

@@ -397,13 +397,11 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give a checkpoint or --pretrained METHOD, not both")
     if args.checkpoint is None and args.pretrained is None:
         if args.algo is None:
-            raise ValueError("give a run folder / checkpoint, --pretrained METHOD, or --algo rule for the rule-based driver")
+            raise ValueError("give a run folder / checkpoint, --pretrained METHOD, or --algo rule (or rule-hybrid) for a rule-based driver")
         spec = method_spec(args.algo)
         if spec.learns:
             raise ValueError(f"method {args.algo!r} needs a checkpoint or run folder to evaluate")
-        from hpamoec.agents.rule_based import RuleBasedDriver
-
-        agent, method, ckpt = RuleBasedDriver(), "rule", None
+        agent, method, ckpt = spec.build(None), args.algo, None
     else:
         from hpamoec.agents.registry import load_agent, resolve_checkpoint, run_env_config
 
@@ -425,7 +423,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--algo {args.algo!r} but the checkpoint holds method {method!r}")
     trained_env = env_config
     env_config = merge_env_overrides(env_config, env_over)
-    if method != "rule":
+    if method_spec(method).learns:
         check_observation_layout(trained_env, env_config, args.pretrained, "evaluate")
     highd = {}
     if args.highd_dir is not None:

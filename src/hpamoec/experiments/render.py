@@ -21,7 +21,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from hpamoec.agents.methods import env_config_for, method_spec
+from hpamoec.agents.methods import METHODS, env_config_for, method_spec
 from hpamoec.experiments.cli_args import add_shared
 
 
@@ -58,7 +58,7 @@ def load_policy(source: str | None, algo: str | None, random: bool, seed: int, d
             raise ValueError("give a checkpoint / run folder, --pretrained METHOD, --algo rule, or --random")
         if method_spec(algo).learns:
             raise ValueError(f"method {algo!r} needs a checkpoint or run folder to render")
-        return None, "rule", {}
+        return None, algo, {}
     from hpamoec.agents.registry import load_agent, resolve_checkpoint, run_env_config
 
     ckpt = resolve_checkpoint(source)
@@ -136,10 +136,8 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
     if method != "random":
         env_config = env_config_for(method, env_config)
     env = gym.make("hpamoec/Highway-v0", config=env_config, render_mode="rgb_array")
-    if method == "rule":
-        from hpamoec.agents.rule_based import RuleBasedDriver
-
-        policy = RuleBasedDriver(env)
+    if method in METHODS and not method_spec(method).learns:  # a rule-based driver: built on the env it drives
+        policy = method_spec(method).build(env)
     elif method == "random":
         policy = RandomPolicy(env, seed)
     frames, info = record_episode(policy, env, seed=seed)

@@ -47,8 +47,8 @@ from hpamoec.utils.io import atomic_savefig
 
 #: Table groups: (name, title, methods in the paper's row order). The rule driver closes each.
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "comparison": ("Comparison with the baselines", ("dqn", "sac-c", "ppo-h", "sac-h", "hpa-moec", "rule")),
-    "ablation": ("Ablation study", ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu", "rule")),
+    "comparison": ("Comparison with the baselines", ("dqn", "sac-c", "ppo-h", "sac-h", "hpa-moec", "rule", "rule-hybrid")),
+    "ablation": ("Ablation study", ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu", "rule", "rule-hybrid")),
 }
 SCENARIO_SHORT = {"sim": "Test with rule-based SVs", "highd": "Test in HighD"}
 SCENARIO_TITLES = {"sim": "Test with rule-based SVs (simulated highway)", "highd": "Test in the HighD dataset",
@@ -86,7 +86,7 @@ def label(method: str) -> str:
 
 
 def short_label(method: str) -> str:
-    return "Rule-based" if method == "rule" else label(method)
+    return {"rule": "Rule-based", "rule-hybrid": "Rule-based (hybrid, state)"}.get(method) or label(method)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -462,9 +462,9 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 def _seed_text(rows: Sequence[Mapping[str, Any]]) -> str:
-    learned = sorted({r["seeds"] for r in rows if r["kind"] == "ours" and r["method"] != "rule"})
+    learned = sorted({r["seeds"] for r in rows if r["kind"] == "ours" and method_spec(r["method"]).learns})
     text = (f"{learned[0]} seeds" if len(learned) == 1 else f"{'/'.join(map(str, learned))} seeds") if learned else "seeds"
-    if any(r["method"] == "rule" for r in rows):
+    if any(not method_spec(r["method"]).learns for r in rows):
         text += " (rule-based: one deterministic run)"
     return text
 
@@ -475,7 +475,7 @@ def latex_table(rows: Sequence[Mapping[str, Any]], caption: str, tex_label: str)
            rf"\begin{{tabular}}{{{cols}}}", r"\toprule",
            r"\textbf{Method} & " + " & ".join(c[2] for c in TABLE_COLUMNS) + r" \\", r"\midrule"]
     for i, r in enumerate(rows):
-        if r["method"] == "rule" and r["kind"] == "ours" and i > 0:
+        if r["method"] == "rule" and r["kind"] == "ours" and i > 0:  # the rule-based rows close the table
             out.append(r"\midrule")
         cells = [_cell(*r["stats"].get(k, (math.nan, math.nan)), _fmt_of(r, k, fmt), tex=True)
                  for k, _, _, fmt in TABLE_COLUMNS]
@@ -504,6 +504,7 @@ def _colors() -> dict[str, Any]:
              "hpa-moec-no-eu": 3}
     c = {m: cmap(i) for m, i in slots.items()}
     c["rule"] = (0.45, 0.45, 0.45, 1.0)
+    c["rule-hybrid"] = (0.7, 0.7, 0.7, 1.0)
     return c
 
 
@@ -1152,7 +1153,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
     for scenario in scenarios:
         for group, (title, _) in GROUPS.items():
             rows = table_rows(summary, scenario, group)
-            if not any(r["kind"] == "ours" and r["method"] != "rule" for r in rows):
+            if not any(r["kind"] == "ours" and method_spec(r["method"]).learns for r in rows):
                 continue
             caption = f"{title}: {SCENARIO_TITLES.get(scenario, scenario)}"
             mtab = markdown_table(rows)
