@@ -62,3 +62,20 @@ def test_every_progress_row_has_the_health_columns(tmp_path):
         assert all(0.0 <= v for v in values), key
     assert all(1 / 3 <= float(r["health/top_option_share"]) <= 1.0 for r in rows)
     assert float(rows[-1]["train/critic_lr"]) == agent.config.critic_lr
+
+
+def test_pinned_share_per_parameter_by_hand():
+    import torch
+
+    from hpamoec.agents.core import option_parameter_names, pinned_by_parameter
+
+    names = option_parameter_names((2, 2, 2))
+    assert names == ("LLC_l", "LLC_acc", "LK_l", "LK_acc", "RLC_l", "RLC_acc")
+    assert option_parameter_names((1, 1, 1)) == ("LLC_acc", "LK_acc", "RLC_acc")
+    mu = torch.tensor([[-1.0, 0.0, 0.995, -0.5, 1.0, 0.99],
+                       [-0.999, 0.2, 0.0, -0.5, 1.0, -0.995],
+                       [0.0, 0.0, 0.0, -0.5, 1.0, 0.0],
+                       [-1.0, 0.0, 0.0, -0.5, 0.999, 0.0]])
+    got = pinned_by_parameter(mu, names)
+    assert got == {"pinned_LLC_l": 0.75, "pinned_LLC_acc": 0.0, "pinned_LK_l": 0.25, "pinned_LK_acc": 0.0,
+                   "pinned_RLC_l": 1.0, "pinned_RLC_acc": 0.25}  # 0.99 itself is not beyond the bound

@@ -412,7 +412,9 @@ def sb3_training_health(model: Any, variant: str, obs: np.ndarray, box_threshold
             "actor_w1_abs": float(actor_first.weight.abs().mean()) if actor_first is not None else nan,
             **core.first_layer_health(z),
             "top_option_share": core.option_share(options, num_options) if options is not None else nan,
-            "pinned_params": float((params.abs() > core.PINNED_BOUND).float().mean()) if params is not None else nan}
+            "pinned_params": float((params.abs() > core.PINNED_BOUND).float().mean()) if params is not None else nan,
+            **(core.pinned_by_parameter(params, ("steering", "acc") if variant == "sac-c" else ("l", "acc"))
+               if params is not None else {})}
 
 
 def newest_observations(model: Any, rows: int) -> np.ndarray:

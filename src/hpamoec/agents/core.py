@@ -236,6 +236,22 @@ def option_share(options: torch.Tensor, num_options: int) -> float:
     return float(counts.max()) / max(1, options.numel())
 
 
+def pinned_by_parameter(params: torch.Tensor, names: tuple[str, ...]) -> dict[str, float]:
+    """``pinned_<name>``: the share of rows whose parameter column ``name`` is beyond +-0.99, one
+    signal per column of ``params`` [B, len(names)] (docs/agent.md, "Training health")."""
+    pinned = (params.abs() > PINNED_BOUND).float().mean(dim=0)
+    return {f"pinned_{n}": float(v) for n, v in zip(names, pinned)}
+
+
+def option_parameter_names(param_dims: tuple[int, ...]) -> tuple[str, ...]:
+    """Column names of an actor's output: ``<option>_<parameter>`` with the options LLC, LK, RLC and
+    the parameters (l, acc) of the hybrid action or (acc,) of DA-Mo's."""
+    names = []
+    for option, d in zip(("LLC", "LK", "RLC"), param_dims):
+        names += [f"{option}_{p}" for p in (("l", "acc") if d == 2 else ("acc",) if d == 1 else range(d))]
+    return tuple(names)
+
+
 @torch.no_grad()
 def training_health(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, omega: torch.Tensor) -> dict[str, float]:
     """Training-health signals on the observations ``obs`` (docs/agent.md, "Training health"):
@@ -244,11 +260,13 @@ def training_health(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, om
     - ``critic_saturated``: share of the critics' first-layer inputs beyond +-3 (a tanh there is flat);
     - ``critic_dead_units``: share of first-layer units whose input is <= 0 on every row (a ReLU there is dead);
     - ``top_option_share``: share of the rows whose greedy option is the most common one (option collapse);
-    - ``pinned_params``: share of mu(s) entries beyond +-0.99 (parameters at their bounds).
+    - ``pinned_params``: share of mu(s) entries beyond +-0.99 (parameters at their bounds), and
+      ``pinned_<option>_<parameter>`` the same share per parameter (:func:`pinned_by_parameter`).
     """
     mu = actor(obs)
     w0, z = critic.net.weights[0], first_layer_inputs(critic, obs, mu)
     greedy = q_all(critic.q_all_options(obs, mu), omega).argmax(dim=-1)  # [B]
     return {"critic_w1_abs": float(w0.abs().mean()), "actor_w1_abs": float(actor.body[0].weight.abs().mean()),
             **first_layer_health(z), "top_option_share": option_share(greedy, critic.num_options),
-            "pinned_params": float((mu.abs() > PINNED_BOUND).float().mean())}
+            "pinned_params": float((mu.abs() > PINNED_BOUND).float().mean()),
+            **pinned_by_parameter(mu, option_parameter_names(critic.param_dims))}

@@ -190,6 +190,9 @@ PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.i
                                                              "train/sigma2_e_o1", "train/sigma2_e_o2")},
                    **{f"health/{k}": (0, math.inf, "a mean |w|") if kind == "abs" else (0, 1, "a share")
                       for k, _, kind in HEALTH_SIGNALS},
+                   # per-parameter pinned shares (agents/core.py pinned_by_parameter; docs/agent.md)
+                   **{f"health/pinned_{o}_{p}": (0, 1, "a share") for o in ("LLC", "LK", "RLC") for p in ("l", "acc")},
+                   **{f"health/pinned_{p}": (0, 1, "a share") for p in ("l", "acc", "steering")},
                    # lane-change events per 1,000 decisions (docs/agent.md)
                    **{f"lane/{k}": (0, 1000, "events per 1,000 decisions") for k in LANE_EVENT_KEYS}}
 _REDO = "delete it and re-run the sweep to redo it"

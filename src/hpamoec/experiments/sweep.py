@@ -723,10 +723,8 @@ def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, se
                      f"{highd_speed_scale(settings)} (--highd-speed-scale)")
             ckpt = run_dir / "checkpoints" / f"{which}.pt"
             if agent is None:
-                if not spec.learns:
-                    from hpamoec.agents.rule_based import RuleBasedDriver
-
-                    agent = RuleBasedDriver()
+                if not spec.learns:  # a rule-based driver (rule, rule-hybrid): nothing to load
+                    agent = spec.build(None)
                 else:
                     from hpamoec.agents.registry import load_agent
 
