@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The factor screen of docs/results.md ("The factor screen"): `hpamoec train` runs with validation
 # only (no test episode is run). Usage: run_screen.sh RUNS_DIR METHOD SEED ROW [ROW ...]
-# Each run resumes where it stopped (--resume); a finished run is skipped.
+# Each run resumes where it stopped (--resume); a finished run (RUN/trained) is skipped.
 set -euo pipefail
 runs=$1; method=$2; seed=$3; shift 3
 declare -A ROW=(
@@ -17,7 +17,7 @@ ROW[F7]="${ROW[F4]} --env-set reward.normalize=false"
 ROW[F8]="${ROW[F5]} --set gamma=0.95"
 for row in "$@"; do
   out="$runs/$row/$method/seed$seed"
-  if [ -f "$out/done.json" ]; then echo "$row $method seed$seed: done"; continue; fi
+  if [ -f "$out/trained" ]; then echo "$row $method seed$seed: done"; continue; fi
   common=(--algo "$method" --preset cpu --recipe authors --steps 100000 --seed "$seed"
           --eval-every 10000 --val-episodes 20 --out "$out" --no-progress)
   if [ -f "$out/checkpoints/latest.pt" ]; then
@@ -26,4 +26,5 @@ for row in "$@"; do
     # shellcheck disable=SC2086
     hpamoec train "${common[@]}" ${ROW[$row]}
   fi
+  date -u +%FT%TZ > "$out/trained"  # train returned 0: the run reached --steps
 done
