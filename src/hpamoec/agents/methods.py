@@ -4,7 +4,7 @@ method is made of (docs/architecture.md, "How to add a method").
 A spec says which agent class trains the method, which action mode of the env it drives, whether
 it sees the vector reward ``[R_safe, R_gen]`` or the scalar ``R_base``, and which paper table it
 belongs to. The agent class (imported lazily: Stable-Baselines3 is an optional extra) supplies
-the rest through four class-level members that every agent class offers:
+the rest through five class-level members that every agent class offers:
 
 - ``PRESETS``: the preset names it accepts;
 - ``RECIPES``: training recipe name -> the config fields it sets (docs/paper-notes.md, "Training
