@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 # the paper's metrics a card shows (docs/experiments.md), plus the returns and the end causes
-CARD_METRICS = ("AR", "AS", "NL", "VS", "VA", "CR_step", "CR_episode", "collision", "offroad", "return_base",
+CARD_METRICS = ("AR", "AS", "NL", "NL_crossings", "VS", "VA", "CR_step", "CR_episode", "collision", "offroad", "return_base",
                 "return_safe", "return_gen", "episodes")
 ZOO_BUDGET_BYTES = 5 * 2**20  # the zoo's size bound (docs/zoo.md)
 
