@@ -191,10 +191,10 @@ def _expected(swept: Path) -> dict[tuple[str, str], tuple[float, float]]:
     """(method, metric) -> (mean, std over seeds), recomputed from the per-episode CSVs."""
     out = {}
     for method in ("hpa-moec", "sac-h", "rule"):
-        per_seed = {k: [] for k in ("AR", "AS", "NL", "VS", "VA", "CR_step", "CR_episode")}
+        per_seed = {k: [] for k in ("AR", "AS", "NL", "NL_crossings", "VS", "VA", "CR_step", "CR_episode")}
         for csv in sorted((swept / method).glob("seed*/eval/sim.csv")):
             ep = pd.read_csv(csv)
-            for k in ("AR", "AS", "NL", "VS", "VA", "CR_episode"):
+            for k in ("AR", "AS", "NL", "NL_crossings", "VS", "VA", "CR_episode"):
                 per_seed[k].append(ep[k].mean())
             unsafe = np.maximum(ep["collision"], ep["offroad"]).sum()
             per_seed["CR_step"].append(100.0 * unsafe / ep["steps"].sum())
@@ -233,11 +233,14 @@ def test_report_tables_equal_the_episode_csvs(swept, tmp_path):
     hpa = body[2].split("|")[2:-1]
     m, s = expected[("hpa-moec", "AR")]
     assert hpa[0].strip() == f"{m:.3f} ± {s:.3f}"
+    m, s = expected[("hpa-moec", "NL_crossings")]
+    assert hpa[3].strip() == f"{m:.2f} ± {s:.2f}"
     m, s = expected[("hpa-moec", "CR_step")]
-    assert hpa[5].strip() == f"{m:.3f} ± {s:.3f}"
-    assert hpa[7].strip() == "2"  # seeds
+    assert hpa[6].strip() == f"{m:.3f} ± {s:.3f}"
+    assert hpa[8].strip() == "2"  # seeds
     paper = [c.strip() for c in body[3].split("|")[2:-1]]
-    assert paper[:6] == ["*0.932*", "*10.87*", "*7.14*", "*0.0019*", "*0.181*", "*0.04*"]
+    # the paper reports NL only (its NL crossings cell is empty)
+    assert paper[:7] == ["*0.932*", "*10.87*", "*7.14*", "–", "*0.0019*", "*0.181*", "*0.04*"]
     assert PAPER_RESULTS["sim"]["hpa-moec"]["AR"] == 0.932
     rule = [c.strip() for c in body[4].split("|")[2:-1]]
     assert rule[0] == f"{expected[('rule', 'AR')][0]:.3f}"  # one run: no ± part
