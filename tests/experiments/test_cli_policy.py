@@ -193,7 +193,8 @@ def test_a_bad_progress_interval_is_refused_before_any_work(tmp_path, monkeypatc
 
 def test_train_into_a_log_file_writes_progress_lines_while_it_runs(tmp_path):
     """`hpamoec train ... > log 2>&1`: stdout is a file, so plain lines come, each flushed when
-    printed (several, at rising steps, before the final summary line)."""
+    printed (several, at rising steps, before the final summary line); the validation at the end
+    (default: 20 episodes on 16 roads) prints its decisions the same way, after training's last line."""
     log = tmp_path / "log"
     with open(log, "w") as fh:
         rc = subprocess.call([sys.executable, "-m", "hpamoec.cli", "train", "--algo", "hpa-mo", "--steps", "96",
@@ -203,20 +204,51 @@ def test_train_into_a_log_file_writes_progress_lines_while_it_runs(tmp_path):
     text = log.read_text()
     assert rc == 0, text
     lines = text.splitlines()
-    progress = [line for line in lines if is_progress_line(line)]
+    progress = [line for line in lines if is_progress_line(line) and " progress validate " not in line]
     steps = [int(line.split(": ")[1].split("/")[0].replace(",", "")) for line in progress]
     assert len(progress) >= 3 and steps == sorted(steps) and steps[-1] == 96, text
-    assert lines.index(progress[-1]) < next(i for i, line in enumerate(lines) if line.startswith("trained 96"))
     assert "| length " in progress[-1] and "Traceback" not in text
+    val = [line for line in lines if is_progress_line(line) and " progress validate hpa-mo at 96: " in line]
+    counts = [int(line.split(": ")[1].split("/")[0]) for line in val]  # a collision ends the episode sooner
+    assert counts[0] == 16 and counts == sorted(set(counts)) and val[-1].split(": ")[1].startswith("100/100 decision")
+    assert "| episodes 20/20, AR " in val[-1]  # 20 episodes of at most 5 decisions (duration 5 s at 1 Hz)
+    end = next(i for i, line in enumerate(lines) if line.startswith("trained 96"))
+    assert lines.index(progress[-1]) < lines.index(val[0]) and lines.index(val[-1]) < end
 
 
-def test_evaluate_reports_progress_per_episode(tmp_path, capsys, monkeypatch):
+def test_evaluate_reports_progress_per_decision(tmp_path, capsys, monkeypatch):
+    """3 episodes of 5 decisions on 2 roads: 2 decisions a step for the first 5 steps, then 1 (the
+    second road's next episode is not counted), up to 15, with the finished episodes beside them."""
     monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "0")
     assert cli.main(["evaluate", "--algo", "rule", "--episodes", "3", "--num-envs", "2", "--env-set", "duration=5",
                      "--out", str(tmp_path / "rule.csv")]) == 0
     progress = [line for line in capsys.readouterr().out.splitlines() if is_progress_line(line)]
-    assert [line.split(": ")[1].split(" ")[0] for line in progress] == ["1/3", "2/3", "3/3"]
-    assert "evaluate rule" in progress[0] and "| AR " in progress[-1]
+    assert [line.split(": ")[1].split(" ")[0] for line in progress] == \
+        ["2/15", "4/15", "6/15", "8/15", "10/15", "11/15", "12/15", "13/15", "14/15", "15/15"]
+    assert "evaluate rule" in progress[0] and "| episodes 0/3" in progress[0]
+    assert "| episodes 2/3, AR " in progress[4] and "| episodes 3/3, AR " in progress[-1]
+
+
+def test_a_long_evaluation_prints_its_eta_after_its_first_step(capsys, monkeypatch):
+    """Lines every hour: a short evaluation prints only its last line; one whose first step took
+    1,000 s (a stand-in clock in evaluate) prints its line, with the ETA, right after that step."""
+    import types
+
+    from hpamoec.agents.registry import make_agent
+    from hpamoec.experiments import evaluate as ev
+
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "3600")
+    env = ev.make_eval_env("rule", {"duration": 5.0}, 2)
+
+    def counts():
+        ev.run_episodes(make_agent("rule", env), env, 3, seed=10, method="rule", progress=True, batch_invariant=False)
+        return [line.split(": ")[1].split(" ")[0] for line in capsys.readouterr().out.splitlines()
+                if is_progress_line(line)]
+
+    assert counts() == ["15/15"]
+    ticks = iter(range(0, 10**6, 1000))
+    monkeypatch.setattr(ev, "time", types.SimpleNamespace(perf_counter=lambda: float(next(ticks))))
+    assert counts() == ["2/15", "15/15"]  # 1,000 s for 2 of 15 decisions: about 2 h in all, so it says so at once
 
 
 def test_the_sweep_shows_its_workers_progress_lines(tmp_path, capsys):

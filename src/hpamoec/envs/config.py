@@ -234,6 +234,12 @@ def ticks_per_decision(cfg: Mapping[str, Any]) -> int:
     return int(round(cfg["simulation_frequency"] / cfg["policy_frequency"]))
 
 
+def decisions_per_episode(cfg: Mapping[str, Any]) -> int:
+    """The decision steps of an episode that runs to its ``duration`` (truncation at sim time >=
+    duration; a collision or the end of recorded data ends one sooner)."""
+    return max(1, math.ceil((cfg["duration"] - 1e-9) * cfg["simulation_frequency"] / ticks_per_decision(cfg)))
+
+
 def turning_radius(cfg: Mapping[str, Any], wheelbase: float = 5.0) -> float:
     """R0: the highway-env bicycle's minimum turning radius at ``steering_max``.
 

@@ -100,13 +100,18 @@ def predict_rows(agent: Any, obs: np.ndarray, deterministic: bool = True) -> Any
 
 def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str = "",
                  progress: bool = False, deterministic: bool = True,
-                 batch_invariant: bool = True) -> list[dict[str, Any]]:
+                 batch_invariant: bool = True, desc: str = "") -> list[dict[str, Any]]:
     """Run ``episodes`` episodes of ``agent.predict(obs, deterministic)`` on the vector ``env``.
 
     Episode k starts from seed ``seed + k``; returns one row per episode in episode order with
     ``method, seed, episode`` and every metric of ``infos["metrics"]``. ``batch_invariant``:
     predict road by road (:func:`predict_rows`) so the results are bit-identical for any number of
     roads; False predicts the whole batch at once (faster; last-bit differences across B).
+
+    ``progress`` counts decisions (an episode that ends early counts whole), so a slow engine's
+    lines still come every few seconds, with the finished episodes beside them; a run that will
+    take longer than one progress interval prints its line (its ETA) after its first step.
+    ``desc`` names it there (default ``evaluate METHOD``).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -120,9 +125,13 @@ def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str
     rows: dict[int, dict[str, Any]] = {}
     bar = None
     if progress:  # a bar on a terminal, plain lines into a file or pipe
-        from hpamoec.utils.progress import progress_bar
+        from hpamoec.envs.config import decisions_per_episode
+        from hpamoec.utils.progress import progress_bar, progress_seconds
 
-        bar = progress_bar(episodes, unit="episode", desc=f"evaluate {method}".strip())
+        per_episode = decisions_per_episode(env.config)
+        bar = progress_bar(episodes * per_episode, unit="decision", desc=desc or f"evaluate {method}".strip())
+        bar.set_postfix({"episodes": f"0/{episodes}"})
+        t0 = time.perf_counter()
     try:
         while len(rows) < episodes:
             if batch_invariant:
@@ -130,29 +139,35 @@ def run_episodes(agent: Any, env: Any, episodes: int, seed: int = 0, method: str
             else:
                 action, _ = agent.predict(obs, deterministic=deterministic)
             obs, _, terminated, truncated, infos = env.step(action)
+            decided = int(active.sum())  # this step's decisions of counted episodes (the bar's count)
             done = np.logical_and(np.logical_or(terminated, truncated), active)
-            if not done.any():
-                continue
-            metrics, mask = infos["metrics"], infos["_metrics"]
-            again, again_seeds = [], []
-            for i in np.flatnonzero(done):
-                if not mask[i]:
-                    raise RuntimeError(f"road {i} ended an episode without metrics in infos['metrics']")
-                k = int(episode_of[i])
-                rows[k] = {"method": method, "seed": seed + k, "episode": k,
-                           **{key: float(np.asarray(v)[i]) for key, v in metrics.items() if not key.startswith("_")}}
-                if bar is not None:
-                    bar.set_postfix({key: rows[k][key] for key in ("AR", "AS", "CR_episode") if key in rows[k]})
-                    bar.update(1)
-                if next_k < episodes:
-                    episode_of[i] = next_k
-                    again.append(int(i))
-                    again_seeds.append(seed + next_k)
-                    next_k += 1
-                else:
-                    active[i] = False
-            if again:
-                obs = _reset_roads(env, np.asarray(again, dtype=np.int64), again_seeds, obs)
+            if done.any():
+                metrics, mask = infos["metrics"], infos["_metrics"]
+                again, again_seeds = [], []
+                for i in np.flatnonzero(done):
+                    if not mask[i]:
+                        raise RuntimeError(f"road {i} ended an episode without metrics in infos['metrics']")
+                    k = int(episode_of[i])
+                    rows[k] = {"method": method, "seed": seed + k, "episode": k,
+                               **{key: float(np.asarray(v)[i]) for key, v in metrics.items() if not key.startswith("_")}}
+                    if bar is not None:  # an episode that ended early counts whole
+                        decided += max(0, per_episode - int(rows[k]["steps"]))
+                        bar.set_postfix({"episodes": f"{len(rows)}/{episodes}",
+                                         **{key: rows[k][key] for key in ("AR", "AS", "CR_episode") if key in rows[k]}})
+                    if next_k < episodes:
+                        episode_of[i] = next_k
+                        again.append(int(i))
+                        again_seeds.append(seed + next_k)
+                        next_k += 1
+                    else:
+                        active[i] = False
+                if again:
+                    obs = _reset_roads(env, np.asarray(again, dtype=np.int64), again_seeds, obs)
+            if bar is not None:
+                started = bar.n == 0
+                bar.update(decided)
+                if started and (time.perf_counter() - t0) * episodes * per_episode / bar.n >= progress_seconds():
+                    bar.refresh()  # a long one says its ETA now, at its first step's pace
     finally:
         if bar is not None:
             bar.close()
@@ -179,27 +194,28 @@ class Validator:
     """``validator(agent)``: the paper's metrics of ``episodes`` greedy episodes (seeds VAL_SEED + k)
     on the run's env, as ``{"val/AR": ..., "val/return_base": ...}`` (RunLoop.set_validation).
     The same episodes every time, with no random draw, so a resumed run validates exactly as an
-    uninterrupted one."""
+    uninterrupted one. ``progress``: show its decisions as evaluation does (run_episodes)."""
 
     def __init__(self, method: str, env_config: Mapping[str, Any] | None, episodes: int = VAL_EPISODES,
-                 engine: str = "ours"):
+                 engine: str = "ours", progress: bool = False):
         require_at_least("val_episodes", episodes)
-        self.method, self.episodes = method, int(episodes)
+        self.method, self.episodes, self.progress = method, int(episodes), bool(progress)
         self.env = make_eval_env(method, env_config, min(16, self.episodes), engine=engine)
 
     def __call__(self, agent: Any) -> dict[str, float]:
-        rows = run_episodes(agent, self.env, self.episodes, seed=VAL_SEED, method=self.method, batch_invariant=False)
+        rows = run_episodes(agent, self.env, self.episodes, seed=VAL_SEED, method=self.method, batch_invariant=False,
+                            progress=self.progress, desc=f"validate {self.method} at {int(agent.num_timesteps):,}")
         return {f"val/{k}": v for k, v in summarize(rows).items()}
 
 
-def attach_validation(agent: Any, method: str, view: Mapping[str, Any]) -> None:
+def attach_validation(agent: Any, method: str, view: Mapping[str, Any], progress: bool = False) -> None:
     """Give a learner (or each population member) its validator from the run's config.json view
     (``train.eval_every``, ``train.val_episodes``; 0 or absent = off, as runs before validation)."""
     t = view.get("train", {})
     every = int(t.get("eval_every") or 0)
     if every > 0:
         agent.loop.set_validation(Validator(method, view.get("env_config"), int(t.get("val_episodes") or VAL_EPISODES),
-                                            t.get("engine", "ours")), every)
+                                            t.get("engine", "ours"), progress), every)
 
 
 def summarize(rows: list[Mapping[str, Any]]) -> dict[str, float]:

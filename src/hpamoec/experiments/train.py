@@ -385,7 +385,7 @@ def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progr
     # ours go back on top at the end so the train command's view is the final word.
     from hpamoec.experiments.evaluate import attach_validation
 
-    attach_validation(agent, ours["method"], ours)
+    attach_validation(agent, ours["method"], ours, progress)
     try:
         agent.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:
@@ -399,7 +399,7 @@ def _learn_population(pop: Any, total: int, views: Sequence[tuple[Path, Mapping[
     from hpamoec.experiments.evaluate import attach_validation
 
     for member, (_, view) in zip(pop.members, views):
-        attach_validation(member, view["method"], view)
+        attach_validation(member, view["method"], view, progress)
     try:
         pop.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:

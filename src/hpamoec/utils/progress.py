@@ -9,7 +9,8 @@ that prints one line to stdout every ``HPAMOEC_PROGRESS_SECONDS`` seconds (defau
     [15:21:07] progress hpa-moec: 1,024/3,008 step (34%), 51.2 step/s, ETA 39s | length 200, AR 0.78
 
 Both offer the part of tqdm's interface the callers use: ``n``, ``update(k)``,
-``set_postfix(mapping)`` (the last episode's metrics) and ``close()``.
+``set_postfix(mapping)`` (the last episode's metrics), ``refresh()`` (show the line now: a long
+evaluation says its ETA after its first step) and ``close()``.
 """
 
 from __future__ import annotations
@@ -73,9 +74,13 @@ class ProgressLines:
     def set_postfix(self, values: Mapping[str, Any], refresh: bool = False) -> None:
         self.postfix = dict(values)
 
-    def close(self) -> None:
+    def refresh(self) -> None:
+        """Print the line now, unless this count was just printed."""
         if self.n != self._printed:
             self._print()
+
+    def close(self) -> None:
+        self.refresh()
 
     def line(self) -> str:
         elapsed = time.perf_counter() - self._t0
