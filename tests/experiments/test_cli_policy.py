@@ -194,7 +194,8 @@ def test_a_bad_progress_interval_is_refused_before_any_work(tmp_path, monkeypatc
 def test_train_into_a_log_file_writes_progress_lines_while_it_runs(tmp_path):
     """`hpamoec train ... > log 2>&1`: stdout is a file, so plain lines come, each flushed when
     printed (several, at rising steps, before the final summary line); the validation at the end
-    (default: 20 episodes on 16 roads) prints its decisions the same way, after training's last line."""
+    (default --eval-every 10,000: 1 of its 20 episodes for 96 transitions) prints its decisions
+    the same way, after training's last line."""
     log = tmp_path / "log"
     with open(log, "w") as fh:
         rc = subprocess.call([sys.executable, "-m", "hpamoec.cli", "train", "--algo", "hpa-mo", "--steps", "96",
@@ -210,8 +211,8 @@ def test_train_into_a_log_file_writes_progress_lines_while_it_runs(tmp_path):
     assert "| length " in progress[-1] and "Traceback" not in text
     val = [line for line in lines if is_progress_line(line) and " progress validate hpa-mo at 96: " in line]
     counts = [int(line.split(": ")[1].split("/")[0]) for line in val]  # a collision ends the episode sooner
-    assert counts[0] == 16 and counts == sorted(set(counts)) and val[-1].split(": ")[1].startswith("100/100 decision")
-    assert "| episodes 20/20, AR " in val[-1]  # 20 episodes of at most 5 decisions (duration 5 s at 1 Hz)
+    assert counts[0] == 1 and counts == sorted(set(counts)) and val[-1].split(": ")[1].startswith("5/5 decision"), text
+    assert "| episodes 1/1, AR " in val[-1]  # one episode of at most 5 decisions (duration 5 s at 1 Hz)
     end = next(i for i, line in enumerate(lines) if line.startswith("trained 96"))
     assert lines.index(progress[-1]) < lines.index(val[0]) and lines.index(val[-1]) < end
 

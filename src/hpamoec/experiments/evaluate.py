@@ -208,14 +208,31 @@ class Validator:
         return {f"val/{k}": v for k, v in summarize(rows).items()}
 
 
-def attach_validation(agent: Any, method: str, view: Mapping[str, Any], progress: bool = False) -> None:
+def validation_episodes(val_episodes: int, eval_every: int, steps: int) -> int:
+    """The episodes of each validation of a run of ``steps`` transitions: ``val_episodes``, or for
+    a run shorter than one interval (its only validation is at its end) the same share of them as
+    of the interval, ceil(val_episodes * steps / eval_every), at least 1 (docs/experiments.md)."""
+    if steps >= eval_every:
+        return int(val_episodes)
+    return max(1, -(-int(val_episodes) * int(steps) // int(eval_every)))
+
+
+def attach_validation(agent: Any, method: str, view: Mapping[str, Any], progress: bool = False) -> str | None:
     """Give a learner (or each population member) its validator from the run's config.json view
-    (``train.eval_every``, ``train.val_episodes``; 0 or absent = off, as runs before validation)."""
+    (``train.eval_every``, ``train.val_episodes``, ``train.steps``; 0 or absent = off, as runs
+    before validation). Returns the note to print when a short run validates on fewer episodes."""
     t = view.get("train", {})
     every = int(t.get("eval_every") or 0)
-    if every > 0:
-        agent.loop.set_validation(Validator(method, view.get("env_config"), int(t.get("val_episodes") or VAL_EPISODES),
-                                            t.get("engine", "ours"), progress), every)
+    if every <= 0:
+        return None
+    asked = int(t.get("val_episodes") or VAL_EPISODES)
+    episodes = validation_episodes(asked, every, int(t["steps"]))
+    agent.loop.set_validation(Validator(method, view.get("env_config"), episodes, t.get("engine", "ours"), progress),
+                              every)
+    if episodes == asked:
+        return None
+    return (f"note: {int(t['steps']):,} transitions are fewer than --eval-every {every:,}: the one validation, at the "
+            f"end, runs {episodes} of the {asked} validation episodes (the run's share; docs/experiments.md)")
 
 
 def summarize(rows: list[Mapping[str, Any]]) -> dict[str, float]:
