@@ -16,8 +16,7 @@ def test_hand_computed_episode():
         (16.0, 0.0, 3.0, 1.0),
     ]
     for k, (v, d, a, lc) in enumerate(ticks):
-        m.add_tick(np.array([True, True]), np.array([v, 5.0]), np.array([d, 0.0]), np.array([a, 0.0]), np.array([lc, 0.0]),
-                   settled=np.array([-1, 1]))
+        m.add_tick(np.array([True, True]), np.array([v, 5.0]), np.array([d, 0.0]), np.array([a, 0.0]), np.array([lc, 0.0]))
         if k % 2 == 1:
             m.add_step(np.array([[0.5, 1.0], [0.0, 0.0]]), np.array([0.4 * 0.5 + 0.6 * 1.0, 0.0]),
                        collision=np.array([False, k == 3]), offroad=np.array([False, False]))
@@ -42,14 +41,16 @@ def test_hand_computed_episode():
 
 def test_masked_ticks_are_not_counted():
     m = EpisodeMetrics(1, r_base_range=(0.0, 1.0))
-    m.add_tick(np.array([True]), np.array([10.0]), np.array([0.0]), np.array([0.0]), np.array([0.0]), np.array([1]))
-    m.add_tick(np.array([False]), np.array([99.0]), np.array([9.0]), np.array([9.0]), np.array([1.0]), np.array([2]))
+    m.add_tick(np.array([True]), np.array([10.0]), np.array([0.0]), np.array([0.0]), np.array([0.0]))
+    m.add_settled(np.array([True]), np.array([1]))
+    m.add_tick(np.array([False]), np.array([99.0]), np.array([9.0]), np.array([9.0]), np.array([1.0]))
+    m.add_settled(np.array([False]), np.array([2]))  # a masked (unsafe) road's settled lane is not counted
     out = m.finish(np.array([0]), dt=0.1)
     assert out["AS"][0] == 10.0 and out["NL"][0] == 0 and out["NL_crossings"][0] == 0 and out["VS"][0] == 0.0
 
 
 def test_nl_counts_completed_changes_and_crossings_separately():
-    """Lateral tracks on 4 m lanes (lane k's centre at y = 4k), one tick each: road 0 changes
+    """Lateral tracks on 4 m lanes (lane k's centre at y = 4k), one decision step each: road 0 changes
     0 -> 1 and settles; road 1 crosses into lane 1 and comes back without settling there (an aborted
     change); road 2 goes 0 -> 2 without settling in lane 1; road 3 oscillates across the boundary."""
     tracks = np.array([
@@ -62,8 +63,8 @@ def test_nl_counts_completed_changes_and_crossings_separately():
     prev = np.zeros(4, dtype=np.int64)
     for y in tracks.T:
         lane = np.rint(y / 4.0).astype(np.int64)
-        m.add_tick(np.ones(4, bool), np.full(4, 10.0), np.zeros(4), np.zeros(4), (lane != prev).astype(float),
-                   settled_lane(lane, y, 4.0))
+        m.add_tick(np.ones(4, bool), np.full(4, 10.0), np.zeros(4), np.zeros(4), (lane != prev).astype(float))
+        m.add_settled(np.ones(4, bool), settled_lane(lane, y, 4.0))
         prev = lane
     out = m.finish(np.arange(4), dt=0.1)
     assert out["NL"].tolist() == [1, 0, 2, 0]

@@ -103,11 +103,9 @@ class HighwayMDP:
             steer = np.asarray(steer, dtype=np.float64)
             acc = np.asarray(acc, dtype=np.float64)
             sim.step(steer, acc, ego_target_lane=self.action_mode.target_lane())
-            self.action_mode.track(sim)
             lane = sim.lane[:, 0]
             m = alive.astype(np.float64)
-            self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64),
-                                  settled_lane(lane, sim.y[:, 0], self.cfg["lane_width"]))
+            self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64))
             self._prev_lane = lane.copy()
             steer_abs += m * np.abs(steer)
             acc_abs += m * np.abs(acc)
@@ -116,6 +114,8 @@ class HighwayMDP:
             offroad |= sim.offroad
             alive = alive & ~(sim.crashed | sim.offroad)
         self.offroad_step = offroad
+        self.action_mode.track(sim)  # lane-change events and the settled lane: once a decision step
+        self.metrics.add_settled(alive, settled_lane(sim.lane[:, 0], sim.y[:, 0], self.cfg["lane_width"]))
         n = np.maximum(n, 1.0)
         obs = self.observe()
         terms = self._reward_terms(steer_abs / n, acc_abs / n)

@@ -6,7 +6,8 @@ key         meaning
 AR          mean per-decision-step R_base, mapped to [0, 1] by R_base's attainable range
 AS          mean ego speed [m/s], sampled every simulation tick
 NL          completed lane changes: lanes between the successive lanes the ego settles in (its centre
-            within :data:`SETTLED_OFFSET` lane widths of a lane's centre line), so a change that is
+            within :data:`SETTLED_OFFSET` lane widths of a lane's centre line at the end of a
+            decision step, :meth:`EpisodeMetrics.add_settled`), so a change that is
             aborted before the ego settles in the new lane counts 0, however often it crosses
             (docs/mdp.md, "Metrics"; the paper's NL, docs/paper-notes.md)
 NL_crossings  lane-boundary crossings (the ego's closest lane index changed; the NL of the reports
@@ -60,15 +61,10 @@ class EpisodeMetrics:
             getattr(self, name)[roads] = 0.0
         self.settled[roads] = -1
 
-    def add_tick(self, mask: np.ndarray, speed, steering, acceleration, lane_changed, settled) -> None:
+    def add_tick(self, mask: np.ndarray, speed, steering, acceleration, lane_changed) -> None:
         """One simulation tick for the roads in ``mask`` (roads already unsafe this step are masked
-        out). ``lane_changed``: 1 where the ego's closest lane changed this tick; ``settled`` [B]:
-        the lane the ego is settled in this tick, -1 between lanes (:func:`settled_lane`)."""
+        out); ``lane_changed``: 1 where the ego's closest lane changed this tick."""
         m = mask.astype(np.float64)
-        now = np.where(np.asarray(mask, dtype=bool), np.asarray(settled, dtype=np.int64), -1)
-        seen = (now >= 0) & (self.settled >= 0)
-        self.completed_changes += np.where(seen, np.abs(now - self.settled), 0)
-        self.settled = np.where(now >= 0, now, self.settled)
         self.ticks += m
         self.speed_sum += m * speed
         self.steer_sum += m * steering
@@ -76,6 +72,17 @@ class EpisodeMetrics:
         self.acc_sum += m * acceleration
         self.acc_sq += m * acceleration * acceleration
         self.lane_changes += m * lane_changed
+
+    def add_settled(self, mask: np.ndarray, settled: np.ndarray) -> None:
+        """At the end of a decision step, for the roads in ``mask`` (still safe): ``settled`` [B],
+        the lane the ego is settled in (:func:`settled_lane`, -1 between lanes). A settled lane
+        other than the last one completes ``|new - last|`` lane changes. Once a step, not every
+        tick: a lane change takes seconds, so no settle between two decisions is missed, and the
+        per-tick loop stays as cheap as it was."""
+        now = np.where(mask, settled, -1)
+        seen = (now >= 0) & (self.settled >= 0)
+        self.completed_changes += np.abs(now - self.settled) * seen
+        self.settled = np.where(now >= 0, now, self.settled)
 
     def add_step(self, reward_vec: np.ndarray, r_base: np.ndarray, collision, offroad) -> None:
         self.steps += 1.0

@@ -314,7 +314,6 @@ class PaperHighwayEnv(HighwayEnv):
         frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
         dt = 1 / self.config["simulation_frequency"]
         ego = self.vehicle
-        cfg_lane_width = self.mdp_config["lane_width"]
         alive = not (ego.crashed or not ego.on_road)
         offroad = not ego.on_road  # on ANY tick of the step (docs/mdp.md), as HighwayMDP
         steer_abs = acc_abs = n = 0.0
@@ -324,14 +323,12 @@ class PaperHighwayEnv(HighwayEnv):
             self.road.act()
             steer, acc = float(ego.action["steering"]), float(ego.action["acceleration"])  # the command
             self.road.step(dt)
-            self.action_type.mode.track(ego.view)
             self.steps += 1
             self.scene.maintain()
             lane = ego.lane_index[2]
             m = np.array([alive])
             self.metrics.add_tick(m, np.array([ego.speed]), np.array([steer]), np.array([acc]),
-                                  np.array([float(lane != self._lane)]),
-                                  settled_lane(np.array([lane]), np.array([ego.position[1]]), cfg_lane_width))
+                                  np.array([float(lane != self._lane)]))
             self._lane = lane
             if alive:
                 steer_abs, acc_abs, n = steer_abs + abs(steer), acc_abs + abs(acc), n + 1
@@ -340,6 +337,10 @@ class PaperHighwayEnv(HighwayEnv):
             if frame < frames - 1:
                 self._automatic_rendering()
         self.enable_auto_render = False
+        if action is not None:  # lane-change events and the settled lane: once a decision step (envs/core.py)
+            self.action_type.mode.track(ego.view)
+        self.metrics.add_settled(np.array([alive]), settled_lane(np.array([self._lane]), np.array([ego.position[1]]),
+                                                                 self.mdp_config["lane_width"]))
         n = max(n, 1.0)
         self._comfort = (steer_abs / n, acc_abs / n)
         self._offroad_step = offroad
