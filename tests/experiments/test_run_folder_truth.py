@@ -152,7 +152,7 @@ def test_a_set_key_the_method_never_reads_is_said(tmp_path, capsys):
     assert HPAMoECConfig(exploration="random").unread_fields()["num_candidates"] == "exploration='uncertainty'"
     assert "num_candidates" not in HPAMoECConfig().unread_fields()
     assert HPAMoECConfig(init="uniform", lr_schedule="linear").unread_fields().keys() == {
-        "epsilon_start", "epsilon_end", "noise_std_start", "noise_std_end"}
+        "epsilon_start", "epsilon_end", "noise_std_start", "noise_std_end", "gate_threshold", "test_threshold"}
     assert TRAIN[:3] == ["train", "--algo", "hpa-moec"]
     assert main(["train", "--algo", "hpa-mo", *TRAIN[3:], "--steps", "16", "--set", "init_scale=0.2",
                  "--out", str(tmp_path / "a")]) == 0

@@ -12,7 +12,8 @@ from typing import Any, ClassVar, Literal, Mapping
 
 from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
 
-Exploration = Literal["uncertainty", "random"]
+Exploration = Literal["uncertainty", "random", "authors-gate"]
+TestOption = Literal["greedy", "least-uncertain"]
 Schedule = Literal["exponential", "linear"]
 AdamImpl = Literal["foreach", "fused", "single"]
 LRSchedule = Literal["constant", "linear"]
@@ -37,8 +38,17 @@ class HPAMoECConfig:
         "Scalarise the env's reward with omega and learn one objective, N = 1 (the HPA ablation).", False
     )
     exploration: Exploration = doc(
-        "'uncertainty' (Eqs. A^-, a_o_select, o_select) or 'random' (epsilon-greedy + Gaussian, the ablations).",
+        "'uncertainty' (Eqs. A^-, a_o_select, o_select), 'random' (epsilon-greedy + Gaussian, the ablations) or "
+        "'authors-gate' (the authors' code, docs/paper-notes.md 'Training recipes' R7: with probability epsilon "
+        "the most uncertain option if gate_threshold is reached, else a random one; otherwise greedy; Gaussian "
+        "parameter noise; the epsilon_* and noise_std_* schedules; not the paper's rule).",
         "uncertainty",
+    )
+    test_option: TestOption = doc(
+        "Option of the deterministic policy (validation, evaluation): 'greedy' argmax_o Q_all (paper) or "
+        "'least-uncertain' (the authors' test rule, docs/paper-notes.md 'Training recipes' R8: "
+        "argmin_o sigma^2_e(s, o, mu(s)_o) where mean_o sigma^2_e, no tanh, exceeds test_threshold, else greedy).",
+        "greedy",
     )
     # --- learning (Table Hyperparameters, Algorithm 1) ---
     gamma: float = doc("Discount factor gamma (paper table: 0.9).", 0.9)
@@ -107,6 +117,15 @@ class HPAMoECConfig:
     epsilon_end: float = doc("Epsilon at the end of the decay (paper: silent).", 0.05)
     noise_std_start: float = doc("Gaussian parameter-noise std in normalised [-1, 1] units at the start (paper: silent).", 0.5)
     noise_std_end: float = doc("Gaussian parameter-noise std at the end of the decay (paper: silent).", 0.05)
+    # --- the authors' exploration items (docs/paper-notes.md 'Training recipes' R7, R8; not the paper's) ---
+    gate_threshold: float = doc(
+        "exploration='authors-gate': inside the epsilon draw, the most uncertain option when mean_o "
+        "tanh(sigma^2_e(s, o, mu(s)_o)) >= it, else a random option (authors' code 0.1).", 0.1
+    )
+    test_threshold: float = doc(
+        "test_option='least-uncertain': the least uncertain option when mean_o sigma^2_e(s, o, mu(s)_o) "
+        "exceeds it, in squared units of the normalised value scale (authors' code 0.1).", 0.1
+    )
     # --- run ---
     total_timesteps: int = doc("T, training transitions for a full run (paper table: 200,000).", 200_000)
     seed: int = doc("Seed of networks, replay sampling, exploration and env resets.", 0)
@@ -136,6 +155,7 @@ class HPAMoECConfig:
         "epsilon_end": "[0, 1]", "noise_std_start": "[0, inf)", "noise_std_end": "[0, inf)",
         "total_timesteps": "[1, 1e12]", "seed": "[0, 4294967295]", "log_interval": "[1, 1e12]",
         "checkpoint_every": "[0, 1e12]", "lr_end_factor": "(0, 1]", "init_scale": "(0, 10]",
+        "gate_threshold": "[0, 1]", "test_threshold": "[0, inf)",
     }
 
     def variant_fields(self) -> dict[str, Any]:
@@ -149,10 +169,14 @@ class HPAMoECConfig:
         out: dict[str, str] = {}
         if self.exploration == "uncertainty":
             out |= dict.fromkeys(("epsilon_start", "epsilon_end", "noise_std_start", "noise_std_end"),
-                                 "exploration='random'")
+                                 "exploration='random' or 'authors-gate'")
         else:
             out |= dict.fromkeys(("num_candidates", "varsigma_start", "varsigma_end", "sigma_threshold",
                                   "softmax_temperature", "normalize_gradient"), "exploration='uncertainty'")
+        if self.exploration != "authors-gate":
+            out["gate_threshold"] = "exploration='authors-gate'"
+        if self.test_option != "least-uncertain":
+            out["test_threshold"] = "test_option='least-uncertain'"
         if self.init != "uniform":
             out["init_scale"] = "init='uniform'"
         if self.lr_schedule != "linear":
@@ -172,8 +196,10 @@ class HPAMoECConfig:
             bad("omega", "weights that sum to 1 (paper: sum_i omega_i = 1)")
         if len(self.loss_weights) != 4 or not sum(self.loss_weights) > 0:
             bad("loss_weights", "four weights >= 0 for [L_ij, L_i, L_all, L_conv], not all 0")
-        if self.exploration not in ("uncertainty", "random"):
-            bad("exploration", "'uncertainty' or 'random'")
+        if self.exploration not in ("uncertainty", "random", "authors-gate"):
+            bad("exploration", "'uncertainty', 'random' or 'authors-gate'")
+        if self.test_option not in ("greedy", "least-uncertain"):
+            bad("test_option", "'greedy' or 'least-uncertain'")
         if self.schedule not in ("exponential", "linear"):
             bad("schedule", "'exponential' or 'linear'")
         if self.lr_schedule not in ("constant", "linear"):

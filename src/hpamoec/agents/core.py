@@ -196,6 +196,40 @@ def choose_options(sigma2: np.ndarray, q_all_values: np.ndarray, varsigma: float
     return np.where(explore, sampled, greedy).astype(np.int64), explore
 
 
+def epsilon_options(exploration: str, u: np.ndarray, random_options: np.ndarray, greedy: np.ndarray,
+                    sigma2: np.ndarray, epsilon: float, gate_threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """The option of the epsilon-gated explorations (not 'uncertainty'), any leading shape ``[..., B]``:
+
+    - ``'random'`` (the ablations): ``random_options`` where ``u < epsilon``, else ``greedy``;
+    - ``'authors-gate'`` (the authors' code, docs/paper-notes.md "Training recipes" R7): inside the
+      same epsilon draw, the most uncertain option ``argmax_o sigma2`` when
+      ``mean_o tanh(sigma2) >= gate_threshold``, else ``random_options``; outside it ``greedy``.
+
+    ``sigma2`` ``[..., B, K]``: sigma^2_e(s, o, mu(s)_o). Returns (options int64, explored = u < epsilon).
+    """
+    explored = u < epsilon
+    chosen = random_options
+    if exploration == "authors-gate":
+        chosen = np.where(gate_uncertain(sigma2, gate_threshold), np.tanh(sigma2).argmax(axis=-1), random_options)
+    return np.where(explored, chosen, greedy).astype(np.int64), explored
+
+
+def gate_uncertain(sigma2: np.ndarray, gate_threshold: float) -> np.ndarray:
+    """Where the authors' gate takes the most uncertain option: ``mean_o tanh(sigma2) >= gate_threshold``
+    (the authors' tanh(variance), agent:125-127, 154), ``[..., B, K]`` -> ``[..., B]`` bool."""
+    return np.tanh(sigma2).mean(axis=-1) >= gate_threshold
+
+
+def deterministic_options(test_option: str, greedy: np.ndarray, sigma2: np.ndarray, threshold: float) -> np.ndarray:
+    """The deterministic policy's option, any leading shape: ``greedy``, or under ``'least-uncertain'``
+    (the authors' test-time rule, docs/paper-notes.md "Training recipes" R8) ``argmin_o sigma2``
+    where ``mean_o sigma2`` (no tanh, unlike training) exceeds ``threshold``. ``sigma2``
+    ``[..., B, K]`` at mu(s)."""
+    if test_option == "greedy":
+        return greedy
+    return np.where(sigma2.mean(axis=-1) > threshold, sigma2.argmin(axis=-1), greedy).astype(np.int64)
+
+
 def decay(start: float, end: float, progress: float, shape: str = "exponential") -> float:
     """A value moving from ``start`` (progress 0) to ``end`` (progress >= 1), then constant."""
     p = min(max(progress, 0.0), 1.0)

@@ -333,11 +333,12 @@ class HPAMoEC(RunAgent):
             sig = core.epistemic_uncertainty(q, self.omega).cpu().numpy()
             greedy = core.q_all(q, self.omega).argmax(dim=-1).cpu().numpy()
         params = mu.cpu().numpy().astype(np.float64)
-        if not explore:
-            return greedy, params, {"sigma2": sig}
-        # Ablations' random exploration: epsilon-greedy options and Gaussian parameter noise.
-        random_opt = self.rng.random(B) < sched["epsilon"]
-        options = np.where(random_opt, self.rng.integers(0, K, size=B), greedy)
+        if not explore:  # greedy, or the authors' least-uncertain option (test_option)
+            return core.deterministic_options(cfg.test_option, greedy, sig, cfg.test_threshold), params, {"sigma2": sig}
+        # Ablations' random exploration (or the authors' gate): epsilon-gated options and Gaussian parameter noise.
+        u, random_options = self.rng.random(B), self.rng.integers(0, K, size=B)
+        options, random_opt = core.epsilon_options(cfg.exploration, u, random_options, greedy, sig, sched["epsilon"],
+                                                   cfg.gate_threshold)
         params = np.clip(params + self.rng.normal(0.0, sched["noise_std"], size=(B, D)), -1.0, 1.0)
         return options, params, {"sigma2": sig, "explored": random_opt}
 
@@ -349,8 +350,8 @@ class HPAMoEC(RunAgent):
 
         A single observation gives ``(int, (array_1, ..., array_K))``; a batch ``[B, ...]`` gives
         ``(o [B], (array [B, dim_1], ..., array [B, dim_K]))``. ``deterministic``: greedy
-        o = argmax_o Q_all(s, o, mu(s)_o) and a = mu(s); otherwise the training exploration at the
-        current schedule values (no warm-up).
+        o = argmax_o Q_all(s, o, mu(s)_o) (or ``config.test_option``'s rule) and a = mu(s); otherwise
+        the training exploration at the current schedule values (no warm-up).
         """
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.shape == self.obs_shape
@@ -473,6 +474,9 @@ class HPAMoEC(RunAgent):
                               **{f"train/sigma2_e_o{o}": float(sig[:, o].mean()) for o in range(sig.shape[1])}})
         if "explored" in info:
             self.loop.accumulate({"train/explore_share": float(np.mean(info["explored"]))})
+        if self.config.exploration == "authors-gate" and "sigma2" in info:  # states where the gate is uncertain
+            self.loop.accumulate({"train/gate_uncertain_share": float(np.mean(
+                core.gate_uncertain(info["sigma2"], self.config.gate_threshold)))})
         if "option_entropy" in info and info["option_entropy"].size:  # rows in the uncertainty branch
             self.loop.accumulate({"train/option_entropy": float(info["option_entropy"].mean()),
                                   "train/picked_most_uncertain": float(info["picked_most_uncertain"].mean())})

@@ -238,13 +238,16 @@ class HPAMoECPopulation:
             sig = vmap(core.epistemic_uncertainty)(q, self.omega).cpu().numpy()
             greedy = vmap(core.q_all)(q, self.omega).argmax(dim=-1).cpu().numpy()
         params = mu.cpu().numpy().astype(np.float64)
-        if not explore:
-            return greedy, params, [{"sigma2": sig[p]} for p in range(P)]
-        # the ablations' epsilon-greedy options and Gaussian noise, each member's draws in its own order
+        if not explore:  # greedy, or the authors' least-uncertain option (test_option)
+            options = core.deterministic_options(cfg.test_option, greedy, sig, cfg.test_threshold)
+            return options, params, [{"sigma2": sig[p]} for p in range(P)]
+        # the epsilon-gated options (ablations' or the authors' gate) and Gaussian noise, each member's
+        # draws in its own order
         draws = [(m.rng.random(B), m.rng.integers(0, K, size=B), m.rng.normal(0.0, sched["noise_std"], size=(B, D)))
                  for m in self.members]
-        random_opt = np.stack([r for r, _, _ in draws]) < sched["epsilon"]
-        options = np.where(random_opt, np.stack([o for _, o, _ in draws]), greedy)
+        options, random_opt = core.epsilon_options(cfg.exploration, np.stack([r for r, _, _ in draws]),
+                                                   np.stack([o for _, o, _ in draws]), greedy, sig, sched["epsilon"],
+                                                   cfg.gate_threshold)
         params = np.clip(params + np.stack([z for _, _, z in draws]), -1.0, 1.0)
         return options, params, [{"sigma2": sig[p], "explored": random_opt[p]} for p in range(P)]
 
