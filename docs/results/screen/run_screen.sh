@@ -15,6 +15,8 @@ ROW[F5]="${ROW[F4]} --env-set simulation_frequency=5 --env-set policy_frequency=
 ROW[F6]="${ROW[F4]} --set gamma=0.95"
 ROW[F7]="${ROW[F4]} --env-set reward.normalize=false"
 ROW[F8]="${ROW[F5]} --set gamma=0.95"
+ROW[F9]="${ROW[F4]} --set exploration=authors-gate --set schedule=linear --set epsilon_start=0.5 --set epsilon_end=0.01 --set noise_std_start=0.2 --set noise_std_end=0.001 --set decay_fraction=0.4"
+ROW[F10]="${ROW[F9]} --set test_option=least-uncertain"
 for row in "$@"; do
   out="$runs/$row/$method/seed$seed"
   if [ -f "$out/trained" ]; then echo "$row $method seed$seed: done"; continue; fi
