@@ -42,6 +42,7 @@ from hpamoec.agents.spaces import declared_reward_dim
 from hpamoec.envs.actions import box_option
 from hpamoec.envs.config import resolve_config
 from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
+from hpamoec.utils.device import library_threads
 
 CHECKPOINT_FORMAT = "hpamoec.agents.SB3Agent/1"
 
@@ -471,6 +472,7 @@ class SB3Agent(RunAgent):
 
     def __init__(self, env: Any, config: SB3Config | None = None, run_dir: str | Path | None = None,
                  _model: Any = None):
+        library_threads()  # one torch thread, as the CLI, unless the process chose its own (utils/device.py)
         self.config = config if config is not None else make_sb3_config("sac-h")
         if self.config.variant not in SB3_ALGOS:
             raise ValueError(f"unknown SB3 baseline {self.config.variant!r}; expected one of {sorted(SB3_ALGOS)}")

@@ -32,7 +32,7 @@ from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_d
 from hpamoec.agents.networks import Actor, MultiPassCritic
 from hpamoec.agents.runloop import RunAgent
 from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, declared_reward_weights, parse_action_space
-from hpamoec.utils.device import resolve_device
+from hpamoec.utils.device import library_threads, resolve_device
 
 CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
 # config.compile = "auto" compiles the step of runs with at least this many updates: the compile
@@ -198,6 +198,7 @@ class HPAMoEC(RunAgent):
 
     def __init__(self, env: Any, config: HPAMoECConfig | None = None, run_dir: str | Path | None = None,
                  _spaces: dict | None = None):
+        library_threads()  # one torch thread, as the CLI, unless the process chose its own (utils/device.py)
         self.config = config if config is not None else make_config()
         self.device = resolve_device(self.config.device)
         self.run_dir = Path(run_dir) if run_dir is not None else None

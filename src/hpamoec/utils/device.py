@@ -38,6 +38,7 @@ def check_threads(n: int | None, what: str = "--torch-threads") -> None:
 
 
 DEFAULT_THREADS = 1  # the one thread rule of every command (docs/performance.md, "Threads")
+_threads_chosen = False  # set_torch_threads ran, or an agent applied the library's rule
 
 
 def set_torch_threads(n: int | None = DEFAULT_THREADS, what: str = "--torch-threads") -> int | None:
@@ -49,8 +50,10 @@ def set_torch_threads(n: int | None = DEFAULT_THREADS, what: str = "--torch-thre
     10-20x slower (docs/performance.md). Before torch is imported this only sets OMP_NUM_THREADS and
     MKL_NUM_THREADS, which torch reads when it loads, so a command that never runs a model does not
     pay for importing torch; the worker processes it starts inherit them."""
+    global _threads_chosen
     n = DEFAULT_THREADS if n is None else n
     check_threads(n, what)
+    _threads_chosen = True
     if not n:
         return None
     for key in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -58,6 +61,40 @@ def set_torch_threads(n: int | None = DEFAULT_THREADS, what: str = "--torch-thre
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(int(n))
     return int(n)
+
+
+def user_set_threads() -> str | None:
+    """How this process chose torch's thread count itself, in words; None if it did not: by
+    OMP_NUM_THREADS or MKL_NUM_THREADS in the environment (the CLI's workers inherit these too),
+    or by ``torch.set_num_threads`` (torch's count differs from its default, which is its inter-op
+    pool's size until that is set too)."""
+    for key in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        if os.environ.get(key, "").strip():
+            return f"{key}={os.environ[key].strip()}"
+    import torch
+
+    if torch.get_num_threads() != torch.get_num_interop_threads():
+        return f"torch.set_num_threads({torch.get_num_threads()})"
+    return None
+
+
+def library_threads() -> int | None:
+    """The thread rule of the Python API, applied when an agent is built (HPAMoEC, a population's
+    members, SB3Agent): torch runs :data:`DEFAULT_THREADS` (1) thread, as every ``hpamoec``
+    command, unless the process chose a count itself (:func:`user_set_threads`) or already called
+    :func:`set_torch_threads`. Decided once per process, at the first agent: a
+    ``torch.set_num_threads`` after that is left alone. Returns the count it set (None: left
+    alone). docs/performance.md, "Threads"."""
+    global _threads_chosen
+    if _threads_chosen:
+        return None
+    _threads_chosen = True
+    if user_set_threads() is not None:
+        return None
+    import torch
+
+    torch.set_num_threads(DEFAULT_THREADS)
+    return DEFAULT_THREADS
 
 
 def resolve_device(device: str = "auto"):
