@@ -177,5 +177,5 @@ def test_an_sb3_model_without_stable_baselines3_is_one_line(zoo, monkeypatch):
 
     monkeypatch.setattr(registry, "load_agent", no_sb3)
     with pytest.raises(ValueError, match=r"pretrained sac-h needs Stable-Baselines3, the baselines extra "
-                                         r"\(pip install 'hpamoec\[baselines\]'\)"):
+                                         r'\(pip install -e "\.\[baselines\]" from the hpamoec checkout\)'):
         load_pretrained("sac-h", zoo_dir=zoo)

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.utils.extras import install_hint
 
 ZOO_DIR = Path(__file__).with_name("zoo")
 CARD_KEYS = ("method", "label", "recipe", "preset", "steps", "seed", "checkpoint", "best_step", "validation", "test",
@@ -118,7 +119,7 @@ def load_checked(method: str, path: Path, env: Any = None, device: str | None = 
     try:
         agent = load_agent(path, env=None, device=device)
     except ImportError as exc:  # an SB3 model without the extra
-        raise ValueError(f"pretrained {method} needs Stable-Baselines3, the baselines extra (pip install 'hpamoec[baselines]'): "
+        raise ValueError(f"pretrained {method} needs Stable-Baselines3, the baselines extra ({install_hint('baselines')}): "
                          f"{exc}") from None
     except Exception as exc:  # noqa: BLE001 - a file that passed its checksum but does not load
         raise ValueError(f"{path}: pretrained {method} does not load ({type(exc).__name__}: {exc}); "

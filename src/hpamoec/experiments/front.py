@@ -50,6 +50,7 @@ from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
+from hpamoec.utils.extras import install_hint
 from hpamoec.utils.io import atomic_savefig
 from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
@@ -387,7 +388,7 @@ def _pymoo(module: str, name: str) -> Any:
     try:
         return getattr(__import__(module, fromlist=[name]), name)
     except ImportError:
-        raise ValueError("the front's indicators need pymoo: pip install 'hpamoec[front]' (or pip install pymoo)") from None
+        raise ValueError(f"the front's indicators need pymoo: {install_hint('front')} (or pip install pymoo)") from None
 
 
 def hypervolume(points: np.ndarray, ref_point: Sequence[float]) -> float:

@@ -49,6 +49,7 @@ from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
 from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
 from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
+from hpamoec.utils.extras import install_hint
 from hpamoec.utils.progress import fmt_time, is_progress_line
 from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
@@ -1127,7 +1128,7 @@ def _import_ray():
     try:
         import ray
     except ImportError:
-        raise ValueError("--backend ray needs Ray: pip install 'hpamoec[ray]' (or pip install ray)") from None
+        raise ValueError(f"--backend ray needs Ray: {install_hint('ray')} (or pip install ray)") from None
     return ray
 
 

@@ -181,7 +181,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                 "  hpamoec zoo list\n"
                 "  hpamoec evaluate --pretrained hpa-moec --episodes 20\n"
                 "  hpamoec zoo add runs/authors200k/hpa-moec/seed0 --commit c754757 --sweep results/authors200k")
-    sub = p.add_subparsers(dest="zoo_command", metavar="ACTION", required=True)
+    sub = p.add_subparsers(dest="zoo_command", metavar="ACTION")  # none: list
     ls = sub.add_parser("list", help="the shipped models and their cards' headline numbers")
     a = sub.add_parser("add", help="(maintainers) ship a finished sweep run's best checkpoint with its model card")
     for q in (ls, a):
@@ -194,7 +194,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.zoo_command == "list":
+    if args.zoo_command in (None, "list"):
         print(format_table())
         return 0
     card = add_model(args.run_dir, args.commit, args.sweep, args.zoo_dir)
