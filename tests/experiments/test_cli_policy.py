@@ -168,7 +168,11 @@ def test_a_terminal_gets_a_bar_and_a_file_plain_lines(monkeypatch):
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
     bar = progress_bar(10)
-    assert type(bar).__name__ == "tqdm" or "tqdm" in type(bar).__module__
+    from tqdm.auto import tqdm
+
+    assert isinstance(bar, tqdm)
+    bar.update(12)  # a last vector step past the budget: the total grows to the count (utils/progress.py)
+    assert (bar.n, bar.total) == (12, 12)
     bar.close()
 
 

@@ -97,7 +97,9 @@ def set_global_rng_state(state: Mapping[str, Any]) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-PROGRESS_KEYS = ("length", "return_total", "AR", "AS", "collision")  # the last episode's, on the progress bar / line
+# the last episode's metrics on the progress bar / line, metric -> label (its collision is a flag, not a count)
+PROGRESS_KEYS = {"length": "length", "return_total": "return_total", "AR": "AR", "AS": "AS",
+                 "collision": "last-ep-collision"}
 
 
 def _next_due(due: int, step: int, every: int) -> int:
@@ -190,7 +192,7 @@ class RunLoop:
         if self._bar is not None:
             if episodes:  # the last finished episode's metrics beside the step count
                 last = episodes[-1][1]
-                self._bar.set_postfix({k: last[k] for k in PROGRESS_KEYS if k in last}, refresh=False)
+                self._bar.set_postfix({label: last[k] for k, label in PROGRESS_KEYS.items() if k in last}, refresh=False)
             self._bar.update(n - self._bar.n)
         # validation before the progress row, so its val/ values land in this step's row; the last
         # one at the end of training (n >= total) even off the eval_every grid

@@ -9,7 +9,9 @@ that prints one line to stdout every ``HPAMOEC_PROGRESS_SECONDS`` seconds (defau
     [15:21:07] progress hpa-moec: 1,024/3,008 step (34%), 51.2 step/s, ETA 39s | length 200, AR 0.78
 
 Both offer the part of tqdm's interface the callers use: ``n``, ``update(k)``,
-``set_postfix(mapping)`` (the last episode's metrics) and ``close()``.
+``set_postfix(mapping)`` (the last episode's metrics) and ``close()``. Neither counts past its
+total: a learner steps all its roads at once, so ``--steps 3000`` on 16 roads ends at 3,008
+(train's ``--steps`` help says so), and the total then grows to the count (3,008/3,008, 100 %).
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class ProgressLines:
 
     def update(self, k: int = 1) -> None:
         self.n += int(k)
+        self.total = max(self.total, self.n)  # the last vector step may pass the budget (module doc)
         if time.perf_counter() - self._last >= self.seconds:
             self._print()
 
@@ -107,5 +110,11 @@ def progress_bar(total: int, initial: int = 0, unit: str = "step", desc: str = "
     if _is_terminal(sys.stdout) and _is_terminal(sys.stderr):
         from tqdm.auto import tqdm
 
-        return tqdm(total=total, initial=initial, unit=unit, desc=desc)
+        class Bar(tqdm):
+            def update(self, n: float | None = 1) -> bool | None:
+                if self.total is not None and n is not None and self.n + n > self.total:
+                    self.total = self.n + n  # the last vector step may pass the budget (module doc)
+                return super().update(n)
+
+        return Bar(total=total, initial=initial, unit=unit, desc=desc)
     return ProgressLines(total, initial=initial, unit=unit, desc=desc)
