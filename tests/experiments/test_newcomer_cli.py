@@ -55,3 +55,48 @@ def test_a_training_runs_progress_names_the_last_episodes_collision_flag(tmp_pat
     assert "92/92 step (100%)" in progress[-1], progress[-1]  # 90 rounded up to whole steps of 4 roads
     postfix = progress[-1].split(" | ")[1]
     assert "last-ep-collision " in postfix and ", collision " not in postfix, postfix
+
+
+STARTS = {
+    "train": (["train", "--algo", "rule", "--steps", "16", "--num-envs", "1", "--env-set", "duration=2"],
+              "starting train rule"),
+    "evaluate": (["evaluate", "--algo", "rule", "--episodes", "1", "--num-envs", "1", "--env-set", "duration=2"],
+                 "starting evaluate rule: 1 episode(s)"),
+    "render": (["render", "--algo", "rule", "--seconds", "1"], "starting render rule: 1 s"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(STARTS))
+def test_a_long_command_says_it_started_before_loading_torch(name, tmp_path):
+    """Piped, the first line comes before the imports and set-up that take seconds (no torch yet)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    argv, expected = STARTS[name]
+    argv = [*argv, "--out", str(tmp_path / ("clip.gif" if name == "render" else "out" if name == "train" else "e.csv"))]
+    code = ("import sys\nimport hpamoec.utils.progress as p\nreal = p.starting\n"
+            "def starting(what, file=None):\n"
+            "    real(what, file)\n    print('torch loaded' if 'torch' in sys.modules else 'no torch yet', flush=True)\n"
+            "p.starting = starting\nfrom hpamoec.cli import main\n"
+            f"sys.exit(main({argv!r}))")
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    env = {**os.environ, "PYTHONPATH": src + os.pathsep + os.environ.get("PYTHONPATH", ""), "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].endswith(expected) and lines[0].startswith("[") and lines[1] == "no torch yet", lines[:3]
+    assert not any(line.endswith(expected) for line in lines[2:])  # once
+
+
+def test_render_counts_its_frames_then_says_it_writes(tmp_path, capsys, monkeypatch):
+    from hpamoec.experiments.render import render_episode
+
+    monkeypatch.setenv("HPAMOEC_PROGRESS_SECONDS", "0")
+    res = render_episode(None, tmp_path / "clip.gif", algo="rule", seconds=2.0, progress=True)
+    lines = capsys.readouterr().out.splitlines()
+    counts = [line.split(": ")[1].split(" ")[0] for line in lines if is_progress_line(line)]
+    assert counts[-1] == f"{res['frames']}/31" == "31/31" and len(counts) >= 2  # 2 s at 15 Hz + the first frame
+    assert lines[-1] == f"writing 31 frames to {tmp_path / 'clip.gif'}"
+    assert (tmp_path / "clip.gif").stat().st_size > 0

@@ -391,6 +391,10 @@ def run(args: argparse.Namespace) -> int:
     check_device(args.device)
     if args.out is not None:
         check_output_file(args.out)
+    if args.progress:
+        from hpamoec.utils.progress import starting
+
+        starting(f"evaluate {args.checkpoint or args.pretrained or args.algo}: {args.episodes:,} episode(s)")
     run_dir = None
     env_config: dict[str, Any] = {}
     if args.checkpoint is not None and args.pretrained is not None:

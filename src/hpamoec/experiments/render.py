@@ -73,11 +73,12 @@ def load_policy(source: str | None, algo: str | None, random: bool, seed: int, d
     return agent, method, env_config
 
 
-def record_episode(policy: Any, env: Any, seed: int = 0, on_decision: Callable[[dict], None] | None = None
-                   ) -> tuple[list[np.ndarray], dict[str, Any]]:
+def record_episode(policy: Any, env: Any, seed: int = 0, on_decision: Callable[[dict], None] | None = None,
+                   on_frame: Callable[[int], None] | None = None) -> tuple[list[np.ndarray], dict[str, Any]]:
     """Frames (one per simulation tick, plus the initial state) of one episode and its info.
 
-    ``policy.predict(obs, deterministic=True)`` is asked once per decision step.
+    ``policy.predict(obs, deterministic=True)`` is asked once per decision step; ``on_frame(n)``
+    after each frame drawn, with the count so far.
     """
     sim = env.unwrapped.core.sim
     frames: list[np.ndarray] = []
@@ -86,6 +87,8 @@ def record_episode(policy: Any, env: Any, seed: int = 0, on_decision: Callable[[
     def step_and_draw(*args, **kwargs):
         original(*args, **kwargs)
         frames.append(env.render())
+        if on_frame is not None:
+            on_frame(len(frames))
 
     obs, info = env.reset(seed=seed)
     frames.append(env.render())
@@ -108,8 +111,10 @@ def record_episode(policy: Any, env: Any, seed: int = 0, on_decision: Callable[[
 def render_episode(source: str | None = None, out: str | Path = "episode.gif", *, algo: str | None = None,
                    random: bool = False, seconds: float = 30.0, seed: int = 0, fps: float | None = None,
                    env_overrides: Mapping[str, Any] | None = None, device: str = "cpu",
-                   pretrained: str | None = None) -> dict[str, Any]:
-    """Record one episode and write it; returns the episode's info with ``path``."""
+                   pretrained: str | None = None, progress: bool = False) -> dict[str, Any]:
+    """Record one episode and write it; returns the episode's info with ``path``. ``progress``: the
+    frames drawn so far (a bar on a terminal, plain lines otherwise, utils/progress.py), then a
+    line before the video is encoded."""
     import gymnasium as gym
 
     import hpamoec  # noqa: F401  (registers hpamoec/Highway-v0)
@@ -142,11 +147,23 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
         policy = RuleBasedDriver(env)
     elif method == "random":
         policy = RandomPolicy(env, seed)
-    frames, info = record_episode(policy, env, seed=seed)
     tick_hz = float(env.unwrapped.config["simulation_frequency"])
+    bar = None
+    if progress:
+        from hpamoec.utils.progress import progress_bar
+
+        bar = progress_bar(int(round(seconds * tick_hz)) + 1, initial=1, unit="frame", desc=f"render {method}")
+    try:
+        frames, info = record_episode(policy, env, seed=seed, on_frame=None if bar is None else
+                                      (lambda n: bar.update(n - bar.n)))
+    finally:
+        if bar is not None:
+            bar.close()
     fps = float(fps) if fps is not None else tick_hz
     if info["crashed"] or info["offroad"]:
         frames += [frames[-1]] * int(round(fps))  # hold the last frame one second
+    if progress:
+        print(f"writing {len(frames):,} frames to {out}", flush=True)
     path = write_video(frames, out, fps=fps)
     env.close()
     return {**info, "method": method, "path": path, "frames": len(frames), "fps": fps,
@@ -176,7 +193,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="frames per second of the video (default: the simulation frequency, i.e. real time)")
     p.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
                    help="env config override by dotted path (repeatable), e.g. --env-set render.width=900")
-    add_shared(p, ["--device", "--torch-threads", "--debug"],
+    add_shared(p, ["--device", "--torch-threads", "--progress", "--debug"],
                {"--device": {"default": "cpu", "help": "torch device for the policy (default: %(default)s)"}})
 
 
@@ -187,10 +204,13 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed {args.seed}: expected an integer >= 0")
     check_device(args.device)
+    if args.progress:
+        from hpamoec.utils.progress import starting
 
+        starting(f"render {args.checkpoint or args.pretrained or args.algo or 'random'}: {args.seconds:g} s")
     res = render_episode(args.checkpoint, args.out, algo=args.algo, random=args.random, seconds=args.seconds,
                          seed=args.seed, fps=args.fps, env_overrides=parse_env_overrides(args.env_set),
-                         device=args.device, pretrained=args.pretrained)
+                         device=args.device, pretrained=args.pretrained, progress=args.progress)
     end = "collision" if res["crashed"] else ("road departure" if res["offroad"] else "time limit")
     print(f"{res['method']}: {res['decisions']} decisions, {res['seconds_simulated']:.1f} s simulated "
           f"(ended by {end}); wrote {res['frames']} frames at {res['fps']:g} fps to {res['path']}")

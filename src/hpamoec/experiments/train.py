@@ -472,6 +472,10 @@ def _run(args: argparse.Namespace) -> int:
                          f"(0 = only at the end of training)")
     check_validation_flags(args.eval_every, args.val_episodes)
     progress = bool(args.progress)  # a bar on a terminal, plain lines into a file or pipe (utils/progress.py)
+    if progress:
+        from hpamoec.utils.progress import starting
+
+        starting(f"train {args.algo}" if not args.resume else f"train --resume {args.out}")
     t0 = time.perf_counter()
     if args.resume:
         if args.out is None:

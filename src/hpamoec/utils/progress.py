@@ -40,6 +40,12 @@ def progress_seconds() -> float:
     return value
 
 
+def starting(what: str, file: Any = None) -> None:
+    """``[HH:MM:SS] starting WHAT``, printed (flushed) by a long command before its imports and
+    set-up, which take 5-20 s on shared cores, so that a piped log shows at once that it began."""
+    print(f"[{time.strftime('%H:%M:%S')}] starting {what}", file=file or sys.stdout, flush=True)
+
+
 def is_progress_line(line: str) -> bool:
     """Whether ``line`` is one of :class:`ProgressLines`' lines."""
     return line[11:11 + len(PROGRESS_TAG) + 1] == PROGRESS_TAG + " " and line.startswith("[")
