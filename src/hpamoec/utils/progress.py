@@ -10,7 +10,9 @@ that prints one line to stdout every ``HPAMOEC_PROGRESS_SECONDS`` seconds (defau
 
 Both offer the part of tqdm's interface the callers use: ``n``, ``update(k)``,
 ``set_postfix(mapping)`` (the last episode's metrics), ``refresh()`` (show the line now: a long
-evaluation says its ETA after its first step) and ``close()``.
+evaluation says its ETA after its first step) and ``close()``. Neither counts past its total: a
+learner steps all its roads at once, so ``--steps 3000`` on 16 roads ends at 3,008 (train's
+``--steps`` help says so), and the total then grows to the count (3,008/3,008, 100 %).
 """
 
 from __future__ import annotations
@@ -37,6 +39,12 @@ def progress_seconds() -> float:
     if not (math.isfinite(value) and value >= 0):  # -5 and nan used to become 0 (a line per step) or inf silently
         raise ValueError(f"HPAMOEC_PROGRESS_SECONDS={text!r}: expected a finite number of seconds >= 0")
     return value
+
+
+def starting(what: str, file: Any = None) -> None:
+    """``[HH:MM:SS] starting WHAT``, printed (flushed) by a long command before its imports and
+    set-up, which take 5-20 s on shared cores, so that a piped log shows at once that it began."""
+    print(f"[{time.strftime('%H:%M:%S')}] starting {what}", file=file or sys.stdout, flush=True)
 
 
 def is_progress_line(line: str) -> bool:
@@ -68,6 +76,7 @@ class ProgressLines:
 
     def update(self, k: int = 1) -> None:
         self.n += int(k)
+        self.total = max(self.total, self.n)  # the last vector step may pass the budget (module doc)
         if time.perf_counter() - self._last >= self.seconds:
             self._print()
 
@@ -112,5 +121,11 @@ def progress_bar(total: int, initial: int = 0, unit: str = "step", desc: str = "
     if _is_terminal(sys.stdout) and _is_terminal(sys.stderr):
         from tqdm.auto import tqdm
 
-        return tqdm(total=total, initial=initial, unit=unit, desc=desc)
+        class Bar(tqdm):
+            def update(self, n: float | None = 1) -> bool | None:
+                if self.total is not None and n is not None and self.n + n > self.total:
+                    self.total = self.n + n  # the last vector step may pass the budget (module doc)
+                return super().update(n)
+
+        return Bar(total=total, initial=initial, unit=unit, desc=desc)
     return ProgressLines(total, initial=initial, unit=unit, desc=desc)
