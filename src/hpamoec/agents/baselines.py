@@ -25,9 +25,12 @@ ppo-h     PPO          box-hybrid (Box(3))  Gaussian policy (on-policy)
 
 from __future__ import annotations
 
+import base64
 import io
+import json
 import math
 import pickle
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
@@ -37,11 +40,12 @@ import numpy as np
 import torch
 
 from hpamoec.agents import core
-from hpamoec.agents.runloop import RunAgent
+from hpamoec.agents.runloop import ENV_SNAPSHOT_GLOBALS, RunAgent
 from hpamoec.agents.spaces import declared_reward_dim
 from hpamoec.envs.actions import box_option
 from hpamoec.envs.config import resolve_config
 from hpamoec.utils.config import check_ranges, check_types, config_from_mapping, doc, replace_checked
+from hpamoec.utils.safeload import Allowed, restricted_loads
 
 CHECKPOINT_FORMAT = "hpamoec.agents.SB3Agent/1"
 
@@ -672,16 +676,19 @@ class SB3Agent(RunAgent):
     @classmethod
     def _restore(cls, ckpt: Mapping[str, Any], cfg: SB3Config, env: Any, restored_env: bool,
                  run_dir: Any) -> "SB3Agent":
+        if ckpt.get("algorithm") not in SB3_ALGOS.values():
+            raise ValueError(f"the stored algorithm {ckpt.get('algorithm')!r} is not one of {sorted(SB3_ALGOS.values())}")
         algo = getattr(_sb3(), ckpt["algorithm"])
         wrapped = None
         if env is not None:
             wrapped = env if restored_env else _wrap_env(env, cfg.variant)
             if not restored_env:
                 wrapped.seed(cfg.seed + int(ckpt["counters"]["num_timesteps"]))
-        model = algo.load(io.BytesIO(ckpt["model_zip"]), env=wrapped, device=cfg.device, force_reset=not restored_env)
+        model = load_sb3_model(algo, ckpt["model_zip"], "its SB3 model archive", env=wrapped, device=cfg.device,
+                               force_reset=not restored_env)
         agent = cls(wrapped, cfg, run_dir=run_dir, _model=model)
         if ckpt.get("replay_buffer") is not None and hasattr(model, "replay_buffer"):
-            model.replay_buffer = pickle.loads(ckpt["replay_buffer"])
+            model.replay_buffer = restricted_loads(ckpt["replay_buffer"], SB3_GLOBALS, "its replay buffer")
             model.replay_buffer.device = model.device
         if ckpt.get("action_space_rng") is not None:
             model.action_space.np_random.bit_generator.state = ckpt["action_space_rng"]
@@ -689,6 +696,43 @@ class SB3Agent(RunAgent):
         agent._capture.values.update(sb3_log.get("captured", {}))
         agent.model.logger.name_to_value.update(sb3_log.get("pending", {}))
         return agent
+
+
+#: what the pickled entries of an SB3 model archive and a replay buffer may name (docs/baselines.md,
+#: "Loading SB3 models"): an env snapshot's globals, torch's device and our activations, and the SB3
+#: classes our configs store (policies, buffers, schedules, action noise, train frequency)
+SB3_GLOBALS = ENV_SNAPSHOT_GLOBALS | Allowed(names=frozenset({
+    "torch.device", "torch.nn.modules.activation.Tanh", "torch.nn.modules.activation.ReLU",
+    "torch.nn.modules.activation.LeakyReLU", "hpamoec.agents.baselines.LinearLR",
+    "stable_baselines3.dqn.policies.DQNPolicy", "stable_baselines3.sac.policies.SACPolicy",
+    "stable_baselines3.common.policies.ActorCriticPolicy",
+    "stable_baselines3.common.buffers.ReplayBuffer", "stable_baselines3.common.buffers.RolloutBuffer",
+    "stable_baselines3.common.utils.FloatSchedule", "stable_baselines3.common.utils.ConstantSchedule",
+    "stable_baselines3.common.utils.LinearSchedule",
+    "stable_baselines3.common.noise.NormalActionNoise", "stable_baselines3.common.noise.VectorizedActionNoise",
+    "stable_baselines3.common.type_aliases.TrainFreq", "stable_baselines3.common.type_aliases.TrainFrequencyUnit",
+}))
+
+
+def load_sb3_model(algo: Any, model_zip: bytes, source: str, **kwargs: Any) -> Any:
+    """``algo.load`` of an SB3 model archive without SB3's cloudpickle: every entry SB3 stored
+    pickled (its "data" JSON's ``":serialized:"`` values) is read here by the restricted unpickler
+    (:data:`SB3_GLOBALS`) and handed to SB3 as ``custom_objects``, so SB3 unpickles none itself;
+    its ``.pth`` members it loads with ``weights_only=True``. An entry naming another global is an
+    UnsafeFileError naming ``source`` and the entry."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(model_zip)) as zf:
+            data = json.loads(zf.read("data")) if "data" in zf.namelist() else {}
+    except (zipfile.BadZipFile, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{source} is not a readable SB3 model archive ({' '.join(str(exc).split())[:160]})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{source} is not a readable SB3 model archive (its data is a JSON {type(data).__name__})")
+    objects = {}
+    for key, item in data.items():
+        if isinstance(item, dict) and ":serialized:" in item:
+            blob = base64.b64decode(str(item[":serialized:"]).encode())
+            objects[key] = restricted_loads(blob, SB3_GLOBALS, f"{source} (its entry {key!r})")
+    return algo.load(io.BytesIO(model_zip), custom_objects=objects, **kwargs)
 
 
 def _wrap_env(env: Any, method: str):

@@ -34,6 +34,16 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 import torch
 
+from hpamoec.utils.safeload import NUMPY_GLOBALS, NUMPY_RANDOM_GLOBALS, Allowed, UnsafeFileError
+
+#: what an env snapshot may name (hpamoec.utils.safeload): NumPy arrays, scalars and generators, a
+#: deque, the ufunc ``numpy.maximum`` (an attribute of the sim), and the classes of our env, sim and
+#: controllers, gymnasium's spaces and highway-env's roads and vehicles (the highway-env engine)
+ENV_SNAPSHOT_GLOBALS = Allowed(
+    names=NUMPY_GLOBALS | NUMPY_RANDOM_GLOBALS | {"collections.deque", "numpy.maximum"},
+    class_packages=("hpamoec.envs", "hpamoec.sim", "hpamoec.control", "gymnasium.spaces",
+                    "highway_env.road", "highway_env.vehicle"))
+
 
 # ---------------------------------------------------------------------------------------------
 # acting road by road (batch-invariant evaluation)
@@ -74,12 +84,18 @@ def snapshot_env(env: Any) -> tuple[bytes | None, str | None]:
 MID_ROLLOUT = "the run stopped inside a rollout, so the env was ahead of the stored transitions"
 
 
-def restore_env(blob: bytes) -> tuple[Any, str | None]:
+def restore_env(blob: bytes, source: str = "the env snapshot") -> tuple[Any, str | None]:
     """``(the env, None)``, or ``(None, why not)`` when the snapshot cannot be unpickled (e.g. it
     was written by another version of the package, whose classes moved): the resume then goes on
-    as from a checkpoint without a snapshot, and says so."""
+    as from a checkpoint without a snapshot, and says so. The snapshot is read by the restricted
+    unpickler (:data:`ENV_SNAPSHOT_GLOBALS`): one naming anything else is refused (UnsafeFileError
+    naming ``source``), never unpickled."""
+    from hpamoec.utils.safeload import restricted_loads
+
     try:
-        return pickle.loads(blob), None
+        return restricted_loads(blob, ENV_SNAPSHOT_GLOBALS, source), None
+    except UnsafeFileError:
+        raise
     except Exception as exc:  # AttributeError, ModuleNotFoundError, UnpicklingError, ... by cause
         return None, f"its env snapshot cannot be unpickled ({type(exc).__name__}: {' '.join(str(exc).split())[:160]})"
 
@@ -407,7 +423,13 @@ class RunAgent:
         from hpamoec.utils.runlog import read_checkpoint
 
         path = Path(path)
-        ckpt = read_checkpoint(path)
+        try:
+            return cls._load(path, read_checkpoint(path), env, device, run_dir)
+        except UnsafeFileError as exc:  # a pickle inside it (e.g. SB3's replay buffer) named a refused global
+            raise UnsafeFileError(str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}") from None
+
+    @classmethod
+    def _load(cls, path: Path, ckpt: Any, env: Any, device: str | None, run_dir: str | Path | None):
         if not isinstance(ckpt, dict) or ckpt.get("format") != cls.CHECKPOINT_FORMAT:
             fmt = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
             raise ValueError(f"{path} is not an {cls.LABEL} checkpoint (format {fmt!r})")
@@ -419,7 +441,7 @@ class RunAgent:
             cfg = dataclasses.replace(cfg, device=device)
         restored, unreadable = False, None
         if env is None and ckpt.get("env_pickle") is not None:
-            env, unreadable = restore_env(ckpt["env_pickle"])
+            env, unreadable = restore_env(ckpt["env_pickle"], f"{path}'s env snapshot")
             restored = env is not None
         if run_dir is None and path.parent.name == "checkpoints":
             run_dir = path.parent.parent

@@ -32,12 +32,14 @@ def _strip_sb3_zip(model_zip: bytes) -> bytes:
     exact-match loader accepts it; Adam re-creates its moments on the first step)."""
     import torch
 
+    from hpamoec.utils.safeload import load_torch
+
     src, out = zipfile.ZipFile(io.BytesIO(model_zip)), io.BytesIO()
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
         for info in src.infolist():
             data = src.read(info.filename)
             if info.filename.endswith("optimizer.pth"):
-                sd = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
+                sd = load_torch(io.BytesIO(data), name=f"the SB3 model archive's {info.filename}")
                 buf = io.BytesIO()
                 torch.save({"state": {}, "param_groups": sd["param_groups"]}, buf)
                 data = buf.getvalue()
@@ -121,11 +123,9 @@ def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: li
 
 def add_model(run_dir: str | Path, commit: str, sweep: str, zoo_dir: str | Path | None = None) -> dict[str, Any]:
     """Copy ``run_dir``'s best checkpoint into the zoo and write its card; returns the card."""
-    import torch
-
     from hpamoec.agents.pretrained import ZOO_DIR
     from hpamoec.utils.io import atomic_torch_save, atomic_write_json
-    from hpamoec.utils.runlog import checkpoint_header
+    from hpamoec.utils.runlog import checkpoint_header, read_checkpoint
 
     if not re.fullmatch(r"[0-9a-f]{7,40}", commit):
         raise ValueError(f"--commit {commit!r}: expected the git commit (7-40 hex digits) the run was trained at")
@@ -133,7 +133,7 @@ def add_model(run_dir: str | Path, commit: str, sweep: str, zoo_dir: str | Path 
     best = run_dir / "checkpoints" / "best.pt"
     if not best.is_file():
         raise ValueError(f"{best}: missing; the run needs validation (--eval-every) to have a best checkpoint")
-    state = stripped_state(torch.load(best, map_location="cpu", weights_only=False), best)
+    state = stripped_state(read_checkpoint(best), best)
     folder = Path(zoo_dir) if zoo_dir is not None else ZOO_DIR
     folder.mkdir(parents=True, exist_ok=True)
     method = state["config"]["variant"]

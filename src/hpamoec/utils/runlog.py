@@ -363,19 +363,7 @@ def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
     header = read_torch_header(path)
     if header is not None:
         return header
-    import contextlib
-    import io
-
-    import torch  # a checkpoint written before headers existed: read it whole
-
-    said = io.StringIO()  # unpickling some random bytes prints a SystemError to sys.stderr before it fails
-    try:
-        with contextlib.redirect_stderr(said):
-            data = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # the one line below says it all; what the unpickler printed is dropped
-        detail = " ".join(str(exc).split())[:160] or type(exc).__name__
-        raise ValueError(f"{path} is not a readable hpamoec checkpoint (damaged or truncated: {detail})") from None
-    sys.stderr.write(said.getvalue())  # a load that worked: its warnings, as they were
+    data = read_checkpoint(path)  # a checkpoint written before headers existed: read it whole (safely)
     if not isinstance(data, dict) or "format" not in data:
         raise ValueError(f"{path} is not an hpamoec checkpoint")
     return checkpoint_header(data)
@@ -442,19 +430,24 @@ def config_disagreement(in_config: Any, in_checkpoint: Any, limit: int = 3) -> s
 
 
 def read_checkpoint(path: str | os.PathLike) -> Any:
-    """``torch.load`` of a checkpoint; a truncated, empty or foreign file is a one-line ValueError
-    naming it."""
-    import torch
+    """A checkpoint's payload, loaded with ``weights_only=True`` (hpamoec.utils.safeload: tensors,
+    containers and NumPy arrays; a file naming any other type is refused, UnsafeFileError, and
+    never unpickled); a truncated, empty or foreign file is a one-line ValueError naming it."""
+    from hpamoec.utils.safeload import UnsafeFileError, load_torch
 
     path = Path(path)
+    said = io.StringIO()  # unpickling some random bytes prints a SystemError to sys.stderr before it fails
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except FileNotFoundError:
+        with contextlib.redirect_stderr(said):
+            data = load_torch(path)
+    except (FileNotFoundError, UnsafeFileError):
         raise
     except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError, ... for damaged files
         detail = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise ValueError(f"{path} is not a readable checkpoint (damaged or truncated: {detail}); use another "
                          f"checkpoint, e.g. one of {path.parent}/step_*.pt") from None
+    sys.stderr.write(said.getvalue())  # a load that worked: its warnings, as they were
+    return data
 
 
 def read_run_config(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[str, Any]:
