@@ -6,7 +6,7 @@ Everything hpamoec reads goes through one of two doors instead:
 
 - :func:`load_torch`: ``torch.load(weights_only=True)``. torch's own unpickler builds only
   tensors, plain containers and the types allow-listed here: NumPy arrays and dtypes (a
-  checkpoint's replay buffer, RNG states and observations).
+  checkpoint's replay buffer, RNG states and observations) and ``bytes``.
 - :func:`restricted_loads`: a pickle blob stored inside a checkpoint (an env snapshot, an SB3
   replay buffer or model entry) read by an unpickler that imports only the globals its caller
   lists (:class:`Allowed`), e.g. the env's own classes, never a function it was not told of.
@@ -35,6 +35,9 @@ NUMPY_GLOBALS = frozenset({
                                      "Float32DType", "Float64DType", "LongDType", "ULongDType", "LongLongDType",
                                      "ULongLongDType")),
 })
+#: what ``torch.load(weights_only=True)`` may build beyond torch's own set: NumPy's arrays, and
+#: ``bytes``, which pickle protocol 2 (torch.save's) calls for an empty one (an empty array's data)
+TORCH_GLOBALS = NUMPY_GLOBALS | {"builtins.bytes"}
 #: NumPy's random generators (``Generator``, ``PCG64``, ``SeedSequence``) as they pickle themselves
 NUMPY_RANDOM_GLOBALS = frozenset({
     "numpy.random._pickle.__generator_ctor", "numpy.random._pickle.__bit_generator_ctor",
@@ -103,11 +106,11 @@ def restricted_loads(blob: bytes, allowed: Allowed, source: str) -> Any:
         raise refusal(source, str(exc)) from None
 
 
-def _numpy_safe_globals() -> list[Any]:
+def _torch_safe_globals() -> list[Any]:
     import importlib
 
     found = []
-    for key in NUMPY_GLOBALS:
+    for key in TORCH_GLOBALS:
         module, _, name = key.rpartition(".")
         obj = getattr(importlib.import_module(module), name, None)
         if obj is not None:
@@ -116,15 +119,15 @@ def _numpy_safe_globals() -> list[Any]:
 
 
 def load_torch(source: str | os.PathLike | IO[bytes], name: str | None = None) -> Any:
-    """``torch.load(source, weights_only=True)`` on the CPU, NumPy arrays allowed (see the module
-    doc). A file that names anything else is refused: :class:`UnsafeFileError` naming ``name``
+    """``torch.load(source, weights_only=True)`` on the CPU, :data:`TORCH_GLOBALS` allowed. A file
+    that names anything else is refused: :class:`UnsafeFileError` naming ``name``
     (default: ``source``) and the globals it holds. Other failures (a truncated or foreign file)
     propagate as torch raises them."""
     import torch
 
     name = str(source) if name is None else name
     try:
-        with torch.serialization.safe_globals(_numpy_safe_globals()):
+        with torch.serialization.safe_globals(_torch_safe_globals()):
             return torch.load(source, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
         if "weights_only" not in str(exc) and "Weights only" not in str(exc):
@@ -140,7 +143,7 @@ def _unsafe_globals(source: Any, message: str) -> str:
     try:
         if hasattr(source, "seek"):
             source.seek(0)
-        names = [g for g in torch.serialization.get_unsafe_globals_in_checkpoint(source) if g not in NUMPY_GLOBALS]
+        names = [g for g in torch.serialization.get_unsafe_globals_in_checkpoint(source) if g not in TORCH_GLOBALS]
     except Exception:  # not a zip checkpoint: torch's message says what it refused
         names = []
     if names:
