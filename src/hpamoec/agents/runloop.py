@@ -154,6 +154,9 @@ class RunLoop:
         self.best_val, self.best_step, self.last_val_step = -math.inf, -1, -1
         self.pending_val: dict[str, float] = {}
         self.total = 0  # the step count learn() trains to (set by open)
+        # what the checkpoint this learner was loaded from recorded of its run folder (RunLogger.record:
+        # the logs' data rows, config.json's train settings); None: a fresh learner or an older checkpoint
+        self.resume_record: Mapping[str, Any] | None = None
         self.callback: Callable[[Any], Any] | None = None
         self.logger = None
         self._bar = None
@@ -165,7 +168,8 @@ class RunLoop:
         if self.owner.run_dir is not None and self.logger is None:
             from hpamoec.utils.runlog import RunLogger
 
-            self.logger = RunLogger(self.owner.run_dir, resume_step=step or None)
+            rows = (self.resume_record or {}).get("log_rows") if step else None
+            self.logger = RunLogger(self.owner.run_dir, resume_step=step or None, log_rows=rows)
             self.logger.write_config(dict(config))
         if progress_bar:  # a tqdm bar on a terminal, else a plain line every N seconds (utils/progress.py)
             from hpamoec.utils.progress import progress_bar as make_bar
@@ -449,6 +453,7 @@ class RunAgent:
         agent.env_config = ckpt.get("env_config")
         agent.loop.num_episodes = int(ckpt["counters"]["num_episodes"])
         if "loop" in ckpt:
+            agent.loop.resume_record = ckpt.get("run_record")
             agent.loop.load_state_dict(ckpt["loop"])
             set_global_rng_state(ckpt["rng_global"])
             if ckpt.get("env_pickle") is None:

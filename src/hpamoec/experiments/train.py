@@ -290,6 +290,7 @@ def resume_population(run_dirs: Sequence[str | Path], *, steps: int | None = Non
                 why = member.env_snapshot_note
                 member = PopulationMember.load(ckpt, env=_fresh_env(ours), device=device, run_dir=d)
                 _say_no_snapshot(ckpt, why, member.num_timesteps)
+            _check_settings(d, ours, member, ckpt, True)
             member.env_config = ours["env_config"]
             members.append(member)
         total = int(steps if steps is not None else saved[0][0]["train"]["steps"])
@@ -309,6 +310,15 @@ def _refuse_fewer_steps(steps: int | None, agent: Any, run_dir: Path) -> None:
     if steps is not None and int(steps) < done:
         raise ValueError(f"--steps {steps} is below the {done} transitions {run_dir} has trained; a resume only "
                          f"continues a run (give a larger --steps, or none for its own)")
+
+
+def _check_settings(run_dir: Path, ours: Mapping[str, Any], agent: Any, ckpt: Path, learns: bool) -> None:
+    """config.json's agent and train settings against the checkpoint's (utils/runlog.py,
+    ``check_run_settings``); a learning agent's run loop holds what its checkpoint recorded."""
+    from hpamoec.utils.runlog import check_run_settings
+
+    record = agent.loop.resume_record if learns else None
+    check_run_settings(run_dir, ours, dataclasses.asdict(agent.config), record, ckpt)
 
 
 def _say_no_snapshot(ckpt: Path, why: str | None, num_timesteps: int) -> None:
@@ -363,6 +373,7 @@ def resume(run_dir: str | Path, *, steps: int | None = None, device: str | None 
     total = int(steps if steps is not None else ours["train"]["steps"])
     with claim_run_dir(run_dir):
         agent = spec.load(ckpt, env=None, device=device, run_dir=run_dir)
+        _check_settings(run_dir, ours, agent, ckpt, spec.learns)
         _refuse_fewer_steps(steps, agent, run_dir)
         if agent.env is None and spec.learns:
             # no usable env snapshot in the checkpoint: continue on a fresh env (seeded by the agent)

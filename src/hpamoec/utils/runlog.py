@@ -13,7 +13,11 @@ RUN_DIR/
 
 CSV files keep one header; when a new key appears the file is rewritten (atomically) with the
 widened header, so columns never shift. On resume from step S, rows with ``step > S`` (written
-after the checkpoint by the interrupted run) are dropped, and TensorBoard purges events after S.
+after the checkpoint by the interrupted run) and a partial last line are dropped, and TensorBoard
+purges events after S. latest.pt records how many data rows each log held when it was written
+(``RunLogger.record``); a resume whose logs hold other counts up to S is refused
+(:func:`check_log_rows`), and so is a config.json whose agent or train settings differ from the
+checkpoint's (:func:`check_run_settings`).
 
 Ownership (docs/experiments.md, "Run folders are owned"): :func:`claim_run_dir` is how every
 writer takes a run folder, and :class:`RunLogger` takes it on creation and gives it back on
@@ -207,20 +211,25 @@ def claim_run_dir(run_dir: str | os.PathLike, fresh: bool = False, overwrite: bo
 
 
 class CsvTable:
-    """An append-only CSV whose header grows with new keys; the first column is ``step``."""
+    """An append-only CSV whose header grows with new keys; the first column is ``step``.
+
+    ``rows``: the data rows it holds. Opening a file drops a partial last line (a writer killed
+    mid-row; nothing is ever appended to it) and, with ``truncate_after_step`` S, the rows with
+    ``step > S``.
+    """
 
     def __init__(self, path: Path, truncate_after_step: int | None = None):
         self.path = Path(path)
         self.header: list[str] = []
+        self.rows = 0
         if self.path.exists():
-            with open(self.path, newline="") as fh:
-                reader = csv.DictReader(fh)
-                self.header = list(reader.fieldnames or [])
-                rows = list(reader)
+            self.header, rows, partial = read_log_rows(self.path)
+            kept = rows
             if truncate_after_step is not None:
                 kept = [r for r in rows if _as_float(r.get("step")) <= truncate_after_step]
-                if len(kept) != len(rows):
-                    self._rewrite(kept)
+            if partial or len(kept) != len(rows):
+                self._rewrite(kept)
+            self.rows = len(kept)
 
     def _rewrite(self, rows: list[Mapping[str, Any]]) -> None:
         buf = io.StringIO()
@@ -228,21 +237,64 @@ class CsvTable:
         writer.writeheader()
         writer.writerows(rows)
         atomic_write(self.path, lambda fh: fh.write(buf.getvalue()), mode="w")
+        self.rows = len(rows)
 
     def append(self, row: Mapping[str, Any]) -> None:
         row = {k: _fmt(v) for k, v in row.items()}
         new = [k for k in row if k not in self.header]
         if new or not self.path.exists():
-            old = []
-            if self.path.exists():
-                with open(self.path, newline="") as fh:
-                    old = list(csv.DictReader(fh))
+            old = read_log_rows(self.path)[1] if self.path.exists() else []
             self.header = (["step"] if "step" not in self.header else []) + self.header
             self.header += [k for k in new if k not in self.header]
             self._rewrite([*old, row])
             return
         with open(self.path, "a", newline="") as fh:
             csv.DictWriter(fh, fieldnames=self.header, restval="").writerow(row)
+        self.rows += 1
+
+
+def read_log_rows(path: Path) -> tuple[list[str], list[dict[str, str]], bool]:
+    """``(header, complete data rows, whether a partial last line was left out)`` of a log CSV;
+    a file that is not UTF-8 text is a one-line ValueError naming it."""
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            text = fh.read()
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start}); restore it or "
+                         f"start over with --overwrite") from None
+    partial = bool(text) and not text.endswith("\n")
+    if partial:
+        text = text[:text.rfind("\n") + 1]
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    rows = list(reader)
+    return list(reader.fieldnames or []), rows, partial
+
+
+LOG_FILES = ("progress.csv", "episodes.csv")
+
+
+def check_log_rows(run_dir: str | os.PathLike, step: int, recorded: Mapping[str, int], checkpoint: Any) -> None:
+    """Refuse to resume from ``checkpoint`` (at ``step``) when a log no longer holds the rows it
+    held when the checkpoint was written (``recorded``: data rows per file): a ValueError naming
+    the file and both counts. Rows past ``step`` (written after the checkpoint) and a partial last
+    line among them do not count; a resume drops them."""
+    run_dir = Path(run_dir)
+    for name in LOG_FILES:
+        want = int(recorded.get(name, 0))
+        path = run_dir / name
+        if not path.is_file() or path.stat().st_size == 0:
+            if want:
+                state = "missing" if not path.exists() else "empty"
+                raise ValueError(f"{path} is {state}, but {checkpoint} was written when it held {want} rows; the "
+                                 f"run's log is lost: restore the file, or start over with --overwrite")
+            continue
+        _, rows, partial = read_log_rows(path)
+        have = sum(1 for r in rows if _as_float(r.get("step")) <= step)
+        if have != want:
+            cut = "; its last line is cut" if partial and have < want else ""
+            raise ValueError(f"{path} holds {have} rows up to step {step}, but {checkpoint} was written when it held "
+                             f"{want}{cut}; the log was damaged or edited and a resume would not continue it: "
+                             f"restore the file, or start over with --overwrite")
 
 
 def _as_float(v: Any) -> float:
@@ -270,10 +322,12 @@ class RunLogger:
     """
 
     def __init__(self, run_dir: str | os.PathLike, resume_step: int | None = None, tensorboard: bool = True,
-                 overwrite: bool = False, fresh_check: bool = True):
+                 overwrite: bool = False, fresh_check: bool = True, log_rows: Mapping[str, int] | None = None):
         self.run_dir = acquire_run_dir(run_dir, fresh=resume_step is None and fresh_check, overwrite=overwrite)
         self._claimed = True
         try:
+            if resume_step is not None and log_rows is not None:  # before either log is truncated
+                check_log_rows(self.run_dir, resume_step, log_rows, self.run_dir / "checkpoints" / "latest.pt")
             self.ckpt_dir = self.run_dir / "checkpoints"
             self.ckpt_dir.mkdir(parents=True, exist_ok=True)
             self.progress = CsvTable(self.run_dir / "progress.csv", resume_step)
@@ -304,7 +358,10 @@ class RunLogger:
         self.episodes.append({"step": int(step), **row})
 
     def save_checkpoint(self, state: Mapping[str, Any], step: int, step_state: Mapping[str, Any] | None = None) -> Path:
-        """``latest.pt`` (atomic) and, if ``step_state`` is given, ``step_XXXXXXXX.pt``."""
+        """``latest.pt`` (atomic) and, if ``step_state`` is given, ``step_XXXXXXXX.pt``. latest.pt
+        also records the run folder as it is now (``run_record``): the data rows of progress.csv
+        and episodes.csv, and config.json's ``train`` settings, which a resume checks."""
+        state = {**state, "run_record": self.record()}
         latest = atomic_torch_save(dict(state), self.ckpt_dir / "latest.pt",
                                    header={**checkpoint_header(state), "kind": "latest"})
         if step_state is not None:
@@ -314,6 +371,15 @@ class RunLogger:
             self._tb.flush()
         _kill_after_checkpoint(step)
         return latest
+
+    def record(self) -> dict[str, Any]:
+        """``{"log_rows": {file: data rows}, "train": config.json's train settings}``."""
+        from hpamoec.utils.io import read_json
+
+        config = read_json(self.run_dir / "config.json", {})
+        train = config.get("train") if isinstance(config, dict) else None
+        return {"log_rows": {"progress.csv": self.progress.rows, "episodes.csv": self.episodes.rows},
+                "train": json.loads(json.dumps(train, default=str)) if isinstance(train, dict) else None}
 
     def save_best(self, state: Mapping[str, Any]) -> Path:
         """``best.pt`` (atomic): the networks of the best validation so far (docs/experiments.md)."""
@@ -372,11 +438,10 @@ def read_checkpoint_header(path: str | os.PathLike) -> dict[str, Any]:
 def last_logged_step(run_dir: str | os.PathLike) -> int | None:
     """The largest ``step`` in ``run_dir``'s progress.csv and episodes.csv (None: no rows)."""
     steps = []
-    for name in ("progress.csv", "episodes.csv"):
+    for name in LOG_FILES:
         path = Path(run_dir) / name
         if path.is_file():
-            with open(path, newline="") as fh:
-                steps += [v for v in (_as_float(r.get("step")) for r in csv.DictReader(fh)) if math.isfinite(v)]
+            steps += [v for v in (_as_float(r.get("step")) for r in read_log_rows(path)[1]) if math.isfinite(v)]
     return int(max(steps)) if steps else None
 
 
@@ -411,9 +476,32 @@ def check_resumable(run_dir: str | os.PathLike, run_config: Mapping[str, Any]) -
                          f"was edited: restore it (a resume continues the checkpoint's settings)")
 
 
-def config_disagreement(in_config: Any, in_checkpoint: Any, limit: int = 3) -> str:
-    """``"key: A in config.json vs B in the checkpoint; ..."`` for the dotted keys whose values
-    differ as JSON; "" when they agree or either side is missing."""
+#: the settings a resume may change: the agent's device (``--device``) and the budget (``--steps``)
+RESUME_MAY_CHANGE = {"agent": ("device",), "train": ("steps",)}
+
+
+def check_run_settings(run_dir: str | os.PathLike, run_config: Mapping[str, Any], agent_config: Mapping[str, Any],
+                       record: Mapping[str, Any] | None, checkpoint: Any) -> None:
+    """Refuse to resume when config.json's ``agent`` settings differ from the agent config the
+    checkpoint holds, or its ``train`` settings from those the checkpoint recorded
+    (``RunLogger.record``), except :data:`RESUME_MAY_CHANGE`: a ValueError naming the keys and
+    both values (a resume continues the checkpoint's settings, and config.json would misrecord it)."""
+    theirs = {"agent": json.loads(json.dumps(dict(agent_config), default=str)), "train": (record or {}).get("train")}
+    for block, free in RESUME_MAY_CHANGE.items():
+        ours, saved = run_config.get(block), theirs[block]
+        if not isinstance(ours, Mapping) or not isinstance(saved, Mapping):
+            continue
+        diff = config_disagreement({k: v for k, v in ours.items() if k not in free},
+                                   {k: v for k, v in saved.items() if k not in free}, prefix=block)
+        if diff:
+            raise ValueError(f"{Path(run_dir) / 'config.json'} and {checkpoint} disagree on the {block} settings "
+                             f"({diff}); config.json was edited: restore it (a resume continues the checkpoint's "
+                             f"settings)")
+
+
+def config_disagreement(in_config: Any, in_checkpoint: Any, limit: int = 3, prefix: str = "") -> str:
+    """``"key: A in config.json vs B in the checkpoint; ..."`` for the dotted keys (under
+    ``prefix``) whose values differ as JSON; "" when they agree or either side is missing."""
     if not isinstance(in_config, Mapping) or not isinstance(in_checkpoint, Mapping):
         return ""
     diffs: list[str] = []
@@ -425,7 +513,7 @@ def config_disagreement(in_config: Any, in_checkpoint: Any, limit: int = 3) -> s
         elif json.dumps(a, sort_keys=True, default=list) != json.dumps(b, sort_keys=True, default=list):
             diffs.append(f"{key}: {a!r} in config.json vs {b!r} in the checkpoint")
 
-    walk(in_config, in_checkpoint, "")
+    walk(in_config, in_checkpoint, prefix)
     return "; ".join(diffs[:limit]) + ("; ..." if len(diffs) > limit else "")
 
 
