@@ -499,3 +499,21 @@ def test_cross_engine_rule_driver_metrics_agree():
         assert a["CR_episode"] == b["CR_episode"]
     sa, sb = summarize(results["ours"]), summarize(results["highway-env"])
     assert sa["AS"] > 10.0 and abs(sa["AS"] - sb["AS"]) <= AS_TOL
+
+
+@pytest.mark.parametrize("hz, ticks", [(0.2, 75), (0.1, 150), (1.0, 15)])
+def test_native_env_steps_the_ticks_of_our_env_per_decision(hz, ticks):
+    """One helper (hpamoec.envs.config.decision_ticks) for both engines: at 0.2 Hz a decision is
+    15 / 0.2 = 75 ticks of 15 Hz, where ``15 // 0.2`` gave 74 (0.2 is not exact in binary)."""
+    from hpamoec.envs.config import decision_ticks, resolve_config, ticks_per_decision
+
+    assert 15 // 0.2 == 74.0 and decision_ticks(15, hz) == ticks
+    register()
+    env = gym.make("hpamoec/PaperHighwayEnv-v0", config={"policy_frequency": hz, "duration": 40})
+    env.reset(seed=1)
+    native = env.unwrapped
+    before = native.steps
+    env.step(env.action_space.sample())
+    assert native.steps - before == ticks
+    assert ticks_per_decision(resolve_config({"policy_frequency": hz})) == ticks  # our engine's
+    env.close()

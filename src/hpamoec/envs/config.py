@@ -227,11 +227,18 @@ def sim_config_from(cfg: Mapping[str, Any]) -> SimConfig:
 
 
 def ticks_per_decision(cfg: Mapping[str, Any]) -> int:
-    """Simulation ticks per decision step: simulation / policy frequency, or 1 when the continuous
-    mode decides every tick (``action.decide_every_tick``)."""
+    """Simulation ticks per decision step: :func:`decision_ticks` of the config's frequencies, or 1
+    when the continuous mode decides every tick (``action.decide_every_tick``)."""
     if cfg["action"].get("decide_every_tick", False):
         return 1
-    return int(round(cfg["simulation_frequency"] / cfg["policy_frequency"]))
+    return decision_ticks(cfg["simulation_frequency"], cfg["policy_frequency"])
+
+
+def decision_ticks(simulation_frequency: float, policy_frequency: float) -> int:
+    """Simulation ticks between two decisions, rounded: 15 Hz / 0.2 Hz = 75 (``15 // 0.2`` would
+    give 74, since 0.2 is not exact in binary). Both engines step by it (ours, and the highway-env
+    engine's ``PaperHighwayEnv``)."""
+    return int(round(simulation_frequency / policy_frequency))
 
 
 def turning_radius(cfg: Mapping[str, Any], wheelbase: float = 5.0) -> float:

@@ -35,6 +35,7 @@ from highway_env.envs.highway_env import HighwayEnv
 from highway_env.vehicle.kinematics import Vehicle
 
 from hpamoec.envs.actions import make_action_mode
+from hpamoec.envs.config import decision_ticks
 from hpamoec.envs.config import default_config as hpamoec_default_config
 from hpamoec.envs.config import resolve_config
 from hpamoec.envs.metrics import EpisodeMetrics
@@ -311,7 +312,7 @@ class PaperHighwayEnv(HighwayEnv):
 
     def _simulate(self, action=None) -> None:
         """``AbstractEnv._simulate`` plus, after each frame, the density upkeep and the per-tick sums."""
-        frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
+        frames = decision_ticks(self.config["simulation_frequency"], self.config["policy_frequency"])
         dt = 1 / self.config["simulation_frequency"]
         ego = self.vehicle
         alive = not (ego.crashed or not ego.on_road)
