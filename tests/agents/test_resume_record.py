@@ -108,3 +108,21 @@ def test_edited_agent_or_train_settings_are_refused_with_the_key_and_both_values
             check_run_settings(tmp_path, edited, agent, record, "ckpt")
         assert said in str(err.value) and f"disagree on the {block} settings" in str(err.value)
         assert str(tmp_path / "config.json") in str(err.value)
+
+
+def test_an_agent_loaded_from_its_own_run_folder_checks_its_logs_and_one_sent_elsewhere_does_not(tmp_path):
+    from hpamoec.agents import HPAMoEC
+    from hpamoec.agents.methods import method_spec
+    from hpamoec.envs import HighwayVectorEnv
+
+    small = {"hidden_sizes": (8,), "batch_size": 8, "buffer_size": 200, "learning_starts": 16, "device": "cpu",
+             "num_critics": 2, "log_interval": 8, "checkpoint_every": 16}
+    env = HighwayVectorEnv(2, config={"action": {"type": "hybrid"}}, seed=0)
+    HPAMoEC(env, method_spec("hpa-mo").make_config("cpu", small), run_dir=tmp_path / "a").learn(16)
+    latest = tmp_path / "a" / "checkpoints" / "latest.pt"
+    (tmp_path / "a" / "progress.csv").unlink()
+    with pytest.raises(ValueError, match=r"a/progress.csv is missing, but .*latest.pt was written when it held 2 rows"):
+        HPAMoEC.load(latest).learn(32)
+    other = HPAMoEC.load(latest, run_dir=tmp_path / "b")  # continued in a new folder: its logs start there
+    other.learn(32)
+    assert [r["step"] for r in _rows(tmp_path / "b" / "progress.csv")] == ["24", "32"]

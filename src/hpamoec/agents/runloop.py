@@ -447,13 +447,15 @@ class RunAgent:
         if env is None and ckpt.get("env_pickle") is not None:
             env, unreadable = restore_env(ckpt["env_pickle"], f"{path}'s env snapshot")
             restored = env is not None
-        if run_dir is None and path.parent.name == "checkpoints":
-            run_dir = path.parent.parent
+        own_folder = path.parent.parent if path.parent.name == "checkpoints" else None  # RUN_DIR/checkpoints/*.pt
+        if run_dir is None:
+            run_dir = own_folder
         agent = cls._restore(ckpt, cfg, env, restored, run_dir)
         agent.env_config = ckpt.get("env_config")
         agent.loop.num_episodes = int(ckpt["counters"]["num_episodes"])
         if "loop" in ckpt:
-            agent.loop.resume_record = ckpt.get("run_record")
+            if own_folder is not None and run_dir is not None and Path(run_dir).resolve() == own_folder.resolve():
+                agent.loop.resume_record = ckpt.get("run_record")  # its logs are the ones the record counted
             agent.loop.load_state_dict(ckpt["loop"])
             set_global_rng_state(ckpt["rng_global"])
             if ckpt.get("env_pickle") is None:
