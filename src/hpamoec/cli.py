@@ -34,6 +34,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line and a pointer to ``--help``, instead of the usage block
+    before the line that matters (every sub-command's parser is one too: argparse makes a
+    sub-parser of its parent's class)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see `{self.prog} --help`)\n")
+
+
 def _command_of(argv: list[str]) -> str | None:
     """The sub-command ``argv`` names (its first word that is one), or None."""
     return next((a for a in argv if a in COMMANDS), None)
@@ -42,7 +51,7 @@ def _command_of(argv: list[str]) -> str | None:
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser; with ``argv`` only the command it names gets its arguments (its module is
     imported), the others only their one-line help. ``argv=None``: every command's (all imported)."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="hpamoec",
         description="Hybrid-action multi-objective RL for highway driving (HPA-MoEC).",
     )

@@ -74,12 +74,12 @@ def parse_labelled(items: Sequence[str]) -> list[tuple[str, Path]]:
 
 def read_claims(report_dir: Path):
     """A report's ``claims.csv``, checked for the columns this command reads."""
-    import pandas as pd
+    from hpamoec.utils.io import read_csv_frame
 
     path = report_dir / "claims.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist; make it with `hpamoec report RUNS_DIR --out {report_dir}`")
-    df = pd.read_csv(path)
+    df = read_csv_frame(path)
     missing = [c for c in ("scenario", "claim", "verdict", "seeds") if c not in df.columns]
     if missing:
         raise ValueError(f"{path} has no column {missing[0]!r} (not a claims.csv written by `hpamoec report`)")
@@ -207,14 +207,13 @@ def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = ()
 
 def read_per_seed(report_dir: Path):
     """A report's ``per_seed.csv``, checked for the columns this command reads."""
-    import pandas as pd
-
     from hpamoec.experiments.report import CI_METRICS
+    from hpamoec.utils.io import read_csv_frame
 
     path = report_dir / "per_seed.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist; make it with `hpamoec report RUNS_DIR --out {report_dir}`")
-    df = pd.read_csv(path)
+    df = read_csv_frame(path)
     missing = [c for c in ("scenario", "method", "run_seed", *CI_METRICS) if c not in df.columns]
     if missing:
         raise ValueError(f"{path} has no column {missing[0]!r} (not a per_seed.csv written by `hpamoec report`)")

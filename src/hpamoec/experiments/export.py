@@ -54,12 +54,10 @@ def portable_json(data: Any) -> Any:
 def _copy(src: Path, dst: Path, digits: int) -> None:
     """``src`` to ``dst`` atomically; a CSV rewritten with ``digits`` significant digits, a JSON with
     machine paths through :func:`portable_json`."""
-    from hpamoec.utils.io import atomic_write, atomic_write_json, atomic_write_text
+    from hpamoec.utils.io import atomic_write, atomic_write_json, atomic_write_text, read_csv_frame
 
     if src.suffix == ".csv":
-        import pandas as pd
-
-        atomic_write_text(dst, pd.read_csv(src).to_csv(index=False, float_format=f"%.{int(digits)}g"))
+        atomic_write_text(dst, read_csv_frame(src).to_csv(index=False, float_format=f"%.{int(digits)}g"))
         return
     data = src.read_bytes()
     if src.suffix == ".json":

@@ -484,7 +484,34 @@ def load_settings(runs_dir: str | Path) -> dict[str, Any]:
     path = Path(runs_dir) / SWEEP_FILE
     if not path.exists():
         raise FileNotFoundError(f"{runs_dir} has no {SWEEP_FILE} (not a sweep folder made by `hpamoec sweep`)")
-    return read_run_config(path, required=("methods", "seeds", "steps", "scenarios"))
+    settings = read_run_config(path, required=("methods", "seeds", "steps", "scenarios"))
+    check_settings_types(settings, path)
+    return settings
+
+
+#: the integer settings of sweep.json (``None`` allowed for the optional ones), and its lists of integers
+SETTINGS_INTS = ("steps", "num_envs", "episodes", "eval_seed", "eval_num_envs", "eval_every", "val_episodes",
+                 "eval_at_episodes")
+SETTINGS_OPTIONAL_INTS = ("checkpoint_every", "torch_threads")
+SETTINGS_INT_LISTS = ("seeds", "eval_at", "rule_seeds")
+
+
+def check_settings_types(settings: Mapping[str, Any], path: Path) -> None:
+    """A one-line ValueError naming ``path``, the key and its value for a sweep.json whose integer
+    settings are not integers (e.g. ``"episodes": "many"``, a hand edit); keys it lacks are not checked."""
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    for key in (*SETTINGS_INTS, *SETTINGS_OPTIONAL_INTS):
+        v = settings.get(key)
+        if key in settings and not is_int(v) and not (v is None and key in SETTINGS_OPTIONAL_INTS):
+            raise ValueError(f"{path}: {key} = {v!r} is not an integer (sweep.json holds what `hpamoec sweep` "
+                             f"wrote: restore it)")
+    for key in SETTINGS_INT_LISTS:
+        v = settings.get(key)
+        if key in settings and not (isinstance(v, list) and all(is_int(x) for x in v)):
+            raise ValueError(f"{path}: {key} = {v!r} is not a list of integers (sweep.json holds what `hpamoec "
+                             f"sweep` wrote: restore it)")
 
 
 # ---------------------------------------------------------------------------------------------

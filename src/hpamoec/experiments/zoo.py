@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import io
 import math
 import os
@@ -73,10 +72,11 @@ def stripped_state(best: dict[str, Any], path: Path) -> dict[str, Any]:
 def _validation_at(progress: Path, step: int) -> dict[str, float]:
     """The ``val/*`` means of the validation that chose the best checkpoint (at ``step``): the first
     progress row whose ``val/best_step`` is ``step`` (a validation's values go into the next row)."""
-    with open(progress, newline="") as fh:
-        for r in csv.DictReader(fh):
-            if r.get("val/best_step") not in (None, "") and int(float(r["val/best_step"])) == step:
-                return {m: float(r[f"val/{m}"]) for m in CARD_METRICS if r.get(f"val/{m}") not in (None, "")}
+    from hpamoec.utils.runlog import read_log_rows
+
+    for r in read_log_rows(progress)[1]:  # (a file that is not text: a one-line error naming it)
+        if r.get("val/best_step") not in (None, "") and int(float(r["val/best_step"])) == step:
+            return {m: float(r[f"val/{m}"]) for m in CARD_METRICS if r.get(f"val/{m}") not in (None, "")}
     raise ValueError(f"{progress}: no validation chose step {step} (the best checkpoint's); is it the run's own?")
 
 

@@ -60,6 +60,21 @@ def read_json(path: str | os.PathLike, default: Any = None) -> Any:
         return default
 
 
+def read_csv_frame(path: str | os.PathLike) -> Any:
+    """``pandas.read_csv(path)``; a file that is empty, not UTF-8 text or not parsable as CSV is a
+    one-line ValueError naming it (pandas' own messages name no file)."""
+    import pandas as pd
+
+    try:
+        return pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"{path} is empty (no CSV header)") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except pd.errors.ParserError as exc:
+        raise ValueError(f"{path} is damaged: not a readable CSV ({' '.join(str(exc).split())[:160]})") from None
+
+
 def merge_json(path: str | os.PathLike, updates: dict[str, Any]) -> dict[str, Any]:
     """Update the top-level keys of the JSON object in ``path`` (atomically); returns the result."""
     data = read_json(path, {})
