@@ -69,3 +69,22 @@ def test_an_argparse_error_is_one_line_with_a_pointer_to_help(capsys, argv, need
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "usage:" not in err, err
     assert needle in err and err.endswith("--help`)"), err
+
+
+def test_a_damaged_done_json_or_test_summary_is_called_damaged_not_missing(stats_sweep, tmp_path, capsys):
+    run = stats_sweep / "hpa-moec" / "seed1"
+    (run / "eval" / "sim.json").write_bytes(RANDOM)  # the test's summary: random bytes
+    (stats_sweep / "sac-h" / "seed2" / "done.json").write_text('{"num_timesteps": ')  # cut mid-write
+    rp.make_report(stats_sweep, tmp_path / "rep", figures=False)
+    unfinished = json.loads((tmp_path / "rep" / "settings.json").read_text())["unfinished"]
+    assert unfinished == ["hpa-moec seed 1 (damaged: eval/sim.json; re-run the sweep to redo them)",
+                          "sac-h seed 2 (damaged: done.json; re-run the sweep to redo them)"]
+    capsys.readouterr()
+    assert main(["status", str(stats_sweep)]) == 0
+    table = capsys.readouterr().out
+    assert "| hpa-moec | 1 | testing | 100 / 100 |" in table and "| sim; damaged: eval/sim.json |" in table
+    assert "| sac-h | 2 | training |" in table and "damaged: done.json |" in table
+    (run / "eval" / "sim.json").unlink()  # missing, not damaged: as before
+    rp.make_report(stats_sweep, tmp_path / "rep2", figures=False)
+    assert json.loads((tmp_path / "rep2" / "settings.json").read_text())["unfinished"][0] == \
+        "hpa-moec seed 1 (tests missing: sim)"

@@ -319,6 +319,8 @@ def unfinished_runs(runs: Mapping[str, Mapping[int, Path]], settings: Mapping[st
         what = {"pending": "not started", "finished": None,
                 "training": f"training, {st.get('steps') or 0:,} of {st.get('budget') or 0:,}",
                 "testing": f"tests missing: {', '.join(st.get('missing', ()))}"}[st["state"]]
+        if what is not None and st.get("damaged"):  # unreadable, not missing: say which files
+            what = f"damaged: {', '.join(st['damaged'])}; re-run the sweep to redo them"
         if what is not None:
             out.append((method, seed, f"{method} seed {seed} ({what})"))
     return out

@@ -51,15 +51,17 @@ def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, An
 
 
 def run_state(run: Path, method: str, settings: Mapping[str, Any]) -> dict[str, Any]:
-    """``state`` (see the module doc), ``steps`` of ``budget``, the ``missing`` tests and
-    ``last_written`` of one run folder of a sweep with these settings."""
+    """``state`` (see the module doc), ``steps`` of ``budget``, the ``missing`` tests,
+    ``last_written`` and the ``damaged`` files (sweep.damaged_files: unreadable, not missing) of
+    one run folder of a sweep with these settings."""
     from hpamoec.agents.methods import method_spec
-    from hpamoec.experiments.sweep import is_trained, missing_tests
+    from hpamoec.experiments.sweep import damaged_files, is_trained, missing_tests
 
     run, learns = Path(run), method_spec(method).learns
     row: dict[str, Any] = {"state": "pending", "steps": None,
                            "budget": int(settings["steps"]) if learns else None,
-                           "missing": [], "last_written": last_written(run)}
+                           "missing": [], "last_written": last_written(run),
+                           "damaged": damaged_files(run, method, settings)}
     if not learns or is_trained(run, settings["steps"]):
         missing = missing_tests(run, method, settings)
         row.update(state="testing" if missing else "finished", missing=missing, steps=row["budget"])
@@ -101,8 +103,9 @@ def run(args: argparse.Namespace) -> int:
     print("|---|---|---|---|---|---|")
     for r in rows:
         steps = "" if r["budget"] is None else f"{r['steps'] or 0:,} / {r['budget']:,}"
+        damaged = f"; damaged: {', '.join(r['damaged'])}" if r["damaged"] else ""
         print(f"| {r['method']} | {r['seed']} | {r['state']} | {steps} | {_ago(r['last_written'], now)} | "
-              f"{', '.join(r['missing'])} |")
+              f"{', '.join(r['missing'])}{damaged} |")
     counts = {s: sum(r["state"] == s for r in rows) for s in ("finished", "testing", "training", "pending")}
     print(f"sweep {args.runs_dir}: {len(rows)} runs: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
     return 0

@@ -348,6 +348,32 @@ def missing_tests(run_dir: Path, method: str, settings: Mapping[str, Any]) -> li
     return missing
 
 
+def _unreadable_json(path: Path) -> bool:
+    """``path`` exists but holds no JSON object (random bytes, a cut write, a hand edit)."""
+    if not path.is_file():
+        return False
+    try:
+        return not isinstance(json.loads(path.read_text()), dict)
+    except (OSError, ValueError):  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
+        return True
+
+
+def damaged_files(run_dir: Path, method: str, settings: Mapping[str, Any]) -> list[str]:
+    """The run's bookkeeping files that exist but cannot be read (relative to ``run_dir``):
+    ``done.json`` (then the run looks untrained) and the JSON summaries of the tests
+    :func:`missing_tests` lists (then the test looks missing); the sweep redoes both, a report and
+    ``hpamoec status`` say "damaged" rather than "missing"."""
+    run_dir = Path(run_dir)
+    files = [run_dir / DONE_FILE]
+    for test in missing_tests(run_dir, method, settings):
+        if test.startswith("sim@"):
+            files.append(milestone_csv(run_dir, int(test[4:])).with_suffix(".json"))
+        else:
+            scenario, _, which = test.partition("_")
+            files.append(final_csv(run_dir, scenario, which or "latest").with_suffix(".json"))
+    return [str(f.relative_to(run_dir)) for f in files if _unreadable_json(f)]
+
+
 def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool:
     """Trained (or the rule driver), every scenario's evaluation CSV present and, for a learning
     method, every --eval-at milestone below its final step count evaluated (:func:`missing_tests`)."""
