@@ -37,12 +37,14 @@ import torch
 from hpamoec.utils.safeload import NUMPY_GLOBALS, NUMPY_RANDOM_GLOBALS, Allowed, UnsafeFileError
 
 #: what an env snapshot may name (hpamoec.utils.safeload): NumPy arrays, scalars and generators, a
-#: deque, the ufunc ``numpy.maximum`` (an attribute of the sim), and the classes of our env, sim and
-#: controllers, gymnasium's spaces and highway-env's roads and vehicles (the highway-env engine)
+#: deque, the ufunc ``numpy.maximum`` (an attribute of the sim), and the classes of our env, sim,
+#: controllers and HighD replay source (not the data writer's), gymnasium's spaces and highway-env's
+#: roads and vehicles (the highway-env engine). A new traffic source's package goes here too
+#: (docs/architecture.md, "How to add a traffic source"; tests/envs/test_snapshot_globals.py).
 ENV_SNAPSHOT_GLOBALS = Allowed(
     names=NUMPY_GLOBALS | NUMPY_RANDOM_GLOBALS | {"collections.deque", "numpy.maximum"},
-    class_packages=("hpamoec.envs", "hpamoec.sim", "hpamoec.control", "gymnasium.spaces",
-                    "highway_env.road", "highway_env.vehicle"))
+    class_packages=("hpamoec.envs", "hpamoec.sim", "hpamoec.control", "hpamoec.data.replay", "hpamoec.data.highd",
+                    "hpamoec.data.egos", "gymnasium.spaces", "highway_env.road", "highway_env.vehicle"))
 
 
 # ---------------------------------------------------------------------------------------------
