@@ -349,6 +349,32 @@ def missing_tests(run_dir: Path, method: str, settings: Mapping[str, Any]) -> li
     return missing
 
 
+def _unreadable_json(path: Path) -> bool:
+    """``path`` exists but holds no JSON object (random bytes, a cut write, a hand edit)."""
+    if not path.is_file():
+        return False
+    try:
+        return not isinstance(json.loads(path.read_text()), dict)
+    except (OSError, ValueError):  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
+        return True
+
+
+def damaged_files(run_dir: Path, method: str, settings: Mapping[str, Any]) -> list[str]:
+    """The run's bookkeeping files that exist but cannot be read (relative to ``run_dir``):
+    ``done.json`` (then the run looks untrained) and the JSON summaries of the tests
+    :func:`missing_tests` lists (then the test looks missing); the sweep redoes both, a report and
+    ``hpamoec status`` say "damaged" rather than "missing"."""
+    run_dir = Path(run_dir)
+    files = [run_dir / DONE_FILE]
+    for test in missing_tests(run_dir, method, settings):
+        if test.startswith("sim@"):
+            files.append(milestone_csv(run_dir, int(test[4:])).with_suffix(".json"))
+        else:
+            scenario, _, which = test.partition("_")
+            files.append(final_csv(run_dir, scenario, which or "latest").with_suffix(".json"))
+    return [str(f.relative_to(run_dir)) for f in files if _unreadable_json(f)]
+
+
 def is_finished(run_dir: Path, method: str, settings: Mapping[str, Any]) -> bool:
     """Trained (or the rule driver), every scenario's evaluation CSV present and, for a learning
     method, every --eval-at milestone below its final step count evaluated (:func:`missing_tests`)."""
@@ -485,7 +511,34 @@ def load_settings(runs_dir: str | Path) -> dict[str, Any]:
     path = Path(runs_dir) / SWEEP_FILE
     if not path.exists():
         raise FileNotFoundError(f"{runs_dir} has no {SWEEP_FILE} (not a sweep folder made by `hpamoec sweep`)")
-    return read_run_config(path, required=("methods", "seeds", "steps", "scenarios"))
+    settings = read_run_config(path, required=("methods", "seeds", "steps", "scenarios"))
+    check_settings_types(settings, path)
+    return settings
+
+
+#: the integer settings of sweep.json (``None`` allowed for the optional ones), and its lists of integers
+SETTINGS_INTS = ("steps", "num_envs", "episodes", "eval_seed", "eval_num_envs", "eval_every", "val_episodes",
+                 "eval_at_episodes")
+SETTINGS_OPTIONAL_INTS = ("checkpoint_every", "torch_threads")
+SETTINGS_INT_LISTS = ("seeds", "eval_at", "rule_seeds")
+
+
+def check_settings_types(settings: Mapping[str, Any], path: Path) -> None:
+    """A one-line ValueError naming ``path``, the key and its value for a sweep.json whose integer
+    settings are not integers (e.g. ``"episodes": "many"``, a hand edit); keys it lacks are not checked."""
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    for key in (*SETTINGS_INTS, *SETTINGS_OPTIONAL_INTS):
+        v = settings.get(key)
+        if key in settings and not is_int(v) and not (v is None and key in SETTINGS_OPTIONAL_INTS):
+            raise ValueError(f"{path}: {key} = {v!r} is not an integer (sweep.json holds what `hpamoec sweep` "
+                             f"wrote: restore it)")
+    for key in SETTINGS_INT_LISTS:
+        v = settings.get(key)
+        if key in settings and not (isinstance(v, list) and all(is_int(x) for x in v)):
+            raise ValueError(f"{path}: {key} = {v!r} is not a list of integers (sweep.json holds what `hpamoec "
+                             f"sweep` wrote: restore it)")
 
 
 # ---------------------------------------------------------------------------------------------
