@@ -128,3 +128,38 @@ def test_mp4_needs_imageio_ffmpeg(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="imageio-ffmpeg"):
         write_video([np.zeros((16, 16, 3), np.uint8)], tmp_path / "clip.mp4")
     assert not (tmp_path / "clip.mp4").exists()
+
+
+def test_annotations_legend_target_lane_clock_and_caption():
+    from hpamoec.envs.render import TARGET_COLOR
+
+    x, y, heading, active = _scene()
+    plain = render_frame(x, y, heading, active, road_length=1000.0)
+    assert _count(plain, TARGET_COLOR) == 0
+    marked = render_frame(x, y, heading, active, road_length=1000.0, target_lane=0, clock=12.5,
+                          caption="HPA-MoEC", legend=True)
+    # the target lane's centre line (lane 0, y = 0) is dashed in magenta; the key repeats the colours
+    col, row = _px(0.0, 0.0)
+    assert _count(marked[row - 2: row + 3], TARGET_COLOR) > 20
+    bottom = marked[-20:, :300]
+    for color in (EGO_COLOR, SV_COLOR, PATH_COLOR, TARGET_COLOR):
+        assert _count(bottom, color) > 10, color
+    # the caption and clock widen the text box at the top left (dark text pixels beyond the plain frame's)
+    dark = lambda f: int((f[:18].astype(int).max(axis=-1) < 60).sum())  # noqa: E731
+    assert dark(marked) > dark(plain) + 50
+    off_road = render_frame(x, y, heading, active, road_length=1000.0, target_lane=5)  # outside the road: not drawn
+    assert _count(off_road, TARGET_COLOR) == 0
+
+
+def test_render_command_annotates_its_frames(tmp_path):
+    from hpamoec.envs.render import TARGET_COLOR
+    from hpamoec.experiments.render import render_episode
+
+    out = render_episode(None, tmp_path / "rule.gif", algo="rule", seconds=1.0)
+    with Image.open(out["path"]) as im:
+        frame = np.asarray(im.convert("RGB"))
+    assert _count(frame[-20:], TARGET_COLOR) > 10 and _count(frame[-20:], EGO_COLOR) > 10  # the key
+    plain = render_episode(None, tmp_path / "plain.gif", algo="rule", seconds=1.0,
+                           env_overrides={"render": {"annotate": False}})
+    with Image.open(plain["path"]) as im:
+        assert _count(np.asarray(im.convert("RGB"))[-20:], TARGET_COLOR) == 0

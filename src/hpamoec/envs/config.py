@@ -87,6 +87,8 @@ def default_config() -> dict[str, Any]:
             "height": 150,  # [px] rgb_array frame height, an integer in [16, 8192]
             "window": (-80.0, 160.0),  # [m] longitudinal view around the ego (default: the observation range)
             "lateral_exaggeration": 1.0,  # [-] lateral zoom factor (> 1 makes lanes wider on screen)
+            "annotate": False,  # draw the clock, the target lane and a key (ego, SV, path, target lane)
+            "caption": "",  # a title written on every frame (hpamoec render: the method's name)
         },
     }
 
@@ -216,6 +218,9 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     _check(len(win) == 2 and win[0] < 0 < win[1], "render.window", "(rear < 0, front > 0) metres", ren["window"])
     ren["window"] = win
     _check(ren["lateral_exaggeration"] > 0, "render.lateral_exaggeration", "> 0", ren["lateral_exaggeration"])
+    _check(isinstance(ren["annotate"], bool), "render.annotate", "a bool", ren["annotate"])
+    _check(isinstance(ren["caption"], str) and len(ren["caption"]) <= 80, "render.caption", "a string of at most 80 "
+           "characters", ren["caption"])
     try:  # the simulator's own checks of the ``sim`` keys, now rather than when the first env is built
         sim_config_from(cfg)
     except ValueError as exc:

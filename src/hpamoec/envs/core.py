@@ -181,6 +181,9 @@ class HighwayMDP:
             road_length=periodic_length(sim), path_xy=self.action_mode.guiding_path(road, sim),
             speed=float(sim.speed[road, 0]), width=r["width"], height=r["height"],
             window=r["window"], lateral_exaggeration=r["lateral_exaggeration"],
+            target_lane=int(self.action_mode.target_lane()[road]) if r["annotate"] else None,
+            clock=float(sim.time[road]) if r["annotate"] else None,
+            caption=r["caption"] or None, legend=r["annotate"],
         )
 
     def finish(self, roads: np.ndarray) -> dict[str, np.ndarray]:

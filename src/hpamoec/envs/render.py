@@ -29,6 +29,7 @@ SV_COLOR = (60, 110, 235)
 EGO_COLOR = (40, 200, 40)
 OUTLINE_COLOR = (20, 20, 20)
 PATH_COLOR = (255, 170, 0)
+TARGET_COLOR = (230, 60, 200)
 TEXT_COLOR = (10, 10, 10)
 
 DASH_LENGTH = 3.0  # m, highway-env's LineType.STRIPED stripe length
@@ -67,6 +68,10 @@ def render_frame(
     window: tuple[float, float] = (-80.0, 160.0),
     lateral_exaggeration: float = 1.0,
     supersample: int = 3,
+    target_lane: int | None = None,
+    clock: float | None = None,
+    caption: str | None = None,
+    legend: bool = False,
 ) -> np.ndarray:
     """Draw one road's state; returns ``uint8 [height, width, 3]``.
 
@@ -83,6 +88,11 @@ def render_frame(
         window: longitudinal extent shown, ``(behind, ahead)`` metres relative to the ego.
         lateral_exaggeration: y scale / x scale (1 = isotropic).
         supersample: draw at this many times the size, then downscale (anti-aliasing); 1 = off.
+        target_lane: the lane the ego's controller heads for, its centre line drawn dashed in
+            magenta (``None`` or outside the road: not drawn).
+        clock: the episode time [s], written beside the speed (omitted if ``None``).
+        caption: a title (e.g. the method's name) written before the time and speed.
+        legend: a key at the bottom: ego, SV, guiding path, target lane.
     """
     x = _as_1d("x", x, None, np.float64)
     n = x.shape[0]
@@ -136,6 +146,14 @@ def render_frame(
             px1, _ = to_px(np.array(s0 + DASH_LENGTH - x_ego), np.array(0.0))
             draw.line([(float(px0), float(py)), (float(px1), float(py))], fill=LINE_COLOR, width=line_px)
 
+    # Target lane's centre line, under the path and the vehicles.
+    if target_lane is not None and 0 <= int(target_lane) < lanes_count:
+        _, py = to_px(np.array(0.0), np.array(int(target_lane) * lane_width))
+        for s0 in starts:
+            px0, _ = to_px(np.array(s0 - x_ego + DASH_PERIOD / 2), np.array(0.0))
+            px1, _ = to_px(np.array(s0 - x_ego + DASH_PERIOD / 2 + 2 * DASH_LENGTH), np.array(0.0))
+            draw.line([(float(px0), float(py)), (float(px1), float(py))], fill=TARGET_COLOR, width=line_px)
+
     # Guiding path, under the vehicles.
     if path_xy is not None:
         if isinstance(path_xy, np.ndarray):  # points [K, 2]
@@ -168,13 +186,40 @@ def render_frame(
     if supersample > 1:
         img = img.resize(out_size, Image.Resampling.LANCZOS)
         draw = ImageDraw.Draw(img)
-    if speed is not None:  # drawn at the output size so the text stays crisp
-        font = _font(max(10, out_size[1] // 10))
-        text = f"{float(speed):5.1f} m/s"
+    # Text at the output size so that it stays crisp: caption, clock and speed top left, the key
+    # bottom left.
+    font = _font(max(10, out_size[1] // 10))
+    parts = [caption] if caption else []
+    if clock is not None:
+        parts.append(f"t = {float(clock):5.1f} s")
+    if speed is not None:
+        parts.append(f"{float(speed):5.1f} m/s")
+    if parts:
+        text = "   ".join(parts)
         box = draw.textbbox((4, 2), text, font=font)
         draw.rectangle([box[0] - 2, box[1] - 1, box[2] + 2, box[3] + 1], fill=OFFROAD_COLOR)
         draw.text((4, 2), text, fill=TEXT_COLOR, font=font)
+    if legend:
+        _draw_legend(draw, font, out_size)
     return np.asarray(img, dtype=np.uint8)
+
+
+def _draw_legend(draw: ImageDraw.ImageDraw, font: ImageFont.ImageFont, size: tuple[int, int]) -> None:
+    """The key of :func:`render_frame`'s colours along the bottom edge."""
+    h = draw.textbbox((0, 0), "Ag", font=font)[3]
+    y = size[1] - h - 3
+    x = 4
+    for label, color, kind in (("ego", EGO_COLOR, "box"), ("SV", SV_COLOR, "box"),
+                               ("guiding path", PATH_COLOR, "line"), ("target lane", TARGET_COLOR, "line")):
+        if kind == "box":
+            draw.rectangle([x, y + 2, x + 14, y + h - 1], fill=color, outline=OUTLINE_COLOR)
+        else:
+            draw.line([(x, y + h // 2 + 1), (x + 14, y + h // 2 + 1)], fill=color, width=3)
+        x += 18
+        box = draw.textbbox((x, y), label, font=font)
+        draw.rectangle([box[0] - 1, box[1], box[2] + 1, box[3]], fill=OFFROAD_COLOR)
+        draw.text((x, y), label, fill=TEXT_COLOR, font=font)
+        x = box[2] + 12
 
 
 def check_video_writer(path: str | os.PathLike) -> None:

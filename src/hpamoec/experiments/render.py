@@ -140,6 +140,11 @@ def render_episode(source: str | None = None, out: str | Path = "episode.gif", *
         check_observation_layout(trained_env, env_config, pretrained, "render")
     if method != "random":
         env_config = env_config_for(method, env_config)
+    # the frames carry the method's name, the clock, the target lane and a key, unless --env-set says otherwise
+    user_render = dict((env_overrides or {}).get("render") or {})
+    caption = METHODS[method].label if method in METHODS else method
+    env_config = {**env_config, "render": {**dict(env_config.get("render") or {}), "annotate": True, "caption": caption,
+                                           **user_render}}
     env = gym.make("hpamoec/Highway-v0", config=env_config, render_mode="rgb_array")
     if method in METHODS and not method_spec(method).learns:  # a rule-based driver: built on the env it drives
         policy = method_spec(method).build(env)
