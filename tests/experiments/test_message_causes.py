@@ -60,7 +60,7 @@ def test_a_sweep_json_setting_of_the_wrong_type_is_one_line(stats_sweep, capsys,
 @pytest.mark.parametrize("argv, needle", [(["train", "--steps", "many"], "argument --steps: invalid"),
                                           (["evaluate", "--scenario", "moon"], "argument --scenario: invalid choice"),
                                           (["train", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
-                                          (["zoo"], "the following arguments are required"),
+                                          (["compare"], "the following arguments are required"),
                                           (["frobnicate"], "invalid choice")])
 def test_an_argparse_error_is_one_line_with_a_pointer_to_help(capsys, argv, needle):
     with pytest.raises(SystemExit) as done:

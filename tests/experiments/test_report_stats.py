@@ -117,7 +117,10 @@ def test_report_writes_intervals_claims_and_budget(stats_sweep, tmp_path):
     text = (tmp_path / "rep" / "claims_sim.md").read_text()
     # only SAC-H of the four baselines is in this sweep: supported, but not a reproduction
     assert ("HPA-MoEC has the highest AR | AR | **incomplete** | ✓ vs SAC-H: " in text
-            and "vs DQN: not compared (fewer than 2 shared seeds)" in text)
+            and "vs DQN: not compared (no runs)" in text)
+    # claims that nothing here can test are not rows: they are named once under the table
+    assert "| each ablation has a lower AR than the full method |" not in text
+    assert text.count("Not tested here (") == 1 and "each ablation has a lower AR than the full method" in text
     assert "| HPA-MoEC has the smallest VS | VS | **inconclusive** |" in text  # equal VS: zero-width CI at 0
     iv = pd.read_csv(tmp_path / "rep" / "intervals.csv")
     r = iv[(iv["method"] == "hpa-moec") & (iv["metric"] == "AR")].iloc[0]

@@ -90,7 +90,7 @@ def test_evaluate_claims_on_made_up_seeds():
     assert comp[0]["delta"] == pytest.approx(np.mean([-20.0, -19.0, -18.5]))
     assert comp[0]["mean_method"] == pytest.approx(11.0) and comp[0]["mean_other"] == pytest.approx(30.1666667)
     assert claims == [{"claim": "c", "text": "A has the lowest CR", "metric": "CR_episode", "comparisons": 2,
-                       "supports": 1, "contradicts": 0, "missing": ["absent"], "verdict": "inconclusive"}]
+                       "supports": 1, "contradicts": 0, "missing": ["absent"], "unrun": ["absent"], "verdict": "inconclusive"}]
     _, none = st.evaluate_claims({}, [claim])
     assert none[0]["verdict"] == "not tested"
 

@@ -829,10 +829,12 @@ def fmt_metric(x: float, metric: str) -> str:
 
 
 def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence[Mapping[str, Any]]) -> str:
-    """One row per claim (verdict, then each comparison's paired difference, CI and p-value)."""
+    """One row per claim that could be tested (verdict, then each comparison's paired difference,
+    CI and p-value); the claims that could not be tested at all are listed once, under the table."""
     lines = ["| claim | metric | verdict | paired differences: method − other, mean [95 % CI] (p, paired t) |",
              "|---|---|---|---|"]
-    for c in claim_rows:
+    untested = [c for c in claim_rows if c["verdict"] == "not tested"]
+    for c in (c for c in claim_rows if c["verdict"] != "not tested"):
         parts = []
         for r in (r for r in comp_rows if r["claim"] == c["claim"]):
             p = f"p = {r['p_paired_t']:.2g}" if math.isfinite(r["p_paired_t"]) else "p –"
@@ -840,9 +842,17 @@ def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence
             parts.append(f"{mark} vs {plain_label(r['other'])}: "
                          f"{fmt_metric(r['delta'], r['metric'])} [{fmt_metric(r['ci_lo'], r['metric'])}, "
                          f"{fmt_metric(r['ci_hi'], r['metric'])}] ({p})")
-        parts += [f"vs {plain_label(m)}: not compared (fewer than 2 shared seeds)" for m in c.get("missing", ())]
+        unrun = set(c.get("unrun", ()))
+        parts += [f"vs {plain_label(m)}: not compared ({'no runs' if m in unrun else 'fewer than 2 shared seeds'})"
+                  for m in c.get("missing", ())]
         lines.append(f"| {c['text']} | {c['metric']} | **{c['verdict']}** | {'; '.join(parts) or '–'} |")
-    return "\n".join(lines)
+    if len(lines) == 2:
+        lines = []
+    if untested:
+        lines += ["", f"Not tested here ({len(untested)} of the paper's {len(claim_rows)} claims: a method they "
+                      f"compare has no runs in this report, or fewer than 2 seeds in common): "
+                  + "; ".join(c["text"] for c in untested) + "."]
+    return "\n".join(lines).strip("\n")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -181,16 +181,19 @@ def evaluate_claims(values: Mapping[tuple[str, str], Mapping[int, float]], claim
 
     A comparison needs at least 2 seeds that both methods ran; a claim with none is "not tested",
     and one whose other comparisons all support it is "incomplete" (:func:`claim_verdict`); its
-    row names the others it could not compare (``missing``).
+    row names the others it could not compare (``missing``; those with no values at all also in
+    ``unrun``).
     """
     comp_rows, claim_rows = [], []
     for c in claims:
-        verdicts, missing = [], []
+        verdicts, missing, unrun = [], [], []
         a = values.get((c.method, c.metric), {})
         for other in c.others:
             b = values.get((other, c.metric), {})
             if len(set(a) & set(b)) < 2:
                 missing.append(other)
+                if not b:
+                    unrun.append(other)
                 continue
             r = paired_difference(a, b)
             v = comparison_verdict(r["lo"], r["hi"], c.direction)
@@ -202,5 +205,5 @@ def evaluate_claims(values: Mapping[tuple[str, str], Mapping[int, float]], claim
                               "verdict": v})
         claim_rows.append({"claim": c.key, "text": c.text, "metric": c.metric, "comparisons": len(verdicts),
                            "supports": verdicts.count("supports"), "contradicts": verdicts.count("contradicts"),
-                           "missing": missing, "verdict": claim_verdict(verdicts, len(c.others))})
+                           "missing": missing, "unrun": unrun, "verdict": claim_verdict(verdicts, len(c.others))})
     return comp_rows, claim_rows
