@@ -100,3 +100,27 @@ def test_render_counts_its_frames_then_says_it_writes(tmp_path, capsys, monkeypa
     assert counts[-1] == f"{res['frames']}/31" == "31/31" and len(counts) >= 2  # 2 s at 15 Hz + the first frame
     assert lines[-1] == f"writing 31 frames to {tmp_path / 'clip.gif'}"
     assert (tmp_path / "clip.gif").stat().st_size > 0
+
+
+@pytest.mark.parametrize("columns, kind", [(0, "ProgressLines"), (80, "Bar")])
+def test_a_terminal_of_no_width_gets_plain_progress_lines(columns, kind):
+    """A 0x0 pty (`script -c`, some CI runners, `docker exec -t`): a tqdm bar would draw nothing."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24 if columns else 0, columns, 0, 0))
+    code = ("import sys; from hpamoec.utils.progress import progress_bar; "
+            "print(type(progress_bar(10)).__name__, file=sys.stderr)")
+    try:
+        subprocess.run([sys.executable, "-c", code], stdin=slave, stdout=slave, stderr=slave, timeout=120, check=True)
+        out = os.read(master, 4096).decode(errors="replace")
+    finally:
+        os.close(slave)
+        os.close(master)
+    assert kind in out, out
