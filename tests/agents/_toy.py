@@ -76,3 +76,10 @@ def evaluate(agent, env: ToyParamEnv, n: int = 60) -> tuple[float, float]:
         a = 2.0 * (np.asarray(params[c], np.float64) - box.low) / (box.high - box.low) - 1.0
         err.append(np.mean(np.abs(a - env.targets[c])))
     return right / n, float(np.mean(err))
+
+
+# the toy env is ours, not hpamoec's: declared safe to rebuild from a checkpoint's env snapshot
+# (agents/runloop.py allow_env_classes; a snapshot of an undeclared class is refused)
+from hpamoec.agents.runloop import allow_env_classes  # noqa: E402
+
+allow_env_classes(ToyParamEnv)

@@ -57,9 +57,7 @@ def test_a_resume_after_damaged_logs_or_an_edited_config_refuses_or_ends_identic
         before = {p.name: p.read_bytes() for p in run.glob("*.csv")}
         done = _cli(["train", "--resume", "--out", str(run), "--no-progress"])
         err = done.stderr.strip()
-        # one error line (a run shorter than --eval-every also notes its end-of-run validation first)
-        errors = [ln for ln in err.splitlines() if not ln.startswith("hpamoec train: note:")]
-        assert done.returncode == 2 and len(errors) == 1 and "Traceback" not in err, (name, err)
+        assert done.returncode == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, (name, err)
         assert all(n in err for n in needles) and "latest.pt" in err, (name, err)
         assert {p.name: p.read_bytes() for p in run.glob("*.csv")} == before, name  # nothing truncated
     # rows written after the checkpoint, the last one cut mid-line: dropped, and the run continues exactly

@@ -103,6 +103,7 @@ def test_stale_logs_without_a_checkpoint_are_refused_then_overwritten(tmp_path, 
     assert list(pd.read_csv(run / "progress.csv")["step"]) == [8, 16, 24]  # untouched by the refusal
     assert main([*TRAIN, "--steps", "32", "--out", str(run), "--overwrite"]) == 0
     assert list(pd.read_csv(run / "progress.csv")["step"]) == [8, 16, 24, 32]  # no duplicated steps
+    capsys.readouterr()  # the finished run's own notes (its short end-of-run validation)
     # a folder holding a run: refused, --resume or --overwrite named
     assert main([*TRAIN, "--steps", "32", "--out", str(run)]) == 2
     one_line_error(capsys, "already holds a run", "--resume", "--overwrite")

@@ -14,7 +14,7 @@ from hpamoec.experiments.sweep import parse_methods
 def test_empty_methods_are_refused(text):
     with pytest.raises(ValueError, match=r"--methods .*: no method given; name some of hpa-moec, .* or 'all'"):
         parse_methods(text)
-    assert parse_methods("all") == parse_methods(None) and len(parse_methods("all")) == 10
+    assert parse_methods("all") == parse_methods(None) and len(parse_methods("all")) == 11  # the 9 learners, rule and rule-hybrid
 
 
 def test_sweep_with_empty_methods_writes_nothing(tmp_path, capsys):

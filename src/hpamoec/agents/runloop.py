@@ -42,7 +42,9 @@ from hpamoec.utils.safeload import NUMPY_GLOBALS, NUMPY_RANDOM_GLOBALS, Allowed,
 #: roads and vehicles (the highway-env engine). A new traffic source's package goes here too
 #: (docs/architecture.md, "How to add a traffic source"; tests/envs/test_snapshot_globals.py).
 ENV_SNAPSHOT_GLOBALS = Allowed(
-    names=NUMPY_GLOBALS | NUMPY_RANDOM_GLOBALS | {"collections.deque", "numpy.maximum"},
+    # OneEnvVector: the one-env vector face HPAMoEC wraps a single env in (agents/hpamoec.py)
+    names=NUMPY_GLOBALS | NUMPY_RANDOM_GLOBALS | {"collections.deque", "numpy.maximum",
+                                                  "hpamoec.agents.hpamoec.OneEnvVector"},
     class_packages=("hpamoec.envs", "hpamoec.sim", "hpamoec.control", "hpamoec.data.replay", "hpamoec.data.highd",
                     "hpamoec.data.egos", "gymnasium.spaces", "highway_env.road", "highway_env.vehicle"))
 
@@ -86,6 +88,20 @@ def snapshot_env(env: Any) -> tuple[bytes | None, str | None]:
 MID_ROLLOUT = "the run stopped inside a rollout, so the env was ahead of the stored transitions"
 
 
+_USER_ENV_CLASSES: set[str] = set()  # classes a user declared safe to rebuild (allow_env_classes)
+
+
+def allow_env_classes(*classes: type) -> None:
+    """Declare the user's own env classes safe to rebuild from a checkpoint's env snapshot, as
+    ``torch.serialization.add_safe_globals`` does for torch: a snapshot of an env that is not
+    hpamoec's (a Gymnasium env of your own under ``HPAMoEC``) is refused until its classes are
+    named here, since rebuilding an object runs its class's code (docs/agent.md, "Checkpoints")."""
+    for c in classes:
+        if not isinstance(c, type):
+            raise TypeError(f"allow_env_classes takes classes; got {c!r}")
+        _USER_ENV_CLASSES.add(f"{c.__module__}.{c.__qualname__}")
+
+
 def restore_env(blob: bytes, source: str = "the env snapshot") -> tuple[Any, str | None]:
     """``(the env, None)``, or ``(None, why not)`` when the snapshot cannot be unpickled (e.g. it
     was written by another version of the package, whose classes moved): the resume then goes on
@@ -95,7 +111,9 @@ def restore_env(blob: bytes, source: str = "the env snapshot") -> tuple[Any, str
     from hpamoec.utils.safeload import restricted_loads
 
     try:
-        return restricted_loads(blob, ENV_SNAPSHOT_GLOBALS, source), None
+        allowed = ENV_SNAPSHOT_GLOBALS | Allowed(names=frozenset(_USER_ENV_CLASSES)) if _USER_ENV_CLASSES \
+            else ENV_SNAPSHOT_GLOBALS
+        return restricted_loads(blob, allowed, source), None
     except UnsafeFileError:
         raise
     except Exception as exc:  # AttributeError, ModuleNotFoundError, UnpicklingError, ... by cause

@@ -197,12 +197,16 @@ class Validator:
     uninterrupted one. ``progress``: show its decisions as evaluation does (run_episodes)."""
 
     def __init__(self, method: str, env_config: Mapping[str, Any] | None, episodes: int = VAL_EPISODES,
-                 engine: str = "ours", progress: bool = False):
+                 engine: str = "ours", progress: bool = False, note: str | None = None):
         require_at_least("val_episodes", episodes)
         self.method, self.episodes, self.progress = method, int(episodes), bool(progress)
+        self.note = note  # said on stderr when the first validation runs (not before the run's own checks)
         self.env = make_eval_env(method, env_config, min(16, self.episodes), engine=engine)
 
     def __call__(self, agent: Any) -> dict[str, float]:
+        if self.note:
+            print(f"hpamoec train: {self.note}", file=sys.stderr, flush=True)
+            self.note = None
         rows = run_episodes(agent, self.env, self.episodes, seed=VAL_SEED, method=self.method, batch_invariant=False,
                             progress=self.progress, desc=f"validate {self.method} at {int(agent.num_timesteps):,}")
         return {f"val/{k}": v for k, v in summarize(rows).items()}
@@ -217,22 +221,22 @@ def validation_episodes(val_episodes: int, eval_every: int, steps: int) -> int:
     return max(1, -(-int(val_episodes) * int(steps) // int(eval_every)))
 
 
-def attach_validation(agent: Any, method: str, view: Mapping[str, Any], progress: bool = False) -> str | None:
+def attach_validation(agent: Any, method: str, view: Mapping[str, Any], progress: bool = False) -> None:
     """Give a learner (or each population member) its validator from the run's config.json view
     (``train.eval_every``, ``train.val_episodes``, ``train.steps``; 0 or absent = off, as runs
-    before validation). Returns the note to print when a short run validates on fewer episodes."""
+    before validation). A short run that validates on fewer episodes says so on stderr when its
+    validation runs, so that a refused resume or run folder still fails in one line."""
     t = view.get("train", {})
     every = int(t.get("eval_every") or 0)
     if every <= 0:
         return None
     asked = int(t.get("val_episodes") or VAL_EPISODES)
     episodes = validation_episodes(asked, every, int(t["steps"]))
-    agent.loop.set_validation(Validator(method, view.get("env_config"), episodes, t.get("engine", "ours"), progress),
-                              every)
-    if episodes == asked:
-        return None
-    return (f"note: {int(t['steps']):,} transitions are fewer than --eval-every {every:,}: the one validation, at the "
-            f"end, runs {episodes} of the {asked} validation episodes (the run's share; docs/experiments.md)")
+    note = None if episodes == asked else (
+        f"note: {int(t['steps']):,} transitions are fewer than --eval-every {every:,}: the one validation, at the "
+        f"end, runs {episodes} of the {asked} validation episodes (the run's share; docs/experiments.md)")
+    agent.loop.set_validation(Validator(method, view.get("env_config"), episodes, t.get("engine", "ours"), progress,
+                                        note), every)
 
 
 def summarize(rows: list[Mapping[str, Any]]) -> dict[str, float]:

@@ -396,9 +396,7 @@ def _learn(agent: Any, total: int, run_dir: Path, ours: Mapping[str, Any], progr
     # ours go back on top at the end so the train command's view is the final word.
     from hpamoec.experiments.evaluate import attach_validation
 
-    note = attach_validation(agent, ours["method"], ours, progress)
-    if note:
-        print(f"hpamoec train: {note}", file=sys.stderr, flush=True)
+    attach_validation(agent, ours["method"], ours, progress)
     try:
         agent.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:
@@ -411,9 +409,8 @@ def _learn_population(pop: Any, total: int, views: Sequence[tuple[Path, Mapping[
     """:func:`_learn` of a population: ``views`` holds each member's (run folder, train view)."""
     from hpamoec.experiments.evaluate import attach_validation
 
-    notes = {attach_validation(member, view["method"], view, progress) for member, (_, view) in zip(pop.members, views)}
-    for note in sorted(notes - {None}):
-        print(f"hpamoec train: {note}", file=sys.stderr, flush=True)
+    for member, (_, view) in zip(pop.members, views):
+        attach_validation(member, view["method"], view, progress)
     try:
         pop.learn(total, callback=callback, progress_bar=progress)
     except KeyboardInterrupt:

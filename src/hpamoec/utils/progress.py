@@ -115,20 +115,21 @@ def _is_terminal(stream: Any) -> bool:
         return False
 
 
-def _terminal_width(stream: Any) -> int:
-    """Columns of the terminal behind ``stream``; 0 when it reports none (a 0x0 pty: `script -c`,
-    some CI runners, `docker exec -t`), where a tqdm bar would draw nothing at all."""
+def _terminal_width(stream: Any) -> int | None:
+    """Columns of the terminal behind ``stream``: 0 when it reports none (a 0x0 pty: `script -c`,
+    some CI runners, `docker exec -t`), where a tqdm bar would draw nothing at all; None when the
+    stream has no terminal size to ask for (a stand-in stream that says it is a terminal)."""
     try:
         return int(os.get_terminal_size(stream.fileno()).columns)
     except (AttributeError, ValueError, OSError):
-        return 0
+        return None
 
 
 def progress_bar(total: int, initial: int = 0, unit: str = "step", desc: str = "") -> Any:
     """A tqdm bar (on stderr) when stdout and stderr are terminals of some width, else
     :class:`ProgressLines` (plain lines on stdout, where a redirected command's output goes; also
     on a terminal that reports 0 columns)."""
-    if _is_terminal(sys.stdout) and _is_terminal(sys.stderr) and _terminal_width(sys.stderr) > 0:
+    if _is_terminal(sys.stdout) and _is_terminal(sys.stderr) and _terminal_width(sys.stderr) != 0:
         from tqdm.auto import tqdm
 
         class Bar(tqdm):
