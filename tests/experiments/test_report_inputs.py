@@ -50,6 +50,13 @@ PROGRESS = ("step,train/sigma2_e,train/sigma2_e_o0,train/sigma2_e_o1,train/sigma
     (EPISODES.split("\n")[0] + "\n", "holds no episode rows (truncated?)"),
     (EPISODES + "20,3.0\n", "line 5: column 'collision' is empty (truncated?)"),
     (EPISODES.replace("10,2.0", "10,abc"), "line 3: column 'return_base' = abc is not a number"),
+    # an edited or damaged file: every metric in its range, the columns read present, rows in step order
+    (EPISODES.replace("CR_episode\n", "CR_episode,AR\n").replace(",0\n", ",0,0.5\n").replace(",100\n", ",100,7\n"),
+     "line 3: column 'AR' = 7.0 is outside [0, 1] (R_base mapped onto [0, 1])"),
+    ("step,collision,offroad,CR_episode\n5,0,0,0\n", "lacks the column(s) ['return_base']"),
+    ("step,return_base\n5,1.5\n", "lacks both 'collision' and 'CR_episode'"),
+    ("step,return_base,collision\n15,2.5,0\n10,2.0,1\n5,1.5,0\n",
+     "line 3: column 'step' = 10 is below the row before it (15); steps must not decrease"),
 ])
 def test_damaged_episodes_csv_is_refused(tmp_path, text, needle):
     run = tmp_path / "seed0"
@@ -76,6 +83,31 @@ def test_damaged_progress_csv_is_refused(tmp_path, text, needle):
         report.figure_exploration({0: run}, tmp_path / "fig.png", threshold=0.01)
     assert str(run / "progress.csv") in str(exc.value) and needle in str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+def test_report_refuses_a_damaged_episodes_csv_of_a_sweep(stats_sweep, capsys):
+    """Through the CLI: rows in reverse step order, then a dropped return_base column, then AR = 7;
+    each one line naming the file, nothing written; the intact file reports."""
+    csv = stats_sweep / "sac-h" / "seed1" / "episodes.csv"
+    intact = pd.read_csv(csv)
+    for df, needle in ((intact.iloc[::-1], "line 3: column 'step' = 20 is below the row before it (30)"),
+                       (intact.drop(columns=["return_base"]), "lacks the column(s) ['return_base']"),
+                       (intact.assign(AR=[0.5, 7.0, 0.5]), "line 3: column 'AR' = 7.0 is outside [0, 1]")):
+        csv.write_text(df.to_csv(index=False))
+        assert main(["report", str(stats_sweep), "--no-figures"]) == 2
+        one_line_error(capsys, str(csv), needle)
+        assert not (stats_sweep / "report").exists()
+    csv.write_text(intact.assign(AR=[0.5, 1.0, 0.0]).to_csv(index=False))
+    assert main(["report", str(stats_sweep), "--no-figures"]) == 0
+
+
+def test_progress_csv_rows_out_of_step_order_are_refused(tmp_path):
+    run = tmp_path / "seed0"
+    run.mkdir()
+    lines = PROGRESS.splitlines()
+    (run / "progress.csv").write_text("\n".join([lines[0], lines[2], lines[1]]) + "\n")
+    with pytest.raises(ValueError, match=r"progress.csv line 3: column 'step' = 8 is below the row before it \(16\)"):
+        report.read_progress(run / "progress.csv")
 
 
 def test_eval_csv_from_before_nl_crossings_is_read_as_crossings(tmp_path):

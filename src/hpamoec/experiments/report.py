@@ -172,9 +172,14 @@ EVAL_RANGES: dict[str, tuple[float, float, str]] = {
     "VA": (0, 1e4, "m^2/s^4"), "CR_step": (0, 100, "a rate in %"), "CR_episode": (0, 100, "a rate in %"),
     "collision": (0, 1, "a share"), "offroad": (0, 1, "a share"), "steps": (0, math.inf, "a count"),
 }
-EPISODE_RANGES = {"step": (0, math.inf, "a step"), "return_base": (-math.inf, math.inf, "a return"),
-                  "return_total": (-math.inf, math.inf, "a return"),
-                  **{k: EVAL_RANGES[k] for k in ("AS", "CR_episode", "collision", "offroad", "steps")}}
+# episodes.csv: a training episode's row holds the same metrics as a test episode's (envs/metrics.py)
+EPISODE_RANGES = {"step": (0, math.inf, "a step"), "length": (0, math.inf, "a count"),
+                  **{k: (-math.inf, math.inf, "a return") for k in ("return_base", "return_total", "return_safe",
+                                                                    "return_gen", "return_0", "return_1")},
+                  "duration": (0, math.inf, "seconds"),
+                  **{k: v for k, v in EVAL_RANGES.items() if k != "episode"}}
+# the columns the training curves and returns read (a learning run's episodes.csv holds all of them)
+EPISODE_COLUMNS = ("step", "return_base")
 # (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
 HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
                   ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
@@ -312,11 +317,35 @@ def check_sweep_episodes(df, csv: Path, method: str, settings: Mapping[str, Any]
 
 def read_episodes(path: Path):
     """A run's episodes.csv (training curves, training returns), checked as :func:`read_table`
-    with :data:`EPISODE_RANGES`; a file with a header and no episode row is refused (truncated)."""
-    df = read_table(path, ("step",), EPISODE_RANGES)
+    with :data:`EPISODE_RANGES` and :data:`EPISODE_COLUMNS`, rows in step order; a file with a
+    header and no episode row is refused (truncated)."""
+    df = read_table(path, EPISODE_COLUMNS, EPISODE_RANGES)
     if df.empty:
         raise ValueError(f"{path} holds no episode rows (truncated?); {_REDO}")
+    if "collision" not in df.columns and "CR_episode" not in df.columns:
+        raise ValueError(f"{path} lacks both 'collision' and 'CR_episode' (the training collision rate); {_REDO}")
+    check_steps_in_order(df, path)
     return df
+
+
+def read_progress(path: Path):
+    """A run's progress.csv, checked as :func:`read_table` with :data:`PROGRESS_RANGES` (keys not
+    logged at a row's step left empty) and its rows in step order."""
+    df = read_table(path, ranges=PROGRESS_RANGES, sparse=True)
+    check_steps_in_order(df, path)
+    return df
+
+
+def check_steps_in_order(df, path: Path) -> None:
+    """Rows are logged as training runs: ``step`` never decreases (a row of an episode that ended
+    earlier cannot follow one that ended later; episodes of several roads may share a step). A
+    file whose rows were shuffled or reversed is refused naming the first line out of order."""
+    steps = df["step"].to_numpy(float)
+    back = np.flatnonzero(np.diff(steps) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise ValueError(f"{path} line {i + 2}: column 'step' = {steps[i]:g} is below the row before it "
+                         f"({steps[i - 1]:g}); steps must not decrease (rows reordered or edited?); {_REDO}")
 
 
 def unfinished_runs(runs: Mapping[str, Mapping[int, Path]], settings: Mapping[str, Any]) -> list[tuple[str, int, str]]:
@@ -352,8 +381,7 @@ def check_training_logs(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dic
             if (run_dir / "episodes.csv").exists() and method_spec(method).learns:
                 read_episodes(run_dir / "episodes.csv")
             if (run_dir / "progress.csv").exists():
-                progress.setdefault(method, {})[seed] = read_table(run_dir / "progress.csv", ranges=PROGRESS_RANGES,
-                                                                   sparse=True)
+                progress.setdefault(method, {})[seed] = read_progress(run_dir / "progress.csv")
     return progress
 
 
@@ -555,8 +583,8 @@ def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
         path = run_dir / "episodes.csv"
         if not path.exists():
             continue
-        df = read_episodes(path).sort_values("step", kind="stable")
-        ret = df["return_base"] if "return_base" in df else df["return_total"]
+        df = read_episodes(path)  # rows in step order (checked)
+        ret = df["return_base"]
         unsafe = 100.0 * np.maximum(df["collision"].to_numpy(float), df["offroad"].to_numpy(float)) \
             if "collision" in df else df["CR_episode"].to_numpy(float)
         window = int(np.clip(len(df) // 10, 1, 100))  # Interpretation: 10 % of the run's episodes, <= 100
@@ -654,7 +682,7 @@ def figure_eu(runs, path: Path) -> Path | None:
         for run_dir in runs[m].values():
             p = run_dir / "progress.csv"
             if p.exists():
-                df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
+                df = read_progress(p)
                 if "train/sigma2_e" in df:
                     frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
         if frames:
@@ -694,7 +722,7 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
     for run_dir in runs.values():
         p = Path(run_dir) / "progress.csv"
         if p.exists():
-            df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
+            df = read_progress(p)
             if all(k in df for k in ("train/sigma2_e", "train/varsigma", "train/explore_share")):
                 frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
     if not frames:
@@ -795,10 +823,7 @@ def training_returns(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dict[i
             path = run_dir / "episodes.csv"
             if not path.exists():
                 continue
-            df = read_episodes(path)
-            col = "return_base" if "return_base" in df else "return_total"
-            if len(df) and col in df:
-                out.setdefault(method, {})[int(seed)] = float(df[col].mean())
+            out.setdefault(method, {})[int(seed)] = float(read_episodes(path)["return_base"].mean())
     return out
 
 
