@@ -113,3 +113,39 @@ def test_export_into_an_earlier_export_needs_the_same_sweep_and_lists_what_it_ke
     assert len(err.splitlines()) == 1 and "holds an export of a sweep with other settings" in err
     assert "preset: 'cpu' in DEST vs 'paper' in RUNS_DIR" in err
     assert json.loads((dest / "sweep.json").read_text())["preset"] == "cpu"  # nothing was written
+
+
+def test_export_writes_only_into_a_new_empty_or_exported_folder(tmp_path, capsys):
+    """A non-empty folder it did not write, a training run folder (or one inside it), a folder inside
+    the sweep exported and a sweep folder are refused in one line, their files untouched; a new
+    folder, an empty one and an earlier export (with a README added by hand) are written."""
+    from hpamoec.utils.runlog import RUN_MARKER, mark_run_dir
+
+    runs = _fake_sweep(tmp_path / "runs")
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    run = mark_run_dir(tmp_path / "train_run")  # a `hpamoec train --out` folder
+    (run / "config.json").write_text("{}")
+    other_sweep = _fake_sweep(tmp_path / "other")
+    mark_run_dir(other_sweep / "hpa" / "seed1")  # a run of that sweep, started
+    cases = [(foreign, "is not empty and holds no earlier export (no sweep.json; it has notes.txt)"),
+             (run, f"is the training run folder {run.resolve()} (it holds {RUN_MARKER}); a run folder has one writer"),
+             (run / "export", f"is inside the training run folder {run.resolve()}"),
+             (runs / "hpa" / "seed0", f"is inside the sweep folder {runs} that is exported"),
+             (runs / "exported", f"is inside the sweep folder {runs} that is exported"),
+             (other_sweep, f"holds {Path('hpa/seed1') / RUN_MARKER}, which no export writes (a sweep or run folder?)")]
+    for dest, needle in cases:
+        before = sorted(p for p in tmp_path.rglob("*"))
+        assert main(["export", str(runs), str(dest)]) == 2, dest
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and f"DEST {dest} " in err and needle in err, (needle, err)
+        assert sorted(p for p in tmp_path.rglob("*")) == before  # nothing written
+    assert (foreign / "notes.txt").read_text() == "keep me"
+    (tmp_path / "empty").mkdir()
+    for dest in (tmp_path / "new", tmp_path / "empty"):
+        assert main(["export", str(runs), str(dest)]) == 0
+        assert (dest / "hpa" / "seed0" / "eval" / "sim.csv").is_file()
+    (tmp_path / "new" / "README.md").write_text("what this sweep is")
+    assert main(["export", str(runs), str(tmp_path / "new")]) == 0  # an earlier export: re-exported
+    assert (tmp_path / "new" / "README.md").read_text() == "what this sweep is"

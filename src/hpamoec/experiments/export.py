@@ -17,7 +17,8 @@ folder's name, so a committed export names no machine path. Everything else is c
 then regenerates the sweep's tables and figures (tests/experiments/test_export.py compares them
 with the report of the original folder). Runs that have not finished are listed and left out, so
 an export never holds a half-trained or half-evaluated run. Existing files in DEST are replaced
-(atomically).
+(atomically). DEST is new, empty or an earlier export (:func:`check_dest`): never a folder
+someone else wrote, a training run folder or a folder inside the sweep exported.
 """
 
 from __future__ import annotations
@@ -75,6 +76,42 @@ def _copy(src: Path, dst: Path, digits: int) -> None:
     atomic_write(dst, lambda fh: fh.write(data))
 
 
+def check_dest(runs_dir: Path, dest: Path) -> None:
+    """Refuse, in one line, a DEST that export did not write: the sweep folder or a folder inside
+    it (its runs would be mixed with their copies), a training run folder or a folder inside one
+    (a run folder has one writer, docs/experiments.md "Run folders are owned"), a file, a non-empty
+    folder without ``sweep.json``, and one with a ``sweep.json`` that holds what an export never
+    writes (a run marker, a checkpoint: a sweep or run folder). Files added to an earlier export by
+    hand (a README, a report/) are allowed."""
+    from hpamoec.experiments.sweep import SWEEP_FILE
+    from hpamoec.utils.runlog import RUN_MARKER
+
+    runs, out = runs_dir.resolve(), dest.resolve()
+    if out == runs:
+        raise ValueError(f"DEST {dest} is the sweep folder itself; export into another folder")
+    if runs in out.parents:
+        raise ValueError(f"DEST {dest} is inside the sweep folder {runs_dir} that is exported; export into a folder "
+                         f"outside it")
+    owner = next((d for d in (out, *out.parents) if (d / RUN_MARKER).is_file()), None)
+    if owner is not None:
+        where = "is" if owner == out else "is inside"
+        raise ValueError(f"DEST {dest} {where} the training run folder {owner} (it holds {RUN_MARKER}); a run folder "
+                         f"has one writer: export into another folder")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"DEST {dest} is a file; export into a folder")
+    if not out.is_dir() or not any(out.iterdir()):
+        return
+    if not (out / SWEEP_FILE).is_file():
+        names = sorted(p.name for p in out.iterdir())
+        raise ValueError(f"DEST {dest} is not empty and holds no earlier export (no {SWEEP_FILE}; it has "
+                         f"{', '.join(names[:5])}{', ...' if len(names) > 5 else ''}); export into a new or empty folder")
+    foreign = next((p for p in sorted(out.rglob("*")) if p.name in (RUN_MARKER, "checkpoints") or p.suffix == ".pt"),
+                   None)
+    if foreign is not None:
+        raise ValueError(f"DEST {dest} holds {foreign.relative_to(out)}, which no export writes (a sweep or run "
+                         f"folder?); export into a new or empty folder, or an earlier export")
+
+
 def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str, Any]:
     """Copy the finished runs' small files of ``runs_dir`` into ``dest``; returns
     ``{"runs": [...], "skipped": [...], "files": n, "kept": [...]}``. A DEST holding an earlier
@@ -87,9 +124,8 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
     runs_dir, dest = Path(runs_dir), Path(dest)
     if not 1 <= int(digits) <= 17:
         raise ValueError(f"--digits must be in [1, 17] significant digits, got {digits}")
-    if dest.resolve() == runs_dir.resolve():
-        raise ValueError(f"DEST {dest} is the sweep folder itself; export into another folder")
     settings = load_settings(runs_dir)
+    check_dest(runs_dir, dest)
     before: set[str] = set()
     if (dest / SWEEP_FILE).is_file():  # an earlier export (chunks of one sweep): the same sweep only
         diff = comparable_diff(load_settings(dest), settings)
