@@ -9,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from _cli import one_line_error
 from hpamoec.cli import main
 from hpamoec.experiments import report as rp
 from hpamoec.experiments.stats import CLAIMS, mean_ci, paired_difference
@@ -235,3 +236,22 @@ def test_reports_of_one_method_are_compared_seed_by_seed_with_no_claims(stats_sw
     pairs = pd.read_csv(out / "pairs.csv")
     ar = pairs[(pairs["metric"] == "AR") & (pairs["label"] == "paper")].set_index("run_seed")
     assert ar["delta"].to_list() == pytest.approx([0.05, 0.05, 0.05])
+
+
+@pytest.mark.parametrize("metric, value, needle", [
+    ("AR", float("nan"), "line 2: column 'AR' is empty (truncated?)"),
+    ("VS", float("inf"), "line 2: column 'VS' = inf is not finite"),
+    ("AR", 7.0, "line 2: column 'AR' = 7.0 is outside [0, 1] (R_base mapped onto [0, 1])"),
+    ("NL_crossings", float("nan"), "line 2: column 'NL_crossings' is empty (truncated?)"),
+])
+def test_a_per_seed_csv_with_a_value_not_measured_is_refused(two_reports, tmp_path, capsys, metric, value, needle):
+    """A method's row must hold a measured number within its range for every metric: NaN in AR was
+    left out of the pairs silently. NL alone may be empty (not measured before NL_crossings)."""
+    paper, authors = two_reports
+    df = pd.read_csv(paper / "per_seed.csv")
+    assert df["NL"].isna().all()  # the fixture's evaluation CSVs are from before NL_crossings: NL empty, allowed
+    df.loc[0, metric] = value
+    df.to_csv(paper / "per_seed.csv", index=False)
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(tmp_path / "cmp")]) == 2
+    one_line_error(capsys, str(paper / "per_seed.csv"), needle, "make it again with `hpamoec report")
+    assert not (tmp_path / "cmp").exists()

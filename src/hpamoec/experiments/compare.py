@@ -206,15 +206,19 @@ def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = ()
 
 
 def read_per_seed(report_dir: Path):
-    """A report's ``per_seed.csv``, checked for the columns this command reads."""
-    import pandas as pd
-
-    from hpamoec.experiments.report import CI_METRICS, legacy_nl
+    """A report's ``per_seed.csv``, checked for the columns this command reads and each value as
+    the report checks an evaluation CSV's (:func:`hpamoec.experiments.report.read_table`): a
+    number within its range, and measured, except ``NL``, which is empty (NaN) where the seed's
+    evaluation CSV is from before NL_crossings (report.legacy_nl)."""
+    from hpamoec.experiments.report import CI_METRICS, EVAL_RANGES, TABLE_METRICS, legacy_nl, read_table
 
     path = report_dir / "per_seed.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist; make it with `hpamoec report RUNS_DIR --out {report_dir}`")
-    df = pd.read_csv(path)
+    ranges = {"run_seed": (0, math.inf, "a seed"), "episodes": (1, math.inf, "a count"),
+              **{k: EVAL_RANGES[k] for k in TABLE_METRICS}}
+    df = read_table(path, columns=(), ranges=ranges, blank=("NL",),
+                    redo=f"make it again with `hpamoec report RUNS_DIR --out {report_dir}`")
     legacy_nl(df)
     missing = [c for c in ("scenario", "method", "run_seed", *CI_METRICS) if c not in df.columns]
     if missing:

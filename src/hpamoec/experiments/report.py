@@ -204,36 +204,38 @@ _REDO = "delete it and re-run the sweep to redo it"
 
 
 def read_table(path: Path, columns: Sequence[str] = ("step",),
-               ranges: Mapping[str, tuple[float, float, str]] | None = None, sparse: bool = False):
+               ranges: Mapping[str, tuple[float, float, str]] | None = None, sparse: bool = False,
+               blank: Sequence[str] = (), redo: str = _REDO):
     """A CSV the report reads, as a DataFrame; a damaged file is a one-line ValueError naming it
     (the report never drops a file silently): empty, cut mid-line, unparsable, missing ``columns``,
     or a cell of ``columns`` / ``ranges`` that is not a finite number within its range (naming the
     line and column). ``sparse``: empty cells are allowed outside ``step`` (progress.csv rows
-    leave keys that were not logged at that step empty)."""
+    leave keys that were not logged at that step empty); ``blank``: columns whose empty cells mean
+    "not measured". ``redo``: how to redo the file, ending each message."""
     import pandas as pd
 
     try:
         df = pd.read_csv(path)
     except pd.errors.EmptyDataError:
-        raise ValueError(f"{path} is empty (no CSV header); {_REDO}") from None
+        raise ValueError(f"{path} is empty (no CSV header); {redo}") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         detail = " ".join(str(exc).split())[:160]
-        raise ValueError(f"{path} is not a readable CSV ({detail}); {_REDO}") from None
+        raise ValueError(f"{path} is not a readable CSV ({detail}); {redo}") from None
     with open(path, "rb") as fh:  # every writer ends a row with a newline: a file without one was cut
         fh.seek(-1, 2)
         if fh.read(1) != b"\n":
-            raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {_REDO}")
+            raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {redo}")
     missing = [c for c in columns if c not in df.columns]
     if missing:
-        raise ValueError(f"{path} lacks the column(s) {missing}; {_REDO}")
+        raise ValueError(f"{path} lacks the column(s) {missing}; {redo}")
     ranges = dict(ranges or {})
     for col in [c for c in df.columns if c in columns or c in ranges]:  # the file's order: the first bad cell
         df[col] = _checked_column(df[col], path, col, ranges.get(col, (-math.inf, math.inf, "a number")),
-                                  blank_ok=sparse and col != "step")
+                                  blank_ok=(sparse and col != "step") or col in blank, redo=redo)
     return df
 
 
-def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], blank_ok: bool):
+def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], blank_ok: bool, redo: str = _REDO):
     """``raw`` as floats, or a ValueError naming the file, the CSV line (header = line 1), the
     column and the rule at the first cell that is not a number, empty, not finite or outside."""
     import pandas as pd
@@ -250,7 +252,7 @@ def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], b
             i = int(np.flatnonzero(bad.to_numpy())[0])
             cell = raw.iloc[i]
             shown = "" if pd.isna(cell) else f" = {str(cell)[:40]}"
-            raise ValueError(f"{path} line {i + 2}: column {col!r}{shown} {rule_text}; {_REDO}")
+            raise ValueError(f"{path} line {i + 2}: column {col!r}{shown} {rule_text}; {redo}")
     return values
 
 
