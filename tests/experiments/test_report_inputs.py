@@ -31,13 +31,19 @@ def test_report_refuses_impossible_eval_cells(rule_sweep, tmp_path, capsys, valu
     assert not (sweep / "report").exists()
 
 
-def test_report_refuses_shares_outside_0_1(rule_sweep, tmp_path, capsys):
+@pytest.mark.parametrize("column, values, needle", [
+    ("collision", [0, 2], "line 3: column 'collision' = 2 is outside [0, 1] (a flag)"),
+    ("collision", [0.5, 0], "line 2: column 'collision' = 0.5 is neither 0 nor 1 (a flag"),
+    ("offroad", [0, 0.25], "line 3: column 'offroad' = 0.25 is neither 0 nor 1 (a flag"),
+])
+def test_report_refuses_flags_other_than_0_or_1(rule_sweep, tmp_path, capsys, column, values, needle):
     sweep = tmp_path / "s"
     shutil.copytree(rule_sweep, sweep)
     csv = sweep / "rule" / "seed0" / "eval" / "sim.csv"
-    csv.write_text(pd.read_csv(csv).assign(collision=[0, 2]).to_csv(index=False))
+    csv.write_text(pd.read_csv(csv).assign(**{column: values}).to_csv(index=False))
     assert main(["report", str(sweep), "--no-figures"]) == 2
-    one_line_error(capsys, str(csv), "line 3: column 'collision' = 2", "outside [0, 1] (a share)")
+    one_line_error(capsys, str(csv), needle)
+    assert not (sweep / "report").exists()
 
 
 EPISODES = "step,return_base,collision,offroad,CR_episode\n5,1.5,0,0,0\n10,2.0,1,0,100\n15,2.5,0,0,0\n"

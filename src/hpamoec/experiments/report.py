@@ -165,13 +165,15 @@ EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_M
 # AR is R_base mapped onto [0, 1]; AS a mean speed, signed: a vehicle of the sim moves within
 # highway-env's [-40, 40] m/s, so an ego that brakes through 0 reverses and an episode's mean can be
 # below 0 (seen: SAC-C on the HighD replay); +-100 m/s (360 km/h) is beyond any; VS the variance of a steering angle within [-pi/2, pi/2]; VA of an acceleration within
-# [-100, 100] m/s^2; CR in %; collision, offroad and the exploration share are shares.
+# [-100, 100] m/s^2; CR in %; collision and offroad are flags (0 or 1), the exploration share a share.
 EVAL_RANGES: dict[str, tuple[float, float, str]] = {
     "episode": (0, math.inf, "an episode index"), "AR": (0, 1, "R_base mapped onto [0, 1]"),
     "AS": (-100, 100, "a signed speed in m/s"), "NL": (0, math.inf, "a count"), "NL_crossings": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
     "VA": (0, 1e4, "m^2/s^4"), "CR_step": (0, 100, "a rate in %"), "CR_episode": (0, 100, "a rate in %"),
-    "collision": (0, 1, "a share"), "offroad": (0, 1, "a share"), "steps": (0, math.inf, "a count"),
+    "collision": (0, 1, "a flag"), "offroad": (0, 1, "a flag"), "steps": (0, math.inf, "a count"),
 }
+# an episode's collision and road departure are flags (envs/metrics.py): 0 or 1, nothing between
+FLAG_COLUMNS = ("collision", "offroad")
 # episodes.csv: a training episode's row holds the same metrics as a test episode's (envs/metrics.py)
 EPISODE_RANGES = {"step": (0, math.inf, "a step"), "length": (0, math.inf, "a count"),
                   **{k: (-math.inf, math.inf, "a return") for k in ("return_base", "return_total", "return_safe",
@@ -237,7 +239,8 @@ def read_table(path: Path, columns: Sequence[str] = ("step",),
 
 def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], blank_ok: bool, redo: str = _REDO):
     """``raw`` as floats, or a ValueError naming the file, the CSV line (header = line 1), the
-    column and the rule at the first cell that is not a number, empty, not finite or outside."""
+    column and the rule at the first cell that is not a number, empty, not finite, outside or,
+    in a :data:`FLAG_COLUMNS` column, neither 0 nor 1."""
     import pandas as pd
 
     values = pd.to_numeric(raw, errors="coerce").astype(float)
@@ -246,7 +249,9 @@ def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], b
                 (raw.isna() & (not blank_ok), "is empty (truncated?)"),
                 (values.notna() & ~np.isfinite(values.fillna(0.0)), "is not finite"),
                 (values.notna() & np.isfinite(values.fillna(0.0)) & ((values < lo) | (values > hi)),
-                 f"is outside [{lo:g}, {hi:g}] ({what})"))
+                 f"is outside [{lo:g}, {hi:g}] ({what})"),
+                (values.notna() & ~values.isin([0.0, 1.0]) & (col in FLAG_COLUMNS),
+                 "is neither 0 nor 1 (a flag: the episode ended so or it did not)"))
     for bad, rule_text in problems:
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
