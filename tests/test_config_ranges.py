@@ -110,6 +110,8 @@ def test_every_numeric_field_has_a_documented_range(cls):
     (HPAMoECConfig, "num_critics", 100_000, "[1, 100]"),
     (HPAMoECConfig, "hidden_sizes", (100_000, 100_000), "[1, 8192]"),
     (HPAMoECConfig, "total_timesteps", 2**64, "[1, 1e12]"),
+    (HPAMoECConfig, "critic_lr", 1e30, "(0, 1]"),
+    (HPAMoECConfig, "actor_lr", 1.5, "(0, 1]"),
     (DQNConfig, "target_update_interval", 0, "[1, 1e12]"),
     (SACConfig, "ent_coef", "auto_x", "'auto_<init>'"),
 ])

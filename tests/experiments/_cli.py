@@ -13,6 +13,17 @@ TINY_SWEEP = ["--num-envs", "2", "--episodes", "2", "--env-set", "duration=5", "
               "--device", "cpu", "--workers", "1"]
 
 
+def diverging(tiny: list[str]) -> list[str]:
+    """``tiny`` with a network that diverges at its first update under ``--set init_scale=10``, a
+    failure only a sweep's worker sees (every setting is within its range): 16 ReLU layers of 64
+    with weights U(-10, 10) give Q values near 1e24, whose squared error is inf in float32, so
+    check_finite stops the run ("non-finite critic loss"). At the default init_scale (0.1) the
+    same network trains."""
+    out = list(tiny)
+    out[out.index("hidden_sizes=8")] = "hidden_sizes=[" + ",".join(["64"] * 16) + "]"
+    return [*out, "--set", "init=uniform", "--set", "activation=relu"]
+
+
 def one_line_error(capsys, *needles: str) -> str:
     """The stderr of a failed command: one line, no traceback, holding every needle."""
     err = capsys.readouterr().err.strip()

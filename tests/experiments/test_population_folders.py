@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 import torch
 
-from _cli import one_line_error
+from _cli import diverging, one_line_error
 from hpamoec.cli import build_parser, main
 
 OVER = {"hidden_sizes": "8", "batch_size": "8", "buffer_size": "64", "learning_starts": "8", "num_critics": "2",
@@ -142,30 +142,30 @@ def test_sweep_flags_reach_the_config_together():
 
 
 def test_retry_failed_reruns_a_failed_population(tmp_path, capsys):
-    """Two seeds fail as one population task (training diverges at a critic step of 1e30, which
-    only the update sees: check_finite stops it), both listed; --retry-failed with the corrected
+    """Two seeds fail as one population task (training diverges at its first update, which only
+    the update sees: check_finite stops it; _cli.diverging), both listed; --retry-failed with the corrected
     --set re-runs them from scratch as one population; finished, a change is refused again."""
     out = tmp_path / "s"
-    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0-1", "--steps", "16", "--out", str(out), *TINY]
-    assert main([*base, "--set", "critic_lr=1e30"]) == 1
+    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0-1", "--steps", "16", "--out", str(out), *diverging(TINY)]
+    assert main([*base, "--set", "init_scale=10"]) == 1
     cap = capsys.readouterr()
     assert "2 runs on local in 1 processes" in cap.out and "2 of 2 runs failed" in cap.err
     for s in (0, 1):
         run = out / "hpa-moec" / f"seed{s}"
         assert "non-finite critic loss" in (run / "train.log").read_text() and not (run / "done.json").exists()
-    assert main([*base, "--set", "critic_lr=0.01"]) == 2
+    assert main([*base, "--set", "init_scale=0.1"]) == 2
     one_line_error(capsys, "holds a sweep with other settings", "--retry-failed")
-    assert main([*base, "--set", "critic_lr=0.01", "--retry-failed"]) == 0
+    assert main([*base, "--set", "init_scale=0.1", "--retry-failed"]) == 0
     cap = capsys.readouterr().out
     assert "hpa-moec/seed0 starts over" in cap and "2 runs on local in 1 processes" in cap
     for s in (0, 1):
         run = out / "hpa-moec" / f"seed{s}"
         assert json.loads((run / "done.json").read_text())["how"] == "trained"
-        assert json.loads((run / "config.json").read_text())["agent"]["critic_lr"] == 0.01
+        assert json.loads((run / "config.json").read_text())["agent"]["init_scale"] == 0.1
         assert "as one population of 2" in (run / "train.log").read_text()
         assert list(pd.read_csv(run / "progress.csv")["step"]) == [8, 16]
         assert len(pd.read_csv(run / "eval" / "sim.csv")) == 2
-    assert main([*base, "--set", "critic_lr=0.02", "--retry-failed"]) == 2
+    assert main([*base, "--set", "init_scale=0.2", "--retry-failed"]) == 2
     one_line_error(capsys, "finished under its settings", "hpa-moec/seed0")
 
 

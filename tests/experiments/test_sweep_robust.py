@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from _cli import TINY_SWEEP as TINY
-from _cli import one_line_error
+from _cli import diverging, one_line_error
 from hpamoec.cli import main
 
 
@@ -81,29 +81,29 @@ def test_report_refuses_a_damaged_eval_csv_naming_it(rule_sweep, tmp_path, capsy
 
 
 def test_retry_failed_reruns_a_failed_run_with_changed_settings(tmp_path, capsys):
-    """A run that fails in its worker (training diverges at a critic step of 1e30, which only the
-    update sees: check_finite stops it) is fixed by a corrected --set: refused as 'other settings'
-    without --retry-failed, re-run from scratch with it; once finished, its settings are checked
-    again even with --retry-failed."""
+    """A run that fails in its worker (training diverges at its first update, which only the
+    update sees: check_finite stops it; _cli.diverging) is fixed by a corrected --set: refused as
+    'other settings' without --retry-failed, re-run from scratch with it; once finished, its
+    settings are checked again even with --retry-failed."""
     out = tmp_path / "s"
-    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *TINY]
-    assert main([*base, "--set", "critic_lr=1e30"]) == 1  # the worker fails: non-finite critic loss
+    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *diverging(TINY)]
+    assert main([*base, "--set", "init_scale=10"]) == 1  # the worker fails: non-finite critic loss
     err = capsys.readouterr().err
     assert "1 of 1 runs failed" in err and "--retry-failed" in err
     run = out / "hpa-moec" / "seed0"
     assert "non-finite critic loss" in (run / "train.log").read_text() and not (run / "done.json").exists()
-    assert main([*base, "--set", "critic_lr=0.01"]) == 2
-    one_line_error(capsys, "holds a sweep with other settings", "critic_lr", "--retry-failed")
-    assert main([*base, "--set", "critic_lr=0.01", "--retry-failed"]) == 0
+    assert main([*base, "--set", "init_scale=0.1"]) == 2
+    one_line_error(capsys, "holds a sweep with other settings", "init_scale", "--retry-failed")
+    assert main([*base, "--set", "init_scale=0.1", "--retry-failed"]) == 0
     assert "hpa-moec/seed0 starts over with the new settings" in capsys.readouterr().out
     assert json.loads((run / "done.json").read_text())["how"] == "trained"
-    assert json.loads((run / "config.json").read_text())["agent"]["critic_lr"] == 0.01
+    assert json.loads((run / "config.json").read_text())["agent"]["init_scale"] == 0.1
     assert (run / "eval" / "sim.csv").exists()
     # finished: another change is refused, --retry-failed or not
     for extra in ([], ["--retry-failed"]):
-        assert main([*base, "--set", "critic_lr=0.02", *extra]) == 2
-        one_line_error(capsys, "other settings" if not extra else "finished under its settings", "critic_lr")
-    assert main([*base, "--set", "critic_lr=0.01"]) == 0  # the same settings: skipped
+        assert main([*base, "--set", "init_scale=0.2", *extra]) == 2
+        one_line_error(capsys, "other settings" if not extra else "finished under its settings", "init_scale")
+    assert main([*base, "--set", "init_scale=0.1"]) == 0  # the same settings: skipped
     assert "1 of 1 runs already finished" in capsys.readouterr().out
 
 
@@ -111,8 +111,8 @@ def test_retry_failed_with_a_changed_set_of_one_method_and_env(tmp_path, capsys)
     """Per-method --set and --env-set changed together: only that method's runs count; the run
     restarts with both (the new log interval from step 0, the new env key in its config)."""
     out = tmp_path / "s"
-    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *TINY]
-    assert main([*base, "--set", "log_interval=8", "--set", "critic_lr=1e30"]) == 1
+    base = ["sweep", "--methods", "hpa-moec", "--seeds", "0", "--steps", "16", "--out", str(out), *diverging(TINY)]
+    assert main([*base, "--set", "log_interval=8", "--set", "init_scale=10"]) == 1
     capsys.readouterr()
     assert main([*base, "--set", "log_interval=4", "--env-set", "sim.lane_change_share=1"]) == 2
     one_line_error(capsys, "holds a sweep with other settings", "env_overrides", "--set for hpa-moec", "--retry-failed")
@@ -121,7 +121,7 @@ def test_retry_failed_with_a_changed_set_of_one_method_and_env(tmp_path, capsys)
     assert list(prog["step"]) == [4, 8, 12, 16]  # the new log interval, from step 0
     assert json.loads((out / "sweep.json").read_text())["env_overrides"]["sim"]["lane_change_share"] == 1
     config = json.loads((out / "hpa-moec" / "seed0" / "config.json").read_text())
-    assert config["env_config"]["sim"]["lane_change_share"] == 1 and config["agent"]["critic_lr"] != 1e30
+    assert config["env_config"]["sim"]["lane_change_share"] == 1 and config["agent"]["init_scale"] == 0.1
 
 
 @pytest.mark.parametrize("argv, threads", [([], 1), (["--torch-threads", "3"], 3)])

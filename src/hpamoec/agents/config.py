@@ -125,9 +125,11 @@ class HPAMoECConfig:
     )
     check_finite: bool = doc("Raise FloatingPointError on a non-finite loss (costs one device sync per update).", True)
 
-    # documented valid ranges (utils/config.py check_ranges; stated by field_docs and the shared flags' help)
+    # documented valid ranges (utils/config.py check_ranges; stated by field_docs and the shared flags' help);
+    # an Adam step size moves each weight by about lr per update: above 1 it overshoots any weight of
+    # these networks (initialised within +-1) at the first update (the paper: 0.01 and 0.001)
     RANGES: ClassVar[dict[str, str]] = {
-        "num_critics": "[1, 100]", "omega": "[0, 1]", "gamma": "[0, 1]", "critic_lr": "(0, inf)", "actor_lr": "(0, inf)",
+        "num_critics": "[1, 100]", "omega": "[0, 1]", "gamma": "[0, 1]", "critic_lr": "(0, 1]", "actor_lr": "(0, 1]",
         "loss_weights": "[0, 1000]", "tau": "(0, 1]", "hidden_sizes": "[1, 8192]", "buffer_size": "[1, 1e12]",
         "batch_size": "[1, 1048576]", "learning_starts": "[0, 1e12]", "updates_per_step": "(0, 64]",
         "max_grad_norm": "[0, inf)", "num_candidates": "[1, 1000]", "varsigma_start": "[0, inf)",
