@@ -23,7 +23,7 @@ from hpamoec.agents.baselines import SB3Config, sb3_config_class, sb3_config_fro
 from hpamoec.agents.config import HPAMoECConfig, config_from_dict
 from hpamoec.agents.methods import method_spec
 from hpamoec.agents.rule_based import RuleConfig
-from hpamoec.envs.config import default_config, resolve_config
+from hpamoec.envs.config import ENV_RANGES, default_config, resolve_config
 from hpamoec.experiments.sweep import parse_method_overrides, parse_methods, parse_seeds
 from hpamoec.sim.config import SimConfig
 from hpamoec.utils.config import check_types, parse_env_overrides, parse_overrides, replace_checked
@@ -210,6 +210,66 @@ def test_resolve_config_names_the_key(over):
         SimConfig.from_dict(cfg["sim"])
     except ValueError as exc:
         assert_one_line(exc, "config key", "SimConfig")
+
+
+def _within(value, rule: str) -> bool:
+    """``value`` in the interval ``rule`` ("(0, 10]", "(0, inf)"), read here, apart from utils.config."""
+    lo, hi = (float(t) for t in rule[1:-1].split(","))
+    v = float(value)
+    return (v >= lo if rule[0] == "[" else v > lo) and (v <= hi if rule[-1] == "]" else v < hi)
+
+
+# numbers a user may type for a numeric env key: the bounds, just past them, huge, negative
+env_numbers = st.one_of(st.sampled_from((0, 0.0, -0.0, -5, 1e-300, 0.5, 1, 3.5, 9.99, 10, 10.0001, 18, 99.9, 100,
+                                         100.5, 1e9, 1e30, -1e30, 1.5707963267948966, 1.5707963267948968)),
+                        st.floats(-200, 200), st.integers(-10**6, 10**6))
+
+
+@st.composite
+def ranged_env_overrides(draw):
+    """1-3 keys of envs/config.py ENV_RANGES, each a number (a list of them for a list key)."""
+    over: dict = {}
+    for key in draw(st.lists(st.sampled_from(sorted(ENV_RANGES)), min_size=1, max_size=3, unique=True)):
+        section, _, name = key.rpartition(".")
+        node = over.setdefault(section, {}) if section else over
+        list_key = isinstance(default_config()[section][name] if section else default_config()[name], (tuple, list))
+        node[name] = draw(st.lists(env_numbers, max_size=5)) if list_key else draw(env_numbers)
+    return over
+
+
+@FUZZ
+@given(ranged_env_overrides())
+def test_resolved_env_keys_lie_within_their_ranges(over):
+    """The property of tests/test_config_ranges.py for the env: an env config either resolves with
+    every numeric key within its documented range (ENV_RANGES; lane_width (0, 10] m, speed_limit
+    (0, 100] m/s, each target speed in [0, 100] m/s and increasing) or is a one-line error naming
+    a key it was given."""
+    try:
+        cfg = resolve_config(over)
+    except ValueError as exc:
+        given_keys = [f"{k}.{n}" for k, v in over.items() if isinstance(v, dict) for n in v] + list(over)
+        assert_one_line(exc, *(f"'{k}'" for k in given_keys), "'policy_frequency'", "'reward.low_speed'")
+        return
+    for key, (rule, _) in ENV_RANGES.items():
+        section, _, name = key.rpartition(".")
+        value = (cfg[section] if section else cfg)[name]
+        for v in value if isinstance(value, tuple) else () if value is None else (value,):
+            assert _within(v, rule), (key, v, rule)
+    speeds = cfg["action"]["target_speeds"]
+    assert len(speeds) >= 2 and all(b > a for a, b in zip(speeds, speeds[1:]))
+
+
+@pytest.mark.parametrize("over, needle", [
+    ({"lane_width": 1e9}, "'lane_width' = 1000000000.0 is invalid: expected in (0, 10] m"),
+    ({"speed_limit": 1e30}, "'speed_limit' = 1e+30 is invalid: expected in (0, 100] m/s"),
+    ({"action": {"target_speeds": [-5, 5]}}, "'action.target_speeds' = [-5, 5] is invalid: expected in [0, 100] m/s"),
+    ({"action": {"target_speeds": [0, 150]}}, "'action.target_speeds' = [0, 150] is invalid"),
+])
+def test_issue_env_values_are_refused_naming_key_and_rule(over, needle):
+    with pytest.raises(ValueError) as exc:
+        resolve_config(over)
+    assert_one_line(exc.value, needle)
+    resolve_config({"lane_width": 10, "speed_limit": 100, "action": {"target_speeds": [0, 100]}})  # the bounds
 
 
 @FUZZ

@@ -12,12 +12,31 @@ import math
 from typing import Any, Mapping
 
 from hpamoec.sim.config import FREE_FLOW_TRAFFIC, SimConfig
+from hpamoec.utils.config import in_range
 
 ACTION_TYPES = ("hybrid", "discrete-acc", "meta", "continuous", "box-hybrid")
 REWARD_MODES = ("vector", "scalar")
 PATH_LENGTH_BOUNDS = ("max", "min")
 TARGET_LANES = ("closest", "persistent")  # action.target_lane (envs/actions.py)
 PATH_LENGTH_OFFSETS = ("lane", "remaining")  # action.path_length_offset (envs/actions.py)
+
+#: The numeric env keys' valid ranges (interval notation as the agent configs' RANGES, utils/config.py;
+#: a list key: each element) and units, checked by :func:`resolve_config`. Physical bounds a road
+#: has: a lane up to 10 m wide (highways: 3.5-4 m), a speed limit and meta-action target speeds up
+#: to 100 m/s (360 km/h, beyond any road vehicle; a target speed is not negative). Rules across keys
+#: (policy_frequency divides simulation_frequency, reward.low_speed < speed_limit, increasing target
+#: speeds) and integer keys (lanes_count, render.width/height) are checked beside them.
+ENV_RANGES: dict[str, tuple[str, str]] = {
+    "lane_width": ("(0, 10]", "m"), "vc_ratio": ("(0, 1.5]", ""), "speed_limit": ("(0, 100]", "m/s"),
+    "simulation_frequency": ("(0, 1000]", "Hz"), "policy_frequency": ("(0, inf)", "Hz"),
+    "duration": ("(0, 86400]", "s (a day)"),
+    "action.acc_max": ("(0, inf)", "m/s^2"), "action.steering_max": ("(0, 1.5707963267948966]", "rad (pi/2)"),
+    "action.brake_max": ("(0, inf)", "m/s^2"), "action.path_length_floor": ("(0, inf)", "m"),
+    "action.turning_radius": ("(0, inf)", "m, or None"), "action.target_speeds": ("[0, 100]", "m/s (each)"),
+    "action.box_threshold": ("(0, 1)", ""),
+    "observation.front_range": ("(0, inf)", "m"), "observation.rear_range": ("(0, inf)", "m"),
+    "reward.ttc_max": ("(0, inf)", "s"), "render.lateral_exaggeration": ("(0, inf)", ""),
+}
 
 # Scenario presets (docs/simulator.md, "Scenario presets"): env config fragments merged over the
 # defaults before the user's own keys. "paper" is the default operating point (the defaults
@@ -149,11 +168,11 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     cfg = _merge(_merge(default_config(), PRESETS[preset], ""), config, "")
     _check(isinstance(cfg["lanes_count"], int) and 1 <= cfg["lanes_count"] <= 8, "lanes_count", "an int in [1, 8]",
            cfg["lanes_count"])
-    _check(cfg["lane_width"] > 0, "lane_width", "> 0 m", cfg["lane_width"])
-    _check(0 < cfg["vc_ratio"] <= 1.5, "vc_ratio", "a value in (0, 1.5]", cfg["vc_ratio"])
-    _check(cfg["speed_limit"] > 0, "speed_limit", "> 0 m/s", cfg["speed_limit"])
-    _check(0 < cfg["simulation_frequency"] <= 1000, "simulation_frequency", "in (0, 1000] Hz", cfg["simulation_frequency"])
-    _check(cfg["policy_frequency"] > 0, "policy_frequency", "> 0 Hz", cfg["policy_frequency"])
+    for key, (rule, unit) in ENV_RANGES.items():
+        section, _, name = key.rpartition(".")
+        value = (cfg[section] if section else cfg)[name]
+        values = value if isinstance(value, (tuple, list)) else () if value is None else (value,)
+        _check(all(in_range(v, rule) for v in values), key, f"in {rule} {unit}".rstrip(), value)
     _check(
         cfg["policy_frequency"] <= cfg["simulation_frequency"],
         "policy_frequency",
@@ -167,19 +186,13 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
         f"a divisor of simulation_frequency ({cfg['simulation_frequency']} Hz)",
         cfg["policy_frequency"],
     )
-    _check(0 < cfg["duration"] <= 86400, "duration", "in (0, 86400] s (a day)", cfg["duration"])
     act = cfg["action"]
     _check(act["type"] in ACTION_TYPES, "action.type", f"one of {ACTION_TYPES}", act["type"])
-    _check(act["acc_max"] > 0, "action.acc_max", "> 0 m/s^2", act["acc_max"])
-    _check(0 < act["steering_max"] <= math.pi / 2, "action.steering_max", "in (0, pi/2] rad", act["steering_max"])
-    _check(act["brake_max"] > 0, "action.brake_max", "> 0 m/s^2", act["brake_max"])
-    _check(act["path_length_floor"] > 0, "action.path_length_floor", "> 0 m", act["path_length_floor"])
     _check(act["path_length_bound"] in PATH_LENGTH_BOUNDS, "action.path_length_bound", f"one of {PATH_LENGTH_BOUNDS}",
            act["path_length_bound"])
     _check(act["target_lane"] in TARGET_LANES, "action.target_lane", f"one of {TARGET_LANES}", act["target_lane"])
     _check(act["path_length_offset"] in PATH_LENGTH_OFFSETS, "action.path_length_offset", f"one of {PATH_LENGTH_OFFSETS}",
            act["path_length_offset"])
-    _check(act["turning_radius"] is None or act["turning_radius"] > 0, "action.turning_radius", "None or > 0 m", act["turning_radius"])
     speeds = tuple(float(v) for v in act["target_speeds"])
     _check(
         len(speeds) >= 2 and all(b > a for a, b in zip(speeds, speeds[1:])),
@@ -188,16 +201,12 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
         act["target_speeds"],
     )
     act["target_speeds"] = speeds
-    _check(0 < act["box_threshold"] < 1, "action.box_threshold", "in (0, 1)", act["box_threshold"])
     _check(isinstance(act["decide_every_tick"], bool) and (not act["decide_every_tick"] or act["type"] == "continuous"),
            "action.decide_every_tick", "a bool, True only with action.type 'continuous'", act["decide_every_tick"])
-    obs = cfg["observation"]
-    _check(obs["front_range"] > 0 and obs["rear_range"] > 0, "observation.front_range/rear_range", "> 0 m", (obs["front_range"], obs["rear_range"]))
     rew = cfg["reward"]
     w = tuple(float(v) for v in rew["weights"])
     _check(len(w) == 2 and all(v >= 0 for v in w) and abs(sum(w) - 1) < 1e-6, "reward.weights", "two non-negative weights summing to 1", rew["weights"])
     rew["weights"] = w
-    _check(rew["ttc_max"] > 0, "reward.ttc_max", "> 0 s", rew["ttc_max"])
     _check(0 < rew["low_speed"] < cfg["speed_limit"], "reward.low_speed", f"in (0, speed_limit={cfg['speed_limit']})", rew["low_speed"])
     _check(isinstance(rew["normalize"], bool), "reward.normalize", "a bool", rew["normalize"])
     _check(isinstance(rew["on_road_factor"], bool), "reward.on_road_factor", "a bool", rew["on_road_factor"])
@@ -215,7 +224,6 @@ def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     win = tuple(float(v) for v in ren["window"])
     _check(len(win) == 2 and win[0] < 0 < win[1], "render.window", "(rear < 0, front > 0) metres", ren["window"])
     ren["window"] = win
-    _check(ren["lateral_exaggeration"] > 0, "render.lateral_exaggeration", "> 0", ren["lateral_exaggeration"])
     try:  # the simulator's own checks of the ``sim`` keys, now rather than when the first env is built
         sim_config_from(cfg)
     except ValueError as exc:
