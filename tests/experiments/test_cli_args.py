@@ -112,3 +112,25 @@ def test_debug_counts_before_or_after_the_action(before, after):
     for argv, want in [([*before, "--debug", *after], True), ([*before, *after, "--debug"], True),
                        ([*before, *after], False)]:
         assert build_parser(argv).parse_args(argv).debug is want, argv
+
+
+@pytest.mark.parametrize("argv", [["train", "--algo", "rule", "--steps", "1"], ["sweep", "--methods", "rule", "--steps", "1"]])
+@pytest.mark.parametrize("threads", ["100000", "257", "-1"])
+def test_torch_threads_beyond_any_machine_are_refused_before_any_work(tmp_path, capsys, argv, threads):
+    from _cli import one_line_error
+    from hpamoec.cli import main
+
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out), "--torch-threads", threads]) == 2
+    one_line_error(capsys, f"--torch-threads {threads}: expected an integer in [0, 256] (0 = torch's default)")
+    assert not out.exists()
+
+
+def test_torch_threads_rule_bounds():
+    from hpamoec.utils.device import check_threads
+
+    for ok in (None, 0, 1, 256):
+        check_threads(ok)
+    for bad in (257, -1, 2.5, True, "4"):
+        with pytest.raises(ValueError, match=r"sweep.json torch_threads .*: expected an integer in \[0, 256\]"):
+            check_threads(bad, "sweep.json torch_threads")

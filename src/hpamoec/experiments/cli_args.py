@@ -77,7 +77,7 @@ ARGUMENTS: dict[str, dict[str, Any]] = {
     "--torch-threads": {"type": int, "default": 1, "metavar": "N",
                         "help": "torch/OpenMP threads (default 1, as every hpamoec command: on shared cores 2 threads "
                                 "ran the update 2.5-46x and evaluation 10-20x slower, docs/performance.md; 0 = torch's "
-                                "default)"},
+                                "default; at most 256)"},
     "--engine": {"choices": ("ours", "highway-env"), "default": "ours",
                  "help": "traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
                          "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)"},

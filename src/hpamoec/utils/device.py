@@ -32,9 +32,16 @@ def check_device(device: str, what: str = "--device") -> str:
     return device
 
 
+#: the most torch threads a command may ask for: beyond the cores of any one machine (100000 threads
+#: would be started and thrash rather than fail)
+MAX_THREADS = 256
+
+
 def check_threads(n: int | None, what: str = "--torch-threads") -> None:
-    if n is not None and int(n) < 0:
-        raise ValueError(f"{what} {n}: expected an integer >= 0 (0 = torch's default)")
+    """``n`` must be None or an integer in [0, MAX_THREADS] (0 = torch's default): a one-line
+    ValueError naming ``what`` otherwise."""
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= MAX_THREADS):
+        raise ValueError(f"{what} {n!r}: expected an integer in [0, {MAX_THREADS}] (0 = torch's default)")
 
 
 DEFAULT_THREADS = 1  # the one thread rule of every command (docs/performance.md, "Threads")
