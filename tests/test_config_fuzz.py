@@ -345,3 +345,20 @@ def test_check_types_knows_every_field_type():
 
     with pytest.raises(TypeError, match="no rule for the field type"):
         check_types(Odd())
+
+
+@pytest.mark.parametrize("parse, item, flag", [
+    (parse_env_overrides, 'lanes_count="3"', "--env-set lanes_count"),
+    (parse_env_overrides, 'sim.lane_speed_limit="30"', "--env-set sim.lane_speed_limit"),
+    (parse_env_overrides, 'duration=" 1e3 "', "--env-set duration"),
+    (parse_overrides, 'batch_size="8"', "--set batch_size"),
+    (lambda items: parse_method_overrides(items, ["hpa-moec"]), 'hpa-moec:gamma="0.9"', "--set gamma"),
+])
+def test_a_number_in_json_quotes_is_refused_by_the_parsers(parse, item, flag):
+    """lanes_count='"3"' is a JSON string where an int is meant: sim.lane_speed_limit="30" was stored
+    as the string '30' and read by SimConfig as 30.0. A quoted word stays a string as meant."""
+    with pytest.raises(ValueError) as exc:
+        parse([item])
+    assert_one_line(exc.value, f"{flag}=", "a quoted (JSON) string where a number is meant; write the number unquoted")
+    assert parse_env_overrides(['preset="paper"', "lanes_count=3"]) == {"preset": "paper", "lanes_count": 3}
+    assert parse_overrides(['device="cpu"']) == {"device": '"cpu"'}

@@ -48,7 +48,7 @@ from hpamoec.agents.methods import METHODS, method_spec, override_note
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS
 from hpamoec.experiments.cli_args import ARGUMENTS, STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for every evaluation
-from hpamoec.utils.config import doc, field_docs, parse_env_overrides, require_at_least
+from hpamoec.utils.config import doc, field_docs, parse_env_overrides, refuse_quoted_number, require_at_least
 from hpamoec.utils.progress import fmt_time, is_progress_line
 from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
@@ -195,6 +195,7 @@ def parse_method_overrides(items: Sequence[str] | None, methods: Sequence[str]) 
         key, value = (s.strip() for s in text.split("=", 1))
         if not key:
             raise ValueError(f"--set {item!r}: empty key")
+        refuse_quoted_number("--set", key, value)
         if scope is not None and scope not in scoped:
             raise ValueError(f"--set {item!r}: method {scope!r} is not a learning method of this sweep "
                              f"({', '.join(learners) or 'none'})")

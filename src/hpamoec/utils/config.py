@@ -236,12 +236,31 @@ def _key_value(item: str, what: str, hint: str = "") -> tuple[str, str]:
     return key.strip(), value.strip()
 
 
+def refuse_quoted_number(flag: str, key: str, text: str) -> None:
+    """A value in JSON quotes whose text is a number (``lanes_count='"3"'``): a string where a
+    number is meant, which a reader that converts strings would store as the number 3. Refused in
+    one line; a quoted word (``preset='"paper"'``) is a string as meant and passes."""
+    t = text.strip()
+    if len(t) < 2 or t[0] != '"' or t[-1] != '"':
+        return
+    try:
+        inner = json.loads(t)
+        number = json.loads(inner.strip()) if isinstance(inner, str) else None
+    except (json.JSONDecodeError, RecursionError):
+        return
+    if isinstance(number, (int, float)) and not isinstance(number, bool):
+        raise ValueError(f"{flag} {key}={_short(t)}: a quoted (JSON) string where a number is meant; "
+                         f"write the number unquoted ({key}={inner.strip()})")
+
+
 def parse_overrides(items: list[str] | None) -> dict[str, str]:
     """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}`` (from ``--set`` on the command line); a key
-    given twice is refused (the later one would silently win)."""
+    given twice is refused (the later one would silently win), and so is a number in JSON quotes
+    (:func:`refuse_quoted_number`)."""
     out: dict[str, str] = {}
     for item in items or []:
         key, value = _key_value(item, "override")
+        refuse_quoted_number("--set", key, value)
         if key in out:
             raise ValueError(f"--set {key} is given twice ({_short(out[key])!s}, then {_short(value)!s}); give it once")
         out[key] = value
@@ -272,10 +291,12 @@ def _parse_value(text: str) -> Any:
 
 
 def parse_env_overrides(items: list[str] | None) -> dict[str, Any]:
-    """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``."""
+    """``["action.acc_max=2", "duration=60"]`` -> ``{"action": {"acc_max": 2}, "duration": 60}``;
+    a number in JSON quotes (``lanes_count='"3"'``) is refused (:func:`refuse_quoted_number`)."""
     out: dict[str, Any] = {}
     for item in items or []:
         key, value = _key_value(item, "--env-set", " (dotted key, e.g. action.acc_max=2)")
+        refuse_quoted_number("--env-set", key, value)
         parts = [p.strip() for p in key.split(".")]
         try:
             parsed = _parse_value(value)
