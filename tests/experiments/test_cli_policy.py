@@ -129,7 +129,7 @@ def test_commands_without_a_model_run_at_the_default(name, threads_seen):
 def test_bad_torch_threads_is_one_line_naming_the_flag(capsys):
     assert cli.main(["evaluate", "--algo", "rule", "--torch-threads", "-1"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--torch-threads -1" in err and ">= 0" in err
+    assert len(err.splitlines()) == 1 and "--torch-threads -1" in err and "expected an integer in [0, 256]" in err
 
 
 def test_bench_keeps_its_threads_alias():

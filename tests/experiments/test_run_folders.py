@@ -295,3 +295,26 @@ def test_ctrl_c_during_train_is_one_line_and_resumable(tmp_path):
     assert step >= 16 and step % 16 == 0
     assert main(["train", "--resume", "--out", str(run), "--steps", str(step + 16), "--no-progress"]) == 0
     assert int(pd.read_csv(run / "progress.csv")["step"].max()) == step + 16
+
+
+def test_evaluate_out_replaces_only_its_own_files_unless_told(tmp_path, capsys):
+    """`evaluate --out some.txt` replaced any existing file: now a file that is not an evaluation CSV
+    written by evaluate (judged by its header), or a JSON beside it that is not its summary, is
+    refused in one line and kept; an earlier evaluation is replaced; --overwrite replaces any."""
+    ev = ["evaluate", "--algo", "rule", "--episodes", "1", "--env-set", "duration=2", "--no-progress"]
+    notes = tmp_path / "some.txt"
+    notes.write_text("my notes\n")
+    assert main([*ev, "--out", str(notes)]) == 2
+    one_line_error(capsys, f"--out {notes}: {notes} exists and is not an evaluation written by hpamoec evaluate",
+                   "--overwrite")
+    assert notes.read_text() == "my notes\n" and not notes.with_suffix(".json").exists()
+    out = tmp_path / "sim.csv"
+    assert main([*ev, "--out", str(out)]) == 0
+    assert main([*ev, "--out", str(out), "--seed", "5"]) == 0  # its own CSV and JSON: replaced
+    assert pd.read_csv(out)["seed"].tolist() == [5]
+    out.with_suffix(".json").write_text('{"mine": 1}')  # a JSON beside it that evaluate did not write
+    assert main([*ev, "--out", str(out)]) == 2
+    one_line_error(capsys, f"{out.with_suffix('.json')} exists and is not an evaluation")
+    assert json.loads(out.with_suffix(".json").read_text()) == {"mine": 1}
+    assert main([*ev, "--out", str(notes), "--overwrite"]) == 0
+    assert pd.read_csv(notes)["episode"].tolist() == [0]

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
 import sys
 import time
 from pathlib import Path
@@ -310,6 +311,39 @@ def check_output_file(path: str | Path, what: str = "--out") -> Path:
     return path
 
 
+def written_by_evaluate(path: Path) -> bool:
+    """Whether the existing ``path`` is an output of :func:`evaluate`: a CSV whose header starts with
+    :data:`ID_COLUMNS` and holds ``AR``, or the JSON summary beside one (an object with
+    ``episodes`` and ``summary``). Judged by the contents, never by the name."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(65536)
+    except OSError:
+        return False
+    if path.suffix == ".json":
+        try:
+            data = json.loads(head)
+        except (ValueError, RecursionError):
+            return False
+        return isinstance(data, dict) and "episodes" in data and "summary" in data
+    try:
+        header = head.split(b"\n", 1)[0].decode("utf-8").strip().split(",")
+    except UnicodeDecodeError:
+        return False
+    return tuple(header[:len(ID_COLUMNS)]) == ID_COLUMNS and "AR" in header
+
+
+def check_replaceable(out: Path, overwrite: bool) -> None:
+    """``out`` and its JSON summary may be replaced only when they do not exist, were written by
+    evaluate (:func:`written_by_evaluate`) or ``overwrite`` says so: another file (notes, a CSV of
+    someone else's) is a one-line ValueError naming it, so nothing is lost."""
+    for path in (out, out.with_suffix(".json")):
+        if path.is_file() and not overwrite and not written_by_evaluate(path):
+            raise ValueError(f"--out {out}: {path} exists and is not an evaluation written by hpamoec evaluate "
+                             f"(judged by its {'contents' if path.suffix == '.json' else 'header'}); give another "
+                             f"--out, or --overwrite to replace it")
+
+
 def evaluate(agent: Any, method: str, env_config: Mapping[str, Any] | None = None, episodes: int = 200,
              seed: int = DEFAULT_EVAL_SEED, num_envs: int = 16, scenario: str = "sim", progress: bool = False,
              out: str | Path | None = None, extra: Mapping[str, Any] | None = None,
@@ -391,6 +425,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch-invariant", action=argparse.BooleanOptionalAction, default=True,
                    help="predict road by road so results are bit-identical for any --num-envs (default: on; "
                         "--no-batch-invariant predicts all roads at once: faster, last-bit differences across B)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out file (or the .json beside it) that evaluate did not write "
+                        "(default: refused; an earlier evaluation's CSV is replaced)")
     add_shared(p, ["--device", "--torch-threads", "--progress", "--debug"],
                {"--device": {"default": "cpu", "help": "torch device for the policy (default: %(default)s)"}})
 
@@ -423,7 +460,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seed {args.seed}: expected an integer >= 0 (episode k uses seed SEED + k)")
     check_device(args.device)
     if args.out is not None:
-        check_output_file(args.out)
+        check_replaceable(check_output_file(args.out), args.overwrite)
     run_dir = None
     env_config: dict[str, Any] = {}
     if args.checkpoint is not None and args.pretrained is not None:
@@ -481,6 +518,7 @@ def run(args: argparse.Namespace) -> int:
     identity = {"engine": args.engine, "batch_invariant": bool(args.batch_invariant),
                 "highd": {k: str(v) for k, v in highd.items()} or None, "env_set": sorted(args.env_set or [])}
     if args.out is None:
+        check_replaceable(out, args.overwrite)
         _refuse_other_settings(out, identity)
     import contextlib
 
