@@ -150,11 +150,11 @@ def test_implausible_frame_rate_is_refused(tmp_path, value, shown):
 # --- the other documented ranges ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize("value", ["0", "-5", "1e9", "130"])
+@pytest.mark.parametrize("value", ["0", "-5", "1e9", "130", "1", "4.9"])
 def test_implausible_speed_limit_is_refused(tmp_path, value):
     rec = RECORDING_META.replace(",33.33,", f",{value},", 1)
     with pytest.raises(HighDFormatError, match=r"column 'speedLimit', line 2: .* must be -1 \(no limit\) or must lie in "
-                                               r"\[1, 50\] m/s"):
+                                               r"\[5, 50\] m/s"):
         read_raw(write_hand_recording(tmp_path, recording_meta=rec), 1)
 
 
@@ -203,10 +203,8 @@ def test_implausible_lane_markings_are_refused(tmp_path, markings, rule):
     # the statistics columns: unused by the replay, still within physical ranges
     ("tracksMeta", "meanXVelocity", "-9.2e18", r"must lie in \[-100, 100\] m/s \(SPEED_MAX\)"),
     ("tracksMeta", "meanXVelocity", "30", r"must lie between minXVelocity and maxXVelocity"),
-    ("tracksMeta", "minDHW", "-inf", r"must lie in \[0, 1000\] m or -1 \(none\)"),
     ("tracksMeta", "minTHW", "-5", r"must be finite and >= 0 or -1 \(none\)"),
     ("tracksMeta", "traveledDistance", "1e9", r"must lie in \[0, 1000\] m"),
-    ("tracks", "thw", "-inf", r"must be >= 0 s \(finite\)"),
     ("tracks", "dhw", "-3", r"must lie in \[0, 1000\] m \(finite\)"),
     ("tracks", "precedingXVelocity", "1e9", r"must lie in \[-100, 100\] m/s \(finite\)"),
 ])
@@ -217,6 +215,83 @@ def test_implausible_values_are_refused(tmp_path, kind, column, value, rule):
         files, where = {"tracks_meta": _with_cell(TRACKS_META, 2, column, value)}, r"line 2 \(id \d+\)"
     with pytest.raises(HighDFormatError, match=rf"01_{kind}\.csv: column '{column}', {where}: .*{rule}"):
         read_raw(write_hand_recording(tmp_path, **files), 1)
+
+
+@pytest.mark.parametrize("kind, column", [("tracks", "ttc"), ("tracks", "frontSightDistance"), ("tracks", "thw"),
+                                          ("tracksMeta", "minDHW"), ("tracksMeta", "minTTC"),
+                                          ("recordingMeta", "totalDrivenTime")])
+@pytest.mark.parametrize("value, shown", [("inf", "inf"), ("-inf", "-inf"), ("1e400", "inf")])
+def test_a_non_finite_number_is_refused_in_any_column(base, tmp_path, kind, column, value, shown):
+    """inf, or 1e400 (read as inf), in a column the replay does not read (ttc, sight distances,
+    the statistics) was accepted: every number of every file must be finite."""
+    t = copy_tables(base)
+    t[kind][1][0][_col(t, kind, column)] = value
+    msg = _refused(tmp_path, t)
+    assert re.search(rf"01_{kind}\.csv: column '{column}', line 2: {re.escape(shown)} is not a finite number", msg), msg
+
+
+def _tracks_with(tables, column: str, line: int, value: str):
+    t = copy_tables(tables)
+    t["tracks"][1][line - 2][_col(t, "tracks", column)] = value
+    return t
+
+
+def test_an_acceleration_the_velocities_do_not_show_is_refused(base, tmp_path):
+    """One row of xAcceleration = -500 m/s^2 (under the old sanity bound of 500) in a track whose
+    xVelocity is constant: refused by ACCELERATION_MISMATCH_MAX; 40 m/s^2 off is within it."""
+    msg = _refused(tmp_path, _tracks_with(base, "xAcceleration", 5, "-500"))
+    assert re.search(r"01_tracks\.csv: column 'xAcceleration', line 5 \(id 1, frame 4\): -500\.0 is more than 50 "
+                     r"m/s\^2 from the change of xVelocity over its frames", msg), msg
+    msg = _refused(tmp_path, _tracks_with(base, "yAcceleration", 7, "80"))
+    assert "column 'yAcceleration', line 7" in msg and "change of yVelocity" in msg
+    write_tables(tmp_path, _tracks_with(base, "xAcceleration", 5, "40"))
+    load_recording(tmp_path, 1)
+
+
+@pytest.mark.parametrize("cls, column, value, rule", [
+    ("Car", "height", "1.00", r"must lie in \[1\.2, 3\] m for a Car \(its width"),
+    ("Car", "width", "25.00", r"must lie in \[2, 12\] m for a Car \(its length"),
+    ("Truck", "width", "3.00", r"must lie in \[4, 30\] m for a Truck \(its length"),
+    ("Truck", "height", "1.50", r"must lie in \[1\.8, 5\] m for a Truck \(its width"),
+])
+def test_a_size_implausible_for_the_class_is_refused(base, tmp_path, cls, column, value, rule):
+    t = copy_tables(base)
+    row = next(r for r in t["tracksMeta"][1] if r[_col(t, "tracksMeta", "class")] == cls)
+    row[_col(t, "tracksMeta", column)] = value
+    msg = _refused(tmp_path, t)
+    assert re.search(rf"01_tracksMeta\.csv: column '{column}', line \d+ \(id \d+\): {re.escape(str(float(value)))} {rule}",
+                     msg), msg
+
+
+def test_tracks_meta_headers_swapped_are_refused(base, tmp_path):
+    """tracksMeta's 'width' and 'minXVelocity' headers swapped, the data not moved: a car 'length'
+    of its speed, refused for its class; every vehicle's height set to 1 m: refused as well; and a
+    box in tracks.csv other than tracksMeta's: refused naming both files."""
+    synth = read_tables(write_base(tmp_path / "synth", synth_seconds=10.0))  # speeds ~18 m/s: within [1, 30] m
+    header = synth["tracksMeta"][0]
+    i, j = header.index("width"), header.index("minXVelocity")
+    header[i], header[j] = header[j], header[i]
+    msg = _refused(tmp_path, synth)
+    assert re.search(r"01_tracksMeta\.csv: column 'width', line \d+ \(id \d+\): [\d.]+ must lie in \[2, 12\] m for a "
+                     r"Car \(its length", msg), msg
+    t = copy_tables(base)
+    for row in t["tracksMeta"][1]:
+        row[_col(t, "tracksMeta", "height")] = "1.00"
+    assert "column 'height'" in _refused(tmp_path, t)
+    msg = _refused(tmp_path, _tracks_with(base, "width", 4, "4.80"))
+    assert re.search(r"01_tracks\.csv: column 'width', line 4 \(id 1, frame 3\): 4\.8 differs from the vehicle's "
+                     r"'width' in 01_tracksMeta\.csv by more than 0\.05 m", msg), msg
+
+
+def test_synthetic_recordings_pass_every_plausibility_check(tmp_path):
+    """What `hpamoec highd synth` writes (simulated traffic, accelerations up to ~100 m/s^2 from
+    the simulator's one-frame steering changes) is read whole."""
+    from hpamoec.data.synth import synthesise
+
+    synthesise(tmp_path, seconds=20.0, warmup=5.0, seed=3, recordings=2)
+    for rid in (1, 2):
+        raw = read_raw(tmp_path, rid)
+        assert len(raw.tracks) > 1000 and set(raw.tracks_meta["class"]) <= set(H.VEHICLE_CLASSES)
 
 
 @pytest.mark.parametrize("mutation", [("scale_column", -1.0), ("set_column", "195.75")])
@@ -323,7 +398,7 @@ def test_a_truncated_recording_meta_that_loses_a_marking_is_refused(tmp_path):
                            r"\(0\.20 s\): the frames must reach the recording's end within 1 s"),
     ("numVehicles", "4", r"column 'numVehicles', line 2: 4 must equal numCars \+ numTrucks \(2 \+ 1\)"),
     ("numCars", "3", r"column 'numVehicles', line 2: 3 must equal numCars \+ numTrucks \(3 \+ 1\)"),
-    ("totalDrivenTime", "-inf", r"column 'totalDrivenTime', line 2: -inf must be a finite number >= 0"),
+    ("totalDrivenTime", "-inf", r"column 'totalDrivenTime', line 2: -inf is not a finite number"),
 ])
 def test_recording_meta_totals_must_describe_the_data(tmp_path, column, value, rule):
     meta = _with_cell(RECORDING_META, 2, column, value)

@@ -193,8 +193,10 @@ def test_heading_held_when_slow(tmp_path):
     vx = np.array([5.0, 4.0, 0.1, 0.0, 0.2, 3.0, 3.0, 3.0, 3.0, 3.0])
     vy = np.array([1.0, 1.0, 0.3, 0.0, -0.1, -1.0, -1.0, -1.0, -1.0, -1.0])
     x = 10.0 + np.cumsum(vx) / 25.0
+    # the accelerations the velocity steps imply (the reader checks them against the velocities)
     tracks = RoadTracks(frame=f, id=np.ones(n), direction=np.full(n, 2), x=x, y=np.zeros(n), vx=vx, vy=vy,
-                        ax=np.zeros(n), ay=np.zeros(n), length=np.full(n, 4.0), width=np.full(n, 2.0))
+                        ax=np.gradient(vx, 1 / 25), ay=np.gradient(vy, 1 / 25), length=np.full(n, 4.0),
+                        width=np.full(n, 2.0))
     write_recording(tmp_path, 5, tracks, decimals=4)
     h = load_recording(tmp_path, 5, frequency=25.0, heading_min_speed=0.5).scenes[2].track(0)["heading"]
     np.testing.assert_allclose(h[:2], np.arctan2(vy[:2], vx[:2]), atol=1e-4)

@@ -78,12 +78,6 @@ _TEXT_COLUMNS = {
     "tracksMeta": {"class"},
     "recordingMeta": {"month", "weekDay", "startTime", "upperLaneMarkings", "lowerLaneMarkings"},
 }
-# Numbers that the conversion uses must also be finite (others, e.g. ttc, may be +-inf).
-_FINITE_COLUMNS = {
-    "tracks": {"x", "y", "width", "height", "xVelocity", "yVelocity", "xAcceleration", "yAcceleration"},
-    "tracksMeta": {"width", "height"},
-    "recordingMeta": {"frameRate", "speedLimit"},
-}
 _COLUMNS = {"tracks": TRACKS_COLUMNS, "tracksMeta": TRACKS_META_COLUMNS, "recordingMeta": RECORDING_META_COLUMNS}
 
 DIRECTION_UPPER = 1  # upper lanes of the image, moving toward -x
@@ -96,7 +90,7 @@ DIRECTIONS = (DIRECTION_UPPER, DIRECTION_LOWER)
 # --------------------------------------------------------------------------------------------
 
 FRAME_RATE_RANGE = (5.0, 120.0)  # [Hz] HighD: 25; video frame rates of drone cameras
-SPEED_LIMIT_RANGE = (1.0, 50.0)  # [m/s] or exactly -1 (none); German motorway signs 60..130 km/h
+SPEED_LIMIT_RANGE = (5.0, 50.0)  # [m/s] or exactly -1 (none); German motorway signs 60..130 km/h
 DURATION_MAX = 3600.0  # [s] HighD recordings ~17 min (one drone battery); 1 h bounds every allocation
 DURATION_SLACK = 1.0  # [s] frames may end this much after recordingMeta duration (its 2-decimal rounding)
 SECTION_LENGTH_MAX = 1000.0  # [m] largest image x (x + width); HighD sections ~420 m
@@ -116,6 +110,11 @@ OFF_CARRIAGEWAY_MAX = 5.0  # [m] how far a centre may lie beyond its direction's
 ID_MAX = 2**31 - 1  # vehicle / location ids and counts: 32-bit signed integers
 INT_MAX = 2**53  # |value| of any integer column: exactly representable as float64 and int64
 VEHICLE_CLASSES = ("Car", "Truck")  # tracksMeta 'class' (HighD has exactly these two)
+# [m] (length, width) ranges of each class: cars 3-5.5 m x 1.5-2.1 m (vans, a box margin, a short
+# trailer: up to 12 m x 3 m), trucks and buses 6-25.25 m x 2.3-2.6 m (small trucks from 4 m, wide loads 5 m)
+CLASS_SIZE_RANGES = {"Car": ((2.0, 12.0), (1.2, 3.0)), "Truck": ((4.0, 30.0), (1.8, 5.0))}
+SIZE_MISMATCH_MAX = 0.05  # [m] a vehicle's box in tracks.csv vs tracksMeta.csv (the files' 2-decimal rounding)
+ACCELERATION_MISMATCH_MAX = 50.0  # [m/s^2] |x/yAcceleration - the velocity's change per second| (5 g)
 
 
 class HighDFormatError(ValueError):
@@ -257,14 +256,15 @@ def _read_table(path: Path, kind: str) -> pd.DataFrame:
         values = df[col]
         if not pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values):
             values = pd.to_numeric(values.astype(str).str.strip(), errors="coerce")
+        # every number must be finite, the columns the replay reads or not: inf, nan or 1e400 (which
+        # parses as inf) is a damaged cell wherever it stands (HighD writes -1 for "none")
         bad = values.isna().to_numpy().copy()
-        if col in _FINITE_COLUMNS[kind]:
+        if col not in _INT_COLUMNS[kind]:  # an integer column's inf is refused below, as not an integer
             bad |= ~np.isfinite(values.to_numpy(dtype=float, na_value=np.nan))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             cell = df[col].iloc[i]
-            what = "empty value" if pd.isna(cell) else (
-                f"{_show(cell)} is not a {'finite ' if col in _FINITE_COLUMNS[kind] else ''}number")
+            what = "empty value" if pd.isna(cell) else f"{_show(cell)} is not a finite number"
             raise HighDFormatError(
                 f"{path}: column {col!r}, line {i + 2}: {what} ({int(bad.sum())} bad value(s) in this column)"
             )
@@ -404,6 +404,12 @@ def _validate_tracks_meta(meta: pd.DataFrame, path: Path, bounds: _Bounds, rec_p
         bad = _outside(meta[col].to_numpy(), *rng)
         if bad.any():
             fail(bad, col, _range_rule(*rng, " m") + f" (the vehicle's {'length' if col == 'width' else 'width'})")
+    for cls, sizes in CLASS_SIZE_RANGES.items():  # a size for its class (all widths 1 m, a swapped header)
+        for col, rng in zip(("width", "height"), sizes):
+            bad = (meta["class"] == cls).to_numpy() & _outside(meta[col].to_numpy(), *rng)
+            if bad.any():
+                fail(bad, col, _range_rule(*rng, " m") + f" for a {cls} (its {'length' if col == 'width' else 'width'}, "
+                               f"CLASS_SIZE_RANGES)")
     f0, f1, n = (meta[c].to_numpy() for c in ("initialFrame", "finalFrame", "numFrames"))
     bad = f0 < 1
     if bad.any():
@@ -527,6 +533,27 @@ def _validate_tracks(tracks: pd.DataFrame, path: Path, meta: pd.DataFrame, meta_
     for col in ("xAcceleration", "yAcceleration"):
         a = tracks[col].to_numpy()
         check(col, a, ~(np.abs(a) <= ACCELERATION_MAX), f"must lie in +-{ACCELERATION_MAX:g} m/s^2")
+    # an acceleration is the velocity's change: within 5 g of its central difference over the
+    # neighbouring frames of the vehicle (one-sided at a track's ends), so one row of -500 m/s^2 in
+    # a smooth track, or the acceleration columns swapped with others, is refused
+    for col, v in (("xAcceleration", vx), ("yAcceleration", vy)):
+        a = tracks[col].to_numpy()
+        prev_ok = np.zeros(len(v), bool)
+        prev_ok[1:] = same
+        next_ok = np.zeros(len(v), bool)
+        next_ok[:-1] = same
+        span = (prev_ok.astype(float) + next_ok.astype(float)) / bounds.frame_rate
+        dv = np.where(next_ok, np.roll(v, -1), v) - np.where(prev_ok, np.roll(v, 1), v)
+        rate = np.where(span > 0, dv / np.where(span > 0, span, 1.0), a)
+        miss = np.abs(a - rate)
+        check(col, a, ~(miss <= ACCELERATION_MISMATCH_MAX),
+              f"is more than {ACCELERATION_MISMATCH_MAX:g} m/s^2 from the change of "
+              f"{'xVelocity' if col[0] == 'x' else 'yVelocity'} over its frames (ACCELERATION_MISMATCH_MAX)")
+    for col in ("width", "height"):  # one box per vehicle: the size tracksMeta gives it
+        v = tracks[col].to_numpy()
+        check(col, v, ~(np.abs(v - np.repeat(m[col].to_numpy(), count)) <= SIZE_MISMATCH_MAX),
+              f"differs from the vehicle's {col!r} in {meta_path.name} by more than {SIZE_MISMATCH_MAX:g} m "
+              f"(one box per vehicle; columns swapped?)")
     d = np.repeat(m["drivingDirection"].to_numpy(), count)  # rows are sorted by id, as uniq
     check("xVelocity", vx, (d == DIRECTION_UPPER) & (vx > REVERSE_SPEED_MAX),
           f"disagrees with drivingDirection 1 in {meta_path.name} (toward -x: xVelocity must be "
