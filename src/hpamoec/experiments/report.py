@@ -165,16 +165,23 @@ EVAL_COLUMNS = ("episode", "collision", "offroad", "steps", *(m for m in TABLE_M
 # AR is R_base mapped onto [0, 1]; AS a mean speed, signed: a vehicle of the sim moves within
 # highway-env's [-40, 40] m/s, so an ego that brakes through 0 reverses and an episode's mean can be
 # below 0 (seen: SAC-C on the HighD replay); +-100 m/s (360 km/h) is beyond any; VS the variance of a steering angle within [-pi/2, pi/2]; VA of an acceleration within
-# [-100, 100] m/s^2; CR in %; collision, offroad and the exploration share are shares.
+# [-100, 100] m/s^2; CR in %; collision and offroad are flags (0 or 1), the exploration share a share.
 EVAL_RANGES: dict[str, tuple[float, float, str]] = {
     "episode": (0, math.inf, "an episode index"), "AR": (0, 1, "R_base mapped onto [0, 1]"),
     "AS": (-100, 100, "a signed speed in m/s"), "NL": (0, math.inf, "a count"), "NL_crossings": (0, math.inf, "a count"), "VS": (0, (math.pi / 2) ** 2, "rad^2"),
     "VA": (0, 1e4, "m^2/s^4"), "CR_step": (0, 100, "a rate in %"), "CR_episode": (0, 100, "a rate in %"),
-    "collision": (0, 1, "a share"), "offroad": (0, 1, "a share"), "steps": (0, math.inf, "a count"),
+    "collision": (0, 1, "a flag"), "offroad": (0, 1, "a flag"), "steps": (0, math.inf, "a count"),
 }
-EPISODE_RANGES = {"step": (0, math.inf, "a step"), "return_base": (-math.inf, math.inf, "a return"),
-                  "return_total": (-math.inf, math.inf, "a return"),
-                  **{k: EVAL_RANGES[k] for k in ("AS", "CR_episode", "collision", "offroad", "steps")}}
+# an episode's collision and road departure are flags (envs/metrics.py): 0 or 1, nothing between
+FLAG_COLUMNS = ("collision", "offroad")
+# episodes.csv: a training episode's row holds the same metrics as a test episode's (envs/metrics.py)
+EPISODE_RANGES = {"step": (0, math.inf, "a step"), "length": (0, math.inf, "a count"),
+                  **{k: (-math.inf, math.inf, "a return") for k in ("return_base", "return_total", "return_safe",
+                                                                    "return_gen", "return_0", "return_1")},
+                  "duration": (0, math.inf, "seconds"),
+                  **{k: v for k, v in EVAL_RANGES.items() if k != "episode"}}
+# the columns the training curves and returns read (a learning run's episodes.csv holds all of them)
+EPISODE_COLUMNS = ("step", "return_base")
 # (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
 HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
                   ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
@@ -199,38 +206,41 @@ _REDO = "delete it and re-run the sweep to redo it"
 
 
 def read_table(path: Path, columns: Sequence[str] = ("step",),
-               ranges: Mapping[str, tuple[float, float, str]] | None = None, sparse: bool = False):
+               ranges: Mapping[str, tuple[float, float, str]] | None = None, sparse: bool = False,
+               blank: Sequence[str] = (), redo: str = _REDO):
     """A CSV the report reads, as a DataFrame; a damaged file is a one-line ValueError naming it
     (the report never drops a file silently): empty, cut mid-line, unparsable, missing ``columns``,
     or a cell of ``columns`` / ``ranges`` that is not a finite number within its range (naming the
     line and column). ``sparse``: empty cells are allowed outside ``step`` (progress.csv rows
-    leave keys that were not logged at that step empty)."""
+    leave keys that were not logged at that step empty); ``blank``: columns whose empty cells mean
+    "not measured". ``redo``: how to redo the file, ending each message."""
     import pandas as pd
 
     try:
         df = pd.read_csv(path)
     except pd.errors.EmptyDataError:
-        raise ValueError(f"{path} is empty (no CSV header); {_REDO}") from None
+        raise ValueError(f"{path} is empty (no CSV header); {redo}") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         detail = " ".join(str(exc).split())[:160]
-        raise ValueError(f"{path} is not a readable CSV ({detail}); {_REDO}") from None
+        raise ValueError(f"{path} is not a readable CSV ({detail}); {redo}") from None
     with open(path, "rb") as fh:  # every writer ends a row with a newline: a file without one was cut
         fh.seek(-1, 2)
         if fh.read(1) != b"\n":
-            raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {_REDO}")
+            raise ValueError(f"{path} ends mid-line (truncated: no newline after its last row); {redo}")
     missing = [c for c in columns if c not in df.columns]
     if missing:
-        raise ValueError(f"{path} lacks the column(s) {missing}; {_REDO}")
+        raise ValueError(f"{path} lacks the column(s) {missing}; {redo}")
     ranges = dict(ranges or {})
     for col in [c for c in df.columns if c in columns or c in ranges]:  # the file's order: the first bad cell
         df[col] = _checked_column(df[col], path, col, ranges.get(col, (-math.inf, math.inf, "a number")),
-                                  blank_ok=sparse and col != "step")
+                                  blank_ok=(sparse and col != "step") or col in blank, redo=redo)
     return df
 
 
-def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], blank_ok: bool):
+def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], blank_ok: bool, redo: str = _REDO):
     """``raw`` as floats, or a ValueError naming the file, the CSV line (header = line 1), the
-    column and the rule at the first cell that is not a number, empty, not finite or outside."""
+    column and the rule at the first cell that is not a number, empty, not finite, outside or,
+    in a :data:`FLAG_COLUMNS` column, neither 0 nor 1."""
     import pandas as pd
 
     values = pd.to_numeric(raw, errors="coerce").astype(float)
@@ -239,13 +249,15 @@ def _checked_column(raw, path: Path, col: str, rule: tuple[float, float, str], b
                 (raw.isna() & (not blank_ok), "is empty (truncated?)"),
                 (values.notna() & ~np.isfinite(values.fillna(0.0)), "is not finite"),
                 (values.notna() & np.isfinite(values.fillna(0.0)) & ((values < lo) | (values > hi)),
-                 f"is outside [{lo:g}, {hi:g}] ({what})"))
+                 f"is outside [{lo:g}, {hi:g}] ({what})"),
+                (values.notna() & ~values.isin([0.0, 1.0]) & (col in FLAG_COLUMNS),
+                 "is neither 0 nor 1 (a flag: the episode ended so or it did not)"))
     for bad, rule_text in problems:
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
             cell = raw.iloc[i]
             shown = "" if pd.isna(cell) else f" = {str(cell)[:40]}"
-            raise ValueError(f"{path} line {i + 2}: column {col!r}{shown} {rule_text}; {_REDO}")
+            raise ValueError(f"{path} line {i + 2}: column {col!r}{shown} {rule_text}; {redo}")
     return values
 
 
@@ -312,11 +324,35 @@ def check_sweep_episodes(df, csv: Path, method: str, settings: Mapping[str, Any]
 
 def read_episodes(path: Path):
     """A run's episodes.csv (training curves, training returns), checked as :func:`read_table`
-    with :data:`EPISODE_RANGES`; a file with a header and no episode row is refused (truncated)."""
-    df = read_table(path, ("step",), EPISODE_RANGES)
+    with :data:`EPISODE_RANGES` and :data:`EPISODE_COLUMNS`, rows in step order; a file with a
+    header and no episode row is refused (truncated)."""
+    df = read_table(path, EPISODE_COLUMNS, EPISODE_RANGES)
     if df.empty:
         raise ValueError(f"{path} holds no episode rows (truncated?); {_REDO}")
+    if "collision" not in df.columns and "CR_episode" not in df.columns:
+        raise ValueError(f"{path} lacks both 'collision' and 'CR_episode' (the training collision rate); {_REDO}")
+    check_steps_in_order(df, path)
     return df
+
+
+def read_progress(path: Path):
+    """A run's progress.csv, checked as :func:`read_table` with :data:`PROGRESS_RANGES` (keys not
+    logged at a row's step left empty) and its rows in step order."""
+    df = read_table(path, ranges=PROGRESS_RANGES, sparse=True)
+    check_steps_in_order(df, path)
+    return df
+
+
+def check_steps_in_order(df, path: Path) -> None:
+    """Rows are logged as training runs: ``step`` never decreases (a row of an episode that ended
+    earlier cannot follow one that ended later; episodes of several roads may share a step). A
+    file whose rows were shuffled or reversed is refused naming the first line out of order."""
+    steps = df["step"].to_numpy(float)
+    back = np.flatnonzero(np.diff(steps) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise ValueError(f"{path} line {i + 2}: column 'step' = {steps[i]:g} is below the row before it "
+                         f"({steps[i - 1]:g}); steps must not decrease (rows reordered or edited?); {_REDO}")
 
 
 def unfinished_runs(runs: Mapping[str, Mapping[int, Path]], settings: Mapping[str, Any]) -> list[tuple[str, int, str]]:
@@ -354,8 +390,7 @@ def check_training_logs(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dic
             if (run_dir / "episodes.csv").exists() and method_spec(method).learns:
                 read_episodes(run_dir / "episodes.csv")
             if (run_dir / "progress.csv").exists():
-                progress.setdefault(method, {})[seed] = read_table(run_dir / "progress.csv", ranges=PROGRESS_RANGES,
-                                                                   sparse=True)
+                progress.setdefault(method, {})[seed] = read_progress(run_dir / "progress.csv")
     return progress
 
 
@@ -557,8 +592,8 @@ def _training_curves(runs: Mapping[int, Path]) -> dict[str, list]:
         path = run_dir / "episodes.csv"
         if not path.exists():
             continue
-        df = read_episodes(path).sort_values("step", kind="stable")
-        ret = df["return_base"] if "return_base" in df else df["return_total"]
+        df = read_episodes(path)  # rows in step order (checked)
+        ret = df["return_base"]
         unsafe = 100.0 * np.maximum(df["collision"].to_numpy(float), df["offroad"].to_numpy(float)) \
             if "collision" in df else df["CR_episode"].to_numpy(float)
         window = int(np.clip(len(df) // 10, 1, 100))  # Interpretation: 10 % of the run's episodes, <= 100
@@ -656,7 +691,7 @@ def figure_eu(runs, path: Path) -> Path | None:
         for run_dir in runs[m].values():
             p = run_dir / "progress.csv"
             if p.exists():
-                df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
+                df = read_progress(p)
                 if "train/sigma2_e" in df:
                     frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
         if frames:
@@ -696,7 +731,7 @@ def figure_exploration(runs: Mapping[int, Path], path: Path, threshold: float | 
     for run_dir in runs.values():
         p = Path(run_dir) / "progress.csv"
         if p.exists():
-            df = read_table(p, ranges=PROGRESS_RANGES, sparse=True)
+            df = read_progress(p)
             if all(k in df for k in ("train/sigma2_e", "train/varsigma", "train/explore_share")):
                 frames.append(df.dropna(subset=["train/sigma2_e"]).sort_values("step"))
     if not frames:
@@ -797,10 +832,7 @@ def training_returns(runs: Mapping[str, Mapping[int, Path]]) -> dict[str, dict[i
             path = run_dir / "episodes.csv"
             if not path.exists():
                 continue
-            df = read_episodes(path)
-            col = "return_base" if "return_base" in df else "return_total"
-            if len(df) and col in df:
-                out.setdefault(method, {})[int(seed)] = float(df[col].mean())
+            out.setdefault(method, {})[int(seed)] = float(read_episodes(path)["return_base"].mean())
     return out
 
 
