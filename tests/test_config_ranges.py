@@ -136,3 +136,11 @@ def test_a_list_for_an_int_tuple_is_refused_not_truncated(text):
         make_config("hpa-moec", "cpu", {"hidden_sizes": text})
     assert make_config("hpa-moec", "cpu", {"hidden_sizes": "[32, 16]"}).hidden_sizes == (32, 16)
     assert make_config("hpa-moec", "cpu", {"omega": "[1, 0]"}).omega == (1.0, 0.0)  # ints for a float tuple
+
+
+def test_sb3_step_size_has_an_upper_bound():
+    from hpamoec.agents.registry import make_method_config
+
+    for method in ("sac-h", "dqn", "ppo-h"):
+        with pytest.raises(ValueError, match=r"learning_rate = 1e\+30: expected a value in \(0, 1\]"):
+            make_method_config(method, "cpu", {"learning_rate": 1e30})

@@ -87,7 +87,7 @@ class SB3Config:
 
     # documented valid ranges (utils/config.py check_ranges; stated by field_docs and the shared flags' help)
     RANGES: ClassVar[dict[str, str]] = {
-        "gamma": "[0, 1]", "learning_rate": "(0, inf)", "hidden_sizes": "[1, 8192]", "batch_size": "[1, 1048576]",
+        "gamma": "[0, 1]", "learning_rate": "(0, 1]", "hidden_sizes": "[1, 8192]", "batch_size": "[1, 1048576]",
         "total_timesteps": "[1, 1e12]", "seed": "[0, 4294967295]", "log_interval": "[1, 1e12]",
         "checkpoint_every": "[0, 1e12]", "lr_end_factor": "(0, 1]",
     }
