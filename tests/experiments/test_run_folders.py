@@ -213,7 +213,7 @@ def test_a_bad_config_json_is_one_line(trained, tmp_path, capsys, text, needle):
 
 @pytest.mark.parametrize("argv, needles", [
     (["--device", "nope"], ["--device 'nope'", "auto, cpu, cuda"]),
-    (["--torch-threads", "-1"], ["--torch-threads -1", ">= 0"]),
+    (["--torch-threads", "-1"], ["--torch-threads -1", "an integer in [0, 256]"]),
     (["--seed", "-1"], ["--seed -1", ">= 0"]),
     (["--checkpoint-every", "-1"], ["--checkpoint-every -1", ">= 0"]),
     (["--env-set", "duration=abc"], ["'duration'", "'abc'", "finite number"]),

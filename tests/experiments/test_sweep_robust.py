@@ -57,7 +57,7 @@ def test_sweep_refuses_a_foreign_folder(tmp_path, capsys):
     ("empty", "is empty"),
     ("header only", "holds 0 rows, expected 2 episodes"),
     ("no metric", "lacks the column(s) ['AR']"),
-    ("binary", "not a readable CSV"),
+    ("binary", "is damaged: not UTF-8 text"),
     ("empty cell", "line 3: column 'AS' is empty"),
 ])
 def test_report_refuses_a_damaged_eval_csv_naming_it(rule_sweep, tmp_path, capsys, damage, needle):

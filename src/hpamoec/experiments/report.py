@@ -220,7 +220,9 @@ def read_table(path: Path, columns: Sequence[str] = ("step",),
         df = pd.read_csv(path)
     except pd.errors.EmptyDataError:
         raise ValueError(f"{path} is empty (no CSV header); {redo}") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:  # worded as utils/io.py read_csv_frame words it
+        raise ValueError(f"{path} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start}); {redo}") from None
+    except pd.errors.ParserError as exc:
         detail = " ".join(str(exc).split())[:160]
         raise ValueError(f"{path} is not a readable CSV ({detail}); {redo}") from None
     with open(path, "rb") as fh:  # every writer ends a row with a newline: a file without one was cut
