@@ -79,3 +79,16 @@ def test_pinned_share_per_parameter_by_hand():
     got = pinned_by_parameter(mu, names)
     assert got == {"pinned_LLC_l": 0.75, "pinned_LLC_acc": 0.0, "pinned_LK_l": 0.25, "pinned_LK_acc": 0.0,
                    "pinned_RLC_l": 1.0, "pinned_RLC_acc": 0.25}  # 0.99 itself is not beyond the bound
+
+
+def test_every_health_signal_is_range_checked_by_the_report():
+    """A signal added to core.training_health (or the SB3 twin) must be declared where the report
+    checks progress.csv (experiments/report.py PROGRESS_RANGES), or a damaged value would pass."""
+    from hpamoec.experiments.report import HEALTH_SIGNALS, PROGRESS_RANGES
+
+    obs = torch.ones(4, ToyParamEnv().observation_space.shape[0])
+    keys = set(core.training_health(*(lambda a: (a.critic, a.actor))(agent_with(0.5)), obs, torch.tensor([0.4, 0.6])))
+    keys |= {f"pinned_{p}" for p in ("l", "acc", "steering")}  # agents/baselines.py sb3_training_health's extra names
+    missing = sorted(k for k in keys if f"health/{k}" not in PROGRESS_RANGES)
+    assert not missing, f"health signals the report does not range-check: {missing}"
+    assert {k for k, _, _ in HEALTH_SIGNALS} <= keys  # health.md's columns are all logged
