@@ -240,14 +240,14 @@ class RuleBasedDriver:
     # ------------------------------------------------------------------ agent interface
     def _decide(self, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`decide` for :meth:`predict` (the observation only fixes the batch shape here)."""
-        option = self.decide()
-        B = len(option[0])
+        decided = self.decide()
+        B = len(decided[0])
         if obs is not None:
             shape = np.shape(obs)
             n = 1 if len(shape) == 1 else shape[0]
             if n != B:
                 raise ValueError(f"observation batch of {n} but the attached env has {B} road(s)")
-        return option
+        return decided
 
     def predict(self, obs: Any = None, deterministic: bool = True):
         """Hybrid actions ``(o [B], (params [B, 2] x 3))`` for the attached env's roads (SB3-style

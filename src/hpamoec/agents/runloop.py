@@ -306,9 +306,12 @@ class RunLoop:
             return {}
         n0, before = self._lane_mark if self._lane_mark is not None else (0, {})
         decisions = max(n - n0, 1)
-        # a count below the mark: the env restarted its counters (a resume without an env snapshot)
-        rates = {f"lane/{k}": 1000.0 * (v - (before.get(k, 0) if v >= before.get(k, 0) else 0)) / decisions
-                 for k, v in events.items()}
+        rates = {}
+        for k, v in events.items():
+            since = before.get(k, 0)
+            if v < since:  # the env restarted its counters (a resume without an env snapshot)
+                since = 0
+            rates[f"lane/{k}"] = 1000.0 * (v - since) / decisions
         self._lane_mark = (n, dict(events))
         return rates
 

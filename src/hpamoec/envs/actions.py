@@ -158,8 +158,8 @@ class ActionMode:
         return np.full(self.B, -1, dtype=np.int64)
 
     def track(self, sim) -> None:
-        """After every simulation tick: a pending change whose target lane the ego is now in is
-        completed."""
+        """At the end of every decision step (envs/core.py, the highway-env engine): a pending
+        change whose target lane the ego is now in is completed."""
         done = (self.pending >= 0) & (sim.lane[:, 0] == self.pending)
         if done.any():
             self.events["completed"] += done
