@@ -117,6 +117,20 @@ def test_compare_reports_every_seeds_pair(compared):
     assert row.endswith(f"| 0.000 | {d:.3f} |")
 
 
+def test_a_metric_no_column_has_gets_one_line_not_an_empty_table(two_reports, tmp_path):
+    """Runs logged before NL counted completed changes have an empty NL (report.legacy_nl)."""
+    for report in two_reports:
+        ps = pd.read_csv(report / "per_seed.csv")
+        ps.assign(NL=float("nan")).to_csv(report / "per_seed.csv", index=False)
+    paper, authors = two_reports
+    out = tmp_path / "cmp"
+    assert main(["compare", f"paper={paper}", f"authors={authors}", "--out", str(out)]) == 0
+    for name in ("pairs.md", "metrics.md"):
+        md = (out / name).read_text()
+        assert "**NL**: no values in any column." in md, name
+        assert "**NL**\n" not in md and "**NL crossings**\n" in md, name
+
+
 def test_compare_heads_the_verdicts_with_the_settings_the_sweeps_differ_in(two_reports, tmp_path, capsys):
     paper, authors = two_reports
     st = json.loads((authors / "settings.json").read_text())  # what the report wrote: its sweep.json

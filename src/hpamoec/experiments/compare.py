@@ -284,6 +284,9 @@ def _tables(rows: Sequence[dict[str, Any]], intro: str, keys: tuple[str, ...], r
             of_metric = [r for r in mine if r["metric"] == metric]
             cell = {(*(r[k] for k in keys), r["label"], r["checkpoint"]): r for r in of_metric}
             names = list(dict.fromkeys(tuple(r[k] for k in keys) for r in of_metric))
+            if not names:  # e.g. NL (completed changes) of runs logged before it existed
+                blocks.append(f"**{heads[metric]}**: no values in any column.")
+                continue
             head = [key_heads[k] for k in keys] + [f"{a}, {b}" for a, b in cols] + [f"Δ {a}, {b}" for a, b in cols[1:]]
             lines = [f"**{heads[metric]}**", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
             for name in names:
