@@ -195,3 +195,38 @@ def test_scripted_hybrid_driver_from_the_state_matches_the_rule_driver(manoeuvre
     assert got["CR_episode"] <= 100.0 / 16 + 1e-9
     with pytest.raises(ValueError, match="decides from the observation"):
         scripted.predict(None)
+
+
+def _state(lane: int, vx: float, slots: dict[str, tuple[float, float]], cfg: dict) -> np.ndarray:
+    """A 42-number state: the ego centred in ``lane`` at ``vx`` [m/s], and SVs ``slot: (dx [m],
+    their speed [m/s])`` in the same frame as envs/observation.py."""
+    from hpamoec.envs.observation import SV_SLOTS
+
+    lanes, w, v_ref = cfg["lanes_count"], cfg["lane_width"], cfg["speed_limit"]
+    obs = np.zeros(42)
+    obs[0] = 2 * lane / (lanes - 1) - 1
+    obs[2] = (lane * w - 0.5 * (lanes - 1) * w) / (0.5 * lanes * w)
+    obs[4] = vx / (2 * v_ref)
+    for name, (dx, v) in slots.items():
+        k = 6 + 6 * SV_SLOTS.index(name)
+        rng = cfg["observation"]["front_range"] if dx >= 0 else cfg["observation"]["rear_range"]
+        obs[k], obs[k + 1], obs[k + 4] = 1.0, dx / rng, (v - vx) / v_ref
+    return obs
+
+
+def test_the_scripted_drivers_safety_check_refuses_a_change_that_makes_the_new_follower_brake_hard():
+    """ObservedRuleDriver.safe_options: MOBIL's safety criterion on the state alone. A follower 6 m
+    behind at 23 m/s against the ego's 15 m/s would brake far beyond 2 m/s^2 (IDM with its own
+    speed as desired speed: -3 (s*/s)^2 with s* = 10 + 23 * 1.5 + 23 * 8 / (2 sqrt(15)) = 68.3 m,
+    s = 6 m); one 60 m behind at the ego's speed brakes 3 (38.3 / 60)^2 = 1.2 m/s^2, under 2."""
+    from hpamoec.agents.rule_hybrid import ObservedRuleDriver
+    from hpamoec.envs import make_vector_env
+
+    env = make_vector_env(1, {}, seed=0)
+    driver = ObservedRuleDriver(env)
+    cfg = driver.cfg
+    close = _state(1, 15.0, {"left_behind": (-6.0, 23.0), "right_behind": (-60.0, 15.0)}, cfg)
+    edge = _state(0, 15.0, {}, cfg)
+    free = _state(2, 15.0, {}, cfg)
+    got = driver.safe_options(np.stack([close, edge, free]))
+    assert got.tolist() == [[False, True, True], [False, True, True], [True, True, False]]

@@ -45,73 +45,46 @@ class ObservedRuleDriver(RuleBasedDriver):
         self.cfg = cfg
         self.bounds = HybridAction(cfg, 1)  # the mode's path-length bounds: a function of v_x and the offset
 
+    def _scene(self, obs: np.ndarray) -> "_Observed":
+        return _Observed(np.asarray(obs, dtype=np.float64).reshape(-1, 42), self.cfg, self.config)
+
     def decide_from(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per road: option [B], normalised path-length and acceleration parameters [B] from the
         observations ``obs`` [B, 42]."""
-        cfg, rc = self.cfg, self.config
-        obs = np.asarray(obs, dtype=np.float64).reshape(-1, 42)
-        lanes, w, v_ref = int(cfg["lanes_count"]), float(cfg["lane_width"]), float(cfg["speed_limit"])
-        front, rear = cfg["observation"]["front_range"], cfg["observation"]["rear_range"]
-        lane = np.rint((obs[:, 0] + 1.0) * 0.5 * (lanes - 1)).astype(np.int64) if lanes > 1 else np.zeros(len(obs), np.int64)
-        y = obs[:, 2] * 0.5 * lanes * w + 0.5 * (lanes - 1) * w
-        vx, vy = obs[:, 4] * 2.0 * v_ref, obs[:, 5] * V_LAT
-
-        def slot(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """(present, centre distance dx [m], speed along the road [m/s]) of one SV slot."""
-            k = _SLOT[name]
-            present = obs[:, k] > 0.5
-            dx = np.where(obs[:, k + 1] >= 0, obs[:, k + 1] * front, obs[:, k + 1] * rear)
-            return present, dx, vx + obs[:, k + 4] * v_ref
-
-        def ego_acc(leader: str) -> np.ndarray:
-            present, dx, v_lead = slot(leader)
-            gap = np.where(present, dx, np.inf)
-            return idm_acceleration(vx, v_ref, gap, np.where(present, vx - v_lead, 0.0), rc.delta, v_ref)
-
-        def follower_acc(follower: str, leader_dx: np.ndarray | None, leader_v: np.ndarray | None) -> np.ndarray:
-            """IDM acceleration of the SV in ``follower``'s slot behind a leader at ``leader_dx`` from
-            the ego (None: the ego itself); 0 where the slot is empty."""
-            present, dx, v = slot(follower)
-            lead_dx = np.zeros_like(dx) if leader_dx is None else leader_dx
-            lead_v = vx if leader_v is None else leader_v
-            gap = np.where(np.isfinite(lead_dx), lead_dx - dx, np.inf)
-            acc = idm_acceleration(v, v, gap, v - lead_v, rc.delta, v_ref)
-            return np.where(present, acc, 0.0)
-
-        a_self = ego_acc("ahead")
-        offset = y - lane * w
-        changing = (np.abs(offset) > CHANGING_OFFSET) & (np.sign(vy) == np.sign(offset)) & (np.abs(vy) > _MOVING)
+        sc, rc, lanes, w = self._scene(obs), self.config, int(self.cfg["lanes_count"]), float(self.cfg["lane_width"])
+        lane, vx = sc.lane, sc.vx
+        a_self = sc.ego_acc("ahead")
+        offset = sc.y - lane * w
+        changing = (np.abs(offset) > CHANGING_OFFSET) & (np.sign(sc.vy) == np.sign(offset)) & (np.abs(sc.vy) > _MOVING)
         side_now = np.sign(offset).astype(np.int64)
         target = np.where(changing, np.clip(lane + side_now, 0, lanes - 1), lane)
         can = ~changing & (np.abs(vx) >= 1.0)
-        ahead_p, ahead_dx, ahead_v = slot("ahead")
-        old_fol_a = follower_acc("behind", None, None)
-        old_fol_pred_a = follower_acc("behind", np.where(ahead_p, ahead_dx, np.inf), ahead_v)
-        for side, lead, fol in ((-1, "left_ahead", "left_behind"), (1, "right_ahead", "right_behind")):
-            ok = can & (lane + side >= 0) & (lane + side < lanes)
-            if not ok.any():
-                continue
-            new_p, new_dx, new_v = slot(lead)
-            new_fol_a = follower_acc(fol, np.where(new_p, new_dx, np.inf), new_v)
-            new_fol_pred_a = follower_acc(fol, None, None)
-            safe = new_fol_pred_a >= -rc.max_braking_imposed
-            gain = ego_acc(lead) - a_self + rc.politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
-            target = np.where(ok & safe & (gain >= rc.min_acc_gain), lane + side, target)
+        for side, (ok, safe, gain) in zip((-1, 1), sc.mobil()):
+            target = np.where(can & ok & safe & (gain >= rc.min_acc_gain), lane + side, target)
         moving = target != lane
         held = changing & bool(self.cfg["action"]["target_lane"] == "persistent")
         option = np.where(held, LK, (np.clip(target - lane, -1, 1) + LK)).astype(np.int64)
 
         acc = a_self.copy()
         if moving.any():
-            a_target = np.where(target < lane, ego_acc("left_ahead"), ego_acc("right_ahead"))
+            a_target = np.where(target < lane, sc.ego_acc("left_ahead"), sc.ego_acc("right_ahead"))
             acc = np.where(moving, np.minimum(acc, a_target), acc)
         acc_param = np.clip(acc / self.bounds.acc_max, -1.0, 1.0)
 
-        l_min, l_max = self.bounds.path_length_bounds(vx, target * w - y)
+        l_min, l_max = self.bounds.path_length_bounds(vx, target * w - sc.y)
         l_want = np.clip(np.abs(vx) * rc.lane_change_time, l_min, l_max)
         span = l_max - l_min
         l_param = np.where(span > 1e-9, 2.0 * (l_want - l_min) / np.maximum(span, 1e-9) - 1.0, 0.0)
         return option, np.clip(l_param, -1.0, 1.0), acc_param
+
+    def safe_options(self, obs: np.ndarray) -> np.ndarray:
+        """Per road, which options [B, 3] (LLC, LK, RLC) MOBIL's safety criterion allows on the
+        observation alone: LK always; a change when its lane is on the road and the new follower
+        would brake at most ``max_braking_imposed`` behind the ego (the incentive is not asked).
+        The exploration guard of docs/agent.md ("Extensions beyond the paper") reads it."""
+        sc = self._scene(obs)
+        (ok_l, safe_l, _), (ok_r, safe_r, _) = sc.mobil()
+        return np.stack([ok_l & safe_l, np.ones(len(sc.lane), bool), ok_r & safe_r], axis=1)
 
     def _decide(self, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if obs is None:
@@ -120,3 +93,60 @@ class ObservedRuleDriver(RuleBasedDriver):
             raise ValueError("the scripted hybrid driver has no env; pass one (ObservedRuleDriver(env))")
         return self.decide_from(obs)
 
+
+
+class _Observed:
+    """The 42-number observations [B, 42] decoded into the ego's lane, position and speed and its
+    six SV slots, with the IDM and MOBIL quantities the scripted driver asks of them."""
+
+    def __init__(self, obs: np.ndarray, cfg: Any, rc: Any) -> None:
+        self.obs, self.rc = obs, rc
+        self.lanes, w, self.v_ref = int(cfg["lanes_count"]), float(cfg["lane_width"]), float(cfg["speed_limit"])
+        self.front, self.rear = cfg["observation"]["front_range"], cfg["observation"]["rear_range"]
+        lanes = self.lanes
+        self.lane = (np.rint((obs[:, 0] + 1.0) * 0.5 * (lanes - 1)).astype(np.int64) if lanes > 1
+                     else np.zeros(len(obs), np.int64))
+        self.y = obs[:, 2] * 0.5 * lanes * w + 0.5 * (lanes - 1) * w
+        self.vx, self.vy = obs[:, 4] * 2.0 * self.v_ref, obs[:, 5] * V_LAT
+
+    def slot(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(present, centre distance dx [m], speed along the road [m/s]) of one SV slot."""
+        k, obs = _SLOT[name], self.obs
+        present = obs[:, k] > 0.5
+        dx = np.where(obs[:, k + 1] >= 0, obs[:, k + 1] * self.front, obs[:, k + 1] * self.rear)
+        return present, dx, self.vx + obs[:, k + 4] * self.v_ref
+
+    def ego_acc(self, leader: str) -> np.ndarray:
+        present, dx, v_lead = self.slot(leader)
+        gap = np.where(present, dx, np.inf)
+        return idm_acceleration(self.vx, self.v_ref, gap, np.where(present, self.vx - v_lead, 0.0), self.rc.delta,
+                                self.v_ref)
+
+    def follower_acc(self, follower: str, leader_dx: np.ndarray | None, leader_v: np.ndarray | None) -> np.ndarray:
+        """IDM acceleration of the SV in ``follower``'s slot behind a leader at ``leader_dx`` from
+        the ego (None: the ego itself); 0 where the slot is empty."""
+        present, dx, v = self.slot(follower)
+        lead_dx = np.zeros_like(dx) if leader_dx is None else leader_dx
+        lead_v = self.vx if leader_v is None else leader_v
+        gap = np.where(np.isfinite(lead_dx), lead_dx - dx, np.inf)
+        acc = idm_acceleration(v, v, gap, v - lead_v, self.rc.delta, self.v_ref)
+        return np.where(present, acc, 0.0)
+
+    def mobil(self) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
+        """Per side (left, right): (the lane exists, MOBIL's safety criterion holds, MOBIL's
+        incentive gain [m/s^2])."""
+        rc, lane = self.rc, self.lane
+        a_self = self.ego_acc("ahead")
+        ahead_p, ahead_dx, ahead_v = self.slot("ahead")
+        old_fol_a = self.follower_acc("behind", None, None)
+        old_fol_pred_a = self.follower_acc("behind", np.where(ahead_p, ahead_dx, np.inf), ahead_v)
+        out = []
+        for side, lead, fol in ((-1, "left_ahead", "left_behind"), (1, "right_ahead", "right_behind")):
+            ok = (lane + side >= 0) & (lane + side < self.lanes)
+            new_p, new_dx, new_v = self.slot(lead)
+            new_fol_a = self.follower_acc(fol, np.where(new_p, new_dx, np.inf), new_v)
+            new_fol_pred_a = self.follower_acc(fol, None, None)
+            safe = new_fol_pred_a >= -rc.max_braking_imposed
+            gain = self.ego_acc(lead) - a_self + rc.politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
+            out.append((ok, safe, gain))
+        return tuple(out)
