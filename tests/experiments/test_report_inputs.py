@@ -11,6 +11,7 @@ import pytest
 from _cli import one_line_error
 from hpamoec.cli import main
 from hpamoec.experiments import report
+from hpamoec.experiments.report.figures import training_curves
 
 
 @pytest.mark.parametrize("value, needle", [
@@ -69,10 +70,10 @@ def test_damaged_episodes_csv_is_refused(tmp_path, text, needle):
     run.mkdir()
     (run / "episodes.csv").write_text(text)
     with pytest.raises(ValueError) as exc:
-        report._training_curves({0: run})
+        training_curves({0: run})
     assert str(run / "episodes.csv") in str(exc.value) and needle in str(exc.value)
     (run / "episodes.csv").write_text(EPISODES)
-    assert len(report._training_curves({0: run})["reward"]) == 1  # intact: one curve
+    assert len(training_curves({0: run})["reward"]) == 1  # intact: one curve
 
 
 @pytest.mark.parametrize("text, needle", [
