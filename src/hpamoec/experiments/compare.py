@@ -91,7 +91,7 @@ def read_claims(report_dir: Path):
 
 def read_settings(report_dir: Path) -> dict[str, Any] | None:
     """A report's ``settings.json``; None for a report made before it was written."""
-    from hpamoec.experiments.report import SETTINGS_FILE
+    from hpamoec.experiments.report.command import SETTINGS_FILE
     from hpamoec.utils.io import read_json
 
     path = report_dir / SETTINGS_FILE
@@ -162,7 +162,7 @@ def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = ()
     """One table per scenario: a row per claim, a column per (label, checkpoint); headed by the
     settings the columns' sweeps differ in, the labels whose settings are unknown and the labels
     whose sweeps have unfinished runs."""
-    from hpamoec.experiments.report import SCENARIO_TITLES
+    from hpamoec.experiments.report.tables import SCENARIO_TITLES
     from hpamoec.experiments.stats import CLAIMS
 
     blocks = []
@@ -207,10 +207,11 @@ def verdicts_markdown(rows: Sequence[dict[str, Any]], differ: Sequence[str] = ()
 
 def read_per_seed(report_dir: Path):
     """A report's ``per_seed.csv``, checked for the columns this command reads and each value as
-    the report checks an evaluation CSV's (:func:`hpamoec.experiments.report.read_table`): a
+    the report checks an evaluation CSV's (:func:`hpamoec.experiments.report.inputs.read_table`): a
     number within its range, and measured, except ``NL``, which is empty (NaN) where the seed's
-    evaluation CSV is from before NL_crossings (report.legacy_nl)."""
-    from hpamoec.experiments.report import CI_METRICS, EVAL_RANGES, TABLE_METRICS, legacy_nl, read_table
+    evaluation CSV is from before NL_crossings (report/inputs.py legacy_nl)."""
+    from hpamoec.experiments.report.inputs import EVAL_RANGES, legacy_nl, read_table
+    from hpamoec.experiments.report.tables import CI_METRICS, TABLE_METRICS
 
     path = report_dir / "per_seed.csv"
     if not path.is_file():
@@ -243,7 +244,7 @@ def pair_rows(tables: Sequence[tuple[str, Any]]) -> list[dict[str, Any]]:
     difference from the same seed's first column (NaN in the first column, or where that seed
     has no first-column value). ``tables``: ``(label, its report's per_seed.csv)`` per column."""
     from hpamoec.agents.methods import METHODS
-    from hpamoec.experiments.report import CI_METRICS
+    from hpamoec.experiments.report.tables import CI_METRICS
 
     rows = []
     for scenario in BASE_SCENARIOS:
@@ -269,7 +270,7 @@ def _tables(rows: Sequence[dict[str, Any]], intro: str, keys: tuple[str, ...], r
     """Per scenario and metric, a table: a row per key (the row fields ``keys``, a method first), a
     column per (label, checkpoint), then a Δ column per later one. ``render(metric, got)`` gives a
     row's cells from its row per column (None where that column has none)."""
-    from hpamoec.experiments.report import CI_METRICS, SCENARIO_TITLES, TABLE_COLUMNS, plain_label
+    from hpamoec.experiments.report.tables import CI_METRICS, SCENARIO_TITLES, TABLE_COLUMNS, plain_label
 
     heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
     key_heads = {"method": "method", "run_seed": "seed"}
@@ -299,7 +300,7 @@ def _tables(rows: Sequence[dict[str, Any]], intro: str, keys: tuple[str, ...], r
 def pairs_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """Per scenario and metric: a row per method and seed, the value per column, then each
     column's difference from the first."""
-    from hpamoec.experiments.report import fmt_metric
+    from hpamoec.experiments.report.tables import fmt_metric
 
     def cells(metric: str, got: list[Any]) -> list[str]:
         values = ["–" if r is None else fmt_metric(r["value"], metric) for r in got]
@@ -315,7 +316,7 @@ def metric_rows(tables: Sequence[tuple[str, Any]]) -> list[dict[str, Any]]:
     and the paired difference from the first column (NaN in the first column itself); ``tables``
     as :func:`pair_rows`'s."""
     from hpamoec.agents.methods import METHODS
-    from hpamoec.experiments.report import CI_METRICS
+    from hpamoec.experiments.report.tables import CI_METRICS
     from hpamoec.experiments.stats import mean_ci, paired_difference
 
     rows = []
@@ -349,7 +350,7 @@ def metric_rows(tables: Sequence[tuple[str, Any]]) -> list[dict[str, Any]]:
 def metrics_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """Per scenario and metric: a row per method, mean [CI] per column, then each column's
     paired difference from the first."""
-    from hpamoec.experiments.report import fmt_metric
+    from hpamoec.experiments.report.tables import fmt_metric
 
     def cells(metric: str, got: list[Any]) -> list[str]:
         means, deltas = [], []

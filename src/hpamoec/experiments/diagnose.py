@@ -115,7 +115,7 @@ MEASURES = {"options": option_usage, "saturation": critic_saturation}
 
 def _runs(runs_dir: Path, seeds: Sequence[int]) -> list[tuple[str, int, Path]]:
     """``(method, seed, run_dir)`` of the HPA-family runs in ``runs_dir`` with one of ``seeds``."""
-    from hpamoec.experiments.report import discover_runs
+    from hpamoec.experiments.report.inputs import discover_runs
 
     family = hpa_family()
     found = discover_runs(runs_dir)  # FileNotFoundError naming a missing folder

@@ -115,7 +115,7 @@ def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str,
     ``{"runs": [...], "skipped": [...], "files": n, "kept": [...]}``. A DEST holding an earlier
     export must be of the same sweep (``sweep.COMPARABLE_KEYS``); its runs this export does not
     write are kept and listed (``kept``), never silently mixed in."""
-    from hpamoec.experiments.report import discover_runs, read_table
+    from hpamoec.experiments.report.inputs import discover_runs, read_table
     from hpamoec.experiments.sweep import SWEEP_FILE, comparable_diff, is_finished, load_settings
     from hpamoec.utils.runlog import describe_diff
 
