@@ -83,7 +83,7 @@ def test_pinned_share_per_parameter_by_hand():
 
 def test_every_health_signal_is_range_checked_by_the_report():
     """A signal added to core.training_health (or the SB3 twin) must be declared where the report
-    checks progress.csv (experiments/report.py PROGRESS_RANGES), or a damaged value would pass."""
+    checks progress.csv (experiments/report/inputs.py PROGRESS_RANGES), or a damaged value would pass."""
     from hpamoec.experiments.report import HEALTH_SIGNALS, PROGRESS_RANGES
 
     obs = torch.ones(4, ToyParamEnv().observation_space.shape[0])
