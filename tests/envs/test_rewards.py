@@ -6,6 +6,10 @@ import numpy as np
 import pytest
 
 from hpamoec.envs.rewards import (
+    GEN_TERMS,
+    SAFE_TERMS,
+    SV_ACC_BOUND,
+    TERMS,
     objective_ranges,
     r_base_range,
     reward_terms,
@@ -79,3 +83,35 @@ def test_low_speed_term_saturates_for_a_reversing_ego():
     assert terms(speed=2.5)["low_speed"] == pytest.approx(-0.5)
     assert terms(speed=-3.0)["low_speed"] == -1.0
     assert terms(speed=-3.0)["speed"] == 0.0
+
+
+@pytest.mark.parametrize("acc_max", [1.0, 2.5, 3.0, 5.0])
+def test_objective_ranges_are_the_sums_of_the_declared_term_ranges(acc_max):
+    """By hand (the module table): R_safe = unsafe + ttc in [-10 + 0, 0 + 0.5]; R_gen = speed +
+    low_speed + comfort_steer + comfort_acc + interaction in [0 - 1 - 0.5 - 0.5 - 0.1 * 6 * 6 / acc_max, 1]
+    (six SV slots, |acc| capped at 6 m/s^2). Exactly the numbers the env normalised by before the
+    ranges were derived from the terms."""
+    rng = objective_ranges(acc_max)
+    assert rng.tolist() == [[-10.0, 0.5], [-1.0 - 1.0 - 0.1 * 6 * SV_ACC_BOUND / acc_max, 1.0]]
+    assert rng[1, 0] == pytest.approx(-2.0 - 3.6 / acc_max, abs=1e-12)
+    assert SAFE_TERMS == ("unsafe", "ttc")
+    assert GEN_TERMS == ("speed", "low_speed", "comfort_steer", "comfort_acc", "interaction")
+    # each term reaches both ends of its own range: the worst state and the best one of the module table
+    worst = reward_terms(unsafe=np.ones(1), ttc=np.zeros(1), speed=np.zeros(1), steering=np.full(1, 9.0),
+                         acceleration=np.full(1, 9.0), sv_abs_acc_sum=np.full(1, 6 * SV_ACC_BOUND),
+                         **{**BASE, "acc_max": acc_max})
+    best = reward_terms(unsafe=np.zeros(1), ttc=np.full(1, np.inf), speed=np.full(1, 18.0), steering=np.zeros(1),
+                        acceleration=np.zeros(1), sv_abs_acc_sum=np.zeros(1), **{**BASE, "acc_max": acc_max})
+    for k, term in TERMS.items():
+        assert (worst[k][0], best[k][0]) == pytest.approx(term.range(acc_max), abs=1e-12), k
+
+
+def test_every_term_reward_terms_returns_is_declared():
+    assert set(terms()) == set(TERMS)
+
+
+def test_a_term_without_a_declared_range_is_refused():
+    t = {k: np.array([v]) for k, v in terms().items()}
+    t["lane_keeping"] = np.array([0.3])  # computed, but not in TERMS: no objective, no range
+    with pytest.raises(ValueError, match=r"\['lane_keeping'\] have no declared objective and range"):
+        vector_reward(t, normalize=True)

@@ -4,7 +4,9 @@ Every term is kept separately (``info["rewards"]``); the vector reward ``[R_safe
 built from them; the scalarisation ``R_base = omega . [R_safe, R_gen]`` is a wrapper
 (:mod:`hpamoec.envs.wrappers`).
 
-Bounds (used for the [0, 1] normalisation, on by default, and for AR; docs/mdp.md):
+Bounds (used for the [0, 1] normalisation, on by default, and for AR; docs/mdp.md): each term
+declares its objective and its attainable range in :data:`TERMS`; the objective ranges are the sums
+of their terms' ranges (:func:`objective_ranges`), never written down a second time.
 
 ==============  ===============  ==========================================================
 term            range            formula
@@ -18,31 +20,55 @@ comfort_acc     [-0.5, 0]        -0.5 sat_[0,1](|acc| / acc_max)
 interaction     [-1.2, 0]        -0.1 sum_{n<=6} min(|acc_n^SV|, 6) / acc_max, crashed SVs left out
 ==============  ===============  ==========================================================
 
-R_safe in [-10, 0.5]; R_gen = speed + low_speed + comfort_* + interaction in [-3.2, 1].
+R_safe in [-10, 0.5]; R_gen = speed + low_speed + comfort_* + interaction in [-3.2, 1] (at acc_max = 3).
 """
 
 from __future__ import annotations
 
-from typing import Mapping
+from dataclasses import dataclass
+from typing import Callable, Mapping
 
 import numpy as np
 
-SAFE_TERMS = ("unsafe", "ttc")
-GEN_TERMS = ("speed", "low_speed", "comfort_steer", "comfort_acc", "interaction")
-TERM_NAMES = SAFE_TERMS + GEN_TERMS
-
 SV_ACC_BOUND = 6.0  # [m/s^2] IDM's ACC_MAX: |acc| of an SV never exceeds it
-R_SAFE_RANGE = (-10.0, 0.5)
+OBJECTIVES = ("R_safe", "R_gen")  # the vector reward's entries, in order
 
 
-def r_gen_range(acc_max: float) -> tuple[float, float]:
-    """Attainable range of R_gen (the interaction term depends on acc_max)."""
-    return (-1.0 - 1.0 - 0.1 * 6 * SV_ACC_BOUND / acc_max, 1.0)
+@dataclass(frozen=True)
+class RewardTerm:
+    """A named reward term's declaration: the objective it adds to and its attainable range."""
+
+    objective: str  # one of OBJECTIVES
+    range: Callable[[float], tuple[float, float]]  # acc_max [m/s^2] -> (lo, hi); only R_int's depends on it
+
+
+#: Every reward term, in the order the objectives sum them (docs/architecture.md, "How to add a
+#: reward term"). The formulas are :func:`reward_terms`'; a term it returns that is missing here is
+#: refused by :func:`vector_reward`.
+TERMS: dict[str, RewardTerm] = {
+    "unsafe": RewardTerm("R_safe", lambda acc_max: (-10.0, 0.0)),
+    "ttc": RewardTerm("R_safe", lambda acc_max: (0.0, 0.5)),
+    "speed": RewardTerm("R_gen", lambda acc_max: (0.0, 1.0)),
+    "low_speed": RewardTerm("R_gen", lambda acc_max: (-1.0, 0.0)),
+    "comfort_steer": RewardTerm("R_gen", lambda acc_max: (-0.5, 0.0)),
+    "comfort_acc": RewardTerm("R_gen", lambda acc_max: (-0.5, 0.0)),
+    "interaction": RewardTerm("R_gen", lambda acc_max: (-0.1 * 6 * SV_ACC_BOUND / acc_max, 0.0)),  # 6 SV slots
+}
+SAFE_TERMS = tuple(k for k, t in TERMS.items() if t.objective == "R_safe")
+GEN_TERMS = tuple(k for k, t in TERMS.items() if t.objective == "R_gen")
+TERM_NAMES = SAFE_TERMS + GEN_TERMS
+_BY_OBJECTIVE = (SAFE_TERMS, GEN_TERMS)
+if set(TERM_NAMES) != set(TERMS):
+    raise ValueError(f"hpamoec.envs.rewards.TERMS: every term's objective must be one of {OBJECTIVES}")
 
 
 def objective_ranges(acc_max: float) -> np.ndarray:
-    """[[lo, hi] of R_safe], [lo, hi] of R_gen]] (2 x 2)."""
-    return np.array([R_SAFE_RANGE, r_gen_range(acc_max)], dtype=np.float64)
+    """[[lo, hi] of R_safe], [lo, hi] of R_gen]] (2 x 2): the sums of the terms' ranges."""
+    out = np.zeros((2, 2), dtype=np.float64)
+    for i, names in enumerate(_BY_OBJECTIVE):
+        ranges = [TERMS[k].range(acc_max) for k in names]
+        out[i] = (sum(lo for lo, _ in ranges), sum(hi for _, hi in ranges))
+    return out
 
 
 def reward_ranges(acc_max: float, normalize: bool) -> np.ndarray:
@@ -107,6 +133,10 @@ def vector_reward(terms: Mapping[str, np.ndarray], normalize: bool = False, acc_
     """[R_safe, R_gen] as float32 [B, 2]; with ``normalize`` each mapped onto [0, 1] by its
     attainable range, (r - lo) / (hi - lo); ``on_road`` (bool [B], only with ``normalize``): the
     authors' on-road factor, both normalised objectives multiplied by it (0 off the road)."""
+    undeclared = [k for k in terms if k not in TERMS]
+    if undeclared:
+        raise ValueError(f"vector_reward: reward term(s) {undeclared} have no declared objective and range "
+                         "(hpamoec.envs.rewards.TERMS)")
     r_safe = sum(terms[k] for k in SAFE_TERMS)
     r_gen = sum(terms[k] for k in GEN_TERMS)
     r = np.stack([r_safe, r_gen], axis=-1)
