@@ -503,8 +503,9 @@ def test_cross_engine_rule_driver_metrics_agree():
 
 @pytest.mark.parametrize("hz, ticks", [(0.2, 75), (0.1, 150), (1.0, 15)])
 def test_native_env_steps_the_ticks_of_our_env_per_decision(hz, ticks):
-    """One helper (hpamoec.envs.config.decision_ticks) for both engines: at 0.2 Hz a decision is
-    15 / 0.2 = 75 ticks of 15 Hz, where ``15 // 0.2`` gave 74 (0.2 is not exact in binary)."""
+    """One helper (hpamoec.envs.config.ticks_per_decision, rounding with decision_ticks) for both
+    engines: at 0.2 Hz a decision is 15 / 0.2 = 75 ticks of 15 Hz, where ``15 // 0.2`` gave 74 (0.2
+    is not exact in binary)."""
     from hpamoec.envs.config import decision_ticks, resolve_config, ticks_per_decision
 
     assert 15 // 0.2 == 74.0 and decision_ticks(15, hz) == ticks
@@ -517,3 +518,30 @@ def test_native_env_steps_the_ticks_of_our_env_per_decision(hz, ticks):
     assert native.steps - before == ticks
     assert ticks_per_decision(resolve_config({"policy_frequency": hz})) == ticks  # our engine's
     env.close()
+
+
+def test_native_env_deciding_every_tick_is_our_mdp_tick_for_tick():
+    """The continuous mode with ``action.decide_every_tick`` (SAC-C's setting): the native env steps
+    one tick a decision and truncates at ``duration`` of simulated time, as our MDP on highway-env's
+    road does, with the same observations, rewards and reward terms to the bit (both engines step
+    through hpamoec.envs.core's DecisionTicks, step_reward_terms and step_rewards). Before, the
+    native env stepped 15 ticks a decision whatever the config said, and ended after 4 decisions."""
+    from hpamoec.envs.highway_engine import PaperHighwayEnv
+
+    native = PaperHighwayEnv(config={"duration": 4, "reward": {"mode": "vector"}, "action": {
+        "type": "HybridParameterizedAction", "mode": "continuous", "decide_every_tick": True}})
+    ours = make_env({"duration": 4.0, "action": {"type": "continuous", "decide_every_tick": True}})
+    native.reset(seed=7)
+    ours.reset(seed=7)
+    rng = np.random.default_rng(0)
+    for k in range(60):  # 4 s of 15 Hz ticks
+        a = np.array([0.0, rng.uniform(-0.5, 0.5)], np.float32)  # straight on, speeding up and slowing down
+        before = native.steps
+        o1, r1, t1, tr1, i1 = native.step(a)
+        o2, r2, t2, tr2, i2 = ours.step(a)
+        assert native.steps - before == 1
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        assert i1["rewards"] == i2["rewards"]
+        assert (t1, tr1) == (t2, tr2) == (False, k == 59)
+    assert i1["metrics"] == i2["metrics"]

@@ -261,8 +261,8 @@ def ticks_per_decision(cfg: Mapping[str, Any]) -> int:
 
 def decision_ticks(simulation_frequency: float, policy_frequency: float) -> int:
     """Simulation ticks between two decisions, rounded: 15 Hz / 0.2 Hz = 75 (``15 // 0.2`` would
-    give 74, since 0.2 is not exact in binary). Both engines step by it (ours, and the highway-env
-    engine's ``PaperHighwayEnv``)."""
+    give 74, since 0.2 is not exact in binary). Both engines step by :func:`ticks_per_decision`,
+    which rounds with it (HighwayMDP, and the highway-env engine's ``PaperHighwayEnv``)."""
     return int(round(simulation_frequency / policy_frequency))
 
 

@@ -1,6 +1,12 @@
 """The MDP for B roads at once: one :class:`~hpamoec.sim.TrafficSim`, one action mode, the
 observation, the named reward terms and the episode metrics. The single env and the vector env
 are thin Gymnasium faces over this class.
+
+One decision step is declared here once, for every engine: :class:`DecisionTicks` (what the step
+gathers tick by tick), :func:`step_reward_terms` (the reward inputs read from the traffic state)
+and :func:`step_rewards` (the vector reward and R_base). :class:`HighwayMDP` steps any traffic
+source through them; the highway-env-native ``PaperHighwayEnv``
+(:mod:`hpamoec.envs.highway_engine.native`) steps highway-env's own env through them.
 """
 
 from __future__ import annotations
@@ -43,10 +49,8 @@ class HighwayMDP:
         self.ticks = ticks_per_decision(self.cfg)
         self.dt = 1.0 / float(self.cfg["simulation_frequency"])
         rew = self.cfg["reward"]
-        self.weights = np.asarray(rew["weights"], dtype=np.float64)
-        self.normalize = bool(rew["normalize"])
-        self.on_road_factor = bool(rew["on_road_factor"])
-        self.metrics = EpisodeMetrics(self.B, r_base_range(tuple(self.weights), self.action_mode.acc_max, self.normalize))
+        self.metrics = EpisodeMetrics(self.B, r_base_range(tuple(np.asarray(rew["weights"], dtype=np.float64)),
+                                                           self.action_mode.acc_max, bool(rew["normalize"])))
         self.steps = np.zeros(self.B, dtype=np.int64)
         self.last_steering = np.zeros(self.B)
         self.last_acc = np.zeros(self.B)
@@ -90,84 +94,30 @@ class HighwayMDP:
         parsed = self.action_mode.parse(action, batched)
         sim = self.sim
         self.action_mode.decide(parsed, sim)
-        alive = ~(sim.crashed | sim.offroad)
-        # Leaving the road on ANY tick of the step counts (docs/mdp.md): the simulators' off-road
-        # flag describes the current tick only, so a trip off the road and back within one
-        # decision step would otherwise go unpenalised.
-        offroad = sim.offroad.copy()
-        steer_abs = np.zeros(self.B)
-        acc_abs = np.zeros(self.B)
-        n = np.zeros(self.B)
+        ticks = DecisionTicks(sim.crashed, sim.offroad)
         for _ in range(self.ticks):
             steer, acc = self.action_mode.command(sim)
             steer = np.asarray(steer, dtype=np.float64)
             acc = np.asarray(acc, dtype=np.float64)
             sim.step(steer, acc, ego_target_lane=self.action_mode.target_lane())
             lane = sim.lane[:, 0]
-            m = alive.astype(np.float64)
-            self.metrics.add_tick(alive, sim.speed[:, 0], steer, acc, (lane != self._prev_lane).astype(np.float64))
+            ticks.add(self.metrics, steer, acc, sim.speed[:, 0], (lane != self._prev_lane).astype(np.float64),
+                      sim.crashed, sim.offroad)
             self._prev_lane = lane.copy()
-            steer_abs += m * np.abs(steer)
-            acc_abs += m * np.abs(acc)
-            n += m
             self.last_steering, self.last_acc = steer, acc
-            offroad |= sim.offroad
-            alive = alive & ~(sim.crashed | sim.offroad)
-        self.offroad_step = offroad
+        offroad = self.offroad_step = ticks.offroad
         self.action_mode.track(sim)  # lane-change events and the settled lane: once a decision step
-        self.metrics.add_settled(alive, settled_lane(sim.lane[:, 0], sim.y[:, 0], self.cfg["lane_width"]))
-        n = np.maximum(n, 1.0)
+        self.metrics.add_settled(ticks.alive, settled_lane(sim.lane[:, 0], sim.y[:, 0], self.cfg["lane_width"]))
         obs = self.observe()
-        terms = self._reward_terms(steer_abs / n, acc_abs / n)
-        # the rewards every method sees (normalised by default, docs/mdp.md); R_base and AR from the same
-        reward = vector_reward(terms, normalize=self.normalize, acc_max=self.action_mode.acc_max,
-                               on_road=~offroad if self.on_road_factor else None)
-        r64 = reward.astype(np.float64)
-        r_base = r64[:, 0] * self.weights[0] + r64[:, 1] * self.weights[1]  # elementwise: bit-identical for any B
-        unsafe = sim.crashed | offroad
+        steer_mean, acc_mean = ticks.means()
+        terms = step_reward_terms(sim, self._neighbours, sim.crashed | offroad, steer_mean, acc_mean, self.cfg)
+        reward, r64, r_base = step_rewards(terms, self.cfg, offroad)
         self.metrics.add_step(r64, r_base, sim.crashed, offroad)
         self.steps += 1
-        terminated = unsafe.copy()
+        terminated = sim.crashed | offroad
         data_end = sim.truncated  # None, or [B]: the source's data ran out (HighD replay)
         truncated = (~terminated) & ((sim.time >= self.cfg["duration"] - 1e-9) | (False if data_end is None else data_end))
         return obs, reward, terminated, truncated, terms
-
-    def _reward_terms(self, steer_abs: np.ndarray, acc_abs: np.ndarray) -> dict[str, np.ndarray]:
-        sim, nb = self.sim, self._neighbours
-        rows = np.arange(self.B)
-        front = nb[:, 0]
-        has_front = front >= 0
-        fi = np.where(has_front, front, 0)
-        lengths = sim.length  # None (every vehicle VEHICLE_LENGTH long), or the real lengths [B, N] (HighD)
-        half = VEHICLE_LENGTH if lengths is None else 0.5 * (lengths[rows, fi] + lengths[:, 0])
-        gap = wrap_gap_array(sim.x[rows, fi] - sim.x[:, 0], sim.config.road_length) - half  # bumper to bumper
-        gap = np.where(has_front, gap, np.inf)
-        closing = sim.speed[:, 0] * np.cos(sim.heading[:, 0]) - sim.speed[rows, fi] * np.cos(sim.heading[rows, fi])
-        ttc = time_to_collision(gap, np.where(has_front, closing, 0.0))
-        present = nb >= 0
-        slots = np.where(present, nb, 0)
-        # A crashed SV brakes with a = -v (highway-env's clip_actions), which is no reaction to the
-        # ego: it does not enter R_int; every other |acc_n| is capped at IDM's ACC_MAX so that
-        # the term keeps its documented bound with recorded (HighD) accelerations too.
-        crashed_sv = sim.vehicle_crashed  # None (the source's SVs never crash: a replay), or [B, N]
-        if crashed_sv is not None:
-            present = present & ~crashed_sv[rows[:, None], slots]
-        sv_acc = np.minimum(np.abs(sim.acceleration[rows[:, None], slots]), SV_ACC_BOUND)
-        sv_abs_acc_sum = (present * sv_acc).sum(axis=1)
-        a = self.cfg["action"]
-        return reward_terms(
-            unsafe=(sim.crashed | self.offroad_step),
-            ttc=ttc,
-            speed=sim.speed[:, 0],
-            steering=steer_abs,
-            acceleration=acc_abs,
-            sv_abs_acc_sum=sv_abs_acc_sum,
-            target_speed=self.cfg["speed_limit"],
-            low_speed=self.cfg["reward"]["low_speed"],
-            ttc_max=self.cfg["reward"]["ttc_max"],
-            steering_max=a["steering_max"],
-            acc_max=a["acc_max"],
-        )
 
     def render_road(self, road: int = 0) -> np.ndarray:
         """Top-down RGB frame [H, W, 3] of one road: lanes, SVs, the ego, its guiding path, speed."""
@@ -188,6 +138,99 @@ class HighwayMDP:
 
     def finish(self, roads: np.ndarray) -> dict[str, np.ndarray]:
         return self.metrics.finish(roads, self.dt)
+
+
+# ------------------------------------------------------------------------------------------------
+# One decision step's sums and rewards: HighwayMDP.step and the highway-env-native PaperHighwayEnv
+# (hpamoec.envs.highway_engine.native) both step through these, so the two engines define the step
+# and the reward inputs once.
+# ------------------------------------------------------------------------------------------------
+class DecisionTicks:
+    """What one decision step gathers over its ticks (docs/mdp.md), B roads: the per-tick episode
+    metrics and the mean |steering| and |acceleration| of the ticks a road began alive (not yet
+    crashed nor off the road), and whether its ego left the road on ANY tick -- the simulators'
+    off-road flag describes the current tick only, so a trip off the road and back within one
+    decision step would otherwise go unpenalised."""
+
+    def __init__(self, crashed: np.ndarray, offroad: np.ndarray):
+        """``crashed``, ``offroad``: bool [B], the state the decision step starts from."""
+        self.alive = ~(crashed | offroad)
+        self.offroad = np.array(offroad, dtype=bool)
+        self.steer_abs = np.zeros(len(self.alive))
+        self.acc_abs = np.zeros(len(self.alive))
+        self.n = np.zeros(len(self.alive))
+
+    def add(self, metrics: EpisodeMetrics, steer: np.ndarray, acc: np.ndarray, speed: np.ndarray,
+            lane_changed: np.ndarray, crashed: np.ndarray, offroad: np.ndarray) -> None:
+        """One tick: the ego's command (steering [rad], acceleration [m/s^2]) and, after the tick, its
+        speed, whether its lane changed (1.0 / 0.0) and the crashed and off-road flags, all [B]."""
+        metrics.add_tick(self.alive, speed, steer, acc, lane_changed)
+        m = self.alive.astype(np.float64)
+        self.steer_abs += m * np.abs(steer)
+        self.acc_abs += m * np.abs(acc)
+        self.n += m
+        self.offroad |= offroad
+        self.alive = self.alive & ~(crashed | offroad)
+
+    def means(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean |steering| and |acceleration| over the ticks each road began alive (0 with none)."""
+        n = np.maximum(self.n, 1.0)
+        return self.steer_abs / n, self.acc_abs / n
+
+
+def step_reward_terms(state: Any, neighbours: np.ndarray, unsafe: np.ndarray, steering: np.ndarray,
+                      acceleration: np.ndarray, cfg: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """Every named reward term [B] at the end of a decision step (:func:`~hpamoec.envs.rewards.reward_terms`).
+
+    ``state``: the traffic state, arrays [B, N] with the ego in slot 0 (``x, heading, speed,
+    acceleration``, ``length`` or None: all VEHICLE_LENGTH long, ``vehicle_crashed`` or None: no SV
+    ever crashes, and ``config.road_length``, infinite for an open road); ``neighbours``: int
+    [B, 6] SV slots (-1 = none), the nearest ahead in the ego's lane first; ``unsafe``: bool [B]
+    (a crash, or off the road on some tick); ``steering``, ``acceleration``: the step's mean
+    |command| (:meth:`DecisionTicks.means`); ``cfg``: the resolved env config.
+    """
+    nb = neighbours
+    rows = np.arange(len(nb))
+    front = nb[:, 0]
+    has_front = front >= 0
+    fi = np.where(has_front, front, 0)
+    lengths = state.length  # None (every vehicle VEHICLE_LENGTH long), or the real lengths [B, N] (HighD)
+    half = VEHICLE_LENGTH if lengths is None else 0.5 * (lengths[rows, fi] + lengths[:, 0])
+    gap = wrap_gap_array(state.x[rows, fi] - state.x[:, 0], state.config.road_length) - half  # bumper to bumper
+    gap = np.where(has_front, gap, np.inf)
+    closing = state.speed[:, 0] * np.cos(state.heading[:, 0]) - state.speed[rows, fi] * np.cos(state.heading[rows, fi])
+    ttc = time_to_collision(gap, np.where(has_front, closing, 0.0))
+    present = nb >= 0
+    slots = np.where(present, nb, 0)
+    # A crashed SV brakes with a = -v (highway-env's clip_actions), which is no reaction to the
+    # ego: it does not enter R_int; every other |acc_n| is capped at IDM's ACC_MAX so that
+    # the term keeps its documented bound with recorded (HighD) accelerations too.
+    crashed_sv = state.vehicle_crashed  # None (the source's SVs never crash: a replay), or [B, N]
+    if crashed_sv is not None:
+        present = present & ~crashed_sv[rows[:, None], slots]
+    sv_acc = np.minimum(np.abs(state.acceleration[rows[:, None], slots]), SV_ACC_BOUND)
+    sv_abs_acc_sum = (present * sv_acc).sum(axis=1)
+    a, r = cfg["action"], cfg["reward"]
+    return reward_terms(
+        unsafe=unsafe, ttc=ttc, speed=state.speed[:, 0], steering=steering, acceleration=acceleration,
+        sv_abs_acc_sum=sv_abs_acc_sum, target_speed=cfg["speed_limit"], low_speed=r["low_speed"],
+        ttc_max=r["ttc_max"], steering_max=a["steering_max"], acc_max=a["acc_max"],
+    )
+
+
+def step_rewards(terms: Mapping[str, np.ndarray], cfg: Mapping[str, Any],
+                 offroad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(reward, reward64, r_base)`` of a decision step: the rewards every method sees, float32
+    [B, 2] ``[R_safe, R_gen]`` (normalised by default, with the authors' on-road factor when
+    ``reward.on_road_factor``; docs/mdp.md), the same in float64, and R_base = omega . reward [B]
+    from them (elementwise, so bit-identical for any B). ``offroad``: bool [B], off the road on
+    some tick of the step."""
+    rew = cfg["reward"]
+    reward = vector_reward(terms, normalize=bool(rew["normalize"]), acc_max=float(cfg["action"]["acc_max"]),
+                           on_road=~offroad if rew["on_road_factor"] else None)
+    r64 = reward.astype(np.float64)
+    w = np.asarray(rew["weights"], dtype=np.float64)
+    return reward, r64, r64[:, 0] * w[0] + r64[:, 1] * w[1]
 
 
 def mdp_core(env: Any, needed_by: str = "this") -> HighwayMDP:

@@ -13,7 +13,10 @@
   both, with the paper's scenario (:mod:`.scene`: our spawning and density upkeep on highway-env's
   road), termination on collision or road departure, the paper's reward terms
   (:mod:`hpamoec.envs.rewards`: ``info["rewards"]``; reward R_base, or ``[R_safe, R_gen]`` with
-  ``config["reward"]["mode"] = "vector"``) and the episode metrics in ``info["metrics"]``.
+  ``config["reward"]["mode"] = "vector"``) and the episode metrics in ``info["metrics"]``. Its
+  decision step is HighwayMDP's: the same ticks per decision, per-tick sums and reward inputs
+  (:class:`~hpamoec.envs.core.DecisionTicks`, :func:`~hpamoec.envs.core.step_reward_terms`,
+  :func:`~hpamoec.envs.core.step_rewards`), read from arrays built from the road (:func:`road_arrays`).
 
 highway-env's ``action_factory`` / ``observation_factory`` only know their own type names.
 ``PaperHighwayEnv.define_spaces`` knows ours; for any other highway-env env call
@@ -35,12 +38,12 @@ from highway_env.envs.highway_env import HighwayEnv
 from highway_env.vehicle.kinematics import Vehicle
 
 from hpamoec.envs.actions import make_action_mode
-from hpamoec.envs.config import decision_ticks
 from hpamoec.envs.config import default_config as hpamoec_default_config
-from hpamoec.envs.config import resolve_config
+from hpamoec.envs.config import resolve_config, ticks_per_decision
+from hpamoec.envs.core import DecisionTicks, step_reward_terms, step_rewards
 from hpamoec.envs.metrics import EpisodeMetrics, settled_lane
 from hpamoec.envs.observation import OBS_DIM, observe
-from hpamoec.envs.rewards import SV_ACC_BOUND, r_base_range, reward_ranges, reward_terms, time_to_collision, vector_reward
+from hpamoec.envs.rewards import r_base_range, reward_ranges
 
 from . import engine_config_from
 from .scene import RoadScene, neighbour_slots
@@ -57,10 +60,27 @@ class _OpenRoad:
 
 
 class _Arrays:
-    """A one-road, TrafficSim-like snapshot ([1, n] arrays) for our observation and action code."""
+    """A one-road, TrafficSim-like snapshot ([1, n] arrays) for our observation, action and reward code."""
 
     config = _OpenRoad()
     num_roads = 1
+    length = None  # every vehicle is VEHICLE_LENGTH (highway-env's Vehicle.LENGTH) long
+
+
+def road_arrays(ego: Vehicle, road) -> _Arrays:
+    """The road's vehicles as [1, n] arrays, ``ego`` first (slot 0): ``vehicles`` (the list),
+    ``x, y, heading, speed, acceleration, lane, vehicle_crashed``."""
+    vehicles = [ego] + [v for v in road.vehicles if v is not ego]
+    a = _Arrays()
+    a.vehicles = vehicles
+    a.x = np.array([[v.position[0] for v in vehicles]])
+    a.y = np.array([[v.position[1] for v in vehicles]])
+    a.heading = np.array([[float(v.heading) for v in vehicles]])
+    a.speed = np.array([[float(v.speed) for v in vehicles]])
+    a.lane = np.array([[v.lane_index[2] for v in vehicles]], dtype=np.int64)
+    a.acceleration = np.array([[float(v.action["acceleration"]) for v in vehicles]])
+    a.vehicle_crashed = np.array([[bool(v.crashed) for v in vehicles]])
+    return a
 
 
 class _EgoView:
@@ -201,20 +221,12 @@ class PaperStateObservation(ObservationType):
     def snapshot(self) -> _Arrays:
         """[1, n] arrays of the road's vehicles, the observer first (slot 0)."""
         ego, road = self.observer_vehicle, self.env.road
-        vehicles = [ego] + [v for v in road.vehicles if v is not ego]
+        a = road_arrays(ego, road)
         if self._origin is None or self._origin[0] != id(ego):
             self._origin = (id(ego), float(ego.position[0]))
-        a = _Arrays()
-        a.vehicles = vehicles
-        a.x = np.array([[v.position[0] for v in vehicles]])
-        a.y = np.array([[v.position[1] for v in vehicles]])
-        a.heading = np.array([[float(v.heading) for v in vehicles]])
-        a.speed = np.array([[float(v.speed) for v in vehicles]])
-        a.lane = np.array([[v.lane_index[2] for v in vehicles]], dtype=np.int64)
-        a.acceleration = np.array([[float(v.action["acceleration"]) for v in vehicles]])
         a.ego_distance = np.array([ego.position[0] - self._origin[1]])
         lanes = len(road.network.graph[ego.lane_index[0]][ego.lane_index[1]])
-        a.neighbours = np.array([neighbour_slots(road, ego, vehicles, lanes, self.front_range, self.rear_range,
+        a.neighbours = np.array([neighbour_slots(road, ego, a.vehicles, lanes, self.front_range, self.rear_range,
                                                  self.neighbours)], dtype=np.int64)
         return a
 
@@ -302,22 +314,22 @@ class PaperHighwayEnv(HighwayEnv):
         self.road = self.scene.road
         self.road.record_history = self.config["show_trajectories"]
         self.controlled_vehicles = [self.scene.ego]
-        acc_max = cfg["action"]["acc_max"]
         self.weights = np.asarray(cfg["reward"]["weights"], dtype=np.float64)
-        self.metrics = EpisodeMetrics(1, r_base_range(tuple(self.weights), acc_max, cfg["reward"]["normalize"]))
+        self.metrics = EpisodeMetrics(1, r_base_range(tuple(self.weights), float(cfg["action"]["acc_max"]),
+                                                      cfg["reward"]["normalize"]))
         self._lane = self.scene.ego.lane_index[2]
-        self._comfort = (0.0, 0.0)
+        self._comfort = (np.zeros(1), np.zeros(1))
         self._offroad_step = False
-        self._terms = None
+        self._step_rewards = None
 
     def _simulate(self, action=None) -> None:
-        """``AbstractEnv._simulate`` plus, after each frame, the density upkeep and the per-tick sums."""
-        frames = decision_ticks(self.config["simulation_frequency"], self.config["policy_frequency"])
+        """``AbstractEnv._simulate`` with our ticks per decision (:func:`~hpamoec.envs.config.ticks_per_decision`)
+        plus, after each frame, the density upkeep and the step's sums (:class:`~hpamoec.envs.core.DecisionTicks`,
+        as HighwayMDP)."""
+        frames = ticks_per_decision(self.mdp_config)
         dt = 1 / self.config["simulation_frequency"]
         ego = self.vehicle
-        alive = not (ego.crashed or not ego.on_road)
-        offroad = not ego.on_road  # on ANY tick of the step (docs/mdp.md), as HighwayMDP
-        steer_abs = acc_abs = n = 0.0
+        ticks = DecisionTicks(np.array([ego.crashed]), np.array([not ego.on_road]))
         for frame in range(frames):
             if action is not None and not self.config["manual_control"] and self.steps % frames == 0:
                 self.action_type.act(action)
@@ -327,70 +339,52 @@ class PaperHighwayEnv(HighwayEnv):
             self.steps += 1
             self.scene.maintain()
             lane = ego.lane_index[2]
-            m = np.array([alive])
-            self.metrics.add_tick(m, np.array([ego.speed]), np.array([steer]), np.array([acc]),
-                                  np.array([float(lane != self._lane)]))
+            ticks.add(self.metrics, np.array([steer]), np.array([acc]), np.array([ego.speed]),
+                      np.array([float(lane != self._lane)]), np.array([ego.crashed]), np.array([not ego.on_road]))
             self._lane = lane
-            if alive:
-                steer_abs, acc_abs, n = steer_abs + abs(steer), acc_abs + abs(acc), n + 1
-            offroad = offroad or not ego.on_road
-            alive = alive and not (ego.crashed or not ego.on_road)
             if frame < frames - 1:
                 self._automatic_rendering()
         self.enable_auto_render = False
         if action is not None:  # lane-change events and the settled lane: once a decision step (envs/core.py)
             self.action_type.mode.track(ego.view)
-        self.metrics.add_settled(np.array([alive]), settled_lane(np.array([self._lane]), np.array([ego.position[1]]),
-                                                                 self.mdp_config["lane_width"]))
-        n = max(n, 1.0)
-        self._comfort = (steer_abs / n, acc_abs / n)
-        self._offroad_step = offroad
-        self._terms = None
+        self.metrics.add_settled(ticks.alive, settled_lane(np.array([self._lane]), np.array([ego.position[1]]),
+                                                           self.mdp_config["lane_width"]))
+        self._comfort = ticks.means()
+        self._offroad_step = bool(ticks.offroad[0])
+        self._step_rewards = None
 
     # --- rewards --------------------------------------------------------------------------------
+    def _rewards_now(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """``(terms, reward, r_base)`` at the current state, as HighwayMDP computes them
+        (:func:`~hpamoec.envs.core.step_reward_terms`, :func:`~hpamoec.envs.core.step_rewards`)."""
+        if self._step_rewards is None:
+            cfg, ego = self.mdp_config, self.vehicle
+            obs_t = self.observation_type
+            if isinstance(obs_t, PaperStateObservation):
+                front, rear, mode = obs_t.front_range, obs_t.rear_range, obs_t.neighbours
+            else:
+                front, rear, mode = cfg["observation"]["front_range"], cfg["observation"]["rear_range"], "highway-env"
+            state = road_arrays(ego, self.road)
+            slots = np.array([neighbour_slots(self.road, ego, state.vehicles, cfg["lanes_count"], front, rear, mode)],
+                             dtype=np.int64)
+            offroad = np.array([self._unsafe_offroad()])
+            terms = step_reward_terms(state, slots, np.array([ego.crashed]) | offroad, *self._comfort, cfg)
+            reward, _, r_base = step_rewards(terms, cfg, offroad)
+            self._step_rewards = (terms, reward[0], r_base)
+        return self._step_rewards
+
     def _rewards(self, action) -> dict[str, float]:
         """The paper's named reward terms (hpamoec.envs.rewards) at the current state."""
-        if self._terms is not None:
-            return dict(self._terms)
-        cfg = self.mdp_config
-        ego = self.vehicle
-        obs_t = self.observation_type
-        if isinstance(obs_t, PaperStateObservation):
-            front, rear, mode = obs_t.front_range, obs_t.rear_range, obs_t.neighbours
-        else:
-            front, rear, mode = cfg["observation"]["front_range"], cfg["observation"]["rear_range"], "highway-env"
-        vehicles = self.road.vehicles
-        slots = neighbour_slots(self.road, ego, vehicles, cfg["lanes_count"], front, rear, mode)
-        gap, closing = math.inf, 0.0
-        if slots[0] >= 0:
-            f = vehicles[slots[0]]
-            gap = f.position[0] - ego.position[0] - ego.LENGTH
-            closing = ego.speed * math.cos(ego.heading) - f.speed * math.cos(f.heading)
-        # crashed SVs (braking with a = -v) are no reaction to the ego: not in R_int (docs/mdp.md)
-        sv_acc = sum(min(abs(float(vehicles[i].action["acceleration"])), SV_ACC_BOUND)
-                     for i in slots if i >= 0 and not vehicles[i].crashed)
-        a, r = cfg["action"], cfg["reward"]
-        terms = reward_terms(
-            unsafe=np.array([ego.crashed or self._unsafe_offroad()]), ttc=time_to_collision(np.array([gap]), np.array([closing])),
-            speed=np.array([ego.speed]), steering=np.array([self._comfort[0]]), acceleration=np.array([self._comfort[1]]),
-            sv_abs_acc_sum=np.array([sv_acc]), target_speed=cfg["speed_limit"], low_speed=r["low_speed"],
-            ttc_max=r["ttc_max"], steering_max=a["steering_max"], acc_max=a["acc_max"])
-        self._terms = {k: float(v[0]) for k, v in terms.items()}
-        return dict(self._terms)
+        return {k: float(v[0]) for k, v in self._rewards_now()[0].items()}
 
     def _vector(self) -> np.ndarray:
         """[R_safe, R_gen] as HighwayMDP returns them (normalised by default, docs/mdp.md)."""
-        terms = {k: np.array([v]) for k, v in self._rewards(None).items()}
-        r = self.mdp_config["reward"]
-        on_road = np.array([not self._unsafe_offroad()]) if r["on_road_factor"] else None
-        return vector_reward(terms, normalize=r["normalize"], acc_max=self.mdp_config["action"]["acc_max"],
-                             on_road=on_road)[0]
+        return self._rewards_now()[1].copy()
 
     def _reward(self, action):
-        vec = self._vector()
         if self.config["reward"].get("mode", "scalar") == "vector":
-            return vec
-        return float(self.weights @ vec.astype(np.float64))
+            return self._vector()
+        return float(self._rewards_now()[2][0])
 
     def _unsafe_offroad(self) -> bool:
         """The ego left the road on some tick of the last step (or is off it now)."""
@@ -400,16 +394,17 @@ class PaperHighwayEnv(HighwayEnv):
         return bool(self.vehicle.crashed or (self.config["offroad_terminal"] and self._unsafe_offroad()))
 
     def _is_truncated(self) -> bool:
-        return bool(self.time >= self.mdp_config["duration"] - 1e-9)
+        """The simulated time (ticks / simulation_frequency, not highway-env's clock of 1 / policy_frequency
+        a step, which a decision every tick would outrun) has reached ``duration``, as HighwayMDP."""
+        return bool(self.steps / self.config["simulation_frequency"] >= self.mdp_config["duration"] - 1e-9)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
-        vec = self._vector()
-        r64 = vec.astype(np.float64)
+        _, vec, r_base = self._rewards_now()
         ego = self.vehicle
-        self.metrics.add_step(r64[None], np.array([self.weights @ r64]), np.array([ego.crashed]),
+        self.metrics.add_step(vec.astype(np.float64)[None], r_base, np.array([ego.crashed]),
                               np.array([self._unsafe_offroad()]))
-        info["vector_reward"] = vec
+        info["vector_reward"] = vec.copy()
         info["offroad"] = self._unsafe_offroad()
         if terminated or truncated:
             info["metrics"] = {k: float(v[0]) for k, v in self.metrics.finish(np.array([0]), 1 / self.config["simulation_frequency"]).items()}
