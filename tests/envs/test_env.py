@@ -295,10 +295,10 @@ def test_env_render_frame_is_not_blank():
 
 def test_scenario_presets_default_free_flow_and_user_keys_on_top():
     from hpamoec.envs.core import sim_config_from
-    from hpamoec.envs.config import PRESETS
+    from hpamoec.envs.config import TRAFFIC_PRESETS
 
     paper = sim_config_from(resolve_config(None))
-    assert resolve_config(None)["preset"] == "paper" and PRESETS["paper"] == {}
+    assert resolve_config(None)["preset"] == "paper" and TRAFFIC_PRESETS["paper"] == {}
     assert (paper.sv_target_speed_range, paper.sv_initial_speed_range, paper.lane_speed_limit,
             paper.ego_initial_speed_range, paper.lane_change_share) == ((0.3, 0.9), (1.0, 1.0), 18.0, (10.0, 10.0), 0.25)
     free = sim_config_from(resolve_config({"preset": "free-flow", "sim": {"lane_change_share": 0.5}}))

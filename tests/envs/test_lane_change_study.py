@@ -1,13 +1,28 @@
-"""l_min bound: the path lengths by hand and what each bound does to a lane change (docs/control.md)."""
+"""l_min bound: the path lengths by hand and what each bound does to a lane change (docs/control.md;
+the study is the docs script scripts/lane_change_study.py, not part of the library)."""
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hpamoec.envs.actions import HybridAction
 from hpamoec.envs.config import resolve_config
-from hpamoec.envs.lane_change_study import lane_change_profile
+
+STUDY = Path(__file__).resolve().parents[2] / "scripts" / "lane_change_study.py"
+
+
+def _study():
+    spec = importlib.util.spec_from_file_location("lane_change_study", STUDY)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+study = _study()
+lane_change_profile = study.lane_change_profile
 
 GEOMETRIC = math.sqrt(4 * 2.5 * math.sqrt(5) * 4 - 16)  # sqrt(4 R0 w - w^2), R0 = (L/2)/sin(atan(tan(pi/4)/2))
 
@@ -39,3 +54,10 @@ def test_min_bound_asks_for_an_implausible_lane_change_at_18_m_s():
         assert not r["offroad"] and r["settle_time"] < 3.0
     assert fast_min["peak_lat_acc"] > 20.0 and fast_max["peak_lat_acc"] < 9.81
     assert fast_min["peak_lat_acc"] > 4 * fast_max["peak_lat_acc"]
+
+
+def test_docs_table_is_what_the_study_prints():
+    text = (STUDY.parents[1] / "docs" / "control.md").read_text(encoding="utf-8")
+    rows = study.table().splitlines()
+    assert len(rows) == 10 and rows[0].startswith("| v [m/s] | bound |")
+    assert "\n".join(rows) in text

@@ -38,10 +38,12 @@ ENV_RANGES: dict[str, tuple[str, str]] = {
     "reward.ttc_max": ("(0, inf)", "s"), "render.lateral_exaggeration": ("(0, inf)", ""),
 }
 
-# Scenario presets (docs/simulator.md, "Scenario presets"): env config fragments merged over the
-# defaults before the user's own keys. "paper" is the default operating point (the defaults
-# themselves); "free-flow" is the traffic of the first reading, kept for comparison.
-PRESETS: dict[str, dict[str, Any]] = {
+# Traffic presets, the env config's key "preset" (docs/simulator.md, "Traffic presets"): env config
+# fragments merged over the defaults before the user's own keys. "paper" is the default operating
+# point (the defaults themselves); "free-flow" is the traffic of the first reading, kept for
+# comparison. Not the agent's preset (`--preset cpu|paper`, hpamoec.agents.config.PRESETS: network
+# sizes and budgets), which config.json stores at its top level, beside env_config.preset.
+TRAFFIC_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "free-flow": {"sim": dict(FREE_FLOW_TRAFFIC)},
 }
@@ -51,7 +53,7 @@ def default_config() -> dict[str, Any]:
     """The paper's scenario (docs/simulator.md, docs/mdp.md). Units in the comments."""
     return {
         # --- scenario (docs/simulator.md) ---
-        "preset": "paper",  # one of PRESETS: "paper" (the paper's operating point) or "free-flow"
+        "preset": "paper",  # one of TRAFFIC_PRESETS: "paper" (the paper's operating point) or "free-flow"
         "lanes_count": 3,  # [-] three-lane highway (1 to 8)
         "lane_width": 4.0,  # [m] w_r
         "vc_ratio": 0.5,  # [-] volume/capacity V/C (paper: 0.5, moderate congestion)
@@ -161,13 +163,13 @@ def _check(cond: bool, key: str, expected: str, value: Any) -> None:
 
 
 def resolve_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Defaults, then the preset named by ``config["preset"]``, then ``config``, deep-merged; validated."""
+    """Defaults, then the traffic preset named by ``config["preset"]``, then ``config``, deep-merged; validated."""
     config = config or {}
     if not isinstance(config, Mapping):
         raise ValueError(f"the env config must be a dict of keys (JSON object), got {type(config).__name__}")
     preset = config.get("preset", "paper")
-    _check(isinstance(preset, str) and preset in PRESETS, "preset", f"one of {sorted(PRESETS)}", preset)
-    cfg = _merge(_merge(default_config(), PRESETS[preset], ""), config, "")
+    _check(isinstance(preset, str) and preset in TRAFFIC_PRESETS, "preset", f"one of {sorted(TRAFFIC_PRESETS)}", preset)
+    cfg = _merge(_merge(default_config(), TRAFFIC_PRESETS[preset], ""), config, "")
     _check(isinstance(cfg["lanes_count"], int) and 1 <= cfg["lanes_count"] <= 8, "lanes_count", "an int in [1, 8]",
            cfg["lanes_count"])
     for key, (rule, unit) in ENV_RANGES.items():

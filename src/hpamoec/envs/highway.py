@@ -11,24 +11,11 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from .config import default_config
 from .core import HighwayMDP
-from .observation import OBS_DIM
-from .rewards import r_base_range, reward_ranges
-
-OBJECTIVE_NAMES = ("safe", "gen")
-
-
-def reward_space_for(cfg: dict) -> spaces.Box:
-    """The attainable bounds of [R_safe, R_gen]: [0, 1] each by default (normalised), else raw."""
-    rng = reward_ranges(cfg["action"]["acc_max"], cfg["reward"]["normalize"])
-    return spaces.Box(rng[:, 0].astype(np.float32), rng[:, 1].astype(np.float32), dtype=np.float32)
-
-
-def observation_space() -> spaces.Box:
-    return spaces.Box(-1.0, 1.0, (OBS_DIM,), dtype=np.float32)
+from .rewards import r_base_range
+from .spaces import OBJECTIVE_NAMES, observation_space, reward_space_for
 
 
 def _scalar_infos(terms: dict[str, np.ndarray], i: int) -> dict[str, float]:

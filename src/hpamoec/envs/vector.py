@@ -16,9 +16,9 @@ from gymnasium.vector.utils import batch_space
 
 from .config import default_config
 from .core import HighwayMDP
-from .highway import OBJECTIVE_NAMES, observation_space, reward_space_for
 from .metrics import METRIC_KEYS
 from .rewards import r_base_range
+from .spaces import OBJECTIVE_NAMES, observation_space, reward_space_for
 
 
 class HighwayVectorEnv(VectorEnv):

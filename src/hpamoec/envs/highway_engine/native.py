@@ -42,8 +42,9 @@ from hpamoec.envs.config import default_config as hpamoec_default_config
 from hpamoec.envs.config import resolve_config, ticks_per_decision
 from hpamoec.envs.core import DecisionTicks, step_reward_terms, step_rewards
 from hpamoec.envs.metrics import EpisodeMetrics, settled_lane
-from hpamoec.envs.observation import OBS_DIM, observe
-from hpamoec.envs.rewards import r_base_range, reward_ranges
+from hpamoec.envs.observation import observe
+from hpamoec.envs.rewards import r_base_range
+from hpamoec.envs.spaces import observation_space, reward_space_for
 
 from . import engine_config_from
 from .scene import RoadScene, neighbour_slots
@@ -216,7 +217,7 @@ class PaperStateObservation(ObservationType):
         self.slots: list[int] = [-1] * 6  # road.vehicles indices of the last observation's SV slots
 
     def space(self) -> spaces.Space:
-        return spaces.Box(-1.0, 1.0, (OBS_DIM,), dtype=np.float32)
+        return observation_space()
 
     def snapshot(self) -> _Arrays:
         """[1, n] arrays of the road's vehicles, the observer first (slot 0)."""
@@ -294,9 +295,7 @@ class PaperHighwayEnv(HighwayEnv):
         if mode not in REWARD_MODES:
             raise ValueError(f"config['reward']['mode'] = {mode!r}: expected one of {REWARD_MODES}")
         if mode == "vector":
-            cfg = self._mdp()
-            rng = reward_ranges(cfg["action"]["acc_max"], cfg["reward"]["normalize"])
-            self.reward_space = spaces.Box(rng[:, 0].astype(np.float32), rng[:, 1].astype(np.float32), dtype=np.float32)
+            self.reward_space = reward_space_for(self._mdp())
             self.reward_dim = 2
 
     def _mdp(self) -> dict:

@@ -1,6 +1,6 @@
 """One lane change through the hybrid action's guiding path and Stanley, per l_min bound.
 
-``python -m hpamoec.envs.lane_change_study`` prints the table of docs/control.md ("l_min: min or
+``python scripts/lane_change_study.py`` prints the table of docs/control.md ("l_min: min or
 max"): for an ego alone on the road at a constant speed, one left lane change (LLC) planned with
 the shortest admissible path l = l_min (the most aggressive choice the agent has, parameter -1)
 and with the middle of [l_min, l_max] (parameter 0), followed to its end without re-planning.
@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hpamoec.envs.actions import LLC, HybridAction
+from hpamoec.envs.config import resolve_config
 from hpamoec.sim import SimConfig, TrafficSim
-
-from .actions import LLC, HybridAction
-from .config import resolve_config
 
 SETTLE_TOL = 0.1  # [m] |y - y_target| within which the lane change counts as done
 HORIZON = 8.0  # [s] simulated after the decision
