@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hpamoec.data import highd as H
-from hpamoec.data.highd import HighDFormatError, load_recording, recording_paths
+from hpamoec.data import highd_read as H
+from hpamoec.data.highd import load_recording
+from hpamoec.data.highd_read import HighDFormatError, recording_paths
 from hpamoec.data.writer import RoadLayout, RoadTracks, write_recording
 
 KINDS = ("recordingMeta", "tracksMeta", "tracks")

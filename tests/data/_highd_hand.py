@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hpamoec.data.highd import NEIGHBOUR_COLUMNS
+from hpamoec.data.highd_read import NEIGHBOUR_COLUMNS
 
 RECORDING_META = (
     "id,frameRate,locationId,speedLimit,month,weekDay,startTime,duration,totalDrivenDistance,"

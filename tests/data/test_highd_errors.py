@@ -4,7 +4,8 @@ import pytest
 from _highd_hand import RECORDING_META, TRACKS_META, hand_tracks, write_hand_recording
 
 from hpamoec.data import highd
-from hpamoec.data.highd import HighDFormatError, load_recording, read_raw
+from hpamoec.data.highd import load_recording
+from hpamoec.data.highd_read import HighDFormatError, read_raw
 
 
 def _replace_line(text: str, line_no: int, old: str, new: str) -> str:

@@ -15,8 +15,9 @@ import pytest
 from _highd_fuzz import MUTATIONS, copy_tables, outcome, read_tables, write_base, write_tables
 from _highd_hand import RECORDING_META, TRACKS_META, hand_tracks, write_hand_recording
 
-from hpamoec.data import highd as H
-from hpamoec.data.highd import HighDFormatError, load_recording, read_raw
+from hpamoec.data import highd_read as H
+from hpamoec.data.highd import load_recording
+from hpamoec.data.highd_read import HighDFormatError, read_raw
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "highd.md"
 

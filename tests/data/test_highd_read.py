@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from _highd_hand import write_hand_recording
 
-from hpamoec.data.highd import HighDConfig, HighDFormatError, highd_lane_id, lane_geometry, list_recordings, load_recording, read_raw
+from hpamoec.data.highd import HighDConfig, highd_lane_id, lane_geometry, load_recording
+from hpamoec.data.highd_read import HighDFormatError, list_recordings, read_raw
 from hpamoec.data.writer import RoadLayout, RoadTracks, write_recording
 
 

@@ -4,14 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hpamoec.data.highd import (
-    RECORDING_META_COLUMNS,
-    TRACKS_COLUMNS,
-    TRACKS_META_COLUMNS,
-    HighDConfig,
-    lane_geometry,
-    load_recording,
-)
+from hpamoec.data.highd import HighDConfig, lane_geometry, load_recording
+from hpamoec.data.highd_read import RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
 from hpamoec.data.writer import RoadLayout, RoadTracks, write_recording
 
 FR = 25.0

@@ -1,7 +1,9 @@
 """HighD-format recordings: reader, road-frame conversion, synthetic writer, replay.
 
-- :mod:`hpamoec.data.highd`: validated reading of ``XX_recordingMeta.csv``, ``XX_tracksMeta.csv``,
-  ``XX_tracks.csv`` and conversion to the road frame at the simulation frequency
+- :mod:`hpamoec.data.highd_read`: the HighD format (columns, plausible ranges) and validated
+  reading of ``XX_recordingMeta.csv``, ``XX_tracksMeta.csv``, ``XX_tracks.csv`` (``read_raw``,
+  ``list_recordings``, ``HighDFormatError``).
+- :mod:`hpamoec.data.highd`: conversion to the road frame at the simulation frequency
   (``load_recording`` -> ``Recording`` with one ``Scene`` per driving direction).
 - :mod:`hpamoec.data.egos`: which recorded vehicle the agent takes over (``choose_egos``).
 - :mod:`hpamoec.data.writer`: writing HighD-format files from road-frame trajectories.

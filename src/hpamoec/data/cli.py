@@ -69,7 +69,8 @@ def _run_synth(args: argparse.Namespace) -> int:
 
 
 def _run_info(args: argparse.Namespace) -> int:
-    from hpamoec.data.highd import list_recordings, load_recording
+    from hpamoec.data.highd import load_recording
+    from hpamoec.data.highd_read import list_recordings
 
     ids = args.recording or list_recordings(args.root)
     if not ids:

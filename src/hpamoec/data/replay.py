@@ -40,7 +40,8 @@ import numpy as np
 from numba import njit
 
 from hpamoec.data.egos import EgoSelection, ego_candidates
-from hpamoec.data.highd import Recording, Scene, list_recordings, load_recording
+from hpamoec.data.highd import Recording, Scene, load_recording
+from hpamoec.data.highd_read import list_recordings
 from hpamoec.sim.kernels import ego_neighbours
 from hpamoec.sim.models import VEHICLE_LENGTH, VEHICLE_WIDTH, bicycle_step_scalar
 from hpamoec.sim.models import boxes_overlap_scalar as boxes_overlap  # real vehicle sizes

@@ -20,7 +20,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from hpamoec.data.highd import (
+from hpamoec.data.highd_read import (
     DIRECTION_LOWER,
     DIRECTION_UPPER,
     DURATION_MAX,
@@ -73,7 +73,7 @@ def synthesise(out_dir: str | Path, config: SynthConfig | None = None, overwrite
     """Simulate and write ``config.recordings`` HighD-format recordings to ``out_dir``. A recording
     id whose files already exist there (real HighD data, say) is refused before anything is
     simulated, unless ``overwrite``."""
-    from hpamoec.data.highd import recording_paths
+    from hpamoec.data.highd_read import recording_paths
 
     cfg = replace_checked(config or SynthConfig(), overrides)
     if not overwrite:

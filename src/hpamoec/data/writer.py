@@ -27,15 +27,14 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
-from hpamoec.data.highd import (
+from hpamoec.data.highd import highd_lane_id, lane_geometry
+from hpamoec.data.highd_read import (
     DIRECTION_LOWER,
     DIRECTION_UPPER,
     DIRECTIONS,
     RECORDING_META_COLUMNS,
     TRACKS_COLUMNS,
     TRACKS_META_COLUMNS,
-    highd_lane_id,
-    lane_geometry,
     recording_paths,
 )
 from hpamoec.utils.config import doc

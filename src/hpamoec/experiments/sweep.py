@@ -815,7 +815,7 @@ def _check_highd(settings: Mapping[str, Any]) -> None:
         raise ValueError("--scenarios highd needs --highd-dir PATH (a folder of HighD-format recordings)")
     if not Path(settings["highd_dir"]).is_dir():
         raise FileNotFoundError(f"--highd-dir {settings['highd_dir']}: no such folder")
-    from hpamoec.data.highd import list_recordings
+    from hpamoec.data.highd_read import list_recordings
 
     if not list_recordings(settings["highd_dir"]):
         raise ValueError(f"--highd-dir {settings['highd_dir']}: no HighD recordings in it (expected "
