@@ -16,7 +16,10 @@ _LAZY = {
 }
 __all__ = sorted(_LAZY) + ["ENGINES", "make_vector_env"]
 
-ENGINES = ("ours", "highway-env")  # the traffic engines the same MDP runs on (docs/engines.md)
+# The traffic engines the same MDP runs on (docs/engines.md): "ours" is hpamoec.sim.TrafficSim, the
+# batched Numba simulator (the value every saved run's config.json holds as train.engine);
+# "highway-env" is the third-party highway_env package, driven through hpamoec.envs.highway_engine.
+ENGINES = ("ours", "highway-env")
 
 
 def make_vector_env(num_envs: int, config: dict | None = None, seed: int | None = None, scalar: bool = False,
