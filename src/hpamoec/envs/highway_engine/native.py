@@ -353,9 +353,10 @@ class PaperHighwayEnv(HighwayEnv):
         self._step_rewards = None
 
     # --- rewards --------------------------------------------------------------------------------
-    def _rewards_now(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
-        """``(terms, reward, r_base)`` at the current state, as HighwayMDP computes them
-        (:func:`~hpamoec.envs.core.step_reward_terms`, :func:`~hpamoec.envs.core.step_rewards`)."""
+    def _rewards_now(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+        """``(terms, reward, reward64, r_base)`` of one road ([1], [1, 2], [1, 2], [1]) at the current
+        state, as HighwayMDP computes them (:func:`~hpamoec.envs.core.step_reward_terms`,
+        :func:`~hpamoec.envs.core.step_rewards`)."""
         if self._step_rewards is None:
             cfg, ego = self.mdp_config, self.vehicle
             obs_t = self.observation_type
@@ -368,8 +369,7 @@ class PaperHighwayEnv(HighwayEnv):
                              dtype=np.int64)
             offroad = np.array([self._unsafe_offroad()])
             terms = step_reward_terms(state, slots, np.array([ego.crashed]) | offroad, *self._comfort, cfg)
-            reward, _, r_base = step_rewards(terms, cfg, offroad)
-            self._step_rewards = (terms, reward[0], r_base)
+            self._step_rewards = (terms, *step_rewards(terms, cfg, offroad))
         return self._step_rewards
 
     def _rewards(self, action) -> dict[str, float]:
@@ -378,12 +378,12 @@ class PaperHighwayEnv(HighwayEnv):
 
     def _vector(self) -> np.ndarray:
         """[R_safe, R_gen] as HighwayMDP returns them (normalised by default, docs/mdp.md)."""
-        return self._rewards_now()[1].copy()
+        return self._rewards_now()[1][0].copy()
 
     def _reward(self, action):
         if self.config["reward"].get("mode", "scalar") == "vector":
             return self._vector()
-        return float(self._rewards_now()[2][0])
+        return float(self._rewards_now()[3][0])
 
     def _unsafe_offroad(self) -> bool:
         """The ego left the road on some tick of the last step (or is off it now)."""
@@ -399,11 +399,10 @@ class PaperHighwayEnv(HighwayEnv):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
-        _, vec, r_base = self._rewards_now()
+        _, vec, r64, r_base = self._rewards_now()
         ego = self.vehicle
-        self.metrics.add_step(vec.astype(np.float64)[None], r_base, np.array([ego.crashed]),
-                              np.array([self._unsafe_offroad()]))
-        info["vector_reward"] = vec.copy()
+        self.metrics.add_step(r64, r_base, np.array([ego.crashed]), np.array([self._unsafe_offroad()]))
+        info["vector_reward"] = vec[0].copy()
         info["offroad"] = self._unsafe_offroad()
         if terminated or truncated:
             info["metrics"] = {k: float(v[0]) for k, v in self.metrics.finish(np.array([0]), 1 / self.config["simulation_frequency"]).items()}
