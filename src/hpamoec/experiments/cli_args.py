@@ -1,8 +1,9 @@
 """The command-line arguments that train, evaluate and sweep share, declared once.
 
-Each shared flag is one entry of :data:`ARGUMENTS`; where a flag sets an agent config field its
-help text is that field's documentation (``hpamoec.utils.config.doc``), so the CLI and the
-configs cannot drift apart. A command picks its flags with :func:`add_shared` and changes only
+Each shared flag is one entry of :data:`ARGUMENTS`; where a flag sets a field of one run's
+settings (:class:`~hpamoec.experiments.run_settings.RunSettings`, whose shared agent fields carry
+the agent config's docs) its help text is that field's documentation (``hpamoec.utils.config.doc``),
+so the CLI, the run settings and the configs cannot drift apart. A command picks its flags with :func:`add_shared` and changes only
 what differs for it (a default, ``required``, a sentence of help).
 """
 
@@ -11,10 +12,10 @@ from __future__ import annotations
 import argparse
 from typing import Any, Mapping
 
-from hpamoec.agents.config import HPAMoECConfig
+from hpamoec.experiments.run_settings import RunSettings
 from hpamoec.utils.config import field_docs
 
-_DOCS = field_docs(HPAMoECConfig)  # the shared run fields (seed, device, cadences) read the same in every config
+_DOCS = field_docs(RunSettings)  # one run's settings: the flags that set them say what their fields say
 
 
 def _field(name: str, extra: str = "") -> str:
@@ -45,18 +46,12 @@ STEPS_ROUNDING = "rounded up to a multiple of --num-envs (3000 with 16 roads giv
 # flag -> argparse keywords; "help" may hold {default}-style argparse placeholders
 ARGUMENTS: dict[str, dict[str, Any]] = {
     "--preset": {"default": "cpu",
-                 "help": "agent preset: 'cpu' (2 x 64 networks, batch 64: HPA-MoEC learns about 170 transitions/s on "
-                         "a quiet 2-core CPU, 2 minutes per 20,000) or 'paper' (the paper's 3 x 256, batch 256: about "
-                         "6.8 transitions/s there, 8 hours per 200,000-transition run; docs/performance.md) "
-                         "(default: %(default)s)"},
+                 "help": _field("preset", " (default: %(default)s)")},
     "--recipe": {"choices": ("paper", "authors"), "default": "paper",
-                 "help": "training recipe: 'paper' (the paper's table: Adam 0.01 / 0.001, Tanh) or 'authors' (the "
-                         "authors' public code: Adam 1e-4 decayed linearly to 0.25x, leaky_relu, U(-0.1, 0.1) init; "
-                         "the baselines get its step size, schedule and activation; docs/paper-notes.md, 'Training "
-                         "recipes') (default: %(default)s)"},
-    "--steps": {"type": int, "default": None, "help": _field("total_timesteps", "; default: the preset's")
+                 "help": _field("recipe", " (default: %(default)s)")},
+    "--steps": {"type": int, "default": None, "help": _field("steps")
                 + "; " + STEPS_ROUNDING},
-    "--num-envs": {"type": int, "default": 16, "help": "roads simulated in parallel, B (default: %(default)s)"},
+    "--num-envs": {"type": int, "default": 16, "help": _field("num_envs", " (default: %(default)s)")},
     "--seed": {"type": int, "default": 0, "help": _field("seed", " (default: %(default)s)")},
     "--episodes": {"type": int, "default": 200, "help": "test episodes (paper: 200; default: %(default)s)"},
     "--out": {"default": None, "help": "output folder"},
@@ -67,20 +62,17 @@ ARGUMENTS: dict[str, dict[str, Any]] = {
                   "help": "override an env config key by dotted path, e.g. --env-set action.acc_max=2 "
                           "--env-set duration=60 (repeatable; values parsed as JSON when possible; "
                           "reward.weights and the agent's omega are one setting)"},
-    "--checkpoint-every": {"type": int, "default": None, "help": _field("checkpoint_every", "; default: the preset's")},
+    "--checkpoint-every": {"type": int, "default": None, "help": _field("checkpoint_every")},
     "--eval-every": {"type": int, "default": 10_000,
-                     "help": "validate every N transitions (and at the end) on --val-episodes greedy episodes with "
-                             "seeds 2,000,000 + k (never a test episode's); the best mean return_base so far is "
-                             "kept as checkpoints/best.pt; 0 = off (default: %(default)s; docs/experiments.md)"},
-    "--val-episodes": {"type": int, "default": 20, "help": "validation episodes per validation (default: %(default)s)"},
+                     "help": _field("eval_every", " (default: %(default)s; docs/experiments.md)")},
+    "--val-episodes": {"type": int, "default": 20, "help": _field("val_episodes", " (default: %(default)s)")},
     "--device": {"default": "auto", "help": _field("device", " (default: %(default)s)")},
     "--torch-threads": {"type": int, "default": 1, "metavar": "N",
                         "help": "torch/OpenMP threads (default 1, as every hpamoec command: on shared cores 2 threads "
                                 "ran the update 2.5-46x and evaluation 10-20x slower, docs/performance.md; 0 = torch's "
                                 "default; at most 256)"},
     "--engine": {"choices": ("ours", "highway-env"), "default": "ours",
-                 "help": "traffic engine: 'ours' (the batched simulator, default) or 'highway-env' (highway-env's own "
-                         "road and vehicles, same MDP; slow, for fidelity checks; docs/engines.md)"},
+                 "help": _field("engine")},
     "--highd-dir": {"default": None, "help": "folder of HighD-format recordings (XX_tracks.csv, XX_tracksMeta.csv, "
                                              "XX_recordingMeta.csv)"},
     "--progress": {"action": argparse.BooleanOptionalAction, "default": True,

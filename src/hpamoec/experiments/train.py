@@ -1,6 +1,7 @@
 """``hpamoec train``: train one method (HPA-MoEC, an ablation, a baseline, or the rule driver).
 
-Builds the method's env (agents/methods.py: action mode, reward) over B roads, its agent
+One run's settings are a :class:`~hpamoec.experiments.run_settings.RunSettings` (``train(settings,
+out=...)``; the keyword form ``train(method, preset=..., ...)`` builds one). Builds the method's env (agents/methods.py: action mode, reward) over B roads, its agent
 (hpamoec.agents.registry) from a preset plus ``--set`` overrides, writes the resolved config to
 ``RUN_DIR/config.json`` and trains with checkpoints; ``--resume`` continues a run folder from
 its ``checkpoints/latest.pt``. config.json keys written here:
@@ -28,10 +29,11 @@ from typing import Any, Mapping, Sequence
 from hpamoec.agents.methods import METHODS, env_config_for, method_spec, override_note
 from hpamoec.agents.resources import MAX_ROADS, MAX_STEPS, check_fits, estimate_memory
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared, refuse_flag_keys
+from hpamoec.experiments.run_settings import RunSettings
 from hpamoec.utils.config import (merge_env_overrides, parse_env_overrides, parse_overrides, require_at_least,
                                   to_dict)
 
-__all__ = ["train", "resume", "train_population", "resume_population", "resolved_env_config",
+__all__ = ["RunSettings", "train", "resume", "train_population", "resume_population", "resolved_env_config",
            "parse_env_overrides", "merge_env_overrides", "TrainingInterrupted"]
 
 
@@ -126,46 +128,60 @@ def check_validation_flags(eval_every: int, val_episodes: int) -> None:
         raise ValueError(f"--val-episodes {val_episodes}: expected an integer in [1, 10000]")
 
 
-def _prepare(method: str, preset: str, steps: int | None, num_envs: int, seed: int, out: str | Path | None,
-             overrides: Mapping[str, Any] | None, env_overrides: Mapping[str, Any] | None,
-             checkpoint_every: int | None, device: str, engine: str,
-             recipe: str = "paper", eval_every: int = 0,
-             val_episodes: int = 20) -> tuple[Any, Any, dict, Path, int, dict]:
+def _prepare(run: RunSettings, out: str | Path | None) -> tuple[Any, Any, dict, Path, int, dict]:
     """One new run's spec, agent config, env config, run folder, step count and the train
     command's config view (checked; nothing is written yet)."""
     from hpamoec.envs import ENGINES
     from hpamoec.utils.device import check_device
 
-    spec = method_spec(method)
-    if engine not in ENGINES:
-        raise ValueError(f"--engine must be one of {ENGINES}, got {engine!r}")
-    require_at_least("--num-envs", num_envs, maximum=MAX_ROADS)
-    if seed < 0:
-        raise ValueError(f"--seed {seed}: expected an integer >= 0")
-    check_device(device)
-    refuse_flag_keys(overrides or {})
-    run_dir = Path(out) if out is not None else Path("runs") / f"{method}-seed{seed}"
-    over = dict(overrides or {})
+    spec = method_spec(run.method)
+    if run.engine not in ENGINES:
+        raise ValueError(f"--engine must be one of {ENGINES}, got {run.engine!r}")
+    require_at_least("--num-envs", run.num_envs, maximum=MAX_ROADS)
+    if run.seed < 0:
+        raise ValueError(f"--seed {run.seed}: expected an integer >= 0")
+    check_device(run.device)
+    refuse_flag_keys(run.overrides or {})
+    run_dir = Path(out) if out is not None else Path("runs") / f"{run.method}-seed{run.seed}"
+    over = dict(run.overrides or {})
     fields = {f.name for f in dataclasses.fields(spec.config_class)}
-    over.setdefault("seed", seed)
+    over.setdefault("seed", run.seed)
     if "device" in fields:
-        over.setdefault("device", device)
-    if checkpoint_every is not None and "checkpoint_every" in fields:
-        over["checkpoint_every"] = checkpoint_every
-    if steps is not None and "total_timesteps" in fields:
-        over["total_timesteps"] = steps
-    agent_cfg, env_cfg = spec.resolve(preset, over, env_overrides, recipe)
+        over.setdefault("device", run.device)
+    if run.checkpoint_every is not None and "checkpoint_every" in fields:
+        over["checkpoint_every"] = run.checkpoint_every
+    if run.steps is not None and "total_timesteps" in fields:
+        over["total_timesteps"] = run.steps
+    agent_cfg, env_cfg = spec.resolve(run.preset, over, run.env_overrides, run.recipe)
     env_cfg = _jsonable(env_cfg)
-    check_fits([estimate_memory(agent_cfg, env_cfg, num_envs)], f"run {run_dir}")
-    total = int(getattr(agent_cfg, "total_timesteps", steps or 0))
-    train_info = {"steps": total, "num_envs": int(num_envs), "seed": int(seed), "device": device, "engine": engine,
-                  "recipe": recipe, "eval_every": int(eval_every) if spec.learns else 0,
-                  "val_episodes": int(val_episodes),
+    check_fits([estimate_memory(agent_cfg, env_cfg, run.num_envs)], f"run {run_dir}")
+    total = int(getattr(agent_cfg, "total_timesteps", run.steps or 0))
+    train_info = {"steps": total, "num_envs": int(run.num_envs), "seed": int(run.seed), "device": run.device,
+                  "engine": run.engine, "recipe": run.recipe, "eval_every": int(run.eval_every) if spec.learns else 0,
+                  "val_episodes": int(run.val_episodes),
                   "checkpoint_every": int(getattr(agent_cfg, "checkpoint_every", 0))}
-    ours = _config_dict(method, preset, agent_cfg, env_cfg, train_info,
-                        {"set": {k: str(v) for k, v in dict(overrides or {}).items()},
-                         "env_set": dict(env_overrides or {})})
+    ours = _config_dict(run.method, run.preset, agent_cfg, env_cfg, train_info,
+                        {"set": {k: str(v) for k, v in dict(run.overrides or {}).items()},
+                         "env_set": dict(run.env_overrides or {})})
     return spec, agent_cfg, env_cfg, run_dir, total, ours
+
+
+def _settings_of(run: RunSettings | str, given: Mapping[str, Any]) -> RunSettings:
+    """``train``'s two forms: a RunSettings, or a method name and RunSettings' fields as keywords."""
+    if isinstance(run, RunSettings):
+        if given:
+            raise TypeError(f"train with a RunSettings takes no settings keywords (got {', '.join(given)}); "
+                            f"use dataclasses.replace(settings, ...)")
+        return run
+    return RunSettings(run, **given)
+
+
+def _set_threads(run: RunSettings) -> None:
+    """The run's ``torch_threads`` (None: the process's stays)."""
+    if run.torch_threads is not None:
+        from hpamoec.utils.device import set_torch_threads
+
+        set_torch_threads(run.torch_threads, "torch_threads")
 
 
 def _start(run_dir: Path, ours: Mapping[str, Any]) -> Any:
@@ -177,13 +193,11 @@ def _start(run_dir: Path, ours: Mapping[str, Any]) -> Any:
     return make_vector_env(t["num_envs"], config=ours["env_config"], seed=t["seed"], engine=t["engine"])
 
 
-def train(method: str, *, preset: str = "paper", steps: int | None = None, num_envs: int = 16, seed: int = 0,
-          out: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
-          env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
-          device: str = "auto", progress: bool = False, callback=None, engine: str = "ours",
-          overwrite: bool = False, recipe: str = "paper", eval_every: int = 0,
-          val_episodes: int = 20) -> tuple[Any, Path]:
-    """Train a new run of ``method`` into ``out`` on ``engine`` (ours or highway-env); returns ``(agent, run_dir)``.
+def train(run: RunSettings | str, *, out: str | Path | None = None, progress: bool = False, callback=None,
+          overwrite: bool = False, **settings: Any) -> tuple[Any, Path]:
+    """Train a new run of ``run`` (a :class:`RunSettings`, or a method name with RunSettings' fields
+    as keywords: ``train("hpa-moec", preset="cpu", steps=2000)``) into ``out`` (default
+    runs/METHOD-seedSEED); returns ``(agent, run_dir)``.
 
     The run folder is claimed first (utils/runlog.py: marker, lock): a folder that already holds a
     run or stale logs is refused unless ``overwrite`` clears it; Ctrl-C raises
@@ -191,12 +205,12 @@ def train(method: str, *, preset: str = "paper", steps: int | None = None, num_e
     """
     from hpamoec.utils.runlog import claim_run_dir
 
-    spec, agent_cfg, env_cfg, run_dir, total, ours = _prepare(method, preset, steps, num_envs, seed, out, overrides,
-                                                              env_overrides, checkpoint_every, device, engine, recipe,
-                                                              eval_every, val_episodes)
+    run = _settings_of(run, settings)
+    spec, agent_cfg, env_cfg, run_dir, total, ours = _prepare(run, out)
+    _set_threads(run)
     with claim_run_dir(run_dir, fresh=True, overwrite=overwrite):
         env = _start(run_dir, ours)
-        note = override_note(method, agent_cfg, overrides or {})  # once the run is under way: refusals stay one line
+        note = override_note(run.method, agent_cfg, run.overrides or {})  # once under way: refusals stay one line
         if note:
             print(f"hpamoec train: {note}", file=sys.stderr, flush=True)
         agent = spec.build(env, agent_cfg, run_dir=run_dir)
@@ -228,15 +242,13 @@ def _claim_all(stack: contextlib.ExitStack, run_dirs: Sequence[Path], fresh: boo
         stack.enter_context(claim_run_dir(d, fresh=fresh, overwrite=overwrite))
 
 
-def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Path], *, preset: str = "paper",
-                     steps: int | None = None, num_envs: int = 16, overrides: Mapping[str, Any] | None = None,
-                     env_overrides: Mapping[str, Any] | None = None, checkpoint_every: int | None = None,
-                     device: str = "auto", progress: bool = False, callback=None,
-                     engine: str = "ours", overwrite: bool = False,
+def train_population(run: RunSettings | str, seeds: Sequence[int], outs: Sequence[str | Path], *,
+                     progress: bool = False, callback=None, overwrite: bool = False,
                      member_env_overrides: Sequence[Mapping[str, Any]] | None = None,
-                     recipe: str = "paper", eval_every: int = 0, val_episodes: int = 20) -> tuple[Any, list[Path]]:
+                     **settings: Any) -> tuple[Any, list[Path]]:
     """:func:`train` of every seed at once, as one population (agents/population.py): each seed's
-    run folder ``outs[i]`` is what ``train(method, seed=seeds[i], out=outs[i], ...)`` writes.
+    run folder ``outs[i]`` is what ``train(replace(run, seed=seeds[i]), out=outs[i])`` writes
+    (``run``: as in :func:`train`; its own ``seed`` is not read).
 
     ``member_env_overrides[i]`` (optional) is merged over ``env_overrides`` for member i alone, e.g.
     ``{"reward": {"weights": [w, 1 - w]}}`` for members that differ in omega (``hpamoec front``);
@@ -247,19 +259,20 @@ def train_population(method: str, seeds: Sequence[int], outs: Sequence[str | Pat
     :class:`TrainingInterrupted` naming every member's folder."""
     from hpamoec.agents.population import HPAMoECPopulation
 
-    if not trains_as_population(method):
-        raise ValueError(f"method {method!r} does not train as a population (only the HPA-MoEC family does)")
+    run = _settings_of(run, settings)
+    if not trains_as_population(run.method):
+        raise ValueError(f"method {run.method!r} does not train as a population (only the HPA-MoEC family does)")
     if len(seeds) != len(outs):
         raise ValueError(f"one run folder per seed: {len(seeds)} seeds, {len(outs)} folders")
     each = list(member_env_overrides) if member_env_overrides is not None else [{}] * len(seeds)
     if len(each) != len(seeds):
         raise ValueError(f"one member env override per seed: {len(seeds)} seeds, {len(each)} overrides")
-    prepared = [_prepare(method, preset, steps, num_envs, int(s), o, overrides,
-                         merge_env_overrides(env_overrides or {}, e), checkpoint_every, device, engine, recipe,
-                         eval_every, val_episodes)
-                for s, o, e in zip(seeds, outs, each)]
+    members = [dataclasses.replace(run, seed=int(s), env_overrides=merge_env_overrides(run.env_overrides or {}, e))
+               for s, e in zip(seeds, each)]
+    prepared = [_prepare(m, o) for m, o in zip(members, outs)]
     dirs = [p[3] for p in prepared]
-    check_fits([estimate_memory(p[1], p[2], num_envs) for p in prepared], f"the population of {len(dirs)} runs")
+    check_fits([estimate_memory(p[1], p[2], run.num_envs) for p in prepared], f"the population of {len(dirs)} runs")
+    _set_threads(run)
     with contextlib.ExitStack() as stack:
         _claim_all(stack, dirs, fresh=True, overwrite=overwrite)
         envs = [_start(p[3], p[5]) for p in prepared]
@@ -524,12 +537,12 @@ def _run(args: argparse.Namespace) -> int:
     else:
         if args.algo is None:
             raise ValueError("--algo METHOD is required (or --resume --out RUN_DIR)")
-        agent, run_dir = train(args.algo, preset=args.preset, steps=args.steps, num_envs=args.num_envs,
-                               seed=args.seed, out=args.out, overrides=parse_overrides(args.set_),
-                               env_overrides=parse_env_overrides(args.env_set),
-                               checkpoint_every=args.checkpoint_every, device=args.device, progress=progress,
-                               engine=args.engine, overwrite=args.overwrite, recipe=args.recipe,
-                               eval_every=args.eval_every, val_episodes=args.val_episodes)
+        run = RunSettings(args.algo, preset=args.preset, recipe=args.recipe, steps=args.steps, num_envs=args.num_envs,
+                          seed=args.seed, overrides=parse_overrides(args.set_),
+                          env_overrides=parse_env_overrides(args.env_set), checkpoint_every=args.checkpoint_every,
+                          eval_every=args.eval_every, val_episodes=args.val_episodes, device=args.device,
+                          engine=args.engine)  # the threads: cli.py has set --torch-threads for every command
+        agent, run_dir = train(run, out=args.out, progress=progress, overwrite=args.overwrite)
     n = int(agent.num_timesteps)
     print(f"trained {n} transitions in {time.perf_counter() - t0:.1f} s; run folder {run_dir}")
     print(f"evaluate with: hpamoec evaluate {run_dir}")
