@@ -24,7 +24,7 @@ from hpamoec.agents.config import HPAMoECConfig, config_from_dict
 from hpamoec.agents.methods import method_spec
 from hpamoec.agents.rule_based import RuleConfig
 from hpamoec.envs.config import ENV_RANGES, default_config, resolve_config
-from hpamoec.experiments.sweep import parse_method_overrides, parse_methods, parse_seeds
+from hpamoec.experiments.flags import parse_method_overrides, parse_methods, parse_seeds
 from hpamoec.sim.config import SimConfig
 from hpamoec.utils.config import check_types, parse_env_overrides, parse_overrides, replace_checked
 from hpamoec.utils.runlog import read_run_config

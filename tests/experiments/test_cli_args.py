@@ -63,7 +63,7 @@ def test_a_set_of_a_key_with_its_own_flag_is_refused(tmp_path, capsys, argv, fla
 def test_a_key_given_twice_is_refused_and_a_methods_own_value_wins():
     """The later of two --set / --env-set values used to win silently; a METHOD: value now wins over a
     plain one in either order, and the same key twice in one scope is refused."""
-    from hpamoec.experiments.sweep import parse_method_overrides
+    from hpamoec.experiments.flags import parse_method_overrides
     from hpamoec.utils.config import parse_env_overrides, parse_overrides
 
     for items in (["sac-h:learning_rate=3e-4", "learning_rate=1e-3"], ["learning_rate=1e-3", "sac-h:learning_rate=3e-4"]):

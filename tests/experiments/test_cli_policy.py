@@ -258,10 +258,10 @@ def test_a_long_evaluation_prints_its_eta_after_its_first_step(capsys, monkeypat
 
 def test_the_sweep_shows_its_workers_progress_lines(tmp_path, capsys):
     """A worker's progress lines go to its train.log and, after the run's name, to the sweep's stdout."""
-    from hpamoec.experiments.sweep import _launch
+    from hpamoec.experiments.pool import launch
 
     code = "print('[12:00:00] progress hpa-mo: 8/16 step (50%)'); print('other output')"
     log = tmp_path / "train.log"
-    assert _launch([sys.executable, "-c", code], str(log), 1, echo="hpa-mo/seed0") == 0
+    assert launch([sys.executable, "-c", code], str(log), 1, echo="hpa-mo/seed0") == 0
     assert capsys.readouterr().out.splitlines() == ["hpa-mo/seed0: [12:00:00] progress hpa-mo: 8/16 step (50%)"]
     assert "progress hpa-mo: 8/16" in log.read_text() and "other output" in log.read_text()

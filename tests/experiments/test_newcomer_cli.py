@@ -21,7 +21,7 @@ def test_bare_zoo_lists_the_models_as_zoo_list(capsys):
 @pytest.mark.parametrize("module,call,extra", [
     ("pymoo", lambda: __import__("hpamoec.experiments.front", fromlist=["_pymoo"])._pymoo(
         "pymoo.indicators.hv", "HV"), "front"),
-    ("ray", lambda: __import__("hpamoec.experiments.sweep", fromlist=["_import_ray"])._import_ray(), "ray"),
+    ("ray", lambda: __import__("hpamoec.experiments.pool", fromlist=["import_ray"]).import_ray(), "ray"),
 ])
 def test_a_missing_extra_names_the_checkouts_install(monkeypatch, module, call, extra):
     real_import = builtins.__import__

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from hpamoec.cli import main
-from hpamoec.experiments.sweep import is_finished, load_settings
+from hpamoec.experiments.runs import is_finished, load_settings
 
 from _sweeps import write_eval_csv
 

@@ -19,7 +19,8 @@ import pytest
 
 from _cli import copy_sweep, mtimes, one_line_error
 from hpamoec.cli import main
-from hpamoec.experiments import sweep as sw
+from hpamoec.experiments import runs
+from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 
 TINY = ["--num-envs", "2", "--episodes", "4", "--env-set", "duration=5", "--eval-num-envs", "2",
         "--set", "hidden_sizes=8", "--set", "batch_size=8", "--set", "buffer_size=64", "--set", "learning_starts=8",
@@ -66,7 +67,7 @@ def test_milestone_files_name_the_checkpoint_they_evaluated(swept):
     for method, seed in RUNS:
         run = swept / method / f"seed{seed}"
         assert json.loads((run / "done.json").read_text())["num_timesteps"] == 64
-        assert sorted(sw.step_checkpoints(run)) == [16, 32, 48, 64]
+        assert sorted(runs.step_checkpoints(run)) == [16, 32, 48, 64]
         assert sorted(p.name for p in (run / "eval" / "steps").iterdir()) == [
             "sim_00000016.csv", "sim_00000016.json", "sim_00000048.csv", "sim_00000048.json"]  # none for 64
         for m, step in EXPECTED_STEP.items():
@@ -76,8 +77,8 @@ def test_milestone_files_name_the_checkpoint_they_evaluated(swept):
             assert (run / info["checkpoint"]).is_file()
             assert info["scenario"] == "sim" and info["run_seed"] == seed and info["env_config"]["duration"] == 5
             rows = pd.read_csv(run / "eval" / "steps" / f"sim_{m:08d}.csv")
-            assert list(rows["seed"]) == [sw.DEFAULT_EVAL_SEED, sw.DEFAULT_EVAL_SEED + 1]
-        assert sw.is_finished(run, method, settings)
+            assert list(rows["seed"]) == [DEFAULT_EVAL_SEED, DEFAULT_EVAL_SEED + 1]
+        assert runs.is_finished(run, method, settings)
     assert "as one population of 2" in (swept / "hpa-moec" / "seed0" / "train.log").read_text()
 
 
@@ -120,8 +121,8 @@ def test_rerun_skips_milestones_and_a_deleted_one_is_made_again(swept, tmp_path,
     gone = out / "sac-h" / "seed0" / "eval" / "steps" / "sim_00000016.csv"
     before = gone.read_text()
     gone.unlink()
-    settings = sw.load_settings(out)
-    assert [sw.is_finished(out / m / f"seed{s}", m, settings) for m, s in RUNS] == [True, True, False, True]
+    settings = runs.load_settings(out)
+    assert [runs.is_finished(out / m / f"seed{s}", m, settings) for m, s in RUNS] == [True, True, False, True]
     assert _sweep(out) == 0  # --eval-at omitted: the folder's milestones
     assert "3 of 4 runs already finished" in capsys.readouterr().out
     assert gone.read_text() == before  # the same checkpoint on the same episodes
@@ -141,20 +142,20 @@ def test_changed_milestones_evaluate_without_retraining(swept, tmp_path, capsys)
     run = out / "sac-h" / "seed0"
     done = (run / "done.json").stat().st_mtime_ns
     assert _sweep(out, "--eval-at", "32,48", methods="sac-h", seeds="0") == 0
-    settings = sw.load_settings(out)
+    settings = runs.load_settings(out)
     assert settings["eval_at"] == [32, 48] and settings["eval_at_episodes"] == 2  # given: replaced; omitted: kept
     info = json.loads((run / "eval" / "steps" / "sim_00000032.json").read_text())
     assert (info["num_timesteps"], info["milestone"]) == (32, 32)
     assert (run / "done.json").stat().st_mtime_ns == done
-    assert not sw.is_finished(out / "hpa-moec" / "seed0", "hpa-moec", settings)  # lacks milestone 32
+    assert not runs.is_finished(out / "hpa-moec" / "seed0", "hpa-moec", settings)  # lacks milestone 32
     capsys.readouterr()
     assert _sweep(out, "--eval-at-episodes", "3", methods="sac-h", seeds="0") == 0
     for m in (32, 48):
         assert len(pd.read_csv(run / "eval" / "steps" / f"sim_{m:08d}.csv")) == 3
     assert (run / "done.json").stat().st_mtime_ns == done
     assert _sweep(out, "--eval-at", "none", methods="sac-h", seeds="0") == 0
-    assert sw.load_settings(out)["eval_at"] == [] and sw.is_finished(out / "hpa-moec" / "seed0", "hpa-moec",
-                                                                      sw.load_settings(out))
+    assert runs.load_settings(out)["eval_at"] == [] and runs.is_finished(out / "hpa-moec" / "seed0", "hpa-moec",
+                                                                      runs.load_settings(out))
 
 
 @pytest.mark.parametrize("argv, needles", [
@@ -189,11 +190,11 @@ def test_the_checkpoint_of_a_milestone_is_the_first_at_or_after_it(tmp_path):
     (run / "checkpoints").mkdir(parents=True)
     for name in ("step_00005008.pt", "step_00010000.pt", "step_00015008.pt", "latest.pt", ".step_00020000.pt.x.tmp"):
         (run / "checkpoints" / name).write_bytes(b"")
-    assert sw.checkpoint_for_milestone(run, 10000) == (10000, run / "checkpoints" / "step_00010000.pt")
-    assert sw.checkpoint_for_milestone(run, 10001)[0] == 15008
-    assert sw.checkpoint_for_milestone(run, 1)[0] == 5008
+    assert runs.checkpoint_for_milestone(run, 10000) == (10000, run / "checkpoints" / "step_00010000.pt")
+    assert runs.checkpoint_for_milestone(run, 10001)[0] == 15008
+    assert runs.checkpoint_for_milestone(run, 1)[0] == 5008
     with pytest.raises(ValueError) as err:
-        sw.checkpoint_for_milestone(run, 20000)
+        runs.checkpoint_for_milestone(run, 20000)
     msg = str(err.value)
     assert str(run) in msg and "milestone 20000" in msg and "5008, 10000, 15008" in msg and "--checkpoint-every" in msg
     assert len(msg.splitlines()) == 1
@@ -208,17 +209,17 @@ def test_is_finished_wants_every_milestone_below_the_final_step_count(tmp_path):
     (run / "eval" / "sim.csv").write_text("x\n")
     (run / "eval" / "sim.json").write_text(json.dumps({"episodes": 200}))
     settings = {"steps": 64, "scenarios": ["sim"], "eval_at": [20, 64], "eval_at_episodes": 2}
-    assert not sw.is_finished(run, "sac-h", settings)
-    csv = sw.milestone_csv(run, 20)
+    assert not runs.is_finished(run, "sac-h", settings)
+    csv = runs.milestone_csv(run, 20)
     assert csv == run / "eval" / "steps" / "sim_00000020.csv"
     csv.parent.mkdir()
     csv.write_text("x\n")
-    assert not sw.is_finished(run, "sac-h", settings)  # no JSON
+    assert not runs.is_finished(run, "sac-h", settings)  # no JSON
     csv.with_suffix(".json").write_text(json.dumps({"episodes": 3}))
-    assert not sw.is_finished(run, "sac-h", settings)  # another episode count
+    assert not runs.is_finished(run, "sac-h", settings)  # another episode count
     csv.with_suffix(".json").write_text(json.dumps({"episodes": 2}))
-    assert sw.is_finished(run, "sac-h", settings)
-    assert sw.milestones_to_evaluate(settings, 64) == [20]
-    assert sw.is_finished(run, "sac-h", {**settings, "eval_at": [64]})
-    assert not sw.is_finished(run, "sac-h", {**settings, "eval_at": [20, 40]})
-    assert sw.is_finished(tmp_path / "rule" / "seed0", "rule", {**settings, "scenarios": []})  # no milestones
+    assert runs.is_finished(run, "sac-h", settings)
+    assert runs.milestones_to_evaluate(settings, 64) == [20]
+    assert runs.is_finished(run, "sac-h", {**settings, "eval_at": [64]})
+    assert not runs.is_finished(run, "sac-h", {**settings, "eval_at": [20, 40]})
+    assert runs.is_finished(tmp_path / "rule" / "seed0", "rule", {**settings, "scenarios": []})  # no milestones

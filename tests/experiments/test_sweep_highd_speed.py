@@ -17,7 +17,8 @@ import pytest
 
 from _cli import TINY_SWEEP, copy_sweep, mtimes, one_line_error
 from hpamoec.cli import main
-from hpamoec.experiments import sweep as sw
+from hpamoec.experiments import runs
+from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 
 EPISODES = ["--episodes", "3"]  # after TINY_SWEEP's 2: the later flag wins
 
@@ -71,7 +72,7 @@ def test_the_speed_scale_is_recorded_and_slows_the_replayed_episodes(slow, real)
     assert _json(real / "rule" / "seed0" / "eval" / "highd.json")["speed_scale"] == 1.0
     at_half = pd.read_csv(slow / "rule" / "seed0" / "eval" / "highd.csv")
     at_one = pd.read_csv(real / "rule" / "seed0" / "eval" / "highd.csv")
-    assert list(at_half["seed"]) == list(at_one["seed"]) == [sw.DEFAULT_EVAL_SEED + k for k in range(3)]
+    assert list(at_half["seed"]) == list(at_one["seed"]) == [DEFAULT_EVAL_SEED + k for k in range(3)]
     # the same recorded egos and SVs, every speed x 0.5: the rule driver among them drives slower
     assert at_half["AS"].mean() < at_one["AS"].mean()
     assert _json(slow / "rule" / "seed0" / "eval" / "highd.json")["summary"]["AS"] == pytest.approx(
@@ -100,19 +101,19 @@ def test_another_scale_evaluates_only_highd_again_and_never_retrains(slow, real,
     # the flag omitted: the folder's 0.5 is kept and nothing runs
     assert _sweep(out, highd_dir, methods="hpa-moec,rule", scenarios="sim,highd") == 0
     assert "2 of 2 runs already finished" in capsys.readouterr().out
-    assert _stamps(out) == stamps and sw.load_settings(out)["highd_speed_scale"] == 0.5
+    assert _stamps(out) == stamps and runs.load_settings(out)["highd_speed_scale"] == 0.5
     # another value: only eval/highd.* of every run is evaluated again, at the new scale
     assert _sweep(out, highd_dir, "--highd-speed-scale", "1", methods="hpa-moec,rule", scenarios="sim,highd") == 0
     after = _stamps(out)
     changed = sorted(k for k in stamps if after[k] != stamps[k])
     assert changed == [f"{m}/seed0/eval/highd.{ext}" for m in ("hpa-moec", "rule") for ext in ("csv", "json")]
-    assert sw.load_settings(out)["highd_speed_scale"] == 1.0
+    assert runs.load_settings(out)["highd_speed_scale"] == 1.0
     for method in ("hpa-moec", "rule"):
         run = out / method / "seed0"
         assert _json(run / "eval" / "highd.json")["speed_scale"] == 1.0
         assert "eval/highd.csv was replayed at speed scale 0.5, evaluating it again at speed scale 1.0" in (
             run / "train.log").read_text()
-        assert sw.is_finished(run, method, sw.load_settings(out))
+        assert runs.is_finished(run, method, runs.load_settings(out))
     # the re-evaluated rule episodes are those of a sweep made at real speed
     pd.testing.assert_frame_equal(pd.read_csv(out / "rule" / "seed0" / "eval" / "highd.csv"),
                                   pd.read_csv(real / "rule" / "seed0" / "eval" / "highd.csv"), check_exact=True)
@@ -126,13 +127,13 @@ def test_a_folder_from_before_the_setting_counts_as_real_speed(real, tmp_path, h
         data = _json(path)
         del data[key]
         path.write_text(json.dumps(data))
-    run, settings = out / "rule" / "seed0", sw.load_settings(out)
-    assert sw.is_finished(run, "rule", settings)
-    assert not sw.is_finished(run, "rule", {**settings, "highd_speed_scale": 0.5})
+    run, settings = out / "rule" / "seed0", runs.load_settings(out)
+    assert runs.is_finished(run, "rule", settings)
+    assert not runs.is_finished(run, "rule", {**settings, "highd_speed_scale": 0.5})
     stamps = _stamps(out)
     assert _sweep(out, highd_dir) == 0
     assert "1 of 1 runs already finished" in capsys.readouterr().out
-    assert _stamps(out) == stamps and sw.load_settings(out)["highd_speed_scale"] == 1.0
+    assert _stamps(out) == stamps and runs.load_settings(out)["highd_speed_scale"] == 1.0
 
 
 @pytest.mark.slow
@@ -157,4 +158,4 @@ def test_another_highd_dir_for_a_folder_is_refused(real, tmp_path, highd_dir, ca
     stamps = _stamps(out)
     assert _sweep(out, other, "--seeds", "0-1") == 2
     one_line_error(capsys, f"--highd-dir {other}: ", "HighD evaluations replay", "repeat it, or use another --out")
-    assert _stamps(out) == stamps and sw.load_settings(out)["highd_dir"] == str(highd_dir)
+    assert _stamps(out) == stamps and runs.load_settings(out)["highd_dir"] == str(highd_dir)

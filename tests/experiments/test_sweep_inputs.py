@@ -7,7 +7,7 @@ import pytest
 
 from _cli import TINY_SWEEP, one_line_error
 from hpamoec.cli import main
-from hpamoec.experiments.sweep import parse_methods
+from hpamoec.experiments.flags import parse_methods
 
 
 @pytest.mark.parametrize("text", ["", " ", ",", " , "])
@@ -98,7 +98,7 @@ def test_set_in_a_sweep_without_learning_methods_is_said(tmp_path, capsys):
 
 
 def test_validate_overrides_names_the_keys_a_method_never_reads():
-    from hpamoec.experiments.sweep import validate_overrides
+    from hpamoec.experiments.flags import validate_overrides
 
     notes = validate_overrides({"hpa-moec": {"num_candidates": "2"}, "hpa-mo": {"num_candidates": "2"}}, "cpu")
     assert notes == ["note: hpa-mo never reads num_candidates (read only with exploration='uncertainty') under this "

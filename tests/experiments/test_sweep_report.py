@@ -16,7 +16,8 @@ import pytest
 from PIL import Image
 
 from hpamoec.cli import main
-from hpamoec.experiments import sweep as sw
+from hpamoec.experiments import flags
+from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.paper_results import PAPER_RESULTS
 
 TINY = ["--num-envs", "2", "--episodes", "3", "--env-set", "duration=10", "--eval-num-envs", "3"]
@@ -40,28 +41,28 @@ def swept(tmp_path_factory) -> Path:
 # parsing
 # ---------------------------------------------------------------------------------------------
 def test_parse_seeds_and_methods():
-    assert sw.parse_seeds("0-5") == [0, 1, 2, 3, 4, 5]
-    assert sw.parse_seeds("3,0-1") == [0, 1, 3]
+    assert flags.parse_seeds("0-5") == [0, 1, 2, 3, 4, 5]
+    assert flags.parse_seeds("3,0-1") == [0, 1, 3]
     for bad in ("", "a", "5-2", "-1"):
         with pytest.raises(ValueError, match="--seeds"):
-            sw.parse_seeds(bad)
+            flags.parse_seeds(bad)
     for twice in ("3,0-1,3", "0-2,1", "0,0"):  # a seed given twice would be one run counted once, silently
         with pytest.raises(ValueError, match=r"--seeds .*: seed \d is given twice"):
-            sw.parse_seeds(twice)
-    assert sw.parse_methods("sac-h,hpa-moec") == ["hpa-moec", "sac-h"]  # METHODS order
+            flags.parse_seeds(twice)
+    assert flags.parse_methods("sac-h,hpa-moec") == ["hpa-moec", "sac-h"]  # METHODS order
     with pytest.raises(ValueError, match="unknown method 'nope'"):
-        sw.parse_methods("hpa-moec,nope")
+        flags.parse_methods("hpa-moec,nope")
 
 
 def test_method_scoped_overrides():
-    over = sw.parse_method_overrides(["log_interval=10", "sac-h:learning_rate=0.001", "device=cuda:0"],
+    over = flags.parse_method_overrides(["log_interval=10", "sac-h:learning_rate=0.001", "device=cuda:0"],
                                      ["hpa-moec", "sac-h", "rule"])
     assert over == {"hpa-moec": {"log_interval": "10", "device": "cuda:0"},
                     "sac-h": {"log_interval": "10", "learning_rate": "0.001", "device": "cuda:0"}}
     with pytest.raises(ValueError, match="not a learning method of this sweep"):
-        sw.parse_method_overrides(["dqn:tau=0.1"], ["hpa-moec"])
+        flags.parse_method_overrides(["dqn:tau=0.1"], ["hpa-moec"])
     with pytest.raises(ValueError, match="key=value"):
-        sw.parse_method_overrides(["novalue"], ["hpa-moec"])
+        flags.parse_method_overrides(["novalue"], ["hpa-moec"])
 
 
 def test_bad_settings_fail_before_any_run(tmp_path, capsys):
@@ -91,7 +92,7 @@ def test_sweep_layout(swept):
             assert (run / "checkpoints" / "latest.pt").exists()
             ep = pd.read_csv(run / "eval" / "sim.csv")
             assert list(ep["episode"]) == [0, 1, 2]
-            assert list(ep["seed"]) == [sw.DEFAULT_EVAL_SEED + k for k in range(3)]  # shared test episodes
+            assert list(ep["seed"]) == [DEFAULT_EVAL_SEED + k for k in range(3)]  # shared test episodes
             summary = json.loads((run / "eval" / "sim.json").read_text())
             assert summary["episodes"] == 3 and summary["run_seed"] == seed
             log = (run / "train.log").read_text()
@@ -387,7 +388,7 @@ def test_a_resumed_run_trains_on_the_sweeps_device(tmp_path, monkeypatch):
     """The sweep's --device reaches the resume of an interrupted run, as it reaches a fresh run (a
     resume used to keep the checkpoint's device while sweep.json recorded the new one)."""
     import hpamoec.experiments.train as tr
-    from hpamoec.experiments import sweep as sw
+    from hpamoec.experiments import worker
 
     class Resumed(Exception):
         pass
@@ -403,5 +404,5 @@ def test_a_resumed_run_trains_on_the_sweeps_device(tmp_path, monkeypatch):
     (run / "checkpoints").mkdir(parents=True)
     (run / "checkpoints" / "latest.pt").write_bytes(b"")
     with pytest.raises(Resumed):
-        sw._run_one(tmp_path, {"steps": 10, "device": "cuda:1", "torch_threads": 1}, "hpa-moec", 0)
+        worker._run_one(tmp_path, {"steps": 10, "device": "cuda:1", "torch_threads": 1}, "hpa-moec", 0)
     assert seen["device"] == "cuda:1" and seen["steps"] == 10

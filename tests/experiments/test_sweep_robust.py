@@ -128,17 +128,17 @@ def test_retry_failed_with_a_changed_set_of_one_method_and_env(tmp_path, capsys)
 def test_sweep_workers_get_one_thread_unless_told(tmp_path, monkeypatch, argv, threads):
     """One torch/OpenMP thread per worker by default, however many cores (cores // workers made
     two 2-thread sweeps on 2 cores train 7x slower, docs/performance.md)."""
-    import hpamoec.experiments.sweep as sweep_mod
+    import hpamoec.experiments.pool as pool
 
-    monkeypatch.setattr(sweep_mod.os, "cpu_count", lambda: 8)
+    monkeypatch.setattr(pool.os, "cpu_count", lambda: 8)
     launched: list[str | None] = []
-    real = sweep_mod._launch
+    real = pool.launch
 
     def spy(cmd, logs, n, *rest, **kw):
         launched.append(n)
         return real(cmd, logs, n, *rest, **kw)
 
-    monkeypatch.setattr(sweep_mod, "_launch", spy)
+    monkeypatch.setattr(pool, "launch", spy)
     out = tmp_path / "s"
     assert main(["sweep", "--methods", "rule", "--steps", "1", "--out", str(out), "--episodes", "2",
                  "--env-set", "duration=5", "--eval-num-envs", "2", "--workers", "1", *argv]) == 0
@@ -148,16 +148,16 @@ def test_sweep_workers_get_one_thread_unless_told(tmp_path, monkeypatch, argv, t
 
 def test_worker_progress_bars_redraw_at_most_every_30_s(tmp_path, monkeypatch):
     """A worker's tqdm bars go to its train.log; at tqdm's default (0.1 s) they made 0.5-1 MB of
-    redraws per 200,000-transition run. _launch sets TQDM_MININTERVAL unless the user has."""
+    redraws per 200,000-transition run. launch sets TQDM_MININTERVAL unless the user has."""
     import sys
 
-    from hpamoec.experiments.sweep import LOG_PROGRESS_SECONDS, _launch
+    from hpamoec.experiments.pool import LOG_PROGRESS_SECONDS, launch
 
     code = "from tqdm.auto import tqdm; print('mininterval', tqdm(total=1, disable=False).mininterval)"
     log = tmp_path / "train.log"
     monkeypatch.delenv("TQDM_MININTERVAL", raising=False)
-    assert _launch([sys.executable, "-c", code], str(log), 1) == 0
+    assert launch([sys.executable, "-c", code], str(log), 1) == 0
     assert f"mininterval {float(LOG_PROGRESS_SECONDS)}" in log.read_text() and LOG_PROGRESS_SECONDS == 30
     monkeypatch.setenv("TQDM_MININTERVAL", "2")
-    assert _launch([sys.executable, "-c", code], str(log), 1) == 0
+    assert launch([sys.executable, "-c", code], str(log), 1) == 0
     assert "mininterval 2.0" in log.read_text()  # the user's own setting wins

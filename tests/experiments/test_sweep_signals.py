@@ -24,9 +24,10 @@ from pathlib import Path
 import pytest
 
 from _cli import TINY_SWEEP
-from hpamoec.experiments import sweep as sweep_mod
-from hpamoec.experiments.sweep import (STOP_GRACE_S, SweepStopped, WorkerProcesses, WorkersStopped, execute,
-                                       run_dir_of, terminate_processes)
+from hpamoec.experiments import pool
+from hpamoec.experiments.pool import (STOP_GRACE_S, SweepStopped, WorkerProcesses, WorkersStopped, execute,
+                                      terminate_processes)
+from hpamoec.experiments.runs import run_dir_of
 from hpamoec.utils.runlog import claim_run_dir
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
@@ -136,7 +137,7 @@ def test_execute_ends_its_workers_on_sigterm_and_restores_the_handler(tmp_path, 
     one never starts, SweepStopped names the three interrupted runs, the previous handler is back."""
     if threading.current_thread() is not threading.main_thread():
         pytest.skip("signal handlers can only be installed from the main thread")
-    monkeypatch.setattr(sweep_mod, "worker_command", _stand_in(tmp_path, 60))
+    monkeypatch.setattr(pool, "worker_command", _stand_in(tmp_path, 60))
     runs = tmp_path / "s"
     todo = [("hpa-moec", 0), ("hpa-moec", 1), ("dqn", 0), ("dqn", 1)]
     logs = [run_dir_of(runs, m, s) / "train.log" for m, s in todo[:3]]
@@ -166,7 +167,7 @@ def test_execute_ends_its_workers_on_sigterm_and_restores_the_handler(tmp_path, 
 
 
 def test_execute_off_the_main_thread_installs_nothing_and_runs_as_before(tmp_path, monkeypatch):
-    monkeypatch.setattr(sweep_mod, "worker_command", _stand_in(tmp_path, 0))
+    monkeypatch.setattr(pool, "worker_command", _stand_in(tmp_path, 0))
     before = signal.getsignal(signal.SIGTERM)
     result: list = []
     t = threading.Thread(target=lambda: result.append(execute(tmp_path / "s", [("dqn", 0), ("dqn", 1)], workers=2)))

@@ -107,7 +107,7 @@ def check_settings(reports: Sequence[tuple[str, Path]]) -> tuple[list[str], list
     """Refuse reports whose seeds cannot be paired (they differ on ``sweep.PAIRED_KEYS``); return
     ``(the settings the columns differ in, one line each; the labels whose settings are unknown;
     one line per label whose report left unfinished runs out, from its settings.json)``."""
-    from hpamoec.experiments.sweep import COMPARABLE_KEYS, PAIRED_KEYS, comparable_diff, setting_of
+    from hpamoec.experiments.runs import COMPARABLE_KEYS, PAIRED_KEYS, comparable_diff, setting_of
     from hpamoec.utils.runlog import describe_diff
 
     got = [(label, d, read_settings(d)) for label, d in reports]

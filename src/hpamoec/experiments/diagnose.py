@@ -130,7 +130,7 @@ def _runs(runs_dir: Path, seeds: Sequence[int]) -> list[tuple[str, int, Path]]:
 
 def _check_run(run: Path, checkpoints: dict[int, str], final: int) -> None:
     """The run's test env config and every checkpoint exist, and latest.pt is at ``final``."""
-    from hpamoec.experiments.sweep import step_checkpoints, trained_steps
+    from hpamoec.experiments.runs import step_checkpoints, trained_steps
 
     sim = run / "eval" / "sim.json"
     if not sim.is_file():
@@ -217,7 +217,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hpamoec.experiments.sweep import parse_seeds
+    from hpamoec.experiments.flags import parse_seeds
     from hpamoec.utils.io import atomic_write_text
 
     table = diagnose(args.runs_dir, args.what, seeds=parse_seeds(args.seeds), final=args.final,

@@ -2,7 +2,7 @@
 
 A sweep folder holds checkpoints (megabytes per run) beside the files every table and figure is
 made from. ``hpamoec export RUNS_DIR DEST`` copies only the latter, for every finished run (the
-sweep's own :func:`~hpamoec.experiments.sweep.is_finished`: trained to the sweep's budget and
+sweep's own :func:`~hpamoec.experiments.runs.is_finished`: trained to the sweep's budget and
 every evaluation written, ``highd`` at the sweep's ``highd_speed_scale``; the rule driver evaluated):
 
 - ``sweep.json`` (the sweep's settings);
@@ -81,7 +81,7 @@ def check_dest(runs_dir: Path, dest: Path) -> None:
     folder without ``sweep.json``, and one with a ``sweep.json`` that holds what an export never
     writes (a run marker, a checkpoint: a sweep or run folder). Files added to an earlier export by
     hand (a README, a report/) are allowed."""
-    from hpamoec.experiments.sweep import SWEEP_FILE
+    from hpamoec.experiments.runs import SWEEP_FILE
     from hpamoec.utils.runlog import RUN_MARKER
 
     runs, out = runs_dir.resolve(), dest.resolve()
@@ -113,10 +113,10 @@ def check_dest(runs_dir: Path, dest: Path) -> None:
 def export(runs_dir: str | Path, dest: str | Path, digits: int = 6) -> dict[str, Any]:
     """Copy the finished runs' small files of ``runs_dir`` into ``dest``; returns
     ``{"runs": [...], "skipped": [...], "files": n, "kept": [...]}``. A DEST holding an earlier
-    export must be of the same sweep (``sweep.COMPARABLE_KEYS``); its runs this export does not
+    export must be of the same sweep (``runs.COMPARABLE_KEYS``); its runs this export does not
     write are kept and listed (``kept``), never silently mixed in."""
     from hpamoec.experiments.report import discover_runs, read_table
-    from hpamoec.experiments.sweep import SWEEP_FILE, comparable_diff, is_finished, load_settings
+    from hpamoec.experiments.runs import SWEEP_FILE, comparable_diff, is_finished, load_settings
     from hpamoec.utils.runlog import describe_diff
 
     runs_dir, dest = Path(runs_dir), Path(dest)

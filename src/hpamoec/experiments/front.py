@@ -31,11 +31,13 @@ The report: per (method, omega, seed) the mean per-episode returns R_safe and R_
 paper's metrics (CR per step and per episode, AS, VA); per method and seed the non-dominated
 set, the hypervolume (pymoo's HV indicator) above a stated reference point and the expected
 utility over uniformly distributed weights; mean and bootstrap CI over seeds.
+front.json follows the settings-folder protocol of sweep.json (experiments/runs.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -46,6 +48,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.experiments import runs
 from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
@@ -62,11 +65,9 @@ PAPER_OMEGA_SAFE = 0.4  # the paper's omega = (0.4, 0.6) (docs/paper-notes.md)
 DEFAULT_OMEGAS = tuple(sorted({*(round(float(w), 4) for w in np.linspace(0.1, 0.9, 7)), PAPER_OMEGA_SAFE}))
 DEFAULT_REF_POINT = (0.0, 0.0)  # (R_safe, R_gen) returns; the worst attainable with normalised rewards
 EU_WEIGHTS = 101  # omega_safe ~ U[0, 1], on a grid of 101 points (0, 0.01, ..., 1)
-# settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num_envs", "episodes", "eval_seed",
-                 "env_overrides", "overrides", "checkpoint_every", "engine")
-# what a front.json written before these keys existed ran with
-OLD_FRONT_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
+# settings that define the runs' contents (a sweep's, and the agent overrides every method shares):
+# a re-run into the same folder must agree on them
+IDENTITY_KEYS = (*runs.IDENTITY_KEYS, "overrides")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -152,7 +153,7 @@ class FrontConfig:
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "FrontConfig":
-        from hpamoec.experiments.sweep import parse_methods, parse_seeds
+        from hpamoec.experiments.flags import parse_methods, parse_seeds
 
         methods = parse_methods(args.methods)
         refuse_flag_keys(parse_overrides(args.set_))
@@ -239,17 +240,14 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
 
     path = out / FRONT_FILE
     if path.exists():
-        old = {**OLD_FRONT_DEFAULTS, **load_settings(out)}
+        old = {**runs.OLD_DEFAULTS, **load_settings(out)}
         diff = settings_diff(old, new, IDENTITY_KEYS)
         if diff:
             detail = describe_diff(diff)
             raise ValueError(f"{path} holds a front with other settings ({detail}); use another --out or repeat "
                              f"the original settings to resume it")
-        merged = dict(new)
-        merged["methods"] = [m for m in METHODS if m in set(old["methods"]) | set(new["methods"])]
-        merged["seeds"] = sorted(set(old["seeds"]) | set(new["seeds"]))
+        merged = runs.merged_plan(old, new)
         merged["omegas"] = sorted(set(old["omegas"]) | set(new["omegas"]))
-        merged["created"] = old.get("created", new["created"])
         kept = old.get("ref_point", list(DEFAULT_REF_POINT))
         if new["ref_point"] is None:  # a call without --ref-point keeps the folder's (a report's choice, not a default)
             merged["ref_point"] = kept
@@ -264,12 +262,8 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_settings(out: str | Path) -> dict[str, Any]:
-    from hpamoec.utils.runlog import read_run_config
-
-    path = Path(out) / FRONT_FILE
-    if not path.exists():
-        raise FileNotFoundError(f"{out} has no {FRONT_FILE} (not a front folder made by `hpamoec front`)")
-    return read_run_config(path, required=("methods", "seeds", "omegas", "steps", "episodes", "eval_seed"))
+    """A front folder's front.json."""
+    return runs.read_settings(out, FRONT_FILE, "front", ("methods", "seeds", "omegas", "steps", "episodes", "eval_seed"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,33 +273,22 @@ def _say(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] front: {msg}", flush=True)
 
 
-def _train_kwargs(settings: Mapping[str, Any], progress: bool) -> dict[str, Any]:
-    """What ``train``/``train_population`` get for a fresh run: a run with no checkpoint starts
-    clean (``overwrite``: the front owns its run folders, as a sweep does)."""
-    return {"preset": settings["preset"], "recipe": settings.get("recipe", "paper"),
-            "eval_every": int(settings.get("eval_every", 0)), "val_episodes": int(settings.get("val_episodes", 20)),
-            "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
-            "overrides": dict(settings.get("overrides") or {}), "env_overrides": settings.get("env_overrides") or {},
-            "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
-            "progress": progress, "engine": settings.get("engine", "ours"), "overwrite": True}
-
-
 def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Sequence[float], seeds: Sequence[int],
                  progress: bool = False) -> dict[str, str]:
     """Train (or resume, or skip) every (omega, seed) run of ``method``; returns ``{run: how}``."""
-    from hpamoec.experiments.sweep import _write_done, is_trained
     from hpamoec.experiments.train import resume, resume_population, train, train_population, trains_as_population
     from hpamoec.utils.runlog import latest_checkpoint_step
 
     steps = int(settings["steps"])
-    kw = _train_kwargs(settings, progress)
+    # a fresh run starts clean (``overwrite``: the front owns its run folders, as a sweep does)
+    run = runs.run_settings_of(settings, method, dict(settings.get("overrides") or {}))
     did: dict[str, str] = {}
     if trains_as_population(method):  # one population per seed, members over omega
         for seed in seeds:
             dirs = {w: run_dir_of(out, method, w, seed) for w in omegas}
             groups: dict[int | None, list[float]] = {}
             for w, d in dirs.items():
-                if is_trained(d, steps):
+                if runs.is_trained(d, steps):
                     did[f"{method}/{omega_name(w)}/seed{seed}"] = "skipped"
                 else:
                     groups.setdefault(latest_checkpoint_step(d), []).append(w)
@@ -315,9 +298,9 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                 if at is None:
                     _say(f"{method}/seed{seed}: training {steps} transitions as one population over {len(ws)} omegas "
                          f"({names})")
-                    pop, _ = train_population(method, [seed] * len(ws), [dirs[w] for w in ws],
+                    pop, _ = train_population(run, [seed] * len(ws), [dirs[w] for w in ws],
                                               member_env_overrides=[{"reward": {"weights": weights_of(w)}} for w in ws],
-                                              **kw)
+                                              progress=progress, overwrite=True)
                     how = "trained"
                 else:
                     _say(f"{method}/seed{seed}: resuming {names} from step {at} as one population")
@@ -325,14 +308,14 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                                                 progress=progress)
                     how = "resumed"
                 for w in ws:
-                    _write_done(dirs[w], int(pop.num_timesteps), steps, how, t0, members=len(ws))
+                    runs.write_done(dirs[w], int(pop.num_timesteps), steps, how, t0, members=len(ws))
                     did[f"{method}/{omega_name(w)}/seed{seed}"] = how
                 _say(f"{method}/seed{seed}: {len(ws)} members done in {time.perf_counter() - t0:.1f} s")
         return did
     for w in omegas:  # one run per (omega, seed)
         for seed in seeds:
             d, key = run_dir_of(out, method, w, seed), f"{method}/{omega_name(w)}/seed{seed}"
-            if is_trained(d, steps):
+            if runs.is_trained(d, steps):
                 did[key] = "skipped"
                 continue
             t0 = time.perf_counter()
@@ -342,10 +325,11 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                 did[key] = "resumed"
             else:
                 _say(f"{key}: training {steps} transitions")
-                env_over = merge_env_overrides(kw["env_overrides"], {"reward": {"weights": weights_of(w)}})
-                agent, _ = train(method, seed=int(seed), out=d, **{**kw, "env_overrides": env_over})
+                env_over = merge_env_overrides(run.env_overrides, {"reward": {"weights": weights_of(w)}})
+                agent, _ = train(dataclasses.replace(run, seed=int(seed), env_overrides=env_over), out=d,
+                                 progress=progress, overwrite=True)
                 did[key] = "trained"
-            _write_done(d, int(agent.num_timesteps), steps, did[key], t0)
+            runs.write_done(d, int(agent.num_timesteps), steps, did[key], t0)
             _say(f"{key}: done in {time.perf_counter() - t0:.1f} s")
     return did
 

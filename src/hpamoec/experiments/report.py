@@ -119,7 +119,7 @@ def discover_sweeps(runs_dirs: str | Path | Sequence[str | Path]) -> tuple[dict[
     ``sweep.COMPARABLE_KEYS``, what trains a run and what tests it; a method's seed may come from one
     folder only. The settings returned are the first folder's, with ``methods`` and ``seeds``
     merged. ``highd_dir`` is not compared: it is a path relative to where each sweep ran."""
-    from hpamoec.experiments.sweep import SWEEP_FILE, comparable_diff, load_settings
+    from hpamoec.experiments.runs import SWEEP_FILE, comparable_diff, load_settings
     from hpamoec.utils.runlog import describe_diff
 
     dirs = [Path(runs_dirs)] if isinstance(runs_dirs, (str, Path)) else [Path(d) for d in runs_dirs]
@@ -364,7 +364,7 @@ def unfinished_runs(runs: Mapping[str, Mapping[int, Path]], settings: Mapping[st
     folder with no sweep.json). The report leaves these runs out (a verdict is made from finished
     runs only, each with all its tests) and names them rather than dropping them silently."""
     from hpamoec.experiments.status import run_state
-    from hpamoec.experiments.sweep import runs_of
+    from hpamoec.experiments.runs import runs_of
 
     if not all(k in settings for k in ("methods", "seeds", "steps", "scenarios")):
         return []
@@ -905,7 +905,7 @@ def load_budget_episodes(settings: Mapping[str, Any], runs: Mapping[str, Mapping
     ``settings``: the sweep's (:func:`discover_sweeps`). Empty when the sweep has no ``eval_at``."""
     import pandas as pd
 
-    from hpamoec.experiments.sweep import STEP_EVAL_DIR, eval_at_episodes
+    from hpamoec.experiments.runs import STEP_EVAL_DIR, eval_at_episodes
 
     if not settings.get("eval_at"):
         return pd.DataFrame()
@@ -1151,7 +1151,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
     DataFrame, ...}``."""
     import pandas as pd
 
-    from hpamoec.experiments.sweep import runs_of
+    from hpamoec.experiments.runs import runs_of
     from hpamoec.utils.io import atomic_write_json, atomic_write_text
 
     dirs = [Path(runs_dirs)] if isinstance(runs_dirs, (str, Path)) else [Path(d) for d in runs_dirs]

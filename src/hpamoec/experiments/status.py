@@ -45,17 +45,17 @@ def last_written(run_dir: Path) -> float | None:
 
 def run_status(runs_dir: Path, method: str, seed: int, settings: Mapping[str, Any]) -> dict[str, Any]:
     """One run's state (see the module doc) as a row."""
-    from hpamoec.experiments.sweep import run_dir_of
+    from hpamoec.experiments.runs import run_dir_of
 
     return {"method": method, "seed": int(seed), **run_state(run_dir_of(runs_dir, method, seed), method, settings)}
 
 
 def run_state(run: Path, method: str, settings: Mapping[str, Any]) -> dict[str, Any]:
     """``state`` (see the module doc), ``steps`` of ``budget``, the ``missing`` tests,
-    ``last_written`` and the ``damaged`` files (sweep.damaged_files: unreadable, not missing) of
+    ``last_written`` and the ``damaged`` files (runs.damaged_files: unreadable, not missing) of
     one run folder of a sweep with these settings."""
     from hpamoec.agents.methods import method_spec
-    from hpamoec.experiments.sweep import damaged_files, is_trained, missing_tests
+    from hpamoec.experiments.runs import damaged_files, is_trained, missing_tests
 
     run, learns = Path(run), method_spec(method).learns
     row: dict[str, Any] = {"state": "pending", "steps": None,
@@ -73,7 +73,7 @@ def run_state(run: Path, method: str, settings: Mapping[str, Any]) -> dict[str, 
 
 
 def status_rows(runs_dir: str | Path) -> list[dict[str, Any]]:
-    from hpamoec.experiments.sweep import load_settings, runs_of
+    from hpamoec.experiments.runs import load_settings, runs_of
 
     settings = load_settings(runs_dir)
     return [run_status(Path(runs_dir), m, s, settings) for m, s in runs_of(settings)]
