@@ -19,6 +19,7 @@ from PIL import Image
 from _cli import one_line_error
 from hpamoec.cli import main
 from hpamoec.experiments import front as fr
+from hpamoec.experiments import pareto
 
 OMEGAS = (0.2, 0.8)
 SEEDS = (0, 1)
@@ -57,20 +58,20 @@ def fronted(tmp_path_factory) -> Path:
 def test_hypervolume_is_pymoos_and_matches_the_2d_formula():
     pts = np.array([[3.0, 1.0], [2.0, 2.0], [1.0, 3.0]])
     # 3 * 1 + 2 * (2 - 1) + 1 * (3 - 2) = 6
-    assert fr.hypervolume(pts, (0.0, 0.0)) == pytest.approx(6.0) == pytest.approx(hv_2d(pts, (0.0, 0.0)))
+    assert pareto.hypervolume(pts, (0.0, 0.0)) == pytest.approx(6.0) == pytest.approx(hv_2d(pts, (0.0, 0.0)))
     # another reference point, a dominated point and one that does not dominate the reference
     more = np.vstack([pts, [[1.5, 1.5], [4.0, 0.2]]])
     for ref in ((0.5, 0.5), (1.0, 0.0), (-1.0, -2.0)):
-        assert fr.hypervolume(more, ref) == pytest.approx(hv_2d(more, ref))
-    assert fr.hypervolume(pts, (5.0, 5.0)) == 0.0
-    assert list(fr.non_dominated(more)) == [0, 1, 2, 4]  # (1.5, 1.5) is dominated by (2, 2)
+        assert pareto.hypervolume(more, ref) == pytest.approx(hv_2d(more, ref))
+    assert pareto.hypervolume(pts, (5.0, 5.0)) == 0.0
+    assert list(pareto.non_dominated(more)) == [0, 1, 2, 4]  # (1.5, 1.5) is dominated by (2, 2)
 
 
 def test_expected_utility():
     pts = np.array([[3.0, 1.0], [2.0, 2.0], [1.0, 3.0]])
-    assert fr.expected_utility(pts) == pytest.approx(eu_by_hand(pts))
+    assert pareto.expected_utility(pts) == pytest.approx(eu_by_hand(pts))
     # one point: EU is the mean over uniform w of w a + (1 - w) b = (a + b) / 2
-    assert fr.expected_utility(np.array([[4.0, 2.0]])) == pytest.approx(3.0)
+    assert pareto.expected_utility(np.array([[4.0, 2.0]])) == pytest.approx(3.0)
 
 
 def test_omega_grid_and_refusals(tmp_path, capsys):
@@ -244,7 +245,7 @@ def test_compare_methods_pairs_the_seeds():
 
     pts = pd.DataFrame({"method": ["a", "a", "b", "b"], "seed": [0, 1, 0, 1], "R_safe": [2.0, 4.0, 1.0, 2.0],
                         "R_gen": [3.0, 1.0, 1.0, 1.0]})
-    comp = fr.compare_methods(pts, (0.0, 0.0))
+    comp = pareto.compare_methods(pts, (0.0, 0.0))
     hv = comp[comp["indicator"] == "hypervolume"].iloc[0]
     assert (hv["method"], hv["other"], hv["seeds"]) == ("a", "b", 2)
     # one point per seed: HV = R_safe * R_gen above (0, 0): a 6, 4; b 1, 2 -> differences 5, 2

@@ -19,7 +19,7 @@ def test_bare_zoo_lists_the_models_as_zoo_list(capsys):
 
 
 @pytest.mark.parametrize("module,call,extra", [
-    ("pymoo", lambda: __import__("hpamoec.experiments.front", fromlist=["_pymoo"])._pymoo(
+    ("pymoo", lambda: __import__("hpamoec.experiments.pareto", fromlist=["load_pymoo"]).load_pymoo(
         "pymoo.indicators.hv", "HV"), "front"),
     ("ray", lambda: __import__("hpamoec.experiments.pool", fromlist=["import_ray"]).import_ray(), "ray"),
 ])
