@@ -3,8 +3,8 @@
 Each shared flag is one entry of :data:`ARGUMENTS`; where a flag sets a field of one run's
 settings (:class:`~hpamoec.experiments.run_settings.RunSettings`, whose shared agent fields carry
 the agent config's docs) its help text is that field's documentation (``hpamoec.utils.config.doc``),
-so the CLI, the run settings and the configs cannot drift apart. A command picks its flags with :func:`add_shared` and changes only
-what differs for it (a default, ``required``, a sentence of help).
+so the CLI, the run settings and the configs cannot drift apart. A command picks its flags with
+:func:`add_shared` and changes only what differs for it (a default, ``required``, a sentence of help).
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ Layout of a sweep folder (docs/experiments.md; ``hpamoec report``, ``status``, `
       <method>/seed<S>/done.json       written atomically once training reached the sweep's step count
       <method>/seed<S>/eval/<scenario>.csv / .json   per-episode metrics / summary of the final checkpoint
       <method>/seed<S>/eval/steps/sim_<M>.csv / .json  the same for the step checkpoint of --eval-at milestone M
-      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (a progress line every 30 s, echoed by the sweep)
+      <method>/seed<S>/train.log       stdout and stderr of the run's worker process (a progress line
+                                       every 30 s, echoed by the sweep)
 
 A run is *trained* when its done.json records the sweep's step count, *finished* when it is also
 tested on every scenario (and every --eval-at milestone) the sweep asks for (:func:`is_finished`).
@@ -115,8 +116,8 @@ def run_settings_of(settings: Mapping[str, Any], method: str, overrides: Mapping
     ``seed``, with ``overrides`` (its agent overrides; a sweep keeps them per method). An old
     file counts with :data:`OLD_DEFAULTS`."""
     s = {**OLD_DEFAULTS, **settings}
-    return RunSettings(method, preset=s["preset"], recipe=s["recipe"], steps=int(s["steps"]), num_envs=int(s["num_envs"]),
-                       seed=int(seed), overrides=overrides, env_overrides=s.get("env_overrides") or {},
+    return RunSettings(method, preset=s["preset"], recipe=s["recipe"], steps=int(s["steps"]),
+                       num_envs=int(s["num_envs"]), seed=int(seed), overrides=overrides, env_overrides=s.get("env_overrides") or {},
                        checkpoint_every=s.get("checkpoint_every"), eval_every=int(s["eval_every"]),
                        val_episodes=int(s["val_episodes"]), device=s.get("device", "auto"),
                        engine=s.get("engine", "ours"), torch_threads=s.get("torch_threads"))
