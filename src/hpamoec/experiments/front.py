@@ -30,12 +30,14 @@ run folder is claimed by one writer, utils/runlog.py) and finish with ``hpamoec 
 The report: per (method, omega, seed) the mean per-episode returns R_safe and R_gen and the
 paper's metrics (CR per step and per episode, AS, VA); per method and seed the non-dominated
 set, the hypervolume (pymoo's HV indicator) above a stated reference point and the expected
-utility over uniformly distributed weights; mean and bootstrap CI over seeds.
+utility over uniformly distributed weights; mean and bootstrap CI over seeds (experiments/pareto.py).
+front.json follows the settings-folder protocol of sweep.json (experiments/runs.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -46,11 +48,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.experiments import runs
 from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
-from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES, mean_ci, paired_difference
+from hpamoec.experiments.pareto import EU_WEIGHTS, compare_methods, indicators, seed_indicators
+from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
-from hpamoec.utils.extras import install_hint
 from hpamoec.utils.io import atomic_savefig
 from hpamoec.utils.runlog import describe_diff, refuse_foreign_folder, settings_diff
 
@@ -61,12 +64,9 @@ PAPER_OMEGA_SAFE = 0.4  # the paper's omega = (0.4, 0.6) (docs/paper-notes.md)
 # 7 values from (0.1, 0.9) to (0.9, 0.1), rounded to 4 decimals (the folder names), plus the paper's
 DEFAULT_OMEGAS = tuple(sorted({*(round(float(w), 4) for w in np.linspace(0.1, 0.9, 7)), PAPER_OMEGA_SAFE}))
 DEFAULT_REF_POINT = (0.0, 0.0)  # (R_safe, R_gen) returns; the worst attainable with normalised rewards
-EU_WEIGHTS = 101  # omega_safe ~ U[0, 1], on a grid of 101 points (0, 0.01, ..., 1)
-# settings that define the runs' contents: a re-run into the same folder must agree on them
-IDENTITY_KEYS = ("preset", "recipe", "eval_every", "val_episodes", "steps", "num_envs", "episodes", "eval_seed",
-                 "env_overrides", "overrides", "checkpoint_every", "engine")
-# what a front.json written before these keys existed ran with
-OLD_FRONT_DEFAULTS = {"recipe": "paper", "eval_every": 0, "val_episodes": 20}
+# settings that define the runs' contents (a sweep's, and the agent overrides every method shares):
+# a re-run into the same folder must agree on them
+IDENTITY_KEYS = (*runs.IDENTITY_KEYS, "overrides")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -152,7 +152,7 @@ class FrontConfig:
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "FrontConfig":
-        from hpamoec.experiments.sweep import parse_methods, parse_seeds
+        from hpamoec.experiments.flags import parse_methods, parse_seeds
 
         methods = parse_methods(args.methods)
         refuse_flag_keys(parse_overrides(args.set_))
@@ -239,17 +239,14 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
 
     path = out / FRONT_FILE
     if path.exists():
-        old = {**OLD_FRONT_DEFAULTS, **load_settings(out)}
+        old = {**runs.OLD_DEFAULTS, **load_settings(out)}
         diff = settings_diff(old, new, IDENTITY_KEYS)
         if diff:
             detail = describe_diff(diff)
             raise ValueError(f"{path} holds a front with other settings ({detail}); use another --out or repeat "
                              f"the original settings to resume it")
-        merged = dict(new)
-        merged["methods"] = [m for m in METHODS if m in set(old["methods"]) | set(new["methods"])]
-        merged["seeds"] = sorted(set(old["seeds"]) | set(new["seeds"]))
+        merged = runs.merged_plan(old, new)
         merged["omegas"] = sorted(set(old["omegas"]) | set(new["omegas"]))
-        merged["created"] = old.get("created", new["created"])
         kept = old.get("ref_point", list(DEFAULT_REF_POINT))
         if new["ref_point"] is None:  # a call without --ref-point keeps the folder's (a report's choice, not a default)
             merged["ref_point"] = kept
@@ -264,12 +261,8 @@ def _merge_settings(out: Path, new: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_settings(out: str | Path) -> dict[str, Any]:
-    from hpamoec.utils.runlog import read_run_config
-
-    path = Path(out) / FRONT_FILE
-    if not path.exists():
-        raise FileNotFoundError(f"{out} has no {FRONT_FILE} (not a front folder made by `hpamoec front`)")
-    return read_run_config(path, required=("methods", "seeds", "omegas", "steps", "episodes", "eval_seed"))
+    """A front folder's front.json."""
+    return runs.read_settings(out, FRONT_FILE, "front", ("methods", "seeds", "omegas", "steps", "episodes", "eval_seed"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,33 +272,22 @@ def _say(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] front: {msg}", flush=True)
 
 
-def _train_kwargs(settings: Mapping[str, Any], progress: bool) -> dict[str, Any]:
-    """What ``train``/``train_population`` get for a fresh run: a run with no checkpoint starts
-    clean (``overwrite``: the front owns its run folders, as a sweep does)."""
-    return {"preset": settings["preset"], "recipe": settings.get("recipe", "paper"),
-            "eval_every": int(settings.get("eval_every", 0)), "val_episodes": int(settings.get("val_episodes", 20)),
-            "steps": int(settings["steps"]), "num_envs": int(settings["num_envs"]),
-            "overrides": dict(settings.get("overrides") or {}), "env_overrides": settings.get("env_overrides") or {},
-            "checkpoint_every": settings.get("checkpoint_every"), "device": settings.get("device", "auto"),
-            "progress": progress, "engine": settings.get("engine", "ours"), "overwrite": True}
-
-
 def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Sequence[float], seeds: Sequence[int],
                  progress: bool = False) -> dict[str, str]:
     """Train (or resume, or skip) every (omega, seed) run of ``method``; returns ``{run: how}``."""
-    from hpamoec.experiments.sweep import _write_done, is_trained
     from hpamoec.experiments.train import resume, resume_population, train, train_population, trains_as_population
     from hpamoec.utils.runlog import latest_checkpoint_step
 
     steps = int(settings["steps"])
-    kw = _train_kwargs(settings, progress)
+    # a fresh run starts clean (``overwrite``: the front owns its run folders, as a sweep does)
+    run = runs.run_settings_of(settings, method, dict(settings.get("overrides") or {}))
     did: dict[str, str] = {}
     if trains_as_population(method):  # one population per seed, members over omega
         for seed in seeds:
             dirs = {w: run_dir_of(out, method, w, seed) for w in omegas}
             groups: dict[int | None, list[float]] = {}
             for w, d in dirs.items():
-                if is_trained(d, steps):
+                if runs.is_trained(d, steps):
                     did[f"{method}/{omega_name(w)}/seed{seed}"] = "skipped"
                 else:
                     groups.setdefault(latest_checkpoint_step(d), []).append(w)
@@ -315,9 +297,9 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                 if at is None:
                     _say(f"{method}/seed{seed}: training {steps} transitions as one population over {len(ws)} omegas "
                          f"({names})")
-                    pop, _ = train_population(method, [seed] * len(ws), [dirs[w] for w in ws],
+                    pop, _ = train_population(run, [seed] * len(ws), [dirs[w] for w in ws],
                                               member_env_overrides=[{"reward": {"weights": weights_of(w)}} for w in ws],
-                                              **kw)
+                                              progress=progress, overwrite=True)
                     how = "trained"
                 else:
                     _say(f"{method}/seed{seed}: resuming {names} from step {at} as one population")
@@ -325,14 +307,14 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                                                 progress=progress)
                     how = "resumed"
                 for w in ws:
-                    _write_done(dirs[w], int(pop.num_timesteps), steps, how, t0, members=len(ws))
+                    runs.write_done(dirs[w], int(pop.num_timesteps), steps, how, t0, members=len(ws))
                     did[f"{method}/{omega_name(w)}/seed{seed}"] = how
                 _say(f"{method}/seed{seed}: {len(ws)} members done in {time.perf_counter() - t0:.1f} s")
         return did
     for w in omegas:  # one run per (omega, seed)
         for seed in seeds:
             d, key = run_dir_of(out, method, w, seed), f"{method}/{omega_name(w)}/seed{seed}"
-            if is_trained(d, steps):
+            if runs.is_trained(d, steps):
                 did[key] = "skipped"
                 continue
             t0 = time.perf_counter()
@@ -342,10 +324,11 @@ def train_method(out: Path, settings: Mapping[str, Any], method: str, omegas: Se
                 did[key] = "resumed"
             else:
                 _say(f"{key}: training {steps} transitions")
-                env_over = merge_env_overrides(kw["env_overrides"], {"reward": {"weights": weights_of(w)}})
-                agent, _ = train(method, seed=int(seed), out=d, **{**kw, "env_overrides": env_over})
+                env_over = merge_env_overrides(run.env_overrides, {"reward": {"weights": weights_of(w)}})
+                agent, _ = train(dataclasses.replace(run, seed=int(seed), env_overrides=env_over), out=d,
+                                 progress=progress, overwrite=True)
                 did[key] = "trained"
-            _write_done(d, int(agent.num_timesteps), steps, did[key], t0)
+            runs.write_done(d, int(agent.num_timesteps), steps, did[key], t0)
             _say(f"{key}: done in {time.perf_counter() - t0:.1f} s")
     return did
 
@@ -382,45 +365,6 @@ def evaluate_run(out: Path, settings: Mapping[str, Any], method: str, w: float, 
 
 
 # ---------------------------------------------------------------------------------------------
-# indicators
-# ---------------------------------------------------------------------------------------------
-def _pymoo(module: str, name: str) -> Any:
-    try:
-        return getattr(__import__(module, fromlist=[name]), name)
-    except ImportError:
-        raise ValueError(f"the front's indicators need pymoo: {install_hint('front')} (or pip install pymoo)") from None
-
-
-def hypervolume(points: np.ndarray, ref_point: Sequence[float]) -> float:
-    """The area dominated by ``points`` ([n, 2] of (R_safe, R_gen), both maximised) above
-    ``ref_point``, by pymoo's HV indicator (which minimises: both are negated). Points that do not
-    dominate the reference point strictly add nothing."""
-    HV = _pymoo("pymoo.indicators.hv", "HV")
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    ref = np.asarray(ref_point, dtype=np.float64)
-    pts = pts[np.all(pts > ref, axis=1)]
-    if len(pts) == 0:
-        return 0.0
-    return float(HV(ref_point=-ref)(-pts))
-
-
-def non_dominated(points: np.ndarray) -> np.ndarray:
-    """Indices of the non-dominated points (both objectives maximised; pymoo's non-dominated
-    filter); equal points are all kept."""
-    find_non_dominated = _pymoo("pymoo.util.nds.non_dominated_sorting", "find_non_dominated")
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    return np.sort(np.asarray(find_non_dominated(-pts), dtype=np.int64))
-
-
-def expected_utility(points: np.ndarray, weights: int = EU_WEIGHTS) -> float:
-    """EU = mean over omega_safe ~ U[0, 1] (a grid of ``weights`` points) of the best linear utility
-    ``max_p w R_safe_p + (1 - w) R_gen_p`` of the points (morl-baselines' expected utility)."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    w = np.linspace(0.0, 1.0, int(weights))
-    return float((w[:, None] * pts[None, :, 0] + (1.0 - w[:, None]) * pts[None, :, 1]).max(axis=1).mean())
-
-
-# ---------------------------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------------------------
 POINT_COLUMNS = ("method", "label", "omega_safe", "omega_gen", "seed", "R_safe", "R_gen", "R_base", "CR_step",
@@ -449,51 +393,6 @@ def collect_points(out: str | Path, settings: Mapping[str, Any]):
                      "AR": sm["AR"], "episodes": int(sm["episodes"]), "num_timesteps": int(info.get("num_timesteps", 0)),
                      "train_seconds": float(done.get("seconds", math.nan)), "population": int(done.get("members", 1))})
     return pd.DataFrame(rows, columns=list(POINT_COLUMNS)), missing
-
-
-INDICATORS = ("hypervolume", "expected_utility")
-
-
-def seed_indicators(points, ref_point: Sequence[float]) -> dict[str, dict[str, dict[int, float]]]:
-    """``{indicator: {method: {seed: value}}}``: hypervolume and expected utility of each seed's
-    points (over omega), methods in the points' order, seeds ascending."""
-    out: dict[str, dict[str, dict[int, float]]] = {k: {} for k in INDICATORS}
-    for m, g in points.groupby("method", sort=False):
-        for s, gs in g.groupby("seed"):
-            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
-            out["hypervolume"].setdefault(m, {})[int(s)] = hypervolume(pts, ref_point)
-            out["expected_utility"].setdefault(m, {})[int(s)] = expected_utility(pts)
-    return out
-
-
-def indicators(points, ref_point: Sequence[float],
-               per_seed: Mapping[str, Mapping[str, Mapping[int, float]]] | None = None):
-    """Per method: hypervolume and expected utility of each seed's points (over omega), their mean
-    and bootstrap CI over seeds, and the same of the seed-mean points; and the non-dominated sets
-    (per seed and of the seed-mean points, ``seed = "mean"``). ``per_seed``: :func:`seed_indicators`
-    of the same points, when the caller has it."""
-    import pandas as pd
-
-    per_seed = per_seed if per_seed is not None else seed_indicators(points, ref_point)
-    ind_rows, nd_rows = [], []
-    for m, g in points.groupby("method", sort=False):
-        sets = [(int(s), gs) for s, gs in g.groupby("seed")]
-        mean = g.groupby("omega_safe", as_index=False)[["R_safe", "R_gen"]].mean()
-        for tag, gs in [*((str(s), gs) for s, gs in sets), ("mean", mean)]:
-            pts = gs[["R_safe", "R_gen"]].to_numpy(float)
-            for i in non_dominated(pts):
-                r = gs.iloc[int(i)]
-                nd_rows.append({"method": m, "seed": tag, "omega_safe": float(r["omega_safe"]),
-                                "R_safe": float(r["R_safe"]), "R_gen": float(r["R_gen"])})
-        mean_pts = mean[["R_safe", "R_gen"]].to_numpy(float)
-        of_mean = {"hypervolume": hypervolume(mean_pts, ref_point), "expected_utility": expected_utility(mean_pts)}
-        for key in INDICATORS:
-            vals = list(per_seed[key][m].values())
-            _, lo, hi = mean_ci(vals)
-            ind_rows.append({"method": m, "indicator": key, "mean": float(np.mean(vals)), "ci_lo": lo, "ci_hi": hi,
-                             "seeds": len(vals), "of_seed_mean_front": of_mean[key],
-                             "per_seed": " ".join(f"{v:.6g}" for v in vals)})
-    return pd.DataFrame(ind_rows), pd.DataFrame(nd_rows, columns=["method", "seed", "omega_safe", "R_safe", "R_gen"])
 
 
 def figure_front(points, path: Path) -> Path:
@@ -539,27 +438,6 @@ def _budget(points) -> list[dict[str, Any]]:
         out.append({"method": m, "runs": len(g), "transitions": transitions, "wall_s": float(wall),
                     "transitions_per_s": transitions / wall if wall > 0 else math.nan})
     return out
-
-
-def compare_methods(points, ref_point: Sequence[float],
-                    per_seed: Mapping[str, Mapping[str, Mapping[int, float]]] | None = None):
-    """Paired-by-seed differences of each indicator between every two methods (in the points'
-    order): ``indicator, method, other, delta, ci_lo, ci_hi, p_paired_t, seeds`` with the Student-t
-    95 % CI and paired t-test of experiments/stats.py (seed s of every method trains on the same
-    roads and is tested on the same episodes). ``per_seed``: as in :func:`indicators`."""
-    import pandas as pd
-
-    per = per_seed if per_seed is not None else seed_indicators(points, ref_point)
-    rows = []
-    for key, by_method in per.items():
-        methods = list(by_method)
-        for i, a in enumerate(methods):
-            for b in methods[i + 1:]:
-                r = paired_difference(by_method[a], by_method[b])
-                rows.append({"indicator": key, "method": a, "other": b, "delta": r["delta"], "ci_lo": r["lo"],
-                             "ci_hi": r["hi"], "p_paired_t": r["p"], "seeds": len(r["seeds"])})
-    return pd.DataFrame(rows, columns=["indicator", "method", "other", "delta", "ci_lo", "ci_hi", "p_paired_t",
-                                       "seeds"])
 
 
 def make_report(out: str | Path, ref_point: Sequence[float] | None = None, figures: bool = True,

@@ -1,6 +1,6 @@
 """``hpamoec report``: the paper's tables and figures, regenerated from a sweep folder.
 
-Reads the sweep layout of :mod:`hpamoec.experiments.sweep` (``<method>/seed<S>/eval/<scenario>.csv``
+Reads the sweep layout of :mod:`hpamoec.experiments.runs` (``<method>/seed<S>/eval/<scenario>.csv``
 for the tables and box plots, ``episodes.csv`` for the training curves, ``progress.csv`` for the
 epistemic uncertainty) and writes to ``REPORT_DIR`` (default ``RUNS_DIR/report``):
 

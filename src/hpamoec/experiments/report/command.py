@@ -103,7 +103,7 @@ def _report_folder(dirs: Sequence[Path], out: str | Path | None) -> Path:
 def _finished_runs(dirs: Sequence[Path]) -> tuple[dict[str, dict[int, Path]], dict[str, Any], list[str]]:
     """The finished runs of the sweep folder(s), their settings and a phrase naming each planned run
     left out (:func:`unfinished_runs`), said on stderr; refused when no run is finished."""
-    from hpamoec.experiments.sweep import runs_of
+    from hpamoec.experiments.runs import runs_of
 
     runs, settings = discover_sweeps(dirs)
     if not runs:
@@ -128,7 +128,7 @@ def _finished_runs(dirs: Sequence[Path]) -> tuple[dict[str, dict[int, Path]], di
 
 def _preamble(dirs: Sequence[Path], settings: Mapping[str, Any], unfinished: Sequence[str]) -> list[str]:
     """report.md's title, what a cell is, and the runs left out."""
-    from hpamoec.experiments.sweep import runs_of
+    from hpamoec.experiments.runs import runs_of
 
     title = " + ".join(f"`{d}`" for d in dirs)
     md = [f"# Report of {title}", "",
