@@ -42,8 +42,10 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from hpamoec.experiments.scenarios import SCENARIO_NAMES
+
 #: the tested scenarios (their final checkpoint) and the suffix of their best-checkpoint rows
-BASE_SCENARIOS = ("sim", "highd")
+BASE_SCENARIOS = SCENARIO_NAMES  # the registered test scenarios (experiments/scenarios.py)
 BEST_SUFFIX = "_best"
 
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from hpamoec.agents.methods import env_config_for, method_spec
 from hpamoec.experiments.cli_args import ARGUMENTS, add_shared
+from hpamoec.experiments.scenarios import SCENARIO_NAMES, scenario as test_scenario
 from hpamoec.utils.config import require_at_least
 
 SUMMARY_KEYS = (("AR", "AR", "{:.3f}"), ("AS", "AS [m/s]", "{:.2f}"), ("NL", "NL", "{:.2f}"),
@@ -52,18 +53,7 @@ def make_eval_env(method: str, env_config: Mapping[str, Any] | None, num_envs: i
     ``scenario="highd"``: ``hpamoec.data.replay.make_vector_env(num_envs, config, **highd)`` with
     ``highd = {"highd_dir": ..., "recordings": ...}`` (recorded traffic; same MDP otherwise).
     """
-    cfg = env_config_for(method, env_config)
-    if scenario == "sim":
-        if highd:
-            raise ValueError("--highd-dir / --recordings only apply to --scenario highd")
-        from hpamoec.envs import make_vector_env
-
-        return make_vector_env(num_envs, config=cfg, engine=engine)
-    if scenario == "highd":
-        from hpamoec.data.replay import make_vector_env as make_replay_env
-
-        return make_replay_env(num_envs, config=cfg, **dict(highd or {}))
-    raise ValueError(f"unknown scenario {scenario!r}; expected 'sim' or 'highd'")
+    return test_scenario(scenario).make_env(num_envs, env_config_for(method, env_config), engine, highd)
 
 
 def replay_config(speed_scale: float, flag: str):
@@ -414,7 +404,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--num-envs": {"help": "roads stepped in parallel; does not change the results (default: %(default)s)"},
         "--out": {"help": "per-episode CSV path (a .json summary is written beside it); default: "
                           "RUN_DIR/eval/<scenario>_seed<SEED>_n<EPISODES>.csv, or eval/<method>_... without a run folder"}})
-    p.add_argument("--scenario", choices=("sim", "highd"), default="sim",
+    p.add_argument("--scenario", choices=SCENARIO_NAMES, default="sim",
                    help="'sim': the simulated highway (default); 'highd': HighD-format recordings replayed "
                         "(hpamoec.data.replay)")
     add_shared(p, ["--highd-dir"], {"--highd-dir": {"help": "--scenario highd: " + ARGUMENTS["--highd-dir"]["help"]}})

@@ -32,12 +32,13 @@ from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.run_settings import RunSettings
+from hpamoec.experiments.scenarios import SCENARIO_NAMES, SCENARIOS as SCENARIOS_BY_NAME
 from hpamoec.utils.runlog import settings_diff
 
 SWEEP_FILE = "sweep.json"
 DONE_FILE = "done.json"
 LOG_FILE = "train.log"
-SCENARIOS = ("sim", "highd")
+SCENARIOS = SCENARIO_NAMES  # the registered test scenarios (experiments/scenarios.py)
 
 RULE_SEEDS = (0,)  # the rule driver is deterministic: one run on the shared test episodes
 EVAL_AT_EPISODES = 100  # test episodes per --eval-at evaluation unless given
@@ -277,7 +278,7 @@ def final_current(run_dir: Path, scenario: str, settings: Mapping[str, Any], whi
     --highd-speed-scale, is evaluated again; a JSON without the key is from before the setting,
     when the sweep replayed at real speed, 1.0)."""
     path = final_csv(run_dir, scenario, which)
-    if scenario != "highd":
+    if not SCENARIOS_BY_NAME[scenario].recorded:
         return summary_field(path, "episodes", missing=0) is not None
     try:
         return float(summary_field(path, "speed_scale", HIGHD_SPEED_SCALE)) == highd_speed_scale(settings)

@@ -18,6 +18,7 @@ from typing import Any, Mapping, Sequence
 
 from hpamoec.agents.methods import method_spec
 from hpamoec.experiments.run_settings import RunSettings
+from hpamoec.experiments.scenarios import SCENARIOS
 from hpamoec.experiments.runs import (DONE_FILE, HIGHD_SPEED_SCALE, checkpoint_for_milestone, eval_at_episodes,
                                       final_csv, final_current, highd_replay, highd_speed_scale, is_trained,
                                       load_settings, milestone_csv, milestone_current, milestones_to_evaluate,
@@ -228,7 +229,7 @@ def _evaluate_final(runs_dir: Path, settings: Mapping[str, Any], method: str, se
             extra = {"checkpoint": checkpoint_field(ckpt, run_dir) if spec.learns else None,
                      "num_timesteps": int(agent.num_timesteps), "run_seed": int(seed)}
             highd = None
-            if scenario == "highd":
+            if SCENARIOS[scenario].recorded:
                 highd = {"highd_dir": settings["highd_dir"], "replay": highd_replay(settings, "highd_speed_scale")}
                 extra["speed_scale"] = highd["replay"].speed_scale
             res = evaluate(agent, method, env_cfg, episodes=int(settings["episodes"]), seed=int(settings["eval_seed"]),

@@ -20,6 +20,8 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from hpamoec.experiments.scenarios import SCENARIO_NAMES
+
 # the paper's metrics a card shows (docs/experiments.md), plus the returns and the end causes
 CARD_METRICS = ("AR", "AS", "NL", "NL_crossings", "VS", "VA", "CR_step", "CR_episode", "collision", "offroad", "return_base",
                 "return_safe", "return_gen", "episodes")
@@ -94,7 +96,7 @@ def build_card(run_dir: Path, commit: str, sweep: str, file: Path, obs_shape: li
     train = config["train"]
     method = config["method"]
     test: dict[str, Any] = {}
-    for scenario in ("sim", "highd"):  # sim is required, highd shown when the sweep tested it
+    for scenario in SCENARIO_NAMES:  # sim is required, the others shown when the sweep tested them
         info = read_json(run_dir / "eval" / f"{scenario}_best.json")
         if info is None and scenario == "sim":
             raise ValueError(f"{run_dir / 'eval' / 'sim_best.json'}: missing; test the best checkpoint first "

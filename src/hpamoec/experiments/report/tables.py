@@ -12,19 +12,19 @@ import numpy as np
 
 from hpamoec.agents.methods import method_spec
 from hpamoec.experiments.paper_results import paper_row
+from hpamoec.experiments.scenarios import BEST_SUFFIX, SCENARIOS
 
 #: Table groups: (name, title, methods in the paper's row order). The rule driver closes each.
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "comparison": ("Comparison with the baselines", ("dqn", "sac-c", "ppo-h", "sac-h", "hpa-moec", "rule", "rule-hybrid")),
     "ablation": ("Ablation study", ("hpa-moec", "hpa-mo", "hpa", "da-mo", "hpa-moec-no-eu", "rule", "rule-hybrid")),
 }
-SCENARIO_SHORT = {"sim": "Test with rule-based SVs", "highd": "Test in HighD"}
-SCENARIO_TITLES = {"sim": "Test with rule-based SVs (simulated highway)", "highd": "Test in the HighD dataset",
-                   "sim_best": "Test with rule-based SVs, best validation checkpoint (checkpoints/best.pt)",
-                   "highd_best": "Test in the HighD dataset, best validation checkpoint (checkpoints/best.pt)"}
+SCENARIO_SHORT = {name: s.short for name, s in SCENARIOS.items()}
+SCENARIO_TITLES = {**{name: s.title for name, s in SCENARIOS.items()},
+                   **{name + BEST_SUFFIX: s.best_title for name, s in SCENARIOS.items()}}
 # the "scenarios" of the tables: an eval/<name>.csv per run; *_best test checkpoints/best.pt
 # (sweeps with validation; docs/experiments.md), the others the final checkpoint
-REPORT_SCENARIOS = ("sim", "highd", "sim_best", "highd_best")
+REPORT_SCENARIOS = (*SCENARIOS, *(name + BEST_SUFFIX for name in SCENARIOS))
 
 # (metric key, Markdown header, LaTeX header, format)
 TABLE_COLUMNS = (
