@@ -16,11 +16,12 @@ member); ``compile_step`` wraps the same function in ``torch.compile`` (docs/per
   ``torch.compile`` it is the update of torch's single-tensor Adam written out (:func:`adam_traced_`),
   with the step-dependent scalars (lr / (1 - beta1^t), sqrt(1 - beta2^t)) computed once per step
   outside the graph: inductor inlines scalar producers into every element's loop, and torch's
-  capturable Adam then costs two scalar ``pow`` per 8 floats (about 60 % of the step's Adam time).
+  capturable Adam then costs two scalar ``pow`` per 8 floats.
   The fused CPU kernel is opaque to the compiler. Same maths to float32 rounding (tested).
 - **Step sizes** arrive as 0-dim tensors (a decaying schedule then does not recompile the step).
-- **tanh** is compiled as 2 / (1 + exp(-2x)) - 1 (inductor's ``cpp.use_decompose_tanh``): 4-5x faster
-  than the Sleef tanh inductor emits on a CPU, within 2e-7 of torch's tanh (tested).
+- **tanh** is compiled as 2 / (1 + exp(-2x)) - 1 (inductor's ``cpp.use_decompose_tanh``): faster
+  than the Sleef tanh inductor emits on a CPU (docs/performance.md, "Compiled step"), within 2e-7
+  of torch's tanh (tested).
 """
 
 from __future__ import annotations

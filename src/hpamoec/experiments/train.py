@@ -3,7 +3,7 @@
 One run's settings are a :class:`~hpamoec.experiments.run_settings.RunSettings` (``train(settings,
 out=...)``; the keyword form ``train(method, preset=..., ...)`` builds one). Builds the method's env
 (agents/methods.py: action mode, reward) over B roads, its agent
-(hpamoec.agents.registry) from a preset plus ``--set`` overrides, writes the resolved config to
+(``method_spec(method).build``, agents/methods.py) from a preset plus ``--set`` overrides, writes the resolved config to
 ``RUN_DIR/config.json`` and trains with checkpoints; ``--resume`` continues a run folder from
 its ``checkpoints/latest.pt``. config.json keys written here:
 
