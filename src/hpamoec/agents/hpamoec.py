@@ -24,7 +24,6 @@ from typing import Any, Mapping
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium.vector.utils import batch_space, concatenate, create_empty_array, iterate
 
 from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
@@ -32,6 +31,8 @@ from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_d
 from hpamoec.agents.networks import Actor, MultiPassCritic
 from hpamoec.agents.runloop import RunAgent
 from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, declared_reward_weights, parse_action_space
+# a 1-road vector env around a single env; env snapshots saved before it moved to envs/ name it here
+from hpamoec.envs.one_env import OneEnvVector
 from hpamoec.utils.device import library_threads, resolve_device
 
 CHECKPOINT_FORMAT = "hpamoec.agents.HPAMoEC/1"
@@ -64,39 +65,6 @@ class UpdateStats:
         d = {f"{prefix}{k}": v for k, v in dataclasses.asdict(self).items() if k != "q_mean"}
         d.update({f"{prefix}q_mean_{i}": v for i, v in enumerate(self.q_mean)})
         return d
-
-
-class OneEnvVector(gym.vector.VectorEnv):
-    """A single ``gym.Env`` as a 1-road vector env with same-step autoreset (our vector env's info
-    convention: ``final_obs``/``_final_obs``, ``metrics``/``_metrics``); rewards [1] or [1, N]."""
-
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
-
-    def __init__(self, env: gym.Env, reward_dim: int):
-        self.env, self.num_envs, self.reward_dim = env, 1, int(reward_dim)
-        self.single_observation_space, self.single_action_space = env.observation_space, env.action_space
-        self.observation_space = batch_space(env.observation_space, 1)
-        self.action_space = batch_space(env.action_space, 1)
-
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        seed = seed[0] if isinstance(seed, (list, tuple)) else seed
-        obs, _ = self.env.reset(seed=seed, options=options)
-        return concatenate(self.single_observation_space, [obs], create_empty_array(self.single_observation_space, 1)), {}
-
-    def step(self, actions):
-        action = next(iterate(self.action_space, actions))
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        infos: dict[str, Any] = {}
-        if terminated or truncated:
-            infos["final_obs"], infos["_final_obs"] = np.array([obs]), np.ones(1, bool)
-            if isinstance(info.get("metrics"), dict):
-                infos["metrics"] = {k: np.array([v]) for k, v in info["metrics"].items()}
-                infos["_metrics"] = np.ones(1, bool)
-            obs, _ = self.env.reset()
-        empty = create_empty_array(self.single_observation_space, 1)
-        reward = np.asarray(reward, dtype=np.float64).reshape(1, -1) if self.reward_dim > 1 else np.array([float(reward)])
-        return (concatenate(self.single_observation_space, [obs], empty), reward, np.array([bool(terminated)]),
-                np.array([bool(truncated)]), infos)
 
 
 def batch_tensors(b: Mapping[str, np.ndarray], device: torch.device) -> tuple[torch.Tensor, ...]:

@@ -42,7 +42,7 @@ from hpamoec.utils.safeload import NUMPY_GLOBALS, NUMPY_RANDOM_GLOBALS, Allowed,
 #: roads and vehicles (the highway-env engine). A new traffic source's package goes here too
 #: (docs/architecture.md, "How to add a traffic source"; tests/envs/test_snapshot_globals.py).
 ENV_SNAPSHOT_GLOBALS = Allowed(
-    # OneEnvVector: the one-env vector face HPAMoEC wraps a single env in (agents/hpamoec.py)
+    # OneEnvVector (envs/one_env.py) under the name snapshots saved before it moved there gave it
     names=NUMPY_GLOBALS | NUMPY_RANDOM_GLOBALS | {"collections.deque", "numpy.maximum",
                                                   "hpamoec.agents.hpamoec.OneEnvVector"},
     class_packages=("hpamoec.envs", "hpamoec.sim", "hpamoec.control", "hpamoec.data.replay", "hpamoec.data.highd",
