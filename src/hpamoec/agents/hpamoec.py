@@ -30,7 +30,8 @@ from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_dict, make_config
 from hpamoec.agents.networks import Actor, MultiPassCritic
 from hpamoec.agents.runloop import RunAgent
-from hpamoec.agents.spaces import ParamSpace, declared_reward_dim, declared_reward_weights, parse_action_space
+from hpamoec.agents.spaces import (ParamSpace, check_one_omega, declared_reward_dim, declared_reward_weights,
+                                   parse_action_space)
 # a 1-road vector env around a single env; env snapshots saved before it moved to envs/ name it here
 from hpamoec.envs.one_env import OneEnvVector
 from hpamoec.utils.device import library_threads, resolve_device
@@ -220,10 +221,8 @@ class HPAMoEC(RunAgent):
                 f"config.omega has {len(cfg.omega)} weights but the env's reward has {self.env_reward_dim} "
                 f"component(s); give one weight per reward component (e.g. omega=(1.0,) for a scalar reward)"
             )
-        w = self._env_weights
-        if w is not None and not np.allclose(np.asarray(w, dtype=np.float64), cfg.omega, rtol=0.0, atol=1e-9):
-            raise ValueError(f"agent omega {tuple(cfg.omega)} differs from the env's reward.weights {tuple(w)}; "
-                             f"they are one setting (set one, e.g. --set omega=... or --env-set reward.weights=...)")
+        if self._env_weights is not None:
+            check_one_omega(cfg.omega, self._env_weights)
 
     def _build(self) -> None:
         cfg = self.config

@@ -23,7 +23,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import importlib
-import math
 from typing import Any, Mapping, Protocol, runtime_checkable
 
 
@@ -155,34 +154,28 @@ class MethodSpec:
         scalarisation) are one setting: giving one sets the other; giving both with different
         values is refused.
         """
+        from hpamoec.agents.spaces import check_one_omega
         from hpamoec.envs.config import resolve_config
 
         over, env_over = {**self.recipe_overrides(recipe), **dict(overrides or {})}, copy.deepcopy(dict(env_overrides or {}))
         has_omega = "omega" in {f.name for f in dataclasses.fields(self.config_class)}
-        weights = (env_over.get("reward") or {}).get("weights") if isinstance(env_over.get("reward"), dict) else None
-        if weights is not None and not (isinstance(weights, (list, tuple)) and all(
-                isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) for w in weights)):
-            raise ValueError(f"config key 'reward.weights' = {weights!r} is invalid: expected a list of finite "
-                             f"non-negative weights summing to 1, e.g. [0.4, 0.6]")
+        reward = env_over.get("reward")
+        weights = reward.get("weights") if isinstance(reward, dict) else None
+        if has_omega and weights is not None:  # the env's rule checks them (envs/config.py)
+            weights = resolve_config(self.env_config(env_over))["reward"]["weights"]
         if has_omega and "omega" in over:
             omega = self.make_config(preset, {"omega": over["omega"]}).omega
-            if weights is not None and not _same_weights(omega, weights):
-                raise ValueError(f"--set omega={over['omega']} and --env-set reward.weights={weights} disagree; "
-                                 f"they are one setting (give one of them)")
+            if weights is not None:
+                check_one_omega(omega, weights, f"--set omega={over['omega']} and --env-set "
+                                                f"reward.weights={list(reward['weights'])} disagree")
             env_over.setdefault("reward", {})["weights"] = list(omega)
         elif has_omega and weights is not None:
-            over["omega"] = tuple(float(w) for w in weights)
+            over["omega"] = weights
         agent_cfg = self.make_config(preset, over)
         env_cfg = resolve_config(self.env_config(env_over))
-        if has_omega and not _same_weights(agent_cfg.omega, env_cfg["reward"]["weights"]):
-            raise ValueError(f"agent omega {agent_cfg.omega} and env reward.weights {env_cfg['reward']['weights']} "
-                             f"disagree; they are one setting")
+        if has_omega:
+            check_one_omega(agent_cfg.omega, env_cfg["reward"]["weights"])
         return agent_cfg, env_cfg
-
-
-def _same_weights(a: Any, b: Any) -> bool:
-    a, b = [float(x) for x in a], [float(x) for x in b]
-    return len(a) == len(b) and all(math.isclose(x, y, abs_tol=1e-9) for x, y in zip(a, b))
 
 
 _HPA = "hpamoec.agents.hpamoec:HPAMoEC"

@@ -92,3 +92,14 @@ def declared_reward_weights(env: Any) -> tuple[float, ...] | None:
     except AttributeError:
         return None
     return None if w is None else tuple(float(x) for x in w)
+
+
+def check_one_omega(omega: Any, env_weights: Any, given: str | None = None) -> None:
+    """The agent's omega and the env's ``reward.weights`` (its R_base) are one setting: ValueError
+    when they differ (by more than 1e-9 an entry, or in length). ``given``: how the user set both
+    (the message quotes it), else the two values."""
+    a, b = [float(x) for x in omega], [float(x) for x in env_weights]
+    if len(a) == len(b) and all(abs(x - y) <= 1e-9 for x, y in zip(a, b)):
+        return
+    said = given or f"agent omega {tuple(a)} differs from the env's reward.weights {tuple(b)}"
+    raise ValueError(f"{said}; they are one setting (set one, e.g. --set omega=... or --env-set reward.weights=...)")
