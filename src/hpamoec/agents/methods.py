@@ -1,10 +1,11 @@
 """The table of methods (paper §IV.C): one :class:`MethodSpec` per method, owning everything a
 method is made of (docs/architecture.md, "How to add a method").
 
-A spec says which agent class trains the method, which action mode of the env it drives, whether
-it sees the vector reward ``[R_safe, R_gen]`` or the scalar ``R_base``, and which paper table it
-belongs to. The agent class (imported lazily: Stable-Baselines3 is an optional extra) supplies
-the rest through five class-level members that every agent class offers:
+A spec says which agent class trains the method, which action mode of the env it drives and
+whether it sees the vector reward ``[R_safe, R_gen]`` or the scalar ``R_base`` (the paper tables a
+method appears in are the report's ``GROUPS``). The agent class (imported lazily:
+Stable-Baselines3 is an optional extra) supplies the rest through five class-level members that
+every agent class offers:
 
 - ``PRESETS``: the preset names it accepts;
 - ``RECIPES``: training recipe name -> the config fields it sets (docs/paper-notes.md, "Training
@@ -83,7 +84,6 @@ class MethodSpec:
     family: str  # "hpamoec" (our agent), "sb3" (Stable-Baselines3), "rule" (no learning): informational
     action_type: str  # env action mode
     vector_reward: bool  # the agent sees [R_safe, R_gen] (else R_base)
-    group: str  # "comparison", "ablation" or "reference" (which paper table)
     agent: str  # "module:Class" of the agent class
     learns: bool = True  # False: nothing to train (one deterministic run per sweep)
     # Action settings the method brings under the user's env config (a user's key wins), e.g. SAC-C
@@ -185,19 +185,19 @@ _RULE = "hpamoec.agents.rule_based:RuleBasedDriver"
 METHODS: dict[str, MethodSpec] = {
     m.name: m
     for m in (
-        MethodSpec("hpa-moec", "HPA-MoEC", "hpamoec", "hybrid", True, "comparison", _HPA),
-        MethodSpec("hpa-mo", "HPA-Mo", "hpamoec", "hybrid", True, "ablation", _HPA),
-        MethodSpec("hpa", "HPA", "hpamoec", "hybrid", True, "ablation", _HPA),  # the agent scalarises (N = 1)
-        MethodSpec("da-mo", "DA-Mo", "hpamoec", "discrete-acc", True, "ablation", _HPA),
-        MethodSpec("hpa-moec-no-eu", "w/o EU-E", "hpamoec", "hybrid", True, "ablation", _HPA),
-        MethodSpec("dqn", "DQN", "sb3", "meta", False, "comparison", _SB3),
-        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, "comparison", _SB3,
+        MethodSpec("hpa-moec", "HPA-MoEC", "hpamoec", "hybrid", True, _HPA),
+        MethodSpec("hpa-mo", "HPA-Mo", "hpamoec", "hybrid", True, _HPA),
+        MethodSpec("hpa", "HPA", "hpamoec", "hybrid", True, _HPA),  # the agent scalarises (N = 1)
+        MethodSpec("da-mo", "DA-Mo", "hpamoec", "discrete-acc", True, _HPA),
+        MethodSpec("hpa-moec-no-eu", "w/o EU-E", "hpamoec", "hybrid", True, _HPA),
+        MethodSpec("dqn", "DQN", "sb3", "meta", False, _SB3),
+        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, _SB3,
                    action_defaults={"decide_every_tick": True}),
-        MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, "comparison", _SB3),
-        MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, "comparison", _SB3),
-        MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, "reference", _RULE, learns=False),
+        MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, _SB3),
+        MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, _SB3),
+        MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, _RULE, learns=False),
         # the rule driver's rules on the 42-number state alone: the hybrid interface's ceiling (docs/baselines.md)
-        MethodSpec("rule-hybrid", "Rule-based, from the state (hybrid)", "rule", "hybrid", False, "reference",
+        MethodSpec("rule-hybrid", "Rule-based, from the state (hybrid)", "rule", "hybrid", False,
                    "hpamoec.agents.rule_hybrid:ObservedRuleDriver", learns=False),
     )
 }
