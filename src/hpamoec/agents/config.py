@@ -192,28 +192,12 @@ class HPAMoECConfig:
         if isinstance(self.compile, (bool, str)):  # configs saved before 'auto' stored a bool
             legacy = {True: "on", False: "off", "true": "on", "false": "off"}
             object.__setattr__(self, "compile", legacy.get(self.compile, self.compile))
-        check_types(self)
+        check_types(self)  # also refuses a Literal field's other values (exploration, test_option, ...)
         check_ranges(self)
         if abs(sum(self.omega) - 1.0) > 1e-6:
             bad("omega", "weights that sum to 1 (paper: sum_i omega_i = 1)")
         if len(self.loss_weights) != 4 or not sum(self.loss_weights) > 0:
             bad("loss_weights", "four weights >= 0 for [L_ij, L_i, L_all, L_conv], not all 0")
-        if self.exploration not in ("uncertainty", "random", "authors-gate"):
-            bad("exploration", "'uncertainty', 'random' or 'authors-gate'")
-        if self.test_option not in ("greedy", "least-uncertain"):
-            bad("test_option", "'greedy' or 'least-uncertain'")
-        if self.schedule not in ("exponential", "linear"):
-            bad("schedule", "'exponential' or 'linear'")
-        if self.lr_schedule not in ("constant", "linear"):
-            bad("lr_schedule", "'constant' or 'linear'")
-        if self.compile not in ("auto", "on", "off"):
-            bad("compile", "'auto', 'on' or 'off'")
-        if self.adam not in ("foreach", "fused", "single"):
-            bad("adam", "'foreach', 'fused' or 'single'")
-        if self.activation not in ("tanh", "relu", "leaky_relu"):
-            bad("activation", "'tanh', 'relu' or 'leaky_relu'")
-        if self.init not in ("torch", "uniform"):
-            bad("init", "'torch' or 'uniform'")
         if self.recipe not in RECIPES:
             bad("recipe", f"one of {sorted(RECIPES)}")
         if self.buffer_size < self.batch_size:
