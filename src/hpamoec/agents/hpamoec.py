@@ -3,11 +3,12 @@
 Reading guide -- Algorithm 1 line by line:
 
 - line 1 (initialise networks, buffer, varsigma): ``HPAMoEC.__init__``/``_build``
-- lines 3-6 (sigma^2_e and G, select a_o, select o): ``_act`` -> ``core.explore_parameters``,
-  ``core.select_options``
-- lines 7-10 (act in the env, store the transition): ``learn`` -> ``_collect``
-- line 11 (sample a batch): ``_update``; lines 12-21 (critic loss and step, actor loss and step,
-  soft updates): ``step.update_step`` (one function, eager or compiled; agents/step.py)
+- lines 3-6 (sigma^2_e and G, select a_o, select o): ``_act`` -> ``Lockstep._act_members``
+  (agents/lockstep.py, shared with a population) -> ``core.explore_parameters``, ``core.choose_options``
+- lines 7-10 (act in the env, store the transition): ``learn`` -> ``Lockstep._train_members`` -> ``_step_env``
+- line 11 (sample a batch): ``_update``, at the cadence of ``Lockstep._maybe_update``; lines 12-21
+  (critic loss and step, actor loss and step, soft updates): ``step.update_step`` (one function,
+  eager or compiled; agents/step.py)
 - line 22 (update varsigma): ``schedule_values`` (a function of the step count)
 - lines 23-25 (reset at terminal states): the vector env's same-step autoreset
 """
@@ -28,6 +29,7 @@ import torch
 from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import PRESETS, RECIPES, HPAMoECConfig, config_from_dict, make_config
+from hpamoec.agents.lockstep import Lockstep
 from hpamoec.agents.networks import Actor, MultiPassCritic
 from hpamoec.agents.runloop import RunAgent
 from hpamoec.agents.spaces import (ParamSpace, check_one_omega, declared_reward_dim, declared_reward_weights,
@@ -102,14 +104,6 @@ def check_finite(diag: list[float], actor_loss: float | None, step: int, timeste
                                      f"{who}; no checkpoint written")
 
 
-def uncertainty_info(sig: np.ndarray, sig_mu: np.ndarray, options: np.ndarray, explored: np.ndarray,
-                     temperature: float) -> dict[str, np.ndarray]:
-    """The uncertainty branch's diagnostics of one agent's rows (docs/agent.md, "Exploration scale")."""
-    probs = core.softmax_probs(sig, temperature)
-    return {"sigma2": sig_mu, "explored": explored, "option_entropy": core.entropy(probs[explored]),
-            "picked_most_uncertain": options[explored] == sig[explored].argmax(axis=-1)}
-
-
 def make_adam(params: Any, lr: float, impl: str) -> torch.optim.Adam:
     """Adam with the implementation ``impl`` (HPAMoECConfig.adam): 'foreach' (one multi-tensor
     kernel per step), 'fused' or 'single' (torch's per-tensor loop, its CPU default before)."""
@@ -140,7 +134,7 @@ def _episode_metrics(infos: dict, i: int) -> dict[str, float]:
     return out
 
 
-class HPAMoEC(RunAgent):
+class HPAMoEC(Lockstep, RunAgent):
     """HPA-MoEC on any env with action space ``Tuple(Discrete(K), Tuple(Box_1..Box_K))``.
 
     ``env``: a ``gym.Env`` (wrapped into a 1-road same-step :class:`OneEnvVector`) or a
@@ -273,42 +267,39 @@ class HPAMoEC(RunAgent):
     def _tensor(self, x: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(np.asarray(x, dtype=np.float32).reshape(len(x), -1), device=self.device)
 
+    @property
+    def members(self) -> tuple["HPAMoEC"]:
+        """The lockstep of one (agents/lockstep.py): this agent."""
+        return (self,)
+
     def _act(self, obs: np.ndarray, explore: bool, warmup: bool = False
              ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Options [B], normalised parameters [B, D] and diagnostics for a batch of observations.
-        ``warmup``: uniform random actions (training, before ``learning_starts`` transitions)."""
+        """Options [B], normalised parameters [B, D] and diagnostics for a batch of observations
+        (:meth:`Lockstep._act_members` of this agent alone). ``warmup``: the warm-up policy."""
+        options, params, infos = self._act_members(np.asarray(obs, dtype=np.float32).reshape(1, len(obs), -1),
+                                                   explore, warmup)
+        return options[0], params[0], infos[0]
+
+    # the tensor calls of the lockstep (agents/lockstep.py), on this agent's modules
+    def _actor_mu(self, s: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return self.actor(s[0])[None]
+
+    def _explore_params(self, s: torch.Tensor, mu: torch.Tensor, varsigma: float) -> tuple[torch.Tensor, ...]:
         cfg = self.config
-        B, K, D = len(obs), self.pspace.num_options, self.pspace.param_dim
-        if explore and warmup:  # warm-up: uniform random actions
-            return (self.rng.integers(0, K, size=B), self.rng.uniform(-1.0, 1.0, size=(B, D)),
-                    {"warmup": np.ones(B, bool)})
-        s = self._tensor(obs)
+        pe = self._explore_fn()(self.critic, s[0], mu[0], self.omega, torch.tensor(varsigma, device=self.device),
+                                cfg.num_candidates, cfg.normalize_gradient)
+        return pe.params[None], pe.sigma2[None], pe.q_all[None], pe.sigma2_mu[None]
+
+    def _options_at_mu(self, s: torch.Tensor, mu: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         with torch.no_grad():
-            mu = self.actor(s)
-        sched = self.schedule_values()
-        if explore and cfg.exploration == "uncertainty":
-            # Algorithm 1 lines 4-6: sigma^2_e and G (Eqs. sigma_e,i, sigma_e, gradient), a_o (Eqs. A^-,
-            # a_o_select), then o (Eqs. sigma_e_s, o_select, epsilon).
-            pe = self._explore_fn()(self.critic, s, mu, self.omega, torch.tensor(sched["varsigma"], device=self.device),
-                                    cfg.num_candidates, cfg.normalize_gradient)
-            sig = pe.sigma2.cpu().numpy().astype(np.float64)
-            options, explored = core.select_options(sig, pe.q_all.cpu().numpy(), sched["varsigma"],
-                                                    cfg.sigma_threshold, self.rng, cfg.softmax_temperature)
-            return options, pe.params.cpu().numpy().astype(np.float64), uncertainty_info(
-                sig, pe.sigma2_mu.cpu().numpy(), options, explored, cfg.softmax_temperature)
-        with torch.no_grad():
-            q = self.critic.q_all_options(s, mu)
+            q = self.critic.q_all_options(s[0], mu[0])
             sig = core.epistemic_uncertainty(q, self.omega).cpu().numpy()
             greedy = core.q_all(q, self.omega).argmax(dim=-1).cpu().numpy()
-        params = mu.cpu().numpy().astype(np.float64)
-        if not explore:  # greedy, or the authors' least-uncertain option (test_option)
-            return core.deterministic_options(cfg.test_option, greedy, sig, cfg.test_threshold), params, {"sigma2": sig}
-        # Ablations' random exploration (or the authors' gate): epsilon-gated options and Gaussian parameter noise.
-        u, random_options = self.rng.random(B), self.rng.integers(0, K, size=B)
-        options, random_opt = core.epsilon_options(cfg.exploration, u, random_options, greedy, sig, sched["epsilon"],
-                                                   cfg.gate_threshold)
-        params = np.clip(params + self.rng.normal(0.0, sched["noise_std"], size=(B, D)), -1.0, 1.0)
-        return options, params, {"sigma2": sig, "explored": random_opt}
+        return sig[None], greedy[None]
+
+    def _update_members(self) -> list[UpdateStats]:
+        return [self._update()]
 
     def _to_env_action(self, options: np.ndarray, params: np.ndarray):
         return np.asarray(options, dtype=np.int64), self.pspace.to_env(params)
@@ -395,12 +386,7 @@ class HPAMoEC(RunAgent):
                         "param_space": self.pspace.to_dict(), "obs_shape": list(self.obs_shape)}}
 
     def _train(self, total: int, callback: Any) -> None:
-        self._start_roads(total)
-        while self.num_timesteps < total:
-            episodes = self._collect()
-            self._maybe_update()
-            if not self.loop.after_step(episodes):
-                break
+        self._train_members(total)  # agents/lockstep.py (the callback is the run loop's)
 
     def _start_roads(self, total: int) -> None:
         """Fix the schedule's length and reset the roads unless a snapshot continues them."""
@@ -410,12 +396,6 @@ class HPAMoEC(RunAgent):
             self._obs, _ = self.env.reset(seed=self._env_reset_seed)
             self._ep_return[:] = 0.0
             self._ep_length[:] = 0
-
-    def _collect(self) -> list[tuple[int, dict[str, Any]]]:
-        """Algorithm 1 lines 3-10 for all B roads at once; returns the finished episodes' rows."""
-        options, params, info = self._act(self._obs, explore=True,
-                                          warmup=len(self.buffer) < self.config.learning_starts)
-        return self._step_env(options, params, info)
 
     def _step_env(self, options: np.ndarray, params: np.ndarray,
                   info: Mapping[str, np.ndarray]) -> list[tuple[int, dict[str, Any]]]:
@@ -459,16 +439,6 @@ class HPAMoEC(RunAgent):
             self._ep_length[i] = 0
         self._obs = next_obs
         return episodes
-
-    def _maybe_update(self) -> None:
-        cfg = self.config
-        if len(self.buffer) < max(cfg.learning_starts, cfg.batch_size):
-            return
-        self._update_credit += self.num_envs * cfg.updates_per_step
-        n = int(self._update_credit)
-        self._update_credit -= n
-        for _ in range(n):
-            self.loop.accumulate(self._update().as_dict())
 
     def _log_values(self) -> dict[str, float]:
         lr = self.learning_rates()

@@ -13,6 +13,9 @@ with a leading member axis, and every tensor step of Algorithm 1 runs once for a
   updates, the uncertainty exploration and the greedy/random branches run through
   ``torch.func.vmap`` of the single agent's own functions (agents/core.py,
   :func:`critic_objective`), so there is one formula and no Python loop over members in them.
+- **What is shared with the single agent.** Both are a :class:`~hpamoec.agents.lockstep.Lockstep`
+  (P = 1 for the agent alone): the acting branches, the RNG draws, the update cadence and the
+  training loop are written once there; this class supplies only its vmapped tensor calls.
 - **What stays per member.** The RNG draws (each member consumes its own NumPy stream in the same
   order as it would alone: that is what makes a member learn what it learns alone), the env steps
   (P vector envs stepped one after the other, each B roads) and the bookkeeping of episode rows.
@@ -40,8 +43,8 @@ from torch.func import functional_call, vmap
 from hpamoec.agents import core, step as train_step
 from hpamoec.agents.buffer import ReplayBuffer
 from hpamoec.agents.config import HPAMoECConfig
-from hpamoec.agents.hpamoec import (HPAMoEC, UpdateStats, batch_tensors, check_finite, critic_objective,
-                                    make_adam, uncertainty_info)
+from hpamoec.agents.hpamoec import HPAMoEC, UpdateStats, batch_tensors, check_finite, critic_objective, make_adam
+from hpamoec.agents.lockstep import Lockstep
 
 NETS = ("critic", "actor", "critic_target", "actor_target")
 MAY_DIFFER = ("seed", "omega")  # settings members may differ in (docs/performance.md, "Populations")
@@ -103,7 +106,7 @@ def _check_compatible(members: Sequence[HPAMoEC]) -> None:
                              f"member 0 at {first.num_timesteps} / {first.num_updates}; members train in lockstep")
 
 
-class HPAMoECPopulation:
+class HPAMoECPopulation(Lockstep):
     """P HPA-MoEC agents (``members``, built with :meth:`build` or restored with :meth:`load`)."""
 
     def __init__(self, members: Sequence[PopulationMember]):
@@ -206,50 +209,34 @@ class HPAMoECPopulation:
 
     def _act(self, obs: np.ndarray, explore: bool, warmup: bool = False
              ) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
-        """Every member's :meth:`HPAMoEC._act` at once: options [P, B], parameters [P, B, D], infos."""
-        cfg, m0, P = self.config, self.members[0], self.P
-        B, K, D = obs.shape[1], m0.pspace.num_options, m0.pspace.param_dim
-        if explore and warmup:  # uniform random actions, each member from its own stream
-            draws = [(m.rng.integers(0, K, size=B), m.rng.uniform(-1.0, 1.0, size=(B, D))) for m in self.members]
-            return (np.stack([o for o, _ in draws]), np.stack([a for _, a in draws]),
-                    [{"warmup": np.ones(B, bool)} for _ in range(P)])
-        s = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(P, B, -1), device=self.device)
-        sched = m0.schedule_values()
+        """Every member's :meth:`HPAMoEC._act` at once (:meth:`Lockstep._act_members`): options
+        [P, B], parameters [P, B, D], infos."""
+        return self._act_members(obs, explore, warmup)
+
+    # the tensor calls of the lockstep (agents/lockstep.py), vmapped over the members
+    def _actor_mu(self, s: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            mu = self._vmap(lambda n, x: n.actor(x), s)
-            if explore and cfg.exploration == "uncertainty":
-                varsigma = sched["varsigma"]
+            return self._vmap(lambda n, x: n.actor(x), s)
 
-                def explore_fn(n, x, a, om):
-                    pe = core.explore_parameters(n.critic, x, a, om, varsigma, cfg.num_candidates,
-                                                 cfg.normalize_gradient)
-                    return pe.params, pe.sigma2, pe.q_all, pe.sigma2_mu
+    def _explore_params(self, s: torch.Tensor, mu: torch.Tensor, varsigma: float) -> tuple[torch.Tensor, ...]:
+        cfg = self.config
 
-                params, sig2, qa, sig_mu = self._vmap(explore_fn, s, mu, self.omega)
-                sig = sig2.cpu().numpy().astype(np.float64)
-                u = np.stack([m.rng.random(B) for m in self.members])
-                options, explored = core.choose_options(sig, qa.cpu().numpy(), varsigma, cfg.sigma_threshold, u,
-                                                        cfg.softmax_temperature)
-                sig_mu = sig_mu.cpu().numpy()
-                return options, params.cpu().numpy().astype(np.float64), [
-                    uncertainty_info(sig[p], sig_mu[p], options[p], explored[p], cfg.softmax_temperature)
-                    for p in range(P)]
+        def explore_fn(n, x, a, om):
+            pe = core.explore_parameters(n.critic, x, a, om, varsigma, cfg.num_candidates, cfg.normalize_gradient)
+            return pe.params, pe.sigma2, pe.q_all, pe.sigma2_mu
+
+        with torch.no_grad():
+            return self._vmap(explore_fn, s, mu, self.omega)
+
+    def _options_at_mu(self, s: torch.Tensor, mu: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        with torch.no_grad():
             q = self._vmap(lambda n, x, a: n.critic.q_all_options(x, a), s, mu)  # [P, N, M, B, K]
             sig = vmap(core.epistemic_uncertainty)(q, self.omega).cpu().numpy()
             greedy = vmap(core.q_all)(q, self.omega).argmax(dim=-1).cpu().numpy()
-        params = mu.cpu().numpy().astype(np.float64)
-        if not explore:  # greedy, or the authors' least-uncertain option (test_option)
-            options = core.deterministic_options(cfg.test_option, greedy, sig, cfg.test_threshold)
-            return options, params, [{"sigma2": sig[p]} for p in range(P)]
-        # the epsilon-gated options (ablations' or the authors' gate) and Gaussian noise, each member's
-        # draws in its own order
-        draws = [(m.rng.random(B), m.rng.integers(0, K, size=B), m.rng.normal(0.0, sched["noise_std"], size=(B, D)))
-                 for m in self.members]
-        options, random_opt = core.epsilon_options(cfg.exploration, np.stack([r for r, _, _ in draws]),
-                                                   np.stack([o for _, o, _ in draws]), greedy, sig, sched["epsilon"],
-                                                   cfg.gate_threshold)
-        params = np.clip(params + np.stack([z for _, _, z in draws]), -1.0, 1.0)
-        return options, params, [{"sigma2": sig[p], "explored": random_opt[p]} for p in range(P)]
+        return sig, greedy
+
+    def _update_members(self) -> list[UpdateStats]:
+        return self._update()
 
     def _critic_loss(self, *batch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Every member's :func:`critic_objective` at once: losses [P], diagnostics [P, ...]."""
@@ -304,35 +291,10 @@ class HPAMoECPopulation:
             for p, m in enumerate(self.members):
                 totals.append(m._begin_learn(total_timesteps, callback, progress_bar and p == 0))
                 opened.append(m)
-            self._train(totals[0])
+            self._train_members(totals[0])  # agents/lockstep.py, as the agent alone
             for m in self.members:
                 m._end_learn()
         finally:
             for m in opened:
                 m.loop.close()
         return self
-
-    def _train(self, total: int) -> None:
-        cfg, m0 = self.config, self.members[0]
-        for m in self.members:
-            m._start_roads(total)
-        while m0.num_timesteps < total:
-            obs = np.stack([np.asarray(m._obs, dtype=np.float32).reshape(m.num_envs, -1) for m in self.members])
-            options, params, infos = self._act(obs, explore=True, warmup=len(m0.buffer) < cfg.learning_starts)
-            episodes = [m._step_env(options[p], params[p], infos[p]) for p, m in enumerate(self.members)]
-            self._maybe_update()
-            go = [m.loop.after_step(ep) for m, ep in zip(self.members, episodes)]
-            if not all(go):
-                break
-
-    def _maybe_update(self) -> None:
-        cfg, m0 = self.config, self.members[0]
-        if len(m0.buffer) < max(cfg.learning_starts, cfg.batch_size):
-            return
-        credit = m0._update_credit + m0.num_envs * cfg.updates_per_step  # HPAMoEC._maybe_update's cadence
-        n = int(credit)
-        for m in self.members:
-            m._update_credit = credit - n
-        for _ in range(n):
-            for m, stats in zip(self.members, self._update()):
-                m.loop.accumulate(stats.as_dict())
