@@ -19,7 +19,7 @@ import typing
 
 import pytest
 
-from hpamoec.agents.baselines import SB3Config, sb3_config_class, sb3_config_from_dict
+from hpamoec.agents.sb3_config import SB3Config, sb3_config_class, sb3_config_from_dict
 from hpamoec.agents.config import HPAMoECConfig, config_from_dict
 from hpamoec.agents.methods import method_spec
 from hpamoec.agents.rule_based import RuleConfig

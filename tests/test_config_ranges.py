@@ -13,7 +13,7 @@ import typing
 
 import pytest
 
-from hpamoec.agents.baselines import DQNConfig, PPOConfig, SACConfig
+from hpamoec.agents.sb3_config import DQNConfig, PPOConfig, SACConfig
 from hpamoec.agents.config import HPAMoECConfig
 from hpamoec.agents.rule_based import RuleConfig
 from hpamoec.envs.config import resolve_config

@@ -11,14 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from hpamoec.agents.baselines import (
-    DQNConfig,
-    PPOConfig,
-    SACConfig,
-    SB3Agent,
-    make_sb3_config,
-    sb3_config_from_dict,
-)
+from hpamoec.agents.baselines import SB3Agent
+from hpamoec.agents.sb3_config import DQNConfig, PPOConfig, SACConfig, make_sb3_config, sb3_config_from_dict
 from hpamoec.agents.registry import config_class, load_agent, make_agent, make_method_config
 from hpamoec.agents.runloop import predict_each_row
 from hpamoec.envs import HighwayVectorEnv

@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 import torch
 
-from hpamoec.agents.baselines import SB3Agent, make_sb3_config
+from hpamoec.agents.baselines import SB3Agent
+from hpamoec.agents.sb3_config import make_sb3_config
 from hpamoec.envs import HighwayVectorEnv
 from hpamoec.experiments.evaluate import evaluate
 from hpamoec.agents.methods import env_config_for

@@ -7,7 +7,7 @@ Every name is imported on first use, so that reading the method table or a confi
 _LAZY_EXPORTS = {
     "HPAMoEC": "hpamoec", "UpdateStats": "hpamoec", "HPAMoECConfig": "config", "make_config": "config",
     "VARIANTS": "config", "PRESETS": "config",
-    "SB3Agent": "baselines", "make_sb3_config": "baselines", "RuleBasedDriver": "rule_based",
+    "SB3Agent": "baselines", "make_sb3_config": "sb3_config", "RuleBasedDriver": "rule_based",
     "RuleConfig": "rule_based", "make_agent": "registry", "load_agent": "registry",
     "load_pretrained": "pretrained", "pretrained_methods": "pretrained", "model_card": "pretrained",
 }
