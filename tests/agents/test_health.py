@@ -2,6 +2,7 @@
 columns every HPA-MoEC progress row carries."""
 
 import csv
+import math
 
 import pytest
 import torch
@@ -92,3 +93,22 @@ def test_every_health_signal_is_range_checked_by_the_report():
     missing = sorted(k for k in keys if f"health/{k}" not in PROGRESS_RANGES)
     assert not missing, f"health signals the report does not range-check: {missing}"
     assert {k for k, _, _ in HEALTH_SIGNALS} <= keys  # health.md's columns are all logged
+
+
+@pytest.mark.parametrize("dims", [(2, 2, 2), (1, 1, 1), (1, 2, 1)])  # the hybrid action, DA-Mo's, the toy's
+def test_every_measured_signal_is_declared_in_agents_health(dims):
+    """agents/health.py declares each signal once: a key core.training_health measures that is not
+    declared there fails here (the SB3 twin: tests/baselines/test_baselines.py), and the report's
+    health.md columns and progress.csv ranges are the declared ones."""
+    from hpamoec.agents import health
+    from hpamoec.experiments.report import HEALTH_SIGNALS, PROGRESS_RANGES
+
+    agent = HPAMoEC(ToyParamEnv(dims=dims), make_config("hpa-moec", "cpu", SMALL))
+    obs = torch.ones(4, agent.obs_dim)
+    keys = set(core.training_health(agent.critic, agent.actor, obs, torch.tensor([0.4, 0.6])))
+    assert not keys - set(health.SIGNALS), f"measured, not declared in agents/health.py: {keys - set(health.SIGNALS)}"
+    assert {s.key for s in health.TABLE} <= keys
+    assert [k for k, _, _ in HEALTH_SIGNALS] == [s.key for s in health.TABLE]
+    assert {k: PROGRESS_RANGES[k] for k in health.PROGRESS_RANGES} == health.PROGRESS_RANGES
+    assert health.SIGNALS["critic_w1_abs"].range == (0, math.inf, "a mean |w|")
+    assert health.SIGNALS["pinned_LK_l"].range == (0, 1, "a share")

@@ -219,6 +219,20 @@ def test_training_health_signals_by_hand():
     assert core.option_share(torch.tensor([0, 0, 1, 2]), 3) == 0.5  # the most common option's share
 
 
+def test_every_sb3_health_signal_is_declared_in_agents_health():
+    """sb3_training_health measures only signals agents/health.py declares, and every one of
+    health.md's columns (NaN where a method has none)."""
+    from hpamoec.agents import health
+    from hpamoec.agents.baselines import sb3_training_health
+
+    obs = np.ones((5, 42), dtype=np.float32)
+    for m in BASELINES:
+        a = SB3Agent(make_env(m, 2), make_sb3_config(m, "cpu"))
+        keys = set(sb3_training_health(a.model, m, obs, 1 / 3))
+        assert not keys - set(health.SIGNALS), (m, keys - set(health.SIGNALS))
+        assert {s.key for s in health.TABLE} <= keys, m
+
+
 def test_resume_continues_counters_and_buffer(tmp_path):
     env = make_env("sac-h", 8)
     cfg = make_sb3_config("sac-h", "cpu", {"log_interval": 80, "checkpoint_every": 80})

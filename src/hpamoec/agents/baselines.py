@@ -38,6 +38,7 @@ import numpy as np
 import torch
 
 from hpamoec.agents import core
+from hpamoec.agents.health import SB3_PARAMETERS
 from hpamoec.agents.runloop import ENV_SNAPSHOT_GLOBALS, RunAgent
 from hpamoec.agents.sb3_config import (SB3_ALGOS, SB3_PRESETS, SB3_RECIPES, SB3Config, make_sb3_config,
                                        parse_ent_coef, sb3_config_class, sb3_config_from_dict)
@@ -166,7 +167,7 @@ def sb3_training_health(model: Any, variant: str, obs: np.ndarray, box_threshold
             **core.first_layer_health(z),
             "top_option_share": core.option_share(options, num_options) if options is not None else nan,
             "pinned_params": float((params.abs() > core.PINNED_BOUND).float().mean()) if params is not None else nan,
-            **(core.pinned_by_parameter(params, ("steering", "acc") if variant == "sac-c" else ("l", "acc"))
+            **(core.pinned_by_parameter(params, SB3_PARAMETERS["sac-c" if variant == "sac-c" else "box-hybrid"])
                if params is not None else {})}
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from hpamoec.agents.health import OPTION_NAMES, OPTION_PARAMETERS
 from hpamoec.agents.networks import Actor, MultiPassCritic
 
 
@@ -279,16 +280,18 @@ def pinned_by_parameter(params: torch.Tensor, names: tuple[str, ...]) -> dict[st
 
 def option_parameter_names(param_dims: tuple[int, ...]) -> tuple[str, ...]:
     """Column names of an actor's output: ``<option>_<parameter>`` with the options LLC, LK, RLC and
-    the parameters (l, acc) of the hybrid action or (acc,) of DA-Mo's."""
+    the parameters (l, acc) of the hybrid action or (acc,) of DA-Mo's (agents/health.py; another
+    env's option sizes give the parameters' indices)."""
     names = []
-    for option, d in zip(("LLC", "LK", "RLC"), param_dims):
-        names += [f"{option}_{p}" for p in (("l", "acc") if d == 2 else ("acc",) if d == 1 else range(d))]
+    for option, d in zip(OPTION_NAMES, param_dims):
+        names += [f"{option}_{p}" for p in OPTION_PARAMETERS.get(d, range(d))]
     return tuple(names)
 
 
 @torch.no_grad()
 def training_health(critic: MultiPassCritic, actor: Actor, obs: torch.Tensor, omega: torch.Tensor) -> dict[str, float]:
-    """Training-health signals on the observations ``obs`` (docs/agent.md, "Training health"):
+    """Training-health signals on the observations ``obs`` (docs/agent.md, "Training health";
+    each declared in agents/health.py):
 
     - ``critic_w1_abs``, ``actor_w1_abs``: mean |w| of the first layer (grows when a step size is too big);
     - ``critic_saturated``: share of the critics' first-layer inputs beyond +-3 (a tanh there is flat);

@@ -41,6 +41,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from hpamoec.agents.health import PROGRESS_RANGES as HEALTH_RANGES, TABLE as HEALTH_TABLE
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.paper_results import PAPER_TABLES, paper_row
 from hpamoec.utils.io import atomic_savefig
@@ -182,12 +183,8 @@ EPISODE_RANGES = {"step": (0, math.inf, "a step"), "length": (0, math.inf, "a co
                   **{k: v for k, v in EVAL_RANGES.items() if k != "episode"}}
 # the columns the training curves and returns read (a learning run's episodes.csv holds all of them)
 EPISODE_COLUMNS = ("step", "return_base")
-# (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
-HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
-                  ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
-                  ("critic_dead_units", "critic dead units [%]", "share"),
-                  ("top_option_share", "top greedy option [%]", "share"),
-                  ("pinned_params", "parameters beyond ±0.99 [%]", "share"))
+# (signal, header, shown as a % share or a mean |w|): health.md's columns, declared in agents/health.py
+HEALTH_SIGNALS = tuple((sig.key, sig.label, sig.kind) for sig in HEALTH_TABLE)
 # envs/actions.py LANE_EVENTS, spelt here so that the report imports no simulator (tests/experiments/
 # test_report_inputs.py checks that the two agree)
 LANE_EVENT_KEYS = ("requests", "offroad_requests", "completed", "aborted")
@@ -195,11 +192,7 @@ PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.i
                    "train/explore_share": (0, 1, "a share"),
                    **{k: (0, math.inf, "a variance") for k in ("train/sigma2_e", "train/sigma2_e_o0",
                                                              "train/sigma2_e_o1", "train/sigma2_e_o2")},
-                   **{f"health/{k}": (0, math.inf, "a mean |w|") if kind == "abs" else (0, 1, "a share")
-                      for k, _, kind in HEALTH_SIGNALS},
-                   # per-parameter pinned shares (agents/core.py pinned_by_parameter; docs/agent.md)
-                   **{f"health/pinned_{o}_{p}": (0, 1, "a share") for o in ("LLC", "LK", "RLC") for p in ("l", "acc")},
-                   **{f"health/pinned_{p}": (0, 1, "a share") for p in ("l", "acc", "steering")},
+                   **HEALTH_RANGES,  # every training-health signal (agents/health.py)
                    # lane-change events per 1,000 decisions (docs/agent.md)
                    **{f"lane/{k}": (0, 1000, "events per 1,000 decisions") for k in LANE_EVENT_KEYS}}
 _REDO = "delete it and re-run the sweep to redo it"
