@@ -102,10 +102,8 @@ class Lockstep:
         """The exploring actions at the current schedule values (Algorithm 1, line 22): the rule of
         ``config.exploration``. Every rule returns through here, so a check of what exploration drew
         (options [P, B], parameters [P, B, D]; e.g. a veto of unsafe lane changes) goes after it."""
-        sched = self.members[0].schedule_values()
-        if self.config.exploration == "uncertainty":
-            return self._uncertainty_actions(s, mu, sched)
-        return self._epsilon_actions(s, mu, sched)
+        rule = self._uncertainty_actions if self.config.exploration == "uncertainty" else self._epsilon_actions
+        return rule(s, mu, self.members[0].schedule_values())
 
     def _uncertainty_actions(self, s: torch.Tensor, mu: torch.Tensor, sched: dict[str, float]) -> Actions:
         """Algorithm 1 lines 4-6: sigma^2_e and G (Eqs. sigma_e,i, sigma_e, gradient), a_o (Eqs. A^-,

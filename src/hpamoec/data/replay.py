@@ -65,16 +65,10 @@ RB_CRASHED, RB_OFFROAD, RB_TRUNCATED = range(3)
 
 
 @dataclass(frozen=True)
-class ReplayConfig:
-    """Which recorded vehicles become egos, and how the ego is modelled."""
+class ReplayConfig(EgoSelection):
+    """Which recorded vehicles become egos (the fields of :class:`EgoSelection`; an episode lasts at
+    most its ego's recorded track), and how the ego is modelled."""
 
-    min_duration: float = doc(
-        "An ego's recorded track must last at least this long [s] (EgoSelection; the episode is at most that track).",
-        10.0,
-    )
-    lane_changes_only: bool = doc("Only vehicles that change lanes in the recording (tracksMeta numLaneChanges > 0).", False)
-    classes: tuple[str, ...] | None = doc("tracksMeta classes allowed as ego; None = all (default: cars).", ("Car",))
-    exclude_truncated: bool = doc("Drop vehicles whose track is cut by the recording's start or end.", False)
     ego_size: str = doc(
         "Collision box of the ego: 'recorded' (the taken-over vehicle's recorded length x width) or "
         "'simulator' (highway-env's 5 x 2 m).",
@@ -89,16 +83,12 @@ class ReplayConfig:
     )
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.ego_size not in EGO_SIZES:
             raise ValueError(f"ReplayConfig.ego_size must be one of {EGO_SIZES}, got {self.ego_size!r}")
         s = self.speed_scale
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not (0.0 < s <= 1.0):
             raise ValueError(f"ReplayConfig.speed_scale must be a number in (0, 1], got {s!r}")
-        self.selection()  # validates min_duration
-
-    def selection(self) -> EgoSelection:
-        return EgoSelection(min_duration=self.min_duration, lane_changes_only=self.lane_changes_only,
-                            classes=self.classes, exclude_truncated=self.exclude_truncated)
 
 
 @dataclass(frozen=True)
@@ -405,8 +395,7 @@ class ReplayTraffic(ViewState):
             if not pool:
                 raise ValueError("egos= is empty")
             return pool
-        sel = cfg.selection()
-        pool = [(s, int(v)) for s, sc in enumerate(self.scenes) for v in ego_candidates(sc, sel)
+        pool = [(s, int(v)) for s, sc in enumerate(self.scenes) for v in ego_candidates(sc, cfg)
                 if sc.num_samples[v] - 1 >= D]
         if not pool:
             raise ValueError(
