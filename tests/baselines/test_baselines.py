@@ -11,14 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from hpamoec.agents.baselines import (
-    DQNConfig,
-    PPOConfig,
-    SACConfig,
-    SB3Agent,
-    make_sb3_config,
-    sb3_config_from_dict,
-)
+from hpamoec.agents.baselines import SB3Agent
+from hpamoec.agents.sb3_config import DQNConfig, PPOConfig, SACConfig, make_sb3_config, sb3_config_from_dict
 from hpamoec.agents.registry import config_class, load_agent, make_agent, make_method_config
 from hpamoec.agents.runloop import predict_each_row
 from hpamoec.envs import HighwayVectorEnv
@@ -223,6 +217,20 @@ def test_training_health_signals_by_hand():
     from hpamoec.agents import core
 
     assert core.option_share(torch.tensor([0, 0, 1, 2]), 3) == 0.5  # the most common option's share
+
+
+def test_every_sb3_health_signal_is_declared_in_agents_health():
+    """sb3_training_health measures only signals agents/health.py declares, and every one of
+    health.md's columns (NaN where a method has none)."""
+    from hpamoec.agents import health
+    from hpamoec.agents.baselines import sb3_training_health
+
+    obs = np.ones((5, 42), dtype=np.float32)
+    for m in BASELINES:
+        a = SB3Agent(make_env(m, 2), make_sb3_config(m, "cpu"))
+        keys = set(sb3_training_health(a.model, m, obs, 1 / 3))
+        assert not keys - set(health.SIGNALS), (m, keys - set(health.SIGNALS))
+        assert {s.key for s in health.TABLE} <= keys, m
 
 
 def test_resume_continues_counters_and_buffer(tmp_path):

@@ -1,10 +1,11 @@
 """The table of methods (paper §IV.C): one :class:`MethodSpec` per method, owning everything a
 method is made of (docs/architecture.md, "How to add a method").
 
-A spec says which agent class trains the method, which action mode of the env it drives, whether
-it sees the vector reward ``[R_safe, R_gen]`` or the scalar ``R_base``, and which paper table it
-belongs to. The agent class (imported lazily: Stable-Baselines3 is an optional extra) supplies
-the rest through five class-level members that every agent class offers:
+A spec says which agent class trains the method, which action mode of the env it drives and
+whether it sees the vector reward ``[R_safe, R_gen]`` or the scalar ``R_base`` (the paper tables a
+method appears in are the report's ``GROUPS``). The agent class (imported lazily:
+Stable-Baselines3 is an optional extra) supplies the rest through five class-level members that
+every agent class offers:
 
 - ``PRESETS``: the preset names it accepts;
 - ``RECIPES``: training recipe name -> the config fields it sets (docs/paper-notes.md, "Training
@@ -23,7 +24,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import importlib
-import math
 from typing import Any, Mapping, Protocol, runtime_checkable
 
 
@@ -84,7 +84,6 @@ class MethodSpec:
     family: str  # "hpamoec" (our agent), "sb3" (Stable-Baselines3), "rule" (no learning): informational
     action_type: str  # env action mode
     vector_reward: bool  # the agent sees [R_safe, R_gen] (else R_base)
-    group: str  # "comparison", "ablation" or "reference" (which paper table)
     agent: str  # "module:Class" of the agent class
     learns: bool = True  # False: nothing to train (one deterministic run per sweep)
     # Action settings the method brings under the user's env config (a user's key wins), e.g. SAC-C
@@ -155,34 +154,28 @@ class MethodSpec:
         scalarisation) are one setting: giving one sets the other; giving both with different
         values is refused.
         """
+        from hpamoec.agents.spaces import check_one_omega
         from hpamoec.envs.config import resolve_config
 
         over, env_over = {**self.recipe_overrides(recipe), **dict(overrides or {})}, copy.deepcopy(dict(env_overrides or {}))
         has_omega = "omega" in {f.name for f in dataclasses.fields(self.config_class)}
-        weights = (env_over.get("reward") or {}).get("weights") if isinstance(env_over.get("reward"), dict) else None
-        if weights is not None and not (isinstance(weights, (list, tuple)) and all(
-                isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) for w in weights)):
-            raise ValueError(f"config key 'reward.weights' = {weights!r} is invalid: expected a list of finite "
-                             f"non-negative weights summing to 1, e.g. [0.4, 0.6]")
+        reward = env_over.get("reward")
+        weights = reward.get("weights") if isinstance(reward, dict) else None
+        if has_omega and weights is not None:  # the env's rule checks them (envs/config.py)
+            weights = resolve_config(self.env_config(env_over))["reward"]["weights"]
         if has_omega and "omega" in over:
             omega = self.make_config(preset, {"omega": over["omega"]}).omega
-            if weights is not None and not _same_weights(omega, weights):
-                raise ValueError(f"--set omega={over['omega']} and --env-set reward.weights={weights} disagree; "
-                                 f"they are one setting (give one of them)")
+            if weights is not None:
+                check_one_omega(omega, weights, f"--set omega={over['omega']} and --env-set "
+                                                f"reward.weights={list(reward['weights'])} disagree")
             env_over.setdefault("reward", {})["weights"] = list(omega)
         elif has_omega and weights is not None:
-            over["omega"] = tuple(float(w) for w in weights)
+            over["omega"] = weights
         agent_cfg = self.make_config(preset, over)
         env_cfg = resolve_config(self.env_config(env_over))
-        if has_omega and not _same_weights(agent_cfg.omega, env_cfg["reward"]["weights"]):
-            raise ValueError(f"agent omega {agent_cfg.omega} and env reward.weights {env_cfg['reward']['weights']} "
-                             f"disagree; they are one setting")
+        if has_omega:
+            check_one_omega(agent_cfg.omega, env_cfg["reward"]["weights"])
         return agent_cfg, env_cfg
-
-
-def _same_weights(a: Any, b: Any) -> bool:
-    a, b = [float(x) for x in a], [float(x) for x in b]
-    return len(a) == len(b) and all(math.isclose(x, y, abs_tol=1e-9) for x, y in zip(a, b))
 
 
 _HPA = "hpamoec.agents.hpamoec:HPAMoEC"
@@ -192,19 +185,19 @@ _RULE = "hpamoec.agents.rule_based:RuleBasedDriver"
 METHODS: dict[str, MethodSpec] = {
     m.name: m
     for m in (
-        MethodSpec("hpa-moec", "HPA-MoEC", "hpamoec", "hybrid", True, "comparison", _HPA),
-        MethodSpec("hpa-mo", "HPA-Mo", "hpamoec", "hybrid", True, "ablation", _HPA),
-        MethodSpec("hpa", "HPA", "hpamoec", "hybrid", True, "ablation", _HPA),  # the agent scalarises (N = 1)
-        MethodSpec("da-mo", "DA-Mo", "hpamoec", "discrete-acc", True, "ablation", _HPA),
-        MethodSpec("hpa-moec-no-eu", "w/o EU-E", "hpamoec", "hybrid", True, "ablation", _HPA),
-        MethodSpec("dqn", "DQN", "sb3", "meta", False, "comparison", _SB3),
-        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, "comparison", _SB3,
+        MethodSpec("hpa-moec", "HPA-MoEC", "hpamoec", "hybrid", True, _HPA),
+        MethodSpec("hpa-mo", "HPA-Mo", "hpamoec", "hybrid", True, _HPA),
+        MethodSpec("hpa", "HPA", "hpamoec", "hybrid", True, _HPA),  # the agent scalarises (N = 1)
+        MethodSpec("da-mo", "DA-Mo", "hpamoec", "discrete-acc", True, _HPA),
+        MethodSpec("hpa-moec-no-eu", "w/o EU-E", "hpamoec", "hybrid", True, _HPA),
+        MethodSpec("dqn", "DQN", "sb3", "meta", False, _SB3),
+        MethodSpec("sac-c", "SAC-C", "sb3", "continuous", False, _SB3,
                    action_defaults={"decide_every_tick": True}),
-        MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, "comparison", _SB3),
-        MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, "comparison", _SB3),
-        MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, "reference", _RULE, learns=False),
+        MethodSpec("sac-h", "SAC-H", "sb3", "box-hybrid", False, _SB3),
+        MethodSpec("ppo-h", "PPO-H", "sb3", "box-hybrid", False, _SB3),
+        MethodSpec("rule", "Rule-based (IDM+MOBIL)", "rule", "hybrid", False, _RULE, learns=False),
         # the rule driver's rules on the 42-number state alone: the hybrid interface's ceiling (docs/baselines.md)
-        MethodSpec("rule-hybrid", "Rule-based, from the state (hybrid)", "rule", "hybrid", False, "reference",
+        MethodSpec("rule-hybrid", "Rule-based, from the state (hybrid)", "rule", "hybrid", False,
                    "hpamoec.agents.rule_hybrid:ObservedRuleDriver", learns=False),
     )
 }

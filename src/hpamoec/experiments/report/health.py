@@ -4,27 +4,19 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from hpamoec.agents.health import PROGRESS_RANGES as PROGRESS_HEALTH_RANGES, TABLE as HEALTH_TABLE
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.report.analyses import LATE_FRACTION
 from hpamoec.experiments.report.tables import plain_label
 
-# (signal of docs/agent.md "Training health", header, shown as a % share or a mean |w|)
-HEALTH_SIGNALS = (("critic_w1_abs", "critic w₁, mean abs", "abs"), ("actor_w1_abs", "actor w₁, mean abs", "abs"),
-                  ("critic_saturated", "critic inputs beyond ±3 [%]", "share"),
-                  ("critic_dead_units", "critic dead units [%]", "share"),
-                  ("top_option_share", "top greedy option [%]", "share"),
-                  ("pinned_params", "parameters beyond ±0.99 [%]", "share"))
+# (signal, header, shown as a % share or a mean |w|): health.md's columns, declared in agents/health.py
+HEALTH_SIGNALS = tuple((sig.key, sig.label, sig.kind) for sig in HEALTH_TABLE)
 # the ranges of progress.csv's health/* columns (report/inputs.py PROGRESS_RANGES checks them)
-HEALTH_RANGES = {**{f"health/{k}": (0, math.inf, "a mean |w|") if kind == "abs" else (0, 1, "a share")
-                    for k, _, kind in HEALTH_SIGNALS},
-                 # per-parameter pinned shares (agents/core.py pinned_by_parameter; docs/agent.md)
-                 **{f"health/pinned_{o}_{p}": (0, 1, "a share") for o in ("LLC", "LK", "RLC") for p in ("l", "acc")},
-                 **{f"health/pinned_{p}": (0, 1, "a share") for p in ("l", "acc", "steering")}}
+HEALTH_RANGES = dict(PROGRESS_HEALTH_RANGES)  # every training-health signal (agents/health.py)
 
 
 def health_rows(progress: Mapping[str, Mapping[int, Any]], fraction: float = LATE_FRACTION) -> list[dict[str, Any]]:
