@@ -17,6 +17,10 @@ ROW[F7]="${ROW[F4]} --env-set reward.normalize=false"
 ROW[F8]="${ROW[F5]} --set gamma=0.95"
 ROW[F9]="${ROW[F4]} --set exploration=authors-gate --set schedule=linear --set epsilon_start=0.5 --set epsilon_end=0.01 --set noise_std_start=0.2 --set noise_std_end=0.001 --set decay_fraction=0.4"
 ROW[F10]="${ROW[F9]} --set test_option=least-uncertain"
+# extension rows beyond the paper (HPA-MoEC only; docs/agent.md, "Extensions beyond the paper")
+ROW[E1]="${ROW[F4]} --set exploration_guard=mobil"
+ROW[E2]="${ROW[F4]} --set warmup=rule-hybrid --set learning_starts=10000"
+ROW[E3]="${ROW[E1]} --set warmup=rule-hybrid --set learning_starts=10000"
 for row in "$@"; do
   out="$runs/$row/$method/seed$seed"
   if [ -f "$out/trained" ]; then echo "$row $method seed$seed: done"; continue; fi

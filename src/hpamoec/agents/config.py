@@ -14,6 +14,8 @@ from hpamoec.utils.config import check_ranges, check_types, config_from_mapping,
 
 Exploration = Literal["uncertainty", "random", "authors-gate"]
 TestOption = Literal["greedy", "least-uncertain"]
+Guard = Literal["none", "mobil"]
+Warmup = Literal["random", "rule-hybrid"]
 Schedule = Literal["exponential", "linear"]
 AdamImpl = Literal["foreach", "fused", "single"]
 LRSchedule = Literal["constant", "linear"]
@@ -49,6 +51,19 @@ class HPAMoECConfig:
         "'least-uncertain' (the authors' test rule, docs/paper-notes.md 'Training recipes' R8: "
         "argmin_o sigma^2_e(s, o, mu(s)_o) where mean_o sigma^2_e, no tanh, exceeds test_threshold, else greedy).",
         "greedy",
+    )
+    # --- extensions beyond the paper (docs/agent.md, "Extensions beyond the paper"; off by default) ---
+    exploration_guard: Guard = doc(
+        "'mobil': a lane-change option drawn by exploration (warm-up, epsilon or the uncertainty branch) that MOBIL's "
+        "safety criterion refuses on the 42-number state (the new follower would brake harder than 2 m/s^2, or the "
+        "lane is off the road) becomes LK; greedy options and every evaluation are untouched. 'none': the paper.",
+        "none",
+    )
+    warmup: Warmup = doc(
+        "Who acts for the first learning_starts transitions: 'random' (uniform options and parameters, the paper) or "
+        "'rule-hybrid' (the scripted hybrid driver from the state, docs/baselines.md; the options it does not "
+        "choose keep uniform random parameters), which seeds the replay buffer with the rule driver's transitions.",
+        "random",
     )
     # --- learning (Table Hyperparameters, Algorithm 1) ---
     gamma: float = doc("Discount factor gamma (paper table: 0.9).", 0.9)

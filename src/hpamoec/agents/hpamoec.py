@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -304,6 +305,31 @@ class HPAMoEC(Lockstep, RunAgent):
     def _to_env_action(self, options: np.ndarray, params: np.ndarray):
         return np.asarray(options, dtype=np.int64), self.pspace.to_env(params)
 
+    @functools.cached_property
+    def scripted_driver(self) -> Any:
+        """The scripted hybrid driver (method ``rule-hybrid``) on this agent's env, built at first
+        use: the extensions' exploration guard and warm-up read it (docs/agent.md, "Extensions
+        beyond the paper"). It needs the paper's highway env with the ``hybrid`` action."""
+        from hpamoec.agents.rule_hybrid import ObservedRuleDriver
+
+        return ObservedRuleDriver(self.env)
+
+    def scripted_actions(self, obs: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The scripted hybrid driver's options [B] for observations ``obs`` [B, ...], and
+        ``params`` [B, D] with each road's chosen option's (l, acc) replaced by the driver's (in
+        the agent's normalised units); the other options' entries are kept."""
+        option, l_param, acc_param = self.scripted_driver.decide_from(obs)
+        want = np.stack([l_param, acc_param], axis=1)
+        out = np.array(params, dtype=np.float64, copy=True)
+        lo, hi = self.pspace.low, self.pspace.high
+        for k, sl in enumerate(self.pspace.slices):
+            if sl.stop - sl.start != 2:
+                raise ValueError(f"warmup='rule-hybrid' needs (l, acc) per option; option {k} has "
+                                 f"{sl.stop - sl.start} parameters")
+            rows = option == k
+            out[rows, sl] = 2.0 * (want[rows] - lo[sl]) / (hi[sl] - lo[sl]) - 1.0
+        return option.astype(np.int64), np.clip(out, -1.0, 1.0)
+
     def predict(self, obs: Any, deterministic: bool = True):
         """Action(s) for ``obs`` in the env's format, SB3-style ``(action, None)``.
 
@@ -422,6 +448,8 @@ class HPAMoEC(Lockstep, RunAgent):
                               **{f"train/sigma2_e_o{o}": float(sig[:, o].mean()) for o in range(sig.shape[1])}})
         if "explored" in info:
             self.loop.accumulate({"train/explore_share": float(np.mean(info["explored"]))})
+        if "vetoed" in info:  # the exploration guard's vetoes (an extension; docs/agent.md)
+            self.loop.accumulate({"train/guard_veto_share": float(np.mean(info["vetoed"]))})
         if self.config.exploration == "authors-gate" and "sigma2" in info:  # states where the gate is uncertain
             self.loop.accumulate({"train/gate_uncertain_share": float(np.mean(
                 core.gate_uncertain(info["sigma2"], self.config.gate_threshold)))})

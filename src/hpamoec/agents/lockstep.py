@@ -22,8 +22,8 @@ Where a change to acting goes (one place for the agent and the population):
 - **an exploration rule** (``HPAMoECConfig.exploration``): a method beside
   :meth:`Lockstep._uncertainty_actions` / :meth:`Lockstep._epsilon_actions`, chosen in
   :meth:`Lockstep._explore_actions`;
-- **a check of what exploration drew** (every rule's options and parameters, e.g. vetoing an
-  unsafe lane change): :meth:`Lockstep._explore_actions`, after the rule, where each rule returns.
+- **a check of what exploration drew** (every rule's options and parameters): :meth:`Lockstep._guarded`,
+  which the warm-up and every rule return through (the MOBIL guard, ``exploration_guard``).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import numpy as np
 import torch
 
 from hpamoec.agents import core
+from hpamoec.envs.actions import LK
 
 Actions = tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]  # options [P, B], params [P, B, D], infos
 
@@ -76,12 +77,12 @@ class Lockstep:
         observations ``obs`` [P, B, ...]: warm-up (``explore`` and ``warmup``), exploration
         (``explore``) or the deterministic policy."""
         if explore and warmup:
-            return self._warmup_actions(obs)
+            return self._guarded(obs, self._warmup_actions(obs))
         P, B = obs.shape[:2]
         s = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(P, B, -1), device=self.device)
         mu = self._actor_mu(s)
         if explore:
-            return self._explore_actions(s, mu)
+            return self._guarded(obs, self._explore_actions(s, mu))
         cfg = self.config
         sig, greedy = self._options_at_mu(s, mu)
         # greedy, or the authors' least-uncertain option (test_option)
@@ -95,13 +96,32 @@ class Lockstep:
         m0 = self.members[0]
         B, K, D = obs.shape[1], m0.pspace.num_options, m0.pspace.param_dim
         draws = [(m.rng.integers(0, K, size=B), m.rng.uniform(-1.0, 1.0, size=(B, D))) for m in self.members]
-        return (np.stack([o for o, _ in draws]), np.stack([a for _, a in draws]),
-                [{"warmup": np.ones(B, bool)} for _ in self.members])
+        options, params = np.stack([o for o, _ in draws]), np.stack([a for _, a in draws])
+        if self.config.warmup == "rule-hybrid":  # an extension (docs/agent.md, "Extensions beyond the paper")
+            for p, m in enumerate(self.members):
+                options[p], params[p] = m.scripted_actions(obs[p], params[p])
+        return options, params, [{"warmup": np.ones(B, bool)} for _ in self.members]
+
+    def _guarded(self, obs: np.ndarray, acts: Actions) -> Actions:
+        """The exploration guard (``config.exploration_guard``, an extension; docs/agent.md,
+        "Extensions beyond the paper"): a drawn option (a warm-up row, or a row the rule marks
+        ``explored``) whose lane change MOBIL's safety criterion refuses on the state becomes LK;
+        ``vetoed`` [B] records which. No RNG draw, so ``'none'`` acts exactly as before."""
+        if self.config.exploration_guard == "none":
+            return acts
+        options, params, infos = acts
+        for p, m in enumerate(self.members):
+            drawn = infos[p]["warmup"] if "warmup" in infos[p] else infos[p].get("explored", np.zeros(len(options[p]), bool))
+            safe = m.scripted_driver.safe_options(obs[p])
+            veto = drawn & ~safe[np.arange(len(safe)), options[p]]
+            options[p] = np.where(veto, LK, options[p])
+            infos[p]["vetoed"] = veto
+        return options, params, infos
 
     def _explore_actions(self, s: torch.Tensor, mu: torch.Tensor) -> Actions:
         """The exploring actions at the current schedule values (Algorithm 1, line 22): the rule of
-        ``config.exploration``. Every rule returns through here, so a check of what exploration drew
-        (options [P, B], parameters [P, B, D]; e.g. a veto of unsafe lane changes) goes after it."""
+        ``config.exploration``. Every rule returns through here to :meth:`_guarded`, the check of what
+        exploration drew (options [P, B], parameters [P, B, D])."""
         rule = self._uncertainty_actions if self.config.exploration == "uncertainty" else self._epsilon_actions
         return rule(s, mu, self.members[0].schedule_values())
 

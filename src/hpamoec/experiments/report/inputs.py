@@ -112,7 +112,7 @@ EPISODE_COLUMNS = ("step", "return_base")
 # test_report_inputs.py checks that the two agree)
 LANE_EVENT_KEYS = ("requests", "offroad_requests", "completed", "aborted")
 PROGRESS_RANGES = {"step": (0, math.inf, "a step"), "train/varsigma": (0, math.inf, "a weight >= 0"),
-                   "train/explore_share": (0, 1, "a share"),
+                   "train/explore_share": (0, 1, "a share"), "train/guard_veto_share": (0, 1, "a share"),
                    **{k: (0, math.inf, "a variance") for k in ("train/sigma2_e", "train/sigma2_e_o0",
                                                              "train/sigma2_e_o1", "train/sigma2_e_o2")},
                    **HEALTH_RANGES,  # the training-health signals (report/health.py)
