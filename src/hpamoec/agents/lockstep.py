@@ -111,7 +111,7 @@ class Lockstep:
             return acts
         options, params, infos = acts
         for p, m in enumerate(self.members):
-            drawn = infos[p]["warmup"] if "warmup" in infos[p] else infos[p].get("explored", np.zeros(len(options[p]), bool))
+            drawn = infos[p]["warmup"] if "warmup" in infos[p] else infos[p]["explored"]  # every rule marks its rows
             safe = m.scripted_driver.safe_options(obs[p])
             veto = drawn & ~safe[np.arange(len(safe)), options[p]]
             options[p] = np.where(veto, LK, options[p])

@@ -21,6 +21,7 @@ config gives the constants that undo the observation's scaling and the manoeuvre
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -53,7 +54,7 @@ class ObservedRuleDriver(RuleBasedDriver):
         observations ``obs`` [B, 42]."""
         sc, rc, lanes, w = self._scene(obs), self.config, int(self.cfg["lanes_count"]), float(self.cfg["lane_width"])
         lane, vx = sc.lane, sc.vx
-        a_self = sc.ego_acc("ahead")
+        a_self = sc.a_self
         offset = sc.y - lane * w
         changing = (np.abs(offset) > CHANGING_OFFSET) & (np.sign(sc.vy) == np.sign(offset)) & (np.abs(sc.vy) > _MOVING)
         side_now = np.sign(offset).astype(np.int64)
@@ -132,11 +133,16 @@ class _Observed:
         acc = idm_acceleration(v, v, gap, v - lead_v, self.rc.delta, self.v_ref)
         return np.where(present, acc, 0.0)
 
+    @functools.cached_property
+    def a_self(self) -> np.ndarray:
+        """The ego's IDM acceleration behind its own lane's leader (MOBIL's and the option's)."""
+        return self.ego_acc("ahead")
+
     def mobil(self) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
         """Per side (left, right): (the lane exists, MOBIL's safety criterion holds, MOBIL's
         incentive gain [m/s^2])."""
         rc, lane = self.rc, self.lane
-        a_self = self.ego_acc("ahead")
+        a_self = self.a_self
         ahead_p, ahead_dx, ahead_v = self.slot("ahead")
         old_fol_a = self.follower_acc("behind", None, None)
         old_fol_pred_a = self.follower_acc("behind", np.where(ahead_p, ahead_dx, np.inf), ahead_v)
