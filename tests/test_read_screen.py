@@ -76,6 +76,16 @@ def test_no_row_that_changes_lanes_names_the_nearest(rs, tmp_path):
     screen(tmp_path, dict(BASE) | {"F5": (2.5, 10.0, 0.92, 6), "F7": (2.9, 25.0, 0.93, 5)})
     got = rs.decide(rs.table(tmp_path, "hpa-moec", rs.SEEDS))
     assert got["paper"] is None and got["nearest"] == "F5" and "no setting of the paper's method" in got["outcome"]
+    assert got["extension"] is None and "beats F0 by 0.005 AR" in got["outcome"]
+
+
+def test_with_no_paper_row_an_extension_is_measured_against_today_s_defaults(rs, tmp_path):
+    # F0 validates at 0.910; E2 changes lanes at +0.006, E3 at +0.004 (under the margin), E1 too unsafe
+    screen(tmp_path, dict(BASE) | {"E1": (5.0, 25.0, 0.95, 6), "E2": (4.0, 10.0, 0.916, 6),
+                                   "E3": (4.0, 10.0, 0.914, 6)})
+    got = rs.decide(rs.table(tmp_path, "hpa-moec", rs.SEEDS))
+    assert (got["paper"], got["extension"]) == (None, "E2")
+    assert got["outcome"].endswith("; an extension's sweep: E2")
 
 
 def test_nothing_of_a_method_is_shown_before_its_seed0_runs_are_in(rs, tmp_path, capsys):

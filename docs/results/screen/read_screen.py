@@ -88,24 +88,27 @@ def table(root: Path, method: str, seeds: Sequence[int]) -> pd.DataFrame:
 
 
 def decide(t: pd.DataFrame) -> dict[str, Any]:
-    """Rules 1, 2 and 4 on HPA-MoEC's table (every planned run in)."""
+    """Rules 1, 2 and 4 on HPA-MoEC's table (every planned run in). When no paper row changes lanes
+    the decided paper setting is today's defaults, so rule 4 measures an extension against F0."""
     paper = t.loc[[r for r in PAPER_ROWS if r in t.index]]
     works = paper[paper["changes_lanes"]]
     if works.empty:
         safe = paper[paper["val_CR_episode"] <= CR_MAX]
         nearest = safe["val_NL"].idxmax() if len(safe) else None
-        return {"paper": None, "nearest": nearest, "extension": None,
-                "outcome": "no setting of the paper's method makes HPA-MoEC change lanes; the sweep keeps today's "
-                           f"defaults (nearest: {nearest})"}
-    best_ar = works["val_AR"].max()
-    tied = works[works["val_AR"] >= best_ar - TIE_AR]
-    paper_row = tied.sort_values(["changes", "val_AR"], ascending=[True, False]).index[0]
+        paper_row, reference = None, "F0"
+        outcome = ("no setting of the paper's method makes HPA-MoEC change lanes; the sweep keeps today's "
+                   f"defaults (nearest: {nearest})")
+    else:
+        best_ar = works["val_AR"].max()
+        tied = works[works["val_AR"] >= best_ar - TIE_AR]
+        paper_row = reference = tied.sort_values(["changes", "val_AR"], ascending=[True, False]).index[0]
+        nearest, outcome = None, f"the paper's method: {paper_row}"
     ext = t.loc[[r for r in EXTENSION_ROWS if r in t.index]]
-    ext = ext[ext["changes_lanes"] & (ext["val_AR"] >= t.loc[paper_row, "val_AR"] + EXTENSION_MARGIN)]
+    ext = ext[ext["changes_lanes"] & (ext["val_AR"] >= t.loc[reference, "val_AR"] + EXTENSION_MARGIN)]
     ext_row = ext["val_AR"].idxmax() if len(ext) else None
-    return {"paper": paper_row, "nearest": None, "extension": ext_row,
-            "outcome": f"the paper's method: {paper_row}" + (f"; an extension's sweep: {ext_row}" if ext_row else
-                                                            "; no extension beats it by 0.005 AR")}
+    outcome += (f"; an extension's sweep: {ext_row}" if ext_row else
+                f"; no extension changes lanes and beats {reference} by {EXTENSION_MARGIN} AR")
+    return {"paper": paper_row, "nearest": nearest, "extension": ext_row, "outcome": outcome}
 
 
 def markdown(t: pd.DataFrame) -> str:
