@@ -388,3 +388,33 @@ def test_health_is_each_seeds_mean_over_its_last_tenth_of_training(stats_sweep, 
     bad.to_csv(stats_sweep / "hpa-moec" / "seed1" / "progress.csv", index=False)
     with pytest.raises(ValueError, match=r"seed1/progress.csv line 5: column 'health/critic_saturated' = 1.5 is outside \[0, 1\]"):
         rp.make_report(stats_sweep, tmp_path / "rep3", figures=False)
+
+
+def test_each_learner_against_the_reference_drivers_is_a_t_interval_over_its_seeds(tmp_path):
+    """By hand: AR 0.930, 0.931, 0.932 against the rule driver's 0.920 is +0.011 with half-width
+    t_{0.975,2} * 0.001 / sqrt(3) = 0.00248 (better); CR 0, 0, 1 % against 1 % is -0.667 with
+    half-width 4.303 * 0.577 / sqrt(3) = 1.434 (inconclusive). The best checkpoint's table is
+    measured against the rule driver's value on the scenario itself; the reference's seeds are averaged."""
+    rows = []
+    for scenario, shift in (("sim", 0.0), ("sim_best", 0.01)):
+        for s, (ar, cr, nl) in enumerate(((0.930, 0.0, 5.0), (0.931, 0.0, 6.0), (0.932, 1.0, 7.0))):
+            rows.append({"scenario": scenario, "method": "hpa-moec", "run_seed": s, "AR": ar + shift, "NL": nl,
+                         "CR_episode": cr})
+    rows += [{"scenario": "sim", "method": "rule", "run_seed": s, "AR": ar, "NL": 6.0, "CR_episode": 1.0}
+             for s, ar in ((0, 0.919), (1, 0.921))]
+    got = {(r["scenario"], r["metric"]): r for r in rp.reference_rows(pd.DataFrame(rows))}
+    ar = got[("sim", "AR")]
+    assert ar["value_reference"] == pytest.approx(0.920) and ar["delta"] == pytest.approx(0.011)
+    assert (ar["ci_lo"], ar["ci_hi"]) == pytest.approx((0.011 - 0.0024841, 0.011 + 0.0024841), abs=1e-6)
+    assert ar["verdict"] == "better" and ar["seeds"] == 3
+    cr = got[("sim", "CR_episode")]
+    assert cr["delta"] == pytest.approx(-2 / 3) and cr["ci_hi"] == pytest.approx(-2 / 3 + 1.43424, abs=1e-4)
+    assert cr["verdict"] == "inconclusive" and got[("sim", "NL")]["verdict"] == "inconclusive"
+    assert got[("sim_best", "AR")]["delta"] == pytest.approx(0.021) and got[("sim_best", "AR")]["value_reference"] == pytest.approx(0.920)
+    md = rp.reference_markdown(list(got.values()), "sim")
+    assert "| HPA-MoEC | Rule-based | 0.011 [0.009, 0.013] better | 0.00 [-2.48, 2.48] inconclusive |" in md
+    assert md.rstrip().endswith("| better on AR | 3 |")
+    both = {"AR": {"verdict": "better"}, "CR_episode": {"verdict": "better"}}
+    assert rp.beats_reference(both) == "**beats it** (AR and CR)"
+    assert rp.beats_reference({"AR": {"verdict": "worse"}, "CR_episode": {"verdict": "worse"}}) == "worse on AR and CR"
+    assert rp.beats_reference({"AR": {"verdict": "inconclusive"}, "CR_episode": {"verdict": "inconclusive"}}) == "no difference detected"

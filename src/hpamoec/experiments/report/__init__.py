@@ -21,6 +21,9 @@ epistemic uncertainty) and writes to ``REPORT_DIR`` (default ``RUNS_DIR/report``
 - with ``--eval-at`` milestones: ``budget.csv`` / ``table_budget.md`` (test metrics against the
   training budget) and ``trend.csv`` / ``trend.md`` ("does training help?": each method's final
   budget minus its first milestone, paired by seed, :func:`trend_rows`).
+- ``references.csv`` / ``references.md``: each learning method against the reference drivers
+  (``rule``, ``rule-hybrid``), seed by seed with a Student-t CI, and whether it beats them on AR
+  and CR (:func:`reference_rows`);
 - ``health.csv`` / ``health.md``: each learning run's training-health signals over its last 10 % of
   training (:func:`health_rows`), where its progress.csv logged them.
 
@@ -34,14 +37,15 @@ The package, one module per job (each imports only the public names of the other
 - ``inputs``: finding a sweep's runs and reading their files, each checked (ranges, order, counts);
 - ``tables``: the table groups, columns, labels and scenarios, the per-seed numbers, and the
   Markdown and LaTeX tables;
-- ``analyses``: intervals and the paper's claims, the budget table, the checkpoint window, the trend;
+- ``analyses``: intervals and the paper's claims, the reference drivers, the budget table, the checkpoint window, the trend;
 - ``health``: the training-health signals and their table;
 - ``figures``: the figures;
 - ``command``: :func:`make_report`, which writes the folder step by step, and the command line.
 """
 
 from hpamoec.experiments.report.analyses import (budget_markdown, budget_table, claims_for, claims_markdown,
-                                                 interval_markdown, interval_table, late_window_per_seed,
+                                                 beats_reference, interval_markdown, interval_table,
+                                                 late_window_per_seed, reference_markdown, reference_rows,
                                                  trend_markdown, trend_rows)
 from hpamoec.experiments.report.command import SETTINGS_FILE, add_arguments, make_report, report_file_names, run
 from hpamoec.experiments.report.figures import (figure_budget, figure_eu, figure_exploration, figure_test_boxes,
@@ -59,10 +63,10 @@ from hpamoec.experiments.report.tables import (CI_METRICS, GROUPS, REPORT_SCENAR
 __all__ = [
     "CI_METRICS", "EPISODE_RANGES", "EVAL_RANGES", "GROUPS", "HEALTH_SIGNALS", "LANE_EVENT_KEYS", "PROGRESS_RANGES",
     "REPORT_SCENARIOS", "SCENARIO_TITLES", "SETTINGS_FILE", "TABLE_COLUMNS", "TABLE_METRICS", "add_arguments",
-    "budget_markdown", "budget_table", "check_training_logs", "claims_for", "claims_markdown", "discover_runs",
-    "discover_sweeps", "figure_budget", "figure_eu", "figure_exploration", "figure_test_boxes", "figure_training",
+    "beats_reference", "budget_markdown", "budget_table", "check_training_logs", "claims_for", "claims_markdown",
+    "discover_runs", "discover_sweeps", "figure_budget", "figure_eu", "figure_exploration", "figure_test_boxes", "figure_training",
     "fmt_metric", "health_markdown", "health_rows", "interval_markdown", "interval_table", "late_window_per_seed",
     "legacy_nl", "load_budget_episodes", "load_test_episodes", "make_report", "per_seed_metrics", "plain_label",
-    "read_episodes", "read_eval_csv", "read_progress", "read_table", "report_file_names", "run", "summarize_seeds",
-    "training_returns", "trend_markdown", "trend_rows", "unfinished_runs",
+    "read_episodes", "read_eval_csv", "read_progress", "read_table", "reference_markdown", "reference_rows",
+    "report_file_names", "run", "summarize_seeds", "training_returns", "trend_markdown", "trend_rows", "unfinished_runs",
 ]

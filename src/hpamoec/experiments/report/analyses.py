@@ -1,5 +1,6 @@
 """The report's analyses of the per-seed numbers (experiments/stats.py does the statistics): the
-intervals over seeds and the paper's claims; with ``hpamoec sweep --eval-at`` milestones, the test
+intervals over seeds, the paper's claims and each learning method against the reference drivers;
+with ``hpamoec sweep --eval-at`` milestones, the test
 metrics against the training budget, the checkpoint window of the last 10 % of training and the
 trend ("does training help?")."""
 
@@ -13,6 +14,7 @@ import numpy as np
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.report.tables import (CI_METRICS, TABLE_COLUMNS, TABLE_METRICS, fmt_metric,
                                                per_seed_metrics, plain_label)
+from hpamoec.experiments.scenarios import BEST_SUFFIX
 
 
 def interval_table(per_seed) -> Any:
@@ -91,6 +93,82 @@ def claims_markdown(comp_rows: Sequence[Mapping[str, Any]], claim_rows: Sequence
                       f"compare has no runs in this report, or fewer than 2 seeds in common): "
                   + "; ".join(c["text"] for c in untested) + "."]
     return "\n".join(lines).strip("\n")
+
+
+# (metric, the side a learner would want to be on, the words for that side and the other)
+REFERENCE_METRICS = (("AR", "higher", ("better", "worse")), ("NL", "higher", ("more", "fewer")),
+                     ("CR_episode", "lower", ("better", "worse")))
+
+
+def reference_rows(per_seed) -> list[dict[str, Any]]:
+    """Each learning method against each reference driver (a method that does not learn: the rule
+    drivers), per scenario and metric of :data:`REFERENCE_METRICS`: the mean over the method's seeds
+    of ``m(method, s) - m(reference)``, its Student-t 95 % CI and t-test p (stats.paired_difference
+    against the reference's value at every seed). A reference does not learn, so its value is the
+    mean over whatever seeds it ran (one, usually) and is the same for every seed of the method; a
+    ``*_best`` scenario (the best checkpoint on the same test episodes) is compared with the
+    reference's value on the scenario itself. ``verdict``: the side the CI lies on, or
+    *inconclusive*."""
+    from hpamoec.experiments.stats import comparison_verdict, paired_difference
+
+    rows = []
+    present = [m for m in METHODS if (per_seed["method"] == m).any()]
+    refs = [m for m in present if not method_spec(m).learns]
+    learners = [m for m in present if method_spec(m).learns]
+    for scenario in per_seed["scenario"].unique():
+        base = scenario[: -len(BEST_SUFFIX)] if scenario.endswith(BEST_SUFFIX) else scenario
+        for ref in refs:
+            ref_rows = per_seed[(per_seed["scenario"] == base) & (per_seed["method"] == ref)]
+            if not len(ref_rows):
+                continue
+            for method in learners:
+                g = per_seed[(per_seed["scenario"] == scenario) & (per_seed["method"] == method)]
+                if not len(g):
+                    continue
+                for metric, side, words in REFERENCE_METRICS:
+                    value = float(ref_rows[metric].astype(float).mean())
+                    a = dict(zip(g["run_seed"].astype(int), g[metric].astype(float)))
+                    r = paired_difference(a, dict.fromkeys(a, value))
+                    verdict = comparison_verdict(r["lo"], r["hi"], side)
+                    rows.append({"scenario": scenario, "method": method, "reference": ref, "metric": metric,
+                                 "mean_method": float(np.mean(list(a.values()))), "value_reference": value,
+                                 "delta": r["delta"], "ci_lo": r["lo"], "ci_hi": r["hi"], "p_t": r["p"],
+                                 "seeds": len(a), "verdict": {"supports": words[0], "contradicts": words[1]}.get(
+                                     verdict, "inconclusive")})
+    return rows
+
+
+def beats_reference(mine: Mapping[str, Mapping[str, Any]]) -> str:
+    """The summary of one method against one reference: *beats it* when AR is better and CR per
+    episode is better (both CIs on the good side of 0); else on which of the two it is better or
+    worse, or that no difference was detected."""
+    ar, cr = mine["AR"]["verdict"], mine["CR_episode"]["verdict"]
+    if ar == "better" and cr == "better":
+        return "**beats it** (AR and CR)"
+    parts = [f"{word} on {' and '.join(k for k, v in (('AR', ar), ('CR', cr)) if v == word)}"
+             for word in ("better", "worse") if word in (ar, cr)]
+    return ", ".join(parts) or "no difference detected"
+
+
+def reference_markdown(rows: Sequence[Mapping[str, Any]], scenario: str) -> str:
+    """One row per (method, reference) of ``scenario``: each metric's difference [95 % CI] and its
+    side, and :func:`beats_reference`."""
+    heads = {k: h for k, h, _, _ in TABLE_COLUMNS}
+    mine = [r for r in rows if r["scenario"] == scenario]
+    lines = ["| Method | against | " + " | ".join(f"{heads[m]}: method − it [95 % CI]" for m, _, _ in REFERENCE_METRICS)
+             + " | in short | seeds |", "|---|---|" + "---|" * (len(REFERENCE_METRICS) + 1) + ":---:|"]
+    for method, ref in dict.fromkeys((r["method"], r["reference"]) for r in mine):
+        by = {r["metric"]: r for r in mine if r["method"] == method and r["reference"] == ref}
+        cells = []
+        for metric, _, _ in REFERENCE_METRICS:
+            r = by[metric]
+            ci = (f" [{fmt_metric(r['ci_lo'], metric)}, {fmt_metric(r['ci_hi'], metric)}]"
+                  if math.isfinite(r["ci_lo"]) else "")
+            word = f" {r['verdict']}" if math.isfinite(r["delta"]) else ""
+            cells.append(f"{fmt_metric(r['delta'], metric)}{ci}{word}")
+        lines.append(f"| {plain_label(method)} | {plain_label(ref)} | " + " | ".join(cells)
+                     + f" | {beats_reference(by)} | {by['AR']['seeds']} |")
+    return "\n".join(lines)
 
 
 def budget_table(budget_episodes) -> Any:

@@ -13,7 +13,8 @@ from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.paper_results import PAPER_TABLES
 from hpamoec.experiments.report.analyses import (LATE_FRACTION, budget_markdown, budget_table, claims_for,
                                                  claims_markdown, interval_markdown, interval_table,
-                                                 late_window_per_seed, trend_markdown, trend_rows)
+                                                 late_window_per_seed, reference_markdown, reference_rows,
+                                                 trend_markdown, trend_rows)
 from hpamoec.experiments.report.figures import (figure_budget, figure_eu, figure_exploration, figure_test_boxes,
                                                 figure_training)
 from hpamoec.experiments.report.health import health_markdown, health_rows
@@ -52,6 +53,7 @@ def make_report(runs_dirs: str | Path | Sequence[str | Path], out: str | Path | 
         _write_tables(page, summary, per_seed, scenarios)
         train_ret = training_returns(runs)
         _write_claims(page, per_seed, train_ret, scenarios)
+        _write_references(page, per_seed, scenarios)
         if len(budget_episodes):
             btab = budget_table(budget_episodes)
             per_point = int(btab["episodes"].max())  # test episodes per (method, seed, budget)
@@ -184,6 +186,21 @@ def _write_claims(page: _Page, per_seed, train_ret: Mapping[str, Mapping[int, fl
         page.write("claims.csv", claims_df.to_csv(index=False))
 
 
+def _write_references(page: _Page, per_seed, scenarios: Sequence[str]) -> None:
+    """references.csv and references.md: each learning method against the reference drivers (the
+    rule drivers), when the sweep has both."""
+    rows = reference_rows(per_seed)
+    if not rows:
+        return
+    parts = [f"**{SCENARIO_TITLES.get(sc, sc)}**\n\n{reference_markdown(rows, sc)}\n"
+             for sc in scenarios if any(r["scenario"] == sc for r in rows)]
+    text = ("**Against the reference drivers** (each seed's value minus the reference's, which does not learn "
+            "and is the same for every seed; mean [95 % Student-t CI] over the seeds; better / worse, more / "
+            "fewer: the CI lies on that side of 0; a best-checkpoint table is compared with the reference on the "
+            "same test episodes)\n\n" + "\n".join(parts))
+    page.table_section("references", rows, text, "Against the reference drivers")
+
+
 def _write_budget(page: _Page, btab, episodes: int) -> None:
     """budget.csv and table_budget.md: the test metrics against the training budget."""
     page.write("budget.csv", btab.to_csv(index=False))
@@ -289,7 +306,8 @@ def report_file_names() -> set[str]:
     folder never mixes two reports; files of other names (notes of one's own) are left alone."""
     names = {SETTINGS_FILE, "summary.csv", "per_seed.csv", "intervals.csv", "claims.csv", "budget.csv",
              "table_budget.md", "trend.csv", "trend.md", "late_per_seed.csv", "claims_late.csv",
-             "claims_late_sim.md", "health.csv", "health.md", "report.md", "fig_eu.png", "fig_exploration.png"}
+             "claims_late_sim.md", "health.csv", "health.md", "references.csv", "references.md", "report.md",
+             "fig_eu.png", "fig_exploration.png"}
     for group in GROUPS:
         names |= {f"fig_budget_{group}.png", f"fig_train_{group}.png"}
         for scenario in REPORT_SCENARIOS:
