@@ -23,7 +23,7 @@ def rs():
 
 def write_run(root: Path, row: str, method: str, seed: int, nl: float, cr: float, ar: float, changes: int = 0):
     """A run whose last three validations average (nl, cr, ar); two earlier ones are far off, and
-    its config differs from F0's in ``changes`` agent settings."""
+    its overrides set ``changes`` settings (half of them env keys)."""
     d = root / row / method / f"seed{seed}"
     d.mkdir(parents=True)
     rows = []
@@ -39,7 +39,10 @@ def write_run(root: Path, row: str, method: str, seed: int, nl: float, cr: float
         rows.append(r)
     pd.DataFrame(rows).to_csv(d / "progress.csv", index=False)
     agent = {"seed": seed, "gamma": 0.9, **{f"k{i}": 1 for i in range(changes)}}
-    (d / "config.json").write_text(json.dumps({"agent": agent, "env_config": {"duration": 200.0}}))
+    env_set = {"action": {f"e{i}": 1 for i in range(changes // 2)}}  # the row's items: half --env-set, half --set
+    sets = {f"k{i}": "1" for i in range(changes - changes // 2)}
+    (d / "config.json").write_text(json.dumps({"agent": agent, "env_config": {"duration": 200.0},
+                                               "overrides": {"env_set": env_set, "set": sets}}))
     (d / "trained").write_text("2026-12-22T00:00:00Z\n")
 
 

@@ -62,16 +62,14 @@ def run_numbers(path: Path) -> dict[str, float]:
 
 
 def changes_from_defaults(root: Path, row: str, method: str, seed: int) -> int:
-    """How many agent and env settings a row's config.json differs in from F0's (rule 2's tie-break)."""
-    def flat(d: Any, pre: str = "") -> dict[str, Any]:
-        if not isinstance(d, Mapping):
-            return {pre: d}
-        return {k: v for key, sub in d.items() for k, v in flat(sub, f"{pre}{key}.").items()}
+    """How many settings a row changes from today's defaults (rule 2's tie-break): the ``--set`` and
+    ``--env-set`` items its config.json records under ``overrides``, nested env keys counted one by
+    one. (Comparing whole configs with F0's counted keys that F0's older commit did not write yet.)"""
+    def leaves(d: Any) -> int:
+        return sum(leaves(v) for v in d.values()) if isinstance(d, Mapping) else 1
 
-    mine, ref = (json.loads((run_dir(root, r, method, seed) / "config.json").read_text()) for r in (row, "F0"))
-    a, b = flat({"agent": mine["agent"], "env": mine["env_config"]}), flat({"agent": ref["agent"], "env": ref["env_config"]})
-    ignore = {"agent.seed.", "agent.total_timesteps.", "agent.device."}
-    return sum(1 for k in set(a) | set(b) if k not in ignore and a.get(k) != b.get(k))
+    over = json.loads((run_dir(root, row, method, seed) / "config.json").read_text())["overrides"]
+    return leaves(over.get("set", {})) + leaves(over.get("env_set", {}))
 
 
 def table(root: Path, method: str, seeds: Sequence[int]) -> pd.DataFrame:
