@@ -39,6 +39,7 @@ from hpamoec.sim import (
     POLITENESS,
     TIME_WANTED,
     idm_acceleration,
+    mobil_criterion,
     wrap_gap_array,
 )
 from hpamoec.envs.actions import LK
@@ -193,13 +194,11 @@ class RuleBasedDriver:
                 continue
             new_pre, new_fol = nb[:, pre_slot], nb[:, fol_slot]
             old_pre, old_fol = nb[:, 0], nb[:, 1]
-            new_fol_a = self._idm(sim, rows, new_fol, new_pre, delta)
-            new_fol_pred_a = self._idm(sim, rows, new_fol, ego, delta)
-            safe = new_fol_pred_a >= -cfg.max_braking_imposed
-            self_pred_a = self._idm(sim, rows, ego, new_pre, delta, ego=True)
-            old_fol_a = self._idm(sim, rows, old_fol, ego, delta)
-            old_fol_pred_a = self._idm(sim, rows, old_fol, old_pre, delta)
-            gain = self_pred_a - a_self + cfg.politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
+            safe, gain = mobil_criterion(
+                self._idm(sim, rows, ego, new_pre, delta, ego=True), a_self,
+                self._idm(sim, rows, new_fol, ego, delta), self._idm(sim, rows, new_fol, new_pre, delta),
+                self._idm(sim, rows, old_fol, old_pre, delta), self._idm(sim, rows, old_fol, ego, delta),
+                cfg.politeness, cfg.max_braking_imposed)
             take = ok & safe & (gain >= cfg.min_acc_gain)
             target = np.where(take, cand, target)
         # an option is relative to the closest lane, or to the last target where it persists (action.target_lane)

@@ -28,7 +28,7 @@ import numpy as np
 
 from hpamoec.envs.actions import LK, HybridAction
 from hpamoec.envs.observation import SV_SLOTS, V_LAT
-from hpamoec.sim import idm_acceleration
+from hpamoec.sim import idm_acceleration, mobil_criterion
 
 from .rule_based import RuleBasedDriver
 
@@ -150,9 +150,8 @@ class _Observed:
         for side, lead, fol in ((-1, "left_ahead", "left_behind"), (1, "right_ahead", "right_behind")):
             ok = (lane + side >= 0) & (lane + side < self.lanes)
             new_p, new_dx, new_v = self.slot(lead)
-            new_fol_a = self.follower_acc(fol, np.where(new_p, new_dx, np.inf), new_v)
-            new_fol_pred_a = self.follower_acc(fol, None, None)
-            safe = new_fol_pred_a >= -rc.max_braking_imposed
-            gain = self.ego_acc(lead) - a_self + rc.politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
+            safe, gain = mobil_criterion(self.ego_acc(lead), a_self, self.follower_acc(fol, None, None),
+                                         self.follower_acc(fol, np.where(new_p, new_dx, np.inf), new_v),
+                                         old_fol_pred_a, old_fol_a, rc.politeness, rc.max_braking_imposed)
             out.append((ok, safe, gain))
         return tuple(out)

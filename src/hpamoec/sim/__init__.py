@@ -29,6 +29,7 @@ from .models import (
     idm_acceleration,
     idm_acceleration_scalar,
     idm_desired_gap_scalar,
+    mobil_criterion,
     projected_speed_difference_scalar,
     speed_control,
     speed_control_scalar,
@@ -43,7 +44,7 @@ from .traffic import TrafficSim
 __all__ = [
     "SimConfig", "TrafficSim", "TrafficSource",
     "bicycle_step", "bicycle_step_scalar", "idm_acceleration", "idm_acceleration_scalar",
-    "idm_desired_gap_scalar", "projected_speed_difference_scalar", "steering_control",
+    "idm_desired_gap_scalar", "mobil_criterion", "projected_speed_difference_scalar", "steering_control",
     "steering_control_scalar", "speed_control", "speed_control_scalar", "boxes_intersect",
     "boxes_intersect_scalar", "wrap_gap", "wrap_gap_array",
     "VEHICLE_LENGTH", "VEHICLE_WIDTH", "ACC_MAX", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN",

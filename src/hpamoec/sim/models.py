@@ -187,6 +187,21 @@ def idm_acceleration(speed, target_speed, gap=np.inf, speed_difference=0.0, delt
     return _idm_acceleration_ufunc(speed, target_speed, gap, speed_difference, delta, speed_limit)
 
 
+def mobil_criterion(self_pred_a, self_a, new_fol_pred_a, new_fol_a, old_fol_pred_a, old_fol_a,
+                    politeness=POLITENESS, max_braking_imposed=LANE_CHANGE_MAX_BRAKING_IMPOSED):
+    """MOBIL (``IDMVehicle.mobil``, highway-env vehicle/behavior.py) on the six IDM accelerations of
+    a candidate lane change [m/s^2], arrays or scalars: ``(safe, gain)``. *safe*: the new follower,
+    behind the ego, brakes at most ``max_braking_imposed``; *gain*: the ego's acceleration change
+    plus ``politeness`` times the followers' (new: behind the ego instead of its leader; old: behind
+    the ego's leader instead of the ego). The change is taken when safe and gain >= the minimum
+    gain (LANE_CHANGE_MIN_ACC_GAIN for the SVs). The scripted drivers (agents/rule_based.py,
+    agents/rule_hybrid.py) call it; the SVs' compiled kernel (sim/kernels.py ``_mobil``) evaluates
+    the same terms in the same order inline, skipping the followers' terms at zero politeness."""
+    safe = new_fol_pred_a >= -max_braking_imposed
+    gain = self_pred_a - self_a + politeness * (new_fol_pred_a - new_fol_a + old_fol_pred_a - old_fol_a)
+    return safe, gain
+
+
 # --- ControlledVehicle's low-level controllers ----------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def steering_control_scalar(y: float, heading: float, speed: float, target_y: float) -> float:
