@@ -77,8 +77,10 @@ class EpisodeMetrics:
         """At the end of a decision step, for the roads in ``mask`` (still safe): ``settled`` [B],
         the lane the ego is settled in (:func:`settled_lane`, -1 between lanes). A settled lane
         other than the last one completes ``|new - last|`` lane changes. Once a step, not every
-        tick: a lane change takes seconds, so no settle between two decisions is missed, and the
-        per-tick loop stays as cheap as it was."""
+        tick, so the per-tick loop stays as cheap as it was; a settle that begins and ends between two
+        decision ends (a change that reaches the new lane and leaves it again within one decision
+        step) is not seen: on the 200 test episodes the rule drivers' NL is 0.14-0.21 lower than
+        per-tick sampling gave (docs/baselines.md)."""
         now = np.where(mask, settled, -1)
         seen = (now >= 0) & (self.settled >= 0)
         self.completed_changes += np.abs(now - self.settled) * seen
