@@ -12,7 +12,7 @@ check() {  # check NAME COMMITTED_DIR -- COMMAND...
   if diff -rq "$ref" "$out/$name" > "$out/$name.diff"; then echo "same $name"
   else echo "DIFF $name:"; sed 's/^/  /' "$out/$name.diff"; status=1; fi
 }
-check authors200k docs/results/authors200k -- hpamoec report results/authors200k --out "$out/authors200k"
+check authors200k docs/results/authors200k -- hpamoec report results/authors200k results/authors200k-rule-hybrid --out "$out/authors200k"
 check full200k docs/results/full200k -- hpamoec report results/full200k --out "$out/full200k"
 check full200k-6seeds docs/results/full200k-6seeds -- hpamoec report results/full200k results/full200k-seeds3-5 --out "$out/full200k-6seeds"
 check cpu20k docs/results/cpu20k -- hpamoec report results/cpu20k --out "$out/cpu20k"
