@@ -12,10 +12,7 @@ from __future__ import annotations
 import argparse
 from typing import Any, Mapping
 
-from hpamoec.experiments.run_settings import RunSettings
-from hpamoec.utils.config import field_docs
-
-_DOCS = field_docs(RunSettings)  # one run's settings: the flags that set them say what their fields say
+from hpamoec.experiments.run_settings import RUN_DOCS as _DOCS  # the flags that set a run's field say what it says
 
 
 def _field(name: str, extra: str = "") -> str:

@@ -48,6 +48,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
+from hpamoec.experiments.run_settings import every_run
 from hpamoec.experiments import runs
 from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
@@ -129,21 +130,21 @@ class FrontConfig:
     omegas: tuple[float, ...] = doc("omega_safe values of the grid; omega = (w, 1 - w) on (R_safe, R_gen).",
                                     DEFAULT_OMEGAS)
     steps: int = doc("Training transitions per run, i.e. per population member (docs/results.md: 50,000).", 0)
-    preset: str = doc("Agent preset of every method: paper or cpu.", "cpu")
+    preset: str = doc(every_run("preset"), "cpu")
     recipe: str = doc("Training recipe of every method: 'paper' (its table) or 'authors' (docs/paper-notes.md, "
                       "'Training recipes').", "paper")
     eval_every: int = doc("Transitions between validations of every run (0: none; checkpoints/best.pt, "
                           "docs/experiments.md). The front's report uses the final checkpoint.", 10_000)
-    val_episodes: int = doc("Validation episodes per validation (seeds 2,000,000 + k).", 20)
-    num_envs: int = doc("Roads per run (per member), B.", 16)
+    val_episodes: int = doc(every_run("val_episodes"), 20)
+    num_envs: int = doc(every_run("num_envs") + " (per population member)", 16)
     episodes: int = doc("Test episodes per run, the same seeded ones for all (paper: 200).", 200)
     eval_seed: int = doc("Test episode k starts from seed eval_seed + k.", DEFAULT_EVAL_SEED)
     eval_num_envs: int = doc("Roads stepped in parallel in evaluation (does not change results).", 16)
     overrides: Mapping[str, str] = doc("Agent config overrides for every method (--set; omega refused).", None)
     env_overrides: Mapping[str, Any] = doc("Env config overrides (--env-set; reward.weights refused).", None)
-    checkpoint_every: int | None = doc("Transitions between checkpoints (None: the preset's).", None)
-    device: str = doc("Torch device for training.", "auto")
-    engine: str = doc("Traffic engine: 'ours' or 'highway-env'.", "ours")
+    checkpoint_every: int | None = doc(every_run("checkpoint_every"), None)
+    device: str = doc(every_run("device"), "auto")
+    engine: str = doc(every_run("engine"), "ours")
     ref_point: tuple[float, float] | None = doc(
         "Hypervolume reference point (R_safe, R_gen) in return units; None: (0, 0), the worst attainable "
         "returns with normalised rewards (required with reward.normalize = false).", None)

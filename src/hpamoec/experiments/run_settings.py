@@ -51,3 +51,13 @@ class RunSettings:
     torch_threads: int | None = doc("torch/OpenMP threads of the training process (utils/device.py's rule; 0 = "
                                     "torch's default); None: leave the process's (every hpamoec command has set "
                                     "1, or its --torch-threads)", None)
+
+
+#: One run's field docs. The flags that set a field (cli_args.ARGUMENTS) and the sweep-wide and
+#: front-wide configs whose fields set it for every run (SweepConfig, FrontConfig) say what it says.
+RUN_DOCS: dict[str, str] = field_docs(RunSettings)
+
+
+def every_run(name: str) -> str:
+    """``RUN_DOCS[name]`` for a config that sets the field for every run it trains."""
+    return f"{RUN_DOCS[name].rstrip('.')}; the same for every run"

@@ -37,6 +37,7 @@ from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED  # one default for ev
 from hpamoec.experiments.flags import (check_eval_at, parse_eval_at, parse_method_overrides, parse_methods,
                                        parse_seeds, validate_overrides)
 from hpamoec.experiments.pool import SweepStopped, Tracker, execute
+from hpamoec.experiments.run_settings import every_run
 from hpamoec.experiments.runs import (EVAL_AT_EPISODES, HIGHD_SPEED_SCALE, IDENTITY_KEYS, OLD_DEFAULTS, RULE_SEEDS,
                                       SCENARIOS, SWEEP_FILE, highd_replay, is_finished, load_settings, merged_plan,
                                       run_dir_of, runs_of)
@@ -191,8 +192,8 @@ class SweepConfig:
     methods: tuple[str, ...] = doc("Methods to run, in METHODS order.", tuple(METHODS))
     seeds: tuple[int, ...] = doc("Training seeds of every learning method (paper: six).", (0, 1, 2, 3, 4, 5))
     steps: int = doc("Training transitions per run (paper: 200,000).", 0)
-    preset: str = doc("Agent preset of every method: paper or cpu.", "cpu")
-    num_envs: int = doc("Roads per training run, B.", 16)
+    preset: str = doc(every_run("preset"), "cpu")
+    num_envs: int = doc(every_run("num_envs"), 16)
     episodes: int = doc("Test episodes per run and scenario (paper: 200).", 200)
     scenarios: tuple[str, ...] = doc("Test scenarios: sim and/or highd.", ("sim",))
     highd_dir: str | None = doc("Folder of HighD-format recordings (for the highd scenario).", None)
@@ -208,24 +209,24 @@ class SweepConfig:
     ray_address: str | None = doc("An existing Ray cluster ('auto' or HOST:PORT); None starts a local one.", None)
     eval_seed: int = doc("Test episode k starts from seed eval_seed + k, the same for every run.", DEFAULT_EVAL_SEED)
     eval_num_envs: int = doc("Roads stepped in parallel in evaluation (does not change results).", 16)
-    checkpoint_every: int | None = doc("Transitions between checkpoints (None: the preset's).", None)
+    checkpoint_every: int | None = doc(every_run("checkpoint_every"), None)
     eval_at: tuple[int, ...] | None = doc(
         "Training budgets (transitions) at which each learning run's step checkpoint is evaluated on sim, besides "
         "the final evaluation; () none; None: the sweep folder's (sweep.json), none for a new sweep.", None)
     eval_at_episodes: int | None = doc(
         "Test episodes per eval_at evaluation: the first of the final evaluation's (seeds eval_seed + k); "
         "None: the sweep folder's, else 100.", None)
-    device: str = doc("Torch device for training.", "auto")
+    device: str = doc(every_run("device"), "auto")
     recipe: str = doc("Training recipe of every learning method: 'paper' or 'authors' (docs/paper-notes.md, "
                       "'Training recipes').", "paper")
     eval_every: int = doc("Transitions between validations of every learning run (0: none; docs/experiments.md).",
                           10_000)
-    val_episodes: int = doc("Validation episodes per validation (seeds 2,000,000 + k).", 20)
+    val_episodes: int = doc(every_run("val_episodes"), 20)
     torch_threads: int | None = doc(
         "Torch/OpenMP threads per worker process (None: 1, as `hpamoec train`; 0: torch's default). One "
         "thread per worker, because two sweeps at 2 threads each on 2 cores trained 7x slower "
         "(docs/performance.md); give more only when the cores are the sweep's alone.", None)
-    engine: str = doc("Traffic engine for training and the sim scenario: 'ours' or 'highway-env'.", "ours")
+    engine: str = doc(every_run("engine") + " (training and the sim scenario)", "ours")
     one_process_per_run: bool = doc(
         "Train every (method, seed) in its own process; False: the seeds of each HPA-MoEC-family method train "
         "as one population in one process (agents/population.py).", False)
