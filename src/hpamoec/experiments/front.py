@@ -48,11 +48,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hpamoec.agents.methods import METHODS, method_spec
-from hpamoec.experiments.run_settings import every_run
 from hpamoec.experiments import runs
 from hpamoec.experiments.cli_args import STEPS_ROUNDING, add_shared, refuse_flag_keys
 from hpamoec.experiments.evaluate import DEFAULT_EVAL_SEED
 from hpamoec.experiments.pareto import EU_WEIGHTS, compare_methods, indicators, seed_indicators
+from hpamoec.experiments.run_settings import every_run
 from hpamoec.experiments.stats import BOOTSTRAP_SEED, CI_LEVEL, RESAMPLES
 from hpamoec.utils.config import doc, merge_env_overrides, parse_env_overrides, parse_overrides
 from hpamoec.utils.io import atomic_savefig

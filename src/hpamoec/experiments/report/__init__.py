@@ -37,7 +37,8 @@ The package, one module per job (each imports only the public names of the other
 - ``inputs``: finding a sweep's runs and reading their files, each checked (ranges, order, counts);
 - ``tables``: the table groups, columns, labels and scenarios, the per-seed numbers, and the
   Markdown and LaTeX tables;
-- ``analyses``: intervals and the paper's claims, the reference drivers, the budget table, the checkpoint window, the trend;
+- ``analyses``: intervals and the paper's claims, the reference drivers, the budget table, the
+  checkpoint window, the trend;
 - ``health``: the training-health signals and their table;
 - ``figures``: the figures;
 - ``command``: :func:`make_report`, which writes the folder step by step, and the command line.
@@ -64,7 +65,8 @@ __all__ = [
     "CI_METRICS", "EPISODE_RANGES", "EVAL_RANGES", "GROUPS", "HEALTH_SIGNALS", "LANE_EVENT_KEYS", "PROGRESS_RANGES",
     "REPORT_SCENARIOS", "SCENARIO_TITLES", "SETTINGS_FILE", "TABLE_COLUMNS", "TABLE_METRICS", "add_arguments",
     "beats_reference", "budget_markdown", "budget_table", "check_training_logs", "claims_for", "claims_markdown",
-    "discover_runs", "discover_sweeps", "figure_budget", "figure_eu", "figure_exploration", "figure_test_boxes", "figure_training",
+    "discover_runs", "discover_sweeps", "figure_budget", "figure_eu", "figure_exploration", "figure_test_boxes",
+    "figure_training",
     "fmt_metric", "health_markdown", "health_rows", "interval_markdown", "interval_table", "late_window_per_seed",
     "legacy_nl", "load_budget_episodes", "load_test_episodes", "make_report", "per_seed_metrics", "plain_label",
     "read_episodes", "read_eval_csv", "read_progress", "read_table", "reference_markdown", "reference_rows",

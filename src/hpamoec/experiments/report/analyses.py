@@ -14,7 +14,7 @@ import numpy as np
 from hpamoec.agents.methods import METHODS, method_spec
 from hpamoec.experiments.report.tables import (CI_METRICS, TABLE_COLUMNS, TABLE_METRICS, fmt_metric,
                                                per_seed_metrics, plain_label)
-from hpamoec.experiments.scenarios import BEST_SUFFIX
+from hpamoec.experiments.scenarios import base_scenario
 
 
 def interval_table(per_seed) -> Any:
@@ -116,17 +116,18 @@ def reference_rows(per_seed) -> list[dict[str, Any]]:
     refs = [m for m in present if not method_spec(m).learns]
     learners = [m for m in present if method_spec(m).learns]
     for scenario in per_seed["scenario"].unique():
-        base = scenario[: -len(BEST_SUFFIX)] if scenario.endswith(BEST_SUFFIX) else scenario
+        base = base_scenario(scenario).name
         for ref in refs:
             ref_rows = per_seed[(per_seed["scenario"] == base) & (per_seed["method"] == ref)]
             if not len(ref_rows):
                 continue
+            ref_value = {metric: float(ref_rows[metric].astype(float).mean()) for metric, _, _ in REFERENCE_METRICS}
             for method in learners:
                 g = per_seed[(per_seed["scenario"] == scenario) & (per_seed["method"] == method)]
                 if not len(g):
                     continue
                 for metric, side, words in REFERENCE_METRICS:
-                    value = float(ref_rows[metric].astype(float).mean())
+                    value = ref_value[metric]
                     a = dict(zip(g["run_seed"].astype(int), g[metric].astype(float)))
                     r = paired_difference(a, dict.fromkeys(a, value))
                     verdict = comparison_verdict(r["lo"], r["hi"], side)
